@@ -1,0 +1,61 @@
+//! The narrow interface every consumer of this crate speaks.
+
+use crate::{EntropyError, Mapped, Par, PixelMap, Plane};
+
+/// A transform from a source image to a plane that flow is computed on:
+/// IEI, CEI, or the identity. Downstream crates know only this trait.
+pub trait PlaneTransform: Send + Sync {
+    /// Transform `src`, returning the plane and the map of its pixels back to
+    /// `src`'s pixels.
+    ///
+    /// # Errors
+    /// Invalid parameters for this image (a block larger than the image),
+    /// non-finite or (where the transform needs it) negative input.
+    fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError>;
+
+    /// A short name for reports (`"identity"`, `"iei"`, `"cei"`).
+    fn name(&self) -> &'static str;
+}
+
+/// The plane itself: the raw-intensity baseline every entropy variant is
+/// compared with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Identity;
+
+impl PlaneTransform for Identity {
+    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+        if src.width() == 0 || src.height() == 0 {
+            return Err(EntropyError::EmptyImage {
+                width: src.width(),
+                height: src.height(),
+            });
+        }
+        crate::check_finite(src)?;
+        Ok(Mapped {
+            plane: src.clone(),
+            map: PixelMap::identity(src.width(), src.height()),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "identity"
+    }
+}
+
+impl<T: PlaneTransform + ?Sized> PlaneTransform for Box<T> {
+    fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+        (**self).apply(src, par)
+    }
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+}
+
+impl<T: PlaneTransform + ?Sized> PlaneTransform for std::sync::Arc<T> {
+    fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+        (**self).apply(src, par)
+    }
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+}
