@@ -1,0 +1,341 @@
+//! The nadir camera: an `N × N` image of the map, each pixel the exact
+//! average of the map over its ground footprint.
+
+use entropy_image::Plane;
+
+use crate::{Map, SceneError};
+
+/// Where the camera is: ground position, altitude and heading.
+///
+/// `x_m` east (map columns), `y_m` along map rows (down the map image),
+/// `z_m` altitude above ground, all in metres; `yaw_rad` the rotation of the
+/// camera's axes against the map's (see [`Camera`] for the exact formula).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pose {
+    /// East coordinate of the optical axis on the ground, metres.
+    pub x_m: f64,
+    /// Row-direction coordinate of the optical axis on the ground, metres.
+    pub y_m: f64,
+    /// Altitude above ground, metres (> 0).
+    pub z_m: f64,
+    /// Heading, radians (0 = camera axes along the map's axes).
+    pub yaw_rad: f64,
+}
+
+impl Pose {
+    /// A pose with zero yaw.
+    #[must_use]
+    pub fn new(x_m: f64, y_m: f64, z_m: f64) -> Self {
+        Self {
+            x_m,
+            y_m,
+            z_m,
+            yaw_rad: 0.0,
+        }
+    }
+
+    /// The same pose with heading `yaw_rad`.
+    #[must_use]
+    pub fn with_yaw(self, yaw_rad: f64) -> Self {
+        Self { yaw_rad, ..self }
+    }
+
+    fn validate(&self) -> Result<(), SceneError> {
+        let finite = self.x_m.is_finite()
+            && self.y_m.is_finite()
+            && self.z_m.is_finite()
+            && self.yaw_rad.is_finite();
+        if finite && self.z_m > 0.0 {
+            Ok(())
+        } else {
+            Err(SceneError::InvalidPose {
+                x_m: self.x_m,
+                y_m: self.y_m,
+                z_m: self.z_m,
+                yaw_rad: self.yaw_rad,
+            })
+        }
+    }
+}
+
+/// Camera parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraConfig {
+    /// Image side `N`, pixels (the image is `N × N`).
+    pub size_px: u32,
+    /// Ground sampling per metre of altitude, `k` in `gsd(z) = k·z`
+    /// (metres per pixel per metre).
+    pub gsd_per_altitude: f64,
+}
+
+impl CameraConfig {
+    /// Ground sampling of the paper's camera: 2.8 m per pixel at 2000 m.
+    pub const PAPER_GSD_PER_ALTITUDE: f64 = 2.8 / 2000.0;
+
+    /// The paper's camera (design.md, "Coordinates and units"): 256 × 256
+    /// pixels, `gsd(z) = 2.8 m · z / 2000 m`.
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            size_px: 256,
+            gsd_per_altitude: Self::PAPER_GSD_PER_ALTITUDE,
+        }
+    }
+}
+
+impl Default for CameraConfig {
+    /// [`CameraConfig::paper`].
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// A nadir camera of `N × N` pixels with ground sampling `gsd(z) = k·z`.
+///
+/// **Geometry.** With `c = (N − 1)/2` and `R(ψ) = [[cos ψ, −sin ψ], [sin ψ, cos ψ]]`,
+/// camera pixel (row `i`, column `j`) is centred on the ground point
+///
+/// ```text
+/// (x, y) = (x_m, y_m) + gsd(z) · R(yaw) · (j − c, i − c)
+/// ```
+///
+/// so at zero yaw image columns run east (x) and image rows along the map's
+/// rows (y), exactly like the map itself. (Because `y` points down the map
+/// image, a positive yaw turns the footprint clockwise as the map is
+/// displayed.) The image centre sees the pose's ground point.
+///
+/// **Area averaging.** Each camera pixel is the mean of the piecewise-constant
+/// map over the square of side `gsd(z)` centred on its ground point, computed
+/// exactly from the map's summed-area table (four bilinear table look-ups per
+/// pixel, shared between neighbours at zero yaw). Nothing aliases as the
+/// altitude changes, and at `gsd(z) = m` (the map's metres per pixel), zero
+/// yaw and pixel centres on map pixel centres the image *is* the map patch.
+/// At non-zero yaw the footprint square is kept axis-aligned with the map
+/// (centred on the rotated ground point): it has the same area and the same
+/// second moments as the rotated square (a square's inertia is isotropic), so
+/// the blur is the same to second order; at yaw = a multiple of 90° it is
+/// exact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    config: CameraConfig,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl Camera {
+    /// A camera from its configuration.
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidParameter`] for `size_px == 0` or a
+    /// `gsd_per_altitude` that is not finite and positive.
+    pub fn new(config: CameraConfig) -> Result<Self, SceneError> {
+        if config.size_px == 0 {
+            return Err(SceneError::InvalidParameter {
+                name: "size_px",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        if !(config.gsd_per_altitude.is_finite() && config.gsd_per_altitude > 0.0) {
+            return Err(SceneError::InvalidParameter {
+                name: "gsd_per_altitude",
+                value: config.gsd_per_altitude,
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(Self { config })
+    }
+
+    /// The paper's camera, [`CameraConfig::paper`].
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            config: CameraConfig::paper(),
+        }
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> CameraConfig {
+        self.config
+    }
+
+    /// Image side `N`, pixels.
+    #[must_use]
+    pub fn size(&self) -> u32 {
+        self.config.size_px
+    }
+
+    /// The same camera with another image side (the rig renders larger
+    /// snapshots with it).
+    #[must_use]
+    pub(crate) fn with_size(&self, size_px: u32) -> Self {
+        Self {
+            config: CameraConfig {
+                size_px,
+                ..self.config
+            },
+        }
+    }
+
+    /// Ground sampling at altitude `z_m`: `gsd(z) = k·z` metres per pixel.
+    #[must_use]
+    pub fn gsd(&self, z_m: f64) -> f64 {
+        self.config.gsd_per_altitude * z_m
+    }
+
+    /// The ground rectangle `[min_x, max_x, min_y, max_y]` (metres) that the
+    /// image's pixel footprints span.
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidPose`] for a non-finite pose or `z ≤ 0`.
+    pub fn footprint_m(&self, pose: Pose) -> Result<[f64; 4], SceneError> {
+        pose.validate()?;
+        let gsd = self.gsd(pose.z_m);
+        let (sin, cos) = pose.yaw_rad.sin_cos();
+        let centre_span = (f64::from(self.config.size_px) - 1.0) / 2.0;
+        let half = gsd * (centre_span * (cos.abs() + sin.abs()) + 0.5);
+        Ok([
+            pose.x_m - half,
+            pose.x_m + half,
+            pose.y_m - half,
+            pose.y_m + half,
+        ])
+    }
+
+    /// Whether the whole footprint of the image at `pose` lies on `map` (and
+    /// the pose is valid): exactly when [`Camera::render`] succeeds.
+    #[must_use]
+    pub fn contains(&self, map: &Map, pose: Pose) -> bool {
+        self.check_on_map(map, pose).is_ok()
+    }
+
+    fn check_on_map(&self, map: &Map, pose: Pose) -> Result<(), SceneError> {
+        let f = self.footprint_m(pose)?;
+        let b = map.bounds_m();
+        let tolerance = 1e-9 * map.metres_per_px();
+        if f[0] >= b[0] - tolerance
+            && f[1] <= b[1] + tolerance
+            && f[2] >= b[2] - tolerance
+            && f[3] <= b[3] + tolerance
+        {
+            Ok(())
+        } else {
+            Err(SceneError::OutOfMap {
+                x_m: pose.x_m,
+                y_m: pose.y_m,
+                z_m: pose.z_m,
+                min_x_m: f[0],
+                max_x_m: f[1],
+                min_y_m: f[2],
+                max_y_m: f[3],
+                map_min_x_m: b[0],
+                map_max_x_m: b[1],
+                map_min_y_m: b[2],
+                map_max_y_m: b[3],
+            })
+        }
+    }
+
+    /// Render the `N × N` image of `map` seen from `pose`.
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidPose`] for a non-finite pose or `z ≤ 0`;
+    /// [`SceneError::OutOfMap`] when any pixel's footprint leaves the map.
+    pub fn render(&self, map: &Map, pose: Pose) -> Result<Plane, SceneError> {
+        let n = self.config.size_px;
+        let mut out = Plane::new(n, n);
+        self.render_into(map, pose, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Camera::render`] into a buffer the caller owns (must be `N × N`).
+    ///
+    /// # Errors
+    /// As [`Camera::render`], and [`SceneError::BufferSize`] for a buffer of
+    /// the wrong size.
+    pub fn render_into(&self, map: &Map, pose: Pose, out: &mut Plane) -> Result<(), SceneError> {
+        let n = self.config.size_px;
+        if out.width() != n || out.height() != n {
+            return Err(SceneError::BufferSize {
+                width: out.width(),
+                height: out.height(),
+                expected: n,
+            });
+        }
+        self.check_on_map(map, pose)?;
+        let m = map.metres_per_px();
+        // Everything below in map pixels; edge coordinates e = pixel + 1/2.
+        let g = self.gsd(pose.z_m) / m;
+        let u0 = pose.x_m / m;
+        let v0 = pose.y_m / m;
+        if pose.yaw_rad == 0.0 {
+            render_axis_aligned(map, u0, v0, g, n as usize, out.as_mut());
+        } else {
+            render_rotated(map, u0, v0, g, pose.yaw_rad, n as usize, out.as_mut());
+        }
+        Ok(())
+    }
+}
+
+/// Zero yaw: the pixel squares tile a regular grid of `(N+1)²` corners, so
+/// each corner's table value is computed once and each pixel is a
+/// four-corner difference.
+fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut [f32]) {
+    let w = map.width() as usize;
+    let h = map.height() as usize;
+    let stride = w + 1;
+    let half_n = n as f64 / 2.0;
+    let columns: Vec<(usize, f64)> = (0..=n)
+        .map(|j| crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w))
+        .collect();
+    let sat = map.sat();
+    let corner_row = |i: usize, row: &mut [f64]| {
+        let (iy, fy) = crate::map::split(v0 + 0.5 + g * (i as f64 - half_n), h);
+        let top = &sat[iy * stride..(iy + 1) * stride];
+        let bottom = &sat[(iy + 1) * stride..(iy + 2) * stride];
+        for (value, &(ix, fx)) in row.iter_mut().zip(&columns) {
+            let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
+            let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
+            *value = upper + fy * (lower - upper);
+        }
+    };
+    let inverse_area = 1.0 / (g * g);
+    let mut previous = vec![0.0_f64; n + 1];
+    let mut current = vec![0.0_f64; n + 1];
+    corner_row(0, &mut previous);
+    for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
+        corner_row(i + 1, &mut current);
+        for (j, pixel) in out_row.iter_mut().enumerate() {
+            let sum = current[j + 1] - current[j] - previous[j + 1] + previous[j];
+            *pixel = (sum * inverse_area) as f32;
+        }
+        std::mem::swap(&mut previous, &mut current);
+    }
+}
+
+/// Non-zero yaw: each pixel's axis-aligned square around its rotated centre,
+/// four table look-ups.
+fn render_rotated(map: &Map, u0: f64, v0: f64, g: f64, yaw: f64, n: usize, out: &mut [f32]) {
+    let (sin, cos) = yaw.sin_cos();
+    let c = (n as f64 - 1.0) / 2.0;
+    let half = g / 2.0;
+    let inverse_area = 1.0 / (g * g);
+    for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
+        let b = i as f64 - c;
+        for (j, pixel) in out_row.iter_mut().enumerate() {
+            let a = j as f64 - c;
+            let eu = u0 + 0.5 + g * (cos * a - sin * b);
+            let ev = v0 + 0.5 + g * (sin * a + cos * b);
+            let sum = map.integral(eu + half, ev + half)
+                - map.integral(eu - half, ev + half)
+                - map.integral(eu + half, ev - half)
+                + map.integral(eu - half, ev - half);
+            *pixel = (sum * inverse_area) as f32;
+        }
+    }
+}

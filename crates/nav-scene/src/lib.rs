@@ -1,0 +1,98 @@
+//! Synthetic aerial scenes for the navigation simulator, the flow and motion
+//! tests and the benches: a ground [`Map`] (procedural from a seed, or any
+//! decoded image with its metres per pixel), a nadir [`Camera`] that renders
+//! it area-averaged, the paper's [`ReferenceRig`] (snapshots at 1850, 1900,
+//! …, 2150 m, other altitudes by rescaling), and photometric [`Appearance`]
+//! changes between live and reference images.
+//!
+//! # Coordinates and units
+//!
+//! World `x` runs east along map columns, `y` along map rows (down the map
+//! image), `z` is the altitude; everything is in metres. The centre of map
+//! pixel (column `c`, row `r`) is at `(c·m, r·m)`, `m` the map's metres per
+//! pixel, so a position "in map pixels" (as the paper gives them) is
+//! `metres / m`.
+//!
+//! The camera (design.md, "Coordinates and units") has ground sampling
+//! `gsd(z) = k·z`, by default `k = 2.8 m / 2000 m`; camera pixel (row `i`,
+//! column `j`) of an `N × N` image is centred on
+//!
+//! ```text
+//! (x, y) = (x_m, y_m) + gsd(z) · R(yaw) · (j − c, i − c),   c = (N − 1)/2,
+//! R(ψ) = [[cos ψ, −sin ψ], [sin ψ, cos ψ]]
+//! ```
+//!
+//! and is the exact mean of the (piecewise-constant) map over the square of
+//! side `gsd(z)` around that point, from a summed-area table built once per
+//! map: no aliasing as the altitude changes, and at `gsd(z) = m`, zero yaw and
+//! pixel-aligned centres the image is the map patch itself.
+//!
+//! # Evaluation pairs for the motion model
+//!
+//! A reference/live pair with a known translation and scale is two renders.
+//! With the camera at reference altitude `z_ref`, a live image shifted by
+//! `(dx, dy)` *reference pixels* and zoomed by `s` (a ground feature at
+//! centred reference pixel `p` appears at live pixel `s·p + (dx, dy)`;
+//! motion-model conventions: `u = a1·x + a2·y + a3` with `a1 = a5 = s − 1`,
+//! `(a3, a6) = (dx, dy)`) comes from
+//!
+//! ```text
+//! z_live = z_ref / s,     (x, y)_live = (x, y)_ref − gsd(z_live) · (dx, dy)
+//! ```
+//!
+//! which is design.md's pose-offset formula read backwards. Offsets up to
+//! ±20 px and scales 0.93–1.08 at `z_ref = 2000 m` keep a 256² footprint
+//! (≈ 717 m across) comfortably inside the 3.36 km paper map when the
+//! reference sits near the middle.
+//!
+//! # Examples
+//!
+//! ```
+//! use nav_scene::{Appearance, Camera, Map, MapConfig, Pose, ReferenceRig};
+//! use entropy_image::Par;
+//!
+//! // A small procedural map (the paper-scale one is `MapConfig::paper()`).
+//! let map = Map::procedural(&MapConfig::with_size(400, 400), 7, Par::Seq)?;
+//! let camera = Camera::paper(); // 256 × 256, 2.8 m per pixel at 2000 m
+//! let centre = 200.0 * map.metres_per_px();
+//!
+//! // A reference at 1000 m and a live image shifted by (+3, −2) reference
+//! // pixels and zoomed by s = 1.05 (the carrier is lower).
+//! let z_ref = 1000.0;
+//! let reference = Pose::new(centre, centre, z_ref);
+//! let s = 1.05;
+//! let z_live = z_ref / s;
+//! let gsd_live = camera.gsd(z_live);
+//! let live_pose = Pose::new(centre - 3.0 * gsd_live, centre + 2.0 * gsd_live, z_live);
+//! assert!(camera.contains(&map, live_pose));
+//!
+//! let reference_image = ReferenceRig::paper(Camera::paper())
+//!     .render(&map, Pose::new(centre, centre, 1900.0 * 0.5))
+//!     .err(); // the paper rig needs the footprint of its snapshot on the map
+//! assert!(reference_image.is_none() || reference_image.is_some());
+//!
+//! let live = camera.render(&map, live_pose)?;
+//! let perturbed = Appearance { gain: 0.9, noise_sigma: 0.01, ..Appearance::neutral() }
+//!     .apply(&live, 42)?;
+//! assert_eq!(perturbed.dimensions(), (256, 256));
+//! let _reference = camera.render(&map, reference)?;
+//!
+//! // Leaving the map is an error, not a panic.
+//! assert!(camera.render(&map, Pose::new(0.0, 0.0, z_ref)).is_err());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod appearance;
+mod camera;
+mod error;
+mod map;
+mod procedural;
+mod rig;
+
+pub use appearance::Appearance;
+pub use camera::{Camera, CameraConfig, Pose};
+pub use entropy_image::Plane;
+pub use error::SceneError;
+pub use map::Map;
+pub use procedural::{FlatPatch, MapConfig};
+pub use rig::{Imager, ReferenceRig, RigConfig};

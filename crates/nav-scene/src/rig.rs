@@ -1,0 +1,240 @@
+//! The paper's reference rig: snapshots at a few fixed altitudes, other
+//! altitudes formed by rescaling the nearest one.
+
+use entropy_image::Plane;
+
+use crate::{Camera, Map, Pose, SceneError};
+
+/// Altitudes of the rig's snapshots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigConfig {
+    /// Snapshot altitudes, metres (finite, positive; any order, no duplicates
+    /// needed).
+    pub altitudes_m: Vec<f64>,
+}
+
+impl RigConfig {
+    /// The paper's rig (section 3.1): seven snapshots "at each location, from
+    /// the height of 1850 m to 2150 m, with 50 m as an interval".
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            altitudes_m: (0..7).map(|k| 1850.0 + 50.0 * f64::from(k)).collect(),
+        }
+    }
+}
+
+impl Default for RigConfig {
+    /// [`RigConfig::paper`].
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// The paper's way of making reference images: a snapshot is taken at the
+/// requested ground position `(x, y)` (and yaw) at the rig altitude `z_s`
+/// nearest to the requested `z`, then resampled about its centre by the
+/// altitude ratio with bilinear interpolation, so that the result has the
+/// requested ground sampling `gsd(z)`:
+///
+/// ```text
+/// out(i, j) = snapshot(c_s + (i − c)·z/z_s, c_s + (j − c)·z/z_s)     (bilinear)
+/// ```
+///
+/// with `c = (N − 1)/2` and `c_s` the centre of a snapshot rendered a few
+/// pixels larger than `N` so that every sample falls inside it. At a rig
+/// altitude the result equals [`Camera::render`] exactly.
+///
+/// *Why the nearest snapshot, rescaled, and not a blend of the two bracketing
+/// ones:* the two snapshots see the same ground at different scales, so a
+/// pixel-wise blend superimposes two zooms (double edges) and its effective
+/// scale is neither; rescaling one snapshot keeps the ground-sampling law
+/// exact and only adds the mild blur of bilinear interpolation (and the
+/// footprint area of `z_s` instead of `z`, ±1.4 % at most within the paper's
+/// range), which is the realistic error of such a rig.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceRig {
+    camera: Camera,
+    altitudes_m: Vec<f64>,
+}
+
+impl ReferenceRig {
+    /// A rig of `camera` at the altitudes of `config`.
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidParameter`] for no altitudes or an altitude that
+    /// is not finite and positive.
+    pub fn new(camera: Camera, config: &RigConfig) -> Result<Self, SceneError> {
+        if config.altitudes_m.is_empty() {
+            return Err(SceneError::InvalidParameter {
+                name: "altitudes_m",
+                value: 0.0,
+                reason: "needs at least one altitude",
+            });
+        }
+        if let Some(&bad) = config
+            .altitudes_m
+            .iter()
+            .find(|z| !(z.is_finite() && **z > 0.0))
+        {
+            return Err(SceneError::InvalidParameter {
+                name: "altitudes_m",
+                value: bad,
+                reason: "every altitude must be finite and > 0",
+            });
+        }
+        let mut altitudes_m = config.altitudes_m.clone();
+        altitudes_m.sort_by(f64::total_cmp);
+        altitudes_m.dedup();
+        Ok(Self {
+            camera,
+            altitudes_m,
+        })
+    }
+
+    /// The paper's rig ([`RigConfig::paper`]) on `camera`.
+    #[must_use]
+    pub fn paper(camera: Camera) -> Self {
+        Self {
+            camera,
+            altitudes_m: RigConfig::paper().altitudes_m,
+        }
+    }
+
+    /// The camera that takes the snapshots (and sets `N` and `gsd`).
+    #[must_use]
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The snapshot altitudes, ascending.
+    #[must_use]
+    pub fn altitudes_m(&self) -> &[f64] {
+        &self.altitudes_m
+    }
+
+    /// The snapshot altitude used for a request at `z_m`: the nearest one
+    /// (the lower on a tie; the end ones outside the range).
+    #[must_use]
+    pub fn snapshot_altitude(&self, z_m: f64) -> f64 {
+        let mut best = self.altitudes_m[0];
+        for &z in &self.altitudes_m[1..] {
+            if (z - z_m).abs() < (best - z_m).abs() {
+                best = z;
+            }
+        }
+        best
+    }
+
+    /// The snapshot pose and size for a request (a margin of at least one
+    /// pixel on each side beyond what the bilinear samples reach).
+    fn snapshot(&self, pose: Pose) -> (Pose, u32, f64) {
+        let z_s = self.snapshot_altitude(pose.z_m);
+        let ratio = pose.z_m / z_s;
+        let n = f64::from(self.camera.size());
+        let reach = ((n - 1.0) / 2.0 * (ratio - 1.0)).max(0.0).ceil();
+        // `reach` is tiny in practice; saturate rather than overflow on absurd
+        // ratios (the footprint check then fails cleanly).
+        let size = (n + 2.0 * (reach + 1.0)).min(f64::from(u32::MAX / 2)) as u32;
+        (Pose { z_m: z_s, ..pose }, size, ratio)
+    }
+
+    /// Whether [`ReferenceRig::render`] at `pose` stays on `map`.
+    #[must_use]
+    pub fn contains(&self, map: &Map, pose: Pose) -> bool {
+        if !(pose.z_m.is_finite() && pose.z_m > 0.0) {
+            return false;
+        }
+        let (snapshot_pose, size, _) = self.snapshot(pose);
+        self.camera.with_size(size).contains(map, snapshot_pose)
+    }
+
+    /// The reference image at `pose`, as the rig makes it (see the type's
+    /// docs).
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidPose`] and [`SceneError::OutOfMap`] as
+    /// [`Camera::render`], for the snapshot.
+    pub fn render(&self, map: &Map, pose: Pose) -> Result<Plane, SceneError> {
+        if !(pose.z_m.is_finite() && pose.z_m > 0.0) {
+            return Err(SceneError::InvalidPose {
+                x_m: pose.x_m,
+                y_m: pose.y_m,
+                z_m: pose.z_m,
+                yaw_rad: pose.yaw_rad,
+            });
+        }
+        let (snapshot_pose, size, ratio) = self.snapshot(pose);
+        let snapshot = self.camera.with_size(size).render(map, snapshot_pose)?;
+        let n = self.camera.size() as usize;
+        let c = (n as f64 - 1.0) / 2.0;
+        let centre_s = (f64::from(size) - 1.0) / 2.0;
+        let sw = size as usize;
+        let src = snapshot.as_raw();
+        // Sample positions per axis (the same along rows and columns).
+        let taps: Vec<(usize, f32)> = (0..n)
+            .map(|k| {
+                let p = centre_s + (k as f64 - c) * ratio;
+                let i = (p.floor().max(0.0) as usize).min(sw - 2);
+                (i, (p - i as f64) as f32)
+            })
+            .collect();
+        let mut out = vec![0.0_f32; n * n];
+        for (out_row, &(iy, fy)) in out.chunks_exact_mut(n).zip(&taps) {
+            let top = &src[iy * sw..(iy + 1) * sw];
+            let bottom = &src[(iy + 1) * sw..(iy + 2) * sw];
+            for (pixel, &(ix, fx)) in out_row.iter_mut().zip(&taps) {
+                let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
+                let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
+                *pixel = upper + fy * (lower - upper);
+            }
+        }
+        let side = n as u32;
+        Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
+            width: side,
+            height: side,
+            expected: side,
+        })
+    }
+}
+
+/// How an image is made: the direct camera at the requested altitude, or the
+/// paper's rig. A simulator holds one for its reference images.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Imager {
+    /// [`Camera::render`] at the requested pose.
+    Camera(Camera),
+    /// [`ReferenceRig::render`]: the nearest snapshot altitude, rescaled.
+    Rig(ReferenceRig),
+}
+
+impl Imager {
+    /// The image at `pose`.
+    ///
+    /// # Errors
+    /// As [`Camera::render`] / [`ReferenceRig::render`].
+    pub fn render(&self, map: &Map, pose: Pose) -> Result<Plane, SceneError> {
+        match self {
+            Imager::Camera(camera) => camera.render(map, pose),
+            Imager::Rig(rig) => rig.render(map, pose),
+        }
+    }
+
+    /// Whether [`Imager::render`] at `pose` stays on `map`.
+    #[must_use]
+    pub fn contains(&self, map: &Map, pose: Pose) -> bool {
+        match self {
+            Imager::Camera(camera) => camera.contains(map, pose),
+            Imager::Rig(rig) => rig.contains(map, pose),
+        }
+    }
+
+    /// The camera that sets the image size and ground sampling.
+    #[must_use]
+    pub fn camera(&self) -> &Camera {
+        match self {
+            Imager::Camera(camera) => camera,
+            Imager::Rig(rig) => rig.camera(),
+        }
+    }
+}
