@@ -1,12 +1,97 @@
-//! Global motion from flow: the six-parameter affine of the paper (eq. 8–10).
+//! Global motion from two images or from a flow field: the six-parameter
+//! affine of Huang, Liu & Liu (2015, eq. 8–10) with the automatic outlier
+//! threshold, a four-parameter similarity, a direct (flow-free) estimator, a
+//! re-transforming estimator, and the conversion to a pose offset.
+//!
+//! # The model (paper eq. 8)
+//!
+//! `u(x, y) = a1·x + a2·y + a3`, `v(x, y) = a4·x + a5·y + a6`: the flow from
+//! reference pixels to live pixels, with `x`, `y` in **source** pixels
+//! relative to the image centre `((w − 1)/2, (h − 1)/2)`, so a pure zoom has
+//! no translation part.
+//!
+//! # Fits of a flow field (eq. 9–10)
+//!
+//! [`AffineFit`]: with `X = [x y 1]` over the valid points, the u and v
+//! parameters solve the shared normal equations `XᵀX·α_u = Xᵀu`,
+//! `XᵀX·α_v = Xᵀv` (eq. 10) by a Cholesky factorisation in faer — never an
+//! explicit inverse; the covariance `σ²·(XᵀX)⁻¹` comes from solving
+//! `XᵀX·C = I`. Coordinates are divided by `max(w, h)/2` before the solve so
+//! the normal matrix is well conditioned; a condition number above
+//! `1e12` is [`MotionError::Singular`]. Outliers go by the automatic
+//! threshold `median + k·1.4826·MAD` of the residual norms, refit until the
+//! inlier set is stable ([`AffineFitConfig`]). [`SimilarityFit`] fits
+//! `x' = s·R(θ)·x + t` exactly (it is linear in `s·cos θ − 1`, `s·sin θ`, `t`).
+//!
+//! # Direct estimation
+//!
+//! [`DirectEstimator`] solves the six parameters straight from
+//! `Hx·u + Hy·v + Ht = 0` over all pixels of two planes, Gauss–Newton coarse
+//! to fine with bilinear warping of the live plane (Bergen et al. 1992), in
+//! centred source coordinates through each plane's `PixelMap`.
+//!
+//! # Aligners
+//!
+//! [`FlowFitAligner`] (transform, flow, fit), [`DirectAligner`] (transform,
+//! direct estimate) and [`RetransformAligner`] (warp the live raw image with
+//! the current estimate, re-transform it, estimate the residual, compose)
+//! implement [`Aligner`], which the navigation speaks.
+//!
+//! # Pose offset
+//!
+//! [`pose_offset`]: `s = 1 + (a1 + a5)/2` (the similarity part's scale when
+//! rotated), `z_live = z_ref / s`, `ΔXY = −gsd(z_live)·R(ψ)·(a3, a6)` with
+//! `gsd(z) = 2.8 m·z / 2000 m` by default ([`GroundSampling`]); frames in
+//! the [`pose_offset`] module docs.
+//!
+//! # Examples
+//!
+//! ```
+//! use entropy_image::{Identity, Par, plane_from_vec};
+//! use motion_model::{Aligner, DirectAligner, DirectEstimator, GroundSampling, pose_offset};
+//!
+//! // a smooth texture, and the same texture seen 1.5 px further right and 0.75 px down
+//! let texture = |x: f64, y: f64| {
+//!     0.5 + 0.2 * (0.31 * x + 0.17 * y).sin() + 0.15 * (0.23 * y - 0.41 * x + 1.0).sin()
+//!         + 0.1 * (0.53 * x + 0.37 * y + 2.0).sin()
+//! };
+//! let n = 96u32;
+//! let sample = |dx: f64, dy: f64| {
+//!     let data = (0..n * n)
+//!         .map(|k| texture(f64::from(k % n) - dx, f64::from(k / n) - dy) as f32)
+//!         .collect();
+//!     plane_from_vec(n, n, data)
+//! };
+//! let (reference, live) = (sample(0.0, 0.0)?, sample(1.5, 0.75)?);
+//! let aligner = DirectAligner { transform: Identity, estimator: DirectEstimator::default() };
+//! let estimate = aligner.align(&reference, &live, Par::Seq)?;
+//! let (tx, ty) = estimate.affine.translation();
+//! assert!((tx - 1.5).abs() < 0.01 && (ty - 0.75).abs() < 0.01);
+//! let offset = pose_offset(&estimate.affine, 2000.0, &GroundSampling::paper())?;
+//! assert!((offset.dx_m + 1.5 * 2.8).abs() < 0.05);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod affine;
+mod aligners;
+mod direct;
 mod error;
+mod fit;
+mod linalg;
+pub mod pose;
 
 pub use affine::Affine;
+pub use aligners::{
+    CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner, RetransformConfig,
+    valid_crop, warp_crop,
+};
+pub use direct::{DirectConfig, DirectEstimator};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
+pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
+pub use linalg::MAX_CONDITION;
+pub use pose::{GroundSampling, PoseOffset, affine_from_pose, pose_offset};
 
 /// Which motion model produced an estimate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,7 +114,9 @@ pub struct MotionEstimate {
     pub n_points: usize,
     /// Points kept after outlier rejection.
     pub n_inliers: usize,
-    /// RMS residual over the inliers, source pixels.
+    /// RMS residual over the inliers, source pixels. For the direct
+    /// estimator: the RMS intensity residual divided by the RMS gradient
+    /// magnitude (the displacement it is worth along the gradient).
     pub rms: f64,
     /// The model fitted.
     pub model: ModelKind,

@@ -1,0 +1,698 @@
+//! The direct estimator: the six affine parameters solved straight from the
+//! brightness (entropy) constancy constraint `Hx·u + Hy·v + Ht = 0` over all
+//! pixels, coarse to fine with warping (Gauss–Newton), after Bergen, Anandan,
+//! Hanna & Hingorani (1992), in the inverse-compositional form of Baker &
+//! Matthews (2004).
+//!
+//! With `R` the reference plane and `L` the live plane, the estimate `A`
+//! minimises `Σ_c [L(A(c)) − R(c)]²` over the reference pixels `c` (centred
+//! **source** coordinates). Each Gauss–Newton step linearises about the
+//! reference: `e(c) = L(A(c)) − R(c)`, `J(c) = ∇R(c)·∂(flow)/∂a =
+//! [Rx·x, Rx·y, Rx, Ry·x, Ry·y, Ry]`, `Δa = (ΣJᵀJ)⁻¹ ΣJᵀe` — the flow
+//! constraint with `Ht = e` summed over the image (paper eq. 4 with the
+//! affine flow of eq. 8 substituted) — and the update composes inversely,
+//! `A ← A ∘ (Δa)⁻¹`, so `ΣJᵀJ` depends on the reference only.
+
+use entropy_image::{Mapped, Par, PixelMap};
+use rayon::prelude::*;
+
+use crate::fit::mad_threshold;
+use crate::linalg::SpdFactor;
+use crate::{Affine, ModelKind, MotionError, MotionEstimate};
+
+/// Settings of [`DirectEstimator`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectConfig {
+    /// Pyramid levels at most (1 = full resolution only). Each level halves
+    /// the plane by 2×2 averaging; a displacement of `d` source pixels is
+    /// `d / 2^(levels−1)` at the coarsest level, where Gauss–Newton needs it
+    /// to be about a pixel or two.
+    pub levels: usize,
+    /// A level is built only while its smaller side stays at least this.
+    pub min_level_size: u32,
+    /// Gauss–Newton iterations per level at most.
+    pub max_iterations: usize,
+    /// Stop a level when the update moves no corner of the image by more
+    /// than this, in source pixels times the level's step.
+    pub tolerance_px: f64,
+    /// Smallest mean squared gradient `|∇R|²` (per source pixel²) over the
+    /// used pixels of the finest level; below it the planes are textureless.
+    pub min_gradient_energy: f64,
+    /// Optional trimming at the finest level: after convergence, pixels with
+    /// `|e| > median + k·1.4826·MAD` are dropped and the level re-run,
+    /// `robust_rounds` times. `None` is plain least squares.
+    pub robust_k: Option<f64>,
+    /// Trimming rounds when `robust_k` is set.
+    pub robust_rounds: usize,
+}
+
+impl DirectConfig {
+    /// Defaults: 5 levels (down to 16² from 256², so ±20 px is ±1.25 px at
+    /// the top), levels no smaller than 12 px, 30 iterations per level,
+    /// tolerance 0.001 px, minimum gradient energy 1e-10, no trimming.
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            levels: 5,
+            min_level_size: 12,
+            max_iterations: 30,
+            tolerance_px: 1e-3,
+            min_gradient_energy: 1e-10,
+            robust_k: None,
+            robust_rounds: 2,
+        }
+    }
+
+    fn validate(&self) -> Result<(), MotionError> {
+        if self.levels == 0 {
+            return Err(MotionError::InvalidParameter {
+                name: "levels",
+                value: 0.0,
+                why: "need at least one level",
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(MotionError::InvalidParameter {
+                name: "max_iterations",
+                value: 0.0,
+                why: "need at least one iteration",
+            });
+        }
+        if !(self.tolerance_px.is_finite() && self.tolerance_px >= 0.0) {
+            return Err(MotionError::InvalidParameter {
+                name: "tolerance_px",
+                value: self.tolerance_px,
+                why: "must be finite and non-negative",
+            });
+        }
+        if let Some(k) = self.robust_k
+            && !(k.is_finite() && k > 0.0)
+        {
+            return Err(MotionError::InvalidParameter {
+                name: "robust_k",
+                value: k,
+                why: "must be finite and positive",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for DirectConfig {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
+/// Estimates the affine between two planes directly (no flow field). See the
+/// module docs for the formulation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DirectEstimator {
+    /// Settings.
+    pub config: DirectConfig,
+}
+
+/// A pyramid level: samples and where they sit in the source image.
+struct Level {
+    width: usize,
+    height: usize,
+    data: Vec<f32>,
+    map: PixelMap,
+}
+
+impl Level {
+    fn from_mapped(m: &Mapped) -> Self {
+        Self {
+            width: m.plane.width() as usize,
+            height: m.plane.height() as usize,
+            data: m.plane.as_raw().clone(),
+            map: m.map,
+        }
+    }
+
+    /// 2×2 average: pixel (j, i) of the result covers (2j..2j+1, 2i..2i+1),
+    /// so its centre is at `(2j + 0.5, 2i + 0.5)` of this level.
+    fn down(&self) -> Self {
+        let (w, h) = (self.width / 2, self.height / 2);
+        let mut data = Vec::with_capacity(w * h);
+        for i in 0..h {
+            let r0 = &self.data[2 * i * self.width..];
+            let r1 = &self.data[(2 * i + 1) * self.width..];
+            for j in 0..w {
+                data.push(0.25 * (r0[2 * j] + r0[2 * j + 1] + r1[2 * j] + r1[2 * j + 1]));
+            }
+        }
+        let half = PixelMap {
+            origin: [0.5, 0.5],
+            step: [2.0, 2.0],
+            source_size: self.map.source_size,
+        };
+        Self {
+            width: w,
+            height: h,
+            data,
+            map: self.map.then(&half),
+        }
+    }
+}
+
+/// Bilinear sample at plane coordinates `(x, y)` known to be inside
+/// `[0, w−1] × [0, h−1]`.
+#[inline]
+fn bilinear(data: &[f32], width: usize, height: usize, x: f64, y: f64) -> f32 {
+    let x0 = (x.floor() as usize).min(width.saturating_sub(2));
+    let y0 = (y.floor() as usize).min(height.saturating_sub(2));
+    let fx = (x - x0 as f64) as f32;
+    let fy = (y - y0 as f64) as f32;
+    let i = y0 * width + x0;
+    let top = data[i] + fx * (data[i + 1] - data[i]);
+    let bottom = data[i + width] + fx * (data[i + width + 1] - data[i + width]);
+    top + fy * (bottom - top)
+}
+
+/// The reference side of one level, fixed while the estimate moves.
+struct RefLevel<'a> {
+    level: &'a Level,
+    /// Gradient per **source** pixel (central differences / step); zero on
+    /// the border rows and columns, which are never used.
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    /// Centred source coordinate of each column and row.
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    /// Source centre.
+    centre: (f64, f64),
+    /// Pyramid level (0 = finest).
+    index: usize,
+}
+
+impl<'a> RefLevel<'a> {
+    fn new(level: &'a Level, centre: (f64, f64), index: usize) -> Self {
+        let (w, h) = (level.width, level.height);
+        let mut gx = vec![0.0; w * h];
+        let mut gy = vec![0.0; w * h];
+        let sx = (0.5 / level.map.step[0]) as f32;
+        let sy = (0.5 / level.map.step[1]) as f32;
+        let d = &level.data;
+        for i in 1..h.saturating_sub(1) {
+            for j in 1..w.saturating_sub(1) {
+                let k = i * w + j;
+                gx[k] = sx * (d[k + 1] - d[k - 1]);
+                gy[k] = sy * (d[k + w] - d[k - w]);
+            }
+        }
+        let cx = (0..w)
+            .map(|j| level.map.to_source(j as f64, 0.0).0 - centre.0)
+            .collect();
+        let cy = (0..h)
+            .map(|i| level.map.to_source(0.0, i as f64).1 - centre.1)
+            .collect();
+        Self {
+            level,
+            gx,
+            gy,
+            cx,
+            cy,
+            centre,
+            index,
+        }
+    }
+}
+
+/// Per-row sums of one Gauss–Newton pass.
+#[derive(Clone, Copy, Default)]
+struct RowSums {
+    b: [f64; 6],
+    sse: f64,
+    count: usize,
+}
+
+/// The interval of columns `[j0, j1)` of reference row `i` whose warp lands
+/// inside the live plane (and which are not on the border).
+fn row_interval(rl: &RefLevel<'_>, live: &Level, warp: &PlaneWarp, i: usize) -> (usize, usize) {
+    let w = rl.level.width;
+    let mut lo = 1.0_f64;
+    let mut hi = w as f64 - 2.0;
+    // live plane x = ax + bx·j, y = ay + by·j
+    let (ax, bx) = (warp.x0 + warp.xy * i as f64, warp.xx);
+    let (ay, by) = (warp.y0 + warp.yy * i as f64, warp.yx);
+    for (a, b, max) in [
+        (ax, bx, live.width as f64 - 1.0),
+        (ay, by, live.height as f64 - 1.0),
+    ] {
+        // 0 ≤ a + b·j ≤ max
+        if b.abs() < 1e-15 {
+            if a < 0.0 || a > max {
+                return (0, 0);
+            }
+        } else {
+            let (t0, t1) = ((0.0 - a) / b, (max - a) / b);
+            let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+            lo = lo.max(t0);
+            hi = hi.min(t1);
+        }
+    }
+    // shrink by a hair so round-off never steps outside
+    let j0 = (lo + 1e-9).ceil().max(1.0);
+    let j1 = (hi - 1e-9).floor();
+    if !(j0.is_finite() && j1.is_finite()) || j1 < j0 {
+        return (0, 0);
+    }
+    (j0 as usize, j1 as usize + 1)
+}
+
+/// The current estimate as an affine from reference plane pixels `(j, i)` to
+/// live plane pixels: `x = x0 + xx·j + xy·i`, `y = y0 + yx·j + yy·i`.
+struct PlaneWarp {
+    x0: f64,
+    xx: f64,
+    xy: f64,
+    y0: f64,
+    yx: f64,
+    yy: f64,
+}
+
+impl PlaneWarp {
+    fn new(affine: &Affine, reference: &PixelMap, live: &PixelMap, centre: (f64, f64)) -> Self {
+        let (m, t) = affine.matrix();
+        // source-centred c = o + k·p − centre; c' = M c + t; p' = (c' + centre − o')/k'
+        let (ox, oy) = (reference.origin[0] - centre.0, reference.origin[1] - centre.1);
+        let (kx, ky) = (reference.step[0], reference.step[1]);
+        let (lx, ly) = (live.step[0], live.step[1]);
+        let (lox, loy) = (live.origin[0] - centre.0, live.origin[1] - centre.1);
+        Self {
+            x0: (m[0][0] * ox + m[0][1] * oy + t[0] - lox) / lx,
+            xx: m[0][0] * kx / lx,
+            xy: m[0][1] * ky / lx,
+            y0: (m[1][0] * ox + m[1][1] * oy + t[1] - loy) / ly,
+            yx: m[1][0] * kx / ly,
+            yy: m[1][1] * ky / ly,
+        }
+    }
+}
+
+/// Accumulate `ΣJᵀJ` over the given row intervals (and mask).
+fn hessian(rl: &RefLevel<'_>, intervals: &[(usize, usize)], mask: Option<&[bool]>) -> [f64; 36] {
+    let w = rl.level.width;
+    // blocks G_ab[φi φj], φ = (x, y, 1), for ab ∈ {xx, xy, yy}
+    let mut g = [[0.0_f64; 9]; 3];
+    for (i, &(j0, j1)) in intervals.iter().enumerate() {
+        if j1 <= j0 {
+            continue;
+        }
+        // per-row moments Σ g_ab · x^p, p = 0..2
+        let mut s = [[0.0_f64; 3]; 3];
+        for j in j0..j1 {
+            let k = i * w + j;
+            if let Some(m) = mask
+                && !m[k]
+            {
+                continue;
+            }
+            let (gx, gy) = (f64::from(rl.gx[k]), f64::from(rl.gy[k]));
+            let x = rl.cx[j];
+            let prods = [gx * gx, gx * gy, gy * gy];
+            for (sp, p) in s.iter_mut().zip(prods) {
+                sp[0] += p;
+                sp[1] += p * x;
+                sp[2] += p * x * x;
+            }
+        }
+        let y = rl.cy[i];
+        for (gb, sp) in g.iter_mut().zip(&s) {
+            // φφᵀ = [[x², xy, x], [xy, y², y], [x, y, 1]]
+            let m = [
+                sp[2],
+                y * sp[1],
+                sp[1],
+                y * sp[1],
+                y * y * sp[0],
+                y * sp[0],
+                sp[1],
+                y * sp[0],
+                sp[0],
+            ];
+            for (acc, v) in gb.iter_mut().zip(m) {
+                *acc += v;
+            }
+        }
+    }
+    let mut h = [0.0_f64; 36];
+    for r in 0..3 {
+        for c in 0..3 {
+            h[r * 6 + c] = g[0][r * 3 + c];
+            h[r * 6 + c + 3] = g[1][r * 3 + c];
+            h[(r + 3) * 6 + c] = g[1][r * 3 + c];
+            h[(r + 3) * 6 + c + 3] = g[2][r * 3 + c];
+        }
+    }
+    h
+}
+
+/// One pass: residuals at the current warp, `ΣJᵀe`, `Σe²`, and optionally
+/// the residuals themselves.
+fn gradient_pass(
+    rl: &RefLevel<'_>,
+    live: &Level,
+    warp: &PlaneWarp,
+    intervals: &[(usize, usize)],
+    mask: Option<&[bool]>,
+    par: Par,
+) -> Vec<RowSums> {
+    let w = rl.level.width;
+    let row = |i: usize| -> RowSums {
+        let (j0, j1) = intervals[i];
+        let mut out = RowSums::default();
+        if j1 <= j0 {
+            return out;
+        }
+        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+        let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+        let mut sse = 0.0_f64;
+        let mut count = 0usize;
+        for j in j0..j1 {
+            let k = i * w + j;
+            if let Some(m) = mask
+                && !m[k]
+            {
+                continue;
+            }
+            let x = ax + warp.xx * j as f64;
+            let y = ay + warp.yx * j as f64;
+            let e = f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
+            let (gx, gy) = (f64::from(rl.gx[k]) * e, f64::from(rl.gy[k]) * e);
+            let cx = rl.cx[j];
+            s_gx += gx;
+            s_gxx += gx * cx;
+            s_gy += gy;
+            s_gyx += gy * cx;
+            sse += e * e;
+            count += 1;
+        }
+        let cy = rl.cy[i];
+        out.b = [s_gxx, cy * s_gx, s_gx, s_gyx, cy * s_gy, s_gy];
+        out.sse = sse;
+        out.count = count;
+        out
+    };
+    let h = rl.level.height;
+    match par {
+        Par::Seq => (0..h).map(row).collect(),
+        Par::Rayon(_) => (0..h).into_par_iter().map(row).collect(),
+    }
+}
+
+/// Absolute residuals `|e|` of every pixel (0 where unused) and a mask of the
+/// pixels kept by the MAD threshold.
+fn trim_mask(
+    rl: &RefLevel<'_>,
+    live: &Level,
+    warp: &PlaneWarp,
+    intervals: &[(usize, usize)],
+    k: f64,
+) -> Vec<bool> {
+    let w = rl.level.width;
+    let mut residuals = Vec::new();
+    let mut all = vec![f64::INFINITY; w * rl.level.height];
+    for (i, &(j0, j1)) in intervals.iter().enumerate() {
+        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+        for j in j0..j1 {
+            let x = ax + warp.xx * j as f64;
+            let y = ay + warp.yx * j as f64;
+            let k = i * w + j;
+            let e = f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
+            all[k] = e.abs();
+            residuals.push(e.abs());
+        }
+    }
+    let threshold = mad_threshold(&residuals, k);
+    all.iter().map(|r| *r <= threshold).collect()
+}
+
+/// What one level returns.
+struct LevelResult {
+    affine: Affine,
+    factor: SpdFactor,
+    sse: f64,
+    count: usize,
+    gradient_energy: f64,
+}
+
+impl DirectEstimator {
+    /// With [`DirectConfig::defaults`].
+    #[must_use]
+    pub fn new(config: DirectConfig) -> Self {
+        Self { config }
+    }
+
+    /// Estimate the affine from `reference` to `live` (planes of the same
+    /// transform, same size and pixel map), starting from the identity.
+    ///
+    /// # Errors
+    /// Planes of different sizes or maps, non-finite samples, a plane too
+    /// small, textureless planes, a singular system at the finest level.
+    pub fn estimate(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<MotionEstimate, MotionError> {
+        self.estimate_from(reference, live, &Affine::identity(), par)
+    }
+
+    /// As [`DirectEstimator::estimate`], starting from `initial`.
+    ///
+    /// # Errors
+    /// As [`DirectEstimator::estimate`]; also a non-finite `initial`.
+    pub fn estimate_from(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.config.validate()?;
+        check_pair(reference, live)?;
+        if !initial.is_finite() {
+            return Err(MotionError::BadAffine {
+                a: initial.a,
+                why: "initial estimate is not finite",
+            });
+        }
+        let min = self.config.min_level_size.max(4);
+        if reference.plane.width() < 4 || reference.plane.height() < 4 {
+            return Err(MotionError::PlaneTooSmall {
+                width: reference.plane.width(),
+                height: reference.plane.height(),
+                min: 4,
+                what: "direct estimator",
+            });
+        }
+        let mut ref_levels = vec![Level::from_mapped(reference)];
+        let mut live_levels = vec![Level::from_mapped(live)];
+        while ref_levels.len() < self.config.levels {
+            let last = &ref_levels[ref_levels.len() - 1];
+            if (last.width / 2).min(last.height / 2) < min as usize {
+                break;
+            }
+            let next_ref = last.down();
+            let next_live = live_levels[live_levels.len() - 1].down();
+            ref_levels.push(next_ref);
+            live_levels.push(next_live);
+        }
+        let centre = reference.map.source_centre();
+        let mut affine = *initial;
+        let n_levels = ref_levels.len();
+        let mut finest = None;
+        for level in (0..n_levels).rev() {
+            let rl = RefLevel::new(&ref_levels[level], centre, level);
+            let result = self.run_level(&rl, &live_levels[level], affine, None, par);
+            match result {
+                Ok(r) => {
+                    if level == 0 {
+                        finest = Some((r, rl));
+                    } else {
+                        affine = r.affine;
+                    }
+                }
+                // a coarse level without enough structure is skipped
+                Err(e) if level > 0 => {
+                    let _ = e;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let Some((mut result, rl)) = finest else {
+            return Err(MotionError::BadAffine {
+                a: affine.a,
+                why: "finest level produced no estimate",
+            });
+        };
+        let n_points = result.count;
+        if let Some(k) = self.config.robust_k {
+            for _ in 0..self.config.robust_rounds {
+                let warp = PlaneWarp::new(&result.affine, &rl.level.map, &live_levels[0].map, centre);
+                let intervals: Vec<_> = (0..rl.level.height)
+                    .map(|i| row_interval(&rl, &live_levels[0], &warp, i))
+                    .collect();
+                let mask = trim_mask(&rl, &live_levels[0], &warp, &intervals, k);
+                result = self.run_level(&rl, &live_levels[0], result.affine, Some(&mask), par)?;
+            }
+        }
+        let dof = (result.count as f64 - 6.0).max(1.0);
+        let variance = result.sse / dof;
+        let inverse = result.factor.inverse();
+        let mut covariance = [[0.0; 6]; 6];
+        for (i, row) in covariance.iter_mut().enumerate() {
+            for (j, value) in row.iter_mut().enumerate() {
+                *value = variance * inverse[i * 6 + j];
+            }
+        }
+        let rms_intensity = (result.sse / result.count.max(1) as f64).sqrt();
+        Ok(MotionEstimate {
+            affine: result.affine,
+            covariance,
+            n_points,
+            n_inliers: result.count,
+            rms: rms_intensity / result.gradient_energy.sqrt(),
+            model: ModelKind::Affine,
+        })
+    }
+
+    fn run_level(
+        &self,
+        rl: &RefLevel<'_>,
+        live: &Level,
+        start: Affine,
+        mask: Option<&[bool]>,
+        par: Par,
+    ) -> Result<LevelResult, MotionError> {
+        let centre = rl.centre;
+        let level_index_energy_floor = self.config.min_gradient_energy;
+        let mut affine = start;
+        let mut cached: Option<(Vec<(usize, usize)>, SpdFactor, f64, usize)> = None;
+        let mut last_sse = 0.0;
+        let mut last_count = 0;
+        let tol = self.config.tolerance_px * rl.level.map.step[0].max(rl.level.map.step[1]);
+        let (half_w, half_h) = (
+            f64::from(rl.level.map.source_size[0]) / 2.0,
+            f64::from(rl.level.map.source_size[1]) / 2.0,
+        );
+        for _ in 0..self.config.max_iterations {
+            let warp = PlaneWarp::new(&affine, &rl.level.map, &live.map, centre);
+            let intervals: Vec<_> = (0..rl.level.height)
+                .map(|i| row_interval(rl, live, &warp, i))
+                .collect();
+            let reuse = matches!(&cached, Some((iv, ..)) if *iv == intervals);
+            if !reuse {
+                let h = hessian(rl, &intervals, mask);
+                let count: usize = intervals
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &(j0, j1))| match mask {
+                        None => j1.saturating_sub(j0),
+                        Some(m) => (j0..j1).filter(|&j| m[i * rl.level.width + j]).count(),
+                    })
+                    .sum();
+                if count < 6 {
+                    return Err(MotionError::TooFewPoints {
+                        found: count,
+                        needed: 6,
+                        model: "direct",
+                    });
+                }
+                let energy = (h[2 * 6 + 2] + h[5 * 6 + 5]) / count as f64;
+                if !(energy >= level_index_energy_floor) || energy == 0.0 {
+                    return Err(MotionError::Textureless {
+                        level: rl.index,
+                        gradient_energy: energy,
+                        n_pixels: count,
+                        min_energy: level_index_energy_floor,
+                    });
+                }
+                let factor = SpdFactor::new(6, &h, "direct")?;
+                cached = Some((intervals.clone(), factor, energy, count));
+            }
+            let Some((_, factor, _, _)) = &cached else {
+                break;
+            };
+            let rows = gradient_pass(rl, live, &warp, &intervals, mask, par);
+            let mut b = [0.0_f64; 6];
+            let mut sse = 0.0;
+            let mut count = 0;
+            for r in &rows {
+                for (acc, v) in b.iter_mut().zip(r.b) {
+                    *acc += v;
+                }
+                sse += r.sse;
+                count += r.count;
+            }
+            last_sse = sse;
+            last_count = count;
+            let delta = factor.solve(&b);
+            let step = Affine {
+                a: [delta[0], delta[1], delta[2], delta[3], delta[4], delta[5]],
+            };
+            let Some(step_inverse) = step.inverse() else {
+                return Err(MotionError::BadAffine {
+                    a: step.a,
+                    why: "Gauss–Newton update is not invertible",
+                });
+            };
+            let next = affine.compose(&step_inverse);
+            if !next.is_finite() {
+                return Err(MotionError::BadAffine {
+                    a: next.a,
+                    why: "Gauss–Newton diverged",
+                });
+            }
+            affine = next;
+            if step.max_corner_flow(half_w, half_h) < tol {
+                break;
+            }
+        }
+        let Some((_, factor, energy, _)) = cached else {
+            return Err(MotionError::TooFewPoints {
+                found: 0,
+                needed: 6,
+                model: "direct",
+            });
+        };
+        Ok(LevelResult {
+            affine,
+            factor,
+            sse: last_sse,
+            count: last_count,
+            gradient_energy: energy,
+        })
+    }
+}
+
+/// Same size, same map, finite samples.
+pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), MotionError> {
+    let (rw, rh) = reference.plane.dimensions();
+    let (lw, lh) = live.plane.dimensions();
+    if (rw, rh) != (lw, lh) {
+        return Err(MotionError::SizeMismatch {
+            reference_w: rw,
+            reference_h: rh,
+            live_w: lw,
+            live_h: lh,
+            what: "planes",
+        });
+    }
+    if reference.map != live.map {
+        return Err(MotionError::SizeMismatch {
+            reference_w: reference.map.source_size[0],
+            reference_h: reference.map.source_size[1],
+            live_w: live.map.source_size[0],
+            live_h: live.map.source_size[1],
+            what: "pixel maps",
+        });
+    }
+    for (which, m) in [("reference", reference), ("live", live)] {
+        if let Some(index) = m.plane.as_raw().iter().position(|v| !v.is_finite()) {
+            return Err(MotionError::NonFinitePlane {
+                which,
+                x: (index % rw as usize) as u32,
+                y: (index / rw as usize) as u32,
+            });
+        }
+    }
+    Ok(())
+}
