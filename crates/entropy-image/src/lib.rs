@@ -1,10 +1,109 @@
 //! Entropy images: the intensity entropy image (IEI) and the contrast entropy
-//! image (CEI) of Huang, Liu & Liu (2015), by summed-area block entropy.
+//! image (CEI) of Huang, Liu & Liu (2015), by streaming box sums.
+//!
+//! # Formulas
+//!
+//! **Block entropy**, proportional model (equations 1–2). For a non-negative
+//! plane `f` and a block `B` of `n` pixels,
+//!
+//! ```text
+//! S = Σ_B f,   p = f / S,   H = −(1/ln n)·Σ_B p ln p = (ln S − (Σ_B f ln f)/S) / ln n
+//! ```
+//!
+//! so `H ∈ [0, 1]` (0 ln 0 = 0); a block with `S ≤ 1e-12·n·max(1, max f)` is
+//! empty and has `H = 0` ([`EMPTY_BLOCK_REL`]). Both sums are box sums.
+//!
+//! **Histogram model**: `p` = the frequencies of the block's values quantised
+//! into `bins` equal bins over the whole plane's `[min, max]`
+//! (`bin = min(⌊(v − min)/(max − min)·bins⌋, bins − 1)`, a constant plane is
+//! one bin), `H = −Σ p ln p / ln min(n, bins)`.
+//!
+//! **Contrast image** (equation 3): per block, the population standard
+//! deviation `σ = sqrt(max(0, mean(I²) − mean(I)²))`, by box sums of
+//! `I − c` and `(I − c)²` with `c` the plane's mid-range (which leaves σ
+//! unchanged and keeps the difference well conditioned). Variances below
+//! [`VARIANCE_FLOOR_REL`] of the squared half-range are rounding noise and
+//! count as 0.
+//!
+//! **IEI** = block entropy of the intensity; **CEI** = block entropy of the
+//! contrast image; both min–max normalised to [0, 1] (a constant result
+//! becomes all zeros) and then values below the threshold set to 0
+//! ([`normalize_threshold`]). [`Identity`] is the plane itself, the baseline.
+//!
+//! # Geometry
+//!
+//! A [`Block`] of `w × h` at stride `(sx, sy)` is placed "valid": the output
+//! of a `W × H` plane is `⌊(W − w)/sx⌋ + 1` by `⌊(H − h)/sy⌋ + 1`, and output
+//! pixel `(j, i)` maps back to source pixel `((w−1)/2 + sx·j, (h−1)/2 + sy·i)`
+//! ([`PixelMap::block`]); the CEI's map is the contrast map followed by the
+//! entropy map ([`PixelMap::then`]).
+//!
+//! # Speed and determinism
+//!
+//! Box sums are running sums in `f64`: column sums over a sliding window of
+//! rows (one add and one subtract per pixel) and horizontal sums as
+//! differences of a row prefix, so the cost per pixel does not depend on the
+//! block size and memory is `O(block rows × width)` per task; the
+//! proportional CEI streams contrast rows straight into the entropy stage.
+//! The logarithm is a branch-free, vectorisable one (absolute error below
+//! `2e-11`). Work is cut into strips of output rows fixed by the image and the
+//! block, so [`Par::Seq`] and [`Par::Rayon`] give bit-identical results.
+//!
+//! # Examples
+//!
+//! ```
+//! use entropy_image::{CeiConfig, IeiConfig, Par, PlaneTransform, plane_from_vec};
+//!
+//! // A 64 × 48 test image: a smooth ramp with a textured square.
+//! let (w, h) = (64u32, 48u32);
+//! let data = (0..w * h)
+//!     .map(|i| {
+//!         let (x, y) = (i % w, i / w);
+//!         let texture = if (20..40).contains(&x) && (10..30).contains(&y) {
+//!             0.3 * (((x * 7 + y * 13) % 5) as f32 / 4.0)
+//!         } else {
+//!             0.0
+//!         };
+//!         0.2 + 0.004 * x as f32 + texture
+//!     })
+//!     .collect();
+//! let image = plane_from_vec(w, h, data)?;
+//!
+//! let cei = CeiConfig::paper().apply(&image, Par::Seq)?;
+//! // 5 × 5 contrast then 9 × 9 entropy, both "valid": 64 − 4 − 8 = 52.
+//! assert_eq!(cei.plane.dimensions(), (52, 36));
+//! // Output pixel (0, 0) sits at source pixel (2 + 4, 2 + 4).
+//! assert_eq!(cei.map.to_source(0.0, 0.0), (6.0, 6.0));
+//! assert!(cei.plane.as_raw().iter().all(|v| (0.0..=1.0).contains(v)));
+//!
+//! let iei = IeiConfig::paper().apply(&image, Par::Rayon(0))?;
+//! assert_eq!(iei.plane.dimensions(), (56, 40));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
+mod block;
+mod contrast;
+mod entropy;
 mod error;
+mod fastmath;
+mod images;
 mod plane;
+mod scan;
+mod sliding;
 mod transform;
 
+pub use block::Block;
+pub use contrast::{VARIANCE_FLOOR_REL, contrast_image, contrast_plane};
+pub use entropy::{
+    EMPTY_BLOCK_REL, EntropyModel, MAX_BINS, MIN_BINS, block_entropy, block_entropy_plane,
+};
 pub use error::EntropyError;
+pub use images::{
+    CONSTANT_RANGE, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD,
+    IeiConfig, normalize_threshold,
+};
 pub use plane::{Mapped, Par, PixelMap, Plane, check_finite, plane_from_vec};
 pub use transform::{Identity, PlaneTransform};
+
+#[cfg(test)]
+mod tests;

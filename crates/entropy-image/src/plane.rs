@@ -79,10 +79,7 @@ impl PixelMap {
     #[must_use]
     pub fn block(width: u32, height: u32, block: [usize; 2], stride: [usize; 2]) -> Self {
         Self {
-            origin: [
-                (block[0] as f64 - 1.0) / 2.0,
-                (block[1] as f64 - 1.0) / 2.0,
-            ],
+            origin: [(block[0] as f64 - 1.0) / 2.0, (block[1] as f64 - 1.0) / 2.0],
             step: [stride[0] as f64, stride[1] as f64],
             source_size: [width, height],
         }

@@ -1,0 +1,132 @@
+//! The contrast image: per block, the population standard deviation
+//! (equation 3), by box sums.
+
+use crate::scan::{Range, scan};
+use crate::sliding::{SlidingBox, run_strips, strip_rows};
+use crate::{Block, EntropyError, Mapped, Par, Plane};
+
+/// A block variance below `VARIANCE_FLOOR_REL · ((max − min)/2)²` of the
+/// plane is taken as 0: it is below the rounding noise of the running sums
+/// (a relative `1e-13` or so), and without the floor a flat region would get
+/// a contrast of noise instead of 0. In standard deviations the floor is
+/// `1e-5` of the plane's half-range.
+pub const VARIANCE_FLOOR_REL: f64 = 1e-10;
+
+pub(crate) const WHAT: &str = "contrast block";
+
+/// Constants of the contrast stage for one source plane.
+///
+/// Samples are mapped to `x = (I − c)/r ∈ [−1, 1]` with `c` the mid-range and
+/// `r` the half-range before squaring: σ is unchanged up to the factor `r`
+/// (multiplied back at the end), `mean(x²) − mean(x)²` stays well
+/// conditioned, and no square can overflow.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ContrastStage {
+    pub(crate) block: Block,
+    /// Subtracted from every sample before squaring.
+    offset: f64,
+    /// `1/r` (0 for a constant plane).
+    inv_half: f64,
+    /// `r` as f32, the factor back to intensity units.
+    half: f32,
+    inv_n: f64,
+}
+
+impl ContrastStage {
+    pub(crate) fn new(block: Block, range: Range) -> Self {
+        let half = range.half_width();
+        Self {
+            block,
+            offset: range.midpoint(),
+            inv_half: if half > 0.0 { 1.0 / half } else { 0.0 },
+            half: half as f32,
+            inv_n: 1.0 / block.pixels() as f64,
+        }
+    }
+
+    /// Fill `x = (I − c)/r` and its square.
+    #[inline]
+    pub(crate) fn fill(&self, row: &[f32], sum: &mut [f64], sum_sq: &mut [f64]) {
+        let (offset, inv_half) = (self.offset, self.inv_half);
+        for ((&v, a), b) in row.iter().zip(sum.iter_mut()).zip(sum_sq.iter_mut()) {
+            let x = (f64::from(v) - offset) * inv_half;
+            *a = x;
+            *b = x * x;
+        }
+    }
+
+    /// `r·sqrt(max(0, mean(x²) − mean(x)²))`, with the variance floor.
+    #[inline]
+    pub(crate) fn finish(&self, sums: &[f64], sums_sq: &[f64], out: &mut [f32]) {
+        let (inv_n, half) = (self.inv_n, self.half);
+        for ((o, &s), &q) in out.iter_mut().zip(sums).zip(sums_sq) {
+            let mean = s * inv_n;
+            let var = q * inv_n - mean * mean;
+            let var = if var > VARIANCE_FLOOR_REL { var } else { 0.0 };
+            *o = (var as f32).sqrt() * half;
+        }
+    }
+}
+
+/// Contrast image of `src` into a buffer the caller owns: per block, the
+/// population standard deviation `sqrt(max(0, mean(I²) − mean(I)²))`
+/// (equation 3). Returns the output size `[columns, rows]`.
+///
+/// # Errors
+/// Invalid block, block larger than `src`, `out` of the wrong length,
+/// non-finite samples.
+pub fn contrast_image(
+    src: &Plane,
+    block: Block,
+    par: Par,
+    out: &mut [f32],
+) -> Result<[usize; 2], EntropyError> {
+    let size = block.output_size(WHAT, src.width() as usize, src.height() as usize)?;
+    crate::entropy::check_out_len(out, size)?;
+    let range = scan(src)?;
+    contrast_checked(src, ContrastStage::new(block, range), par, out);
+    Ok(size)
+}
+
+/// [`contrast_image`] into a new plane, with the map back to `src`.
+///
+/// # Errors
+/// Those of [`contrast_image`].
+pub fn contrast_plane(src: &Plane, block: Block, par: Par) -> Result<Mapped, EntropyError> {
+    let [w, h] = block.output_size(WHAT, src.width() as usize, src.height() as usize)?;
+    let mut out = vec![0.0; w * h];
+    contrast_image(src, block, par, &mut out)?;
+    Ok(Mapped {
+        plane: crate::plane_from_vec(w as u32, h as u32, out)?,
+        map: block.map(src.width(), src.height()),
+    })
+}
+
+/// The contrast stage over a checked plane.
+pub(crate) fn contrast_checked(src: &Plane, stage: ContrastStage, par: Par, out: &mut [f32]) {
+    let width = src.width() as usize;
+    let data = src.as_raw();
+    let block = stage.block;
+    let out_width = (width - block.size[0]) / block.stride[0] + 1;
+    run_strips(
+        out,
+        out_width,
+        strip_rows(block.size[1]),
+        par,
+        |first, rows| {
+            let mut sliding = SlidingBox::new(width, block);
+            let mut next_row = first * block.stride[1];
+            for out_row in rows.chunks_exact_mut(out_width) {
+                loop {
+                    let row = &data[next_row * width..(next_row + 1) * width];
+                    next_row += 1;
+                    if sliding.push(|a, b| stage.fill(row, a, b)) {
+                        break;
+                    }
+                }
+                sliding.box_sums();
+                stage.finish(&sliding.box_a, &sliding.box_b, out_row);
+            }
+        },
+    );
+}

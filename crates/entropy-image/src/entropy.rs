@@ -1,0 +1,284 @@
+//! Block entropy: the proportional model (equations 1–2) and the histogram
+//! model.
+
+use crate::fastmath::{ln_and_ratio, x_ln_x};
+use crate::scan::{Range, check_non_negative, scan};
+use crate::sliding::{SlidingBox, run_strips, strip_rows};
+use crate::{Block, EntropyError, Mapped, Par, Plane};
+
+/// Fewest histogram bins.
+pub const MIN_BINS: usize = 2;
+/// Most histogram bins (each task holds `width × bins` column counts).
+pub const MAX_BINS: usize = 1024;
+/// A block whose mass `S` is at most `EMPTY_BLOCK_REL · n · max(1, max f)`
+/// is empty and has entropy 0 (the design's `S ≤ 1e-12·n`, scaled by the
+/// plane's largest value when that exceeds 1 so the rule is gain-invariant).
+pub const EMPTY_BLOCK_REL: f64 = 1e-12;
+
+/// How a block's values become a probability distribution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum EntropyModel {
+    /// `p = f / Σ_B f` (equations 1–2): the values are masses; they must be
+    /// non-negative.
+    #[default]
+    Proportional,
+    /// `p` = frequencies of the block's values quantised into `bins` equal
+    /// bins over the whole plane's `[min, max]`; normalised by
+    /// `ln min(n, bins)`.
+    Histogram {
+        /// Number of bins, in `MIN_BINS..=MAX_BINS`.
+        bins: usize,
+    },
+}
+
+impl EntropyModel {
+    /// Check the model's parameters.
+    ///
+    /// # Errors
+    /// [`EntropyError::BinsOutOfRange`].
+    pub fn validate(&self) -> Result<(), EntropyError> {
+        match *self {
+            EntropyModel::Proportional => Ok(()),
+            EntropyModel::Histogram { bins } if (MIN_BINS..=MAX_BINS).contains(&bins) => Ok(()),
+            EntropyModel::Histogram { bins } => Err(EntropyError::BinsOutOfRange {
+                bins,
+                min: MIN_BINS,
+                max: MAX_BINS,
+            }),
+        }
+    }
+}
+
+/// Check an entropy block against a `width × height` plane: valid, fits, and
+/// holds at least two pixels. Returns the output size.
+pub(crate) fn entropy_output_size(
+    block: Block,
+    width: usize,
+    height: usize,
+) -> Result<[usize; 2], EntropyError> {
+    const WHAT: &str = "entropy block";
+    let size = block.output_size(WHAT, width, height)?;
+    if block.pixels() < 2 {
+        return Err(EntropyError::SinglePixelBlock {
+            what: WHAT,
+            block_w: block.size[0],
+            block_h: block.size[1],
+        });
+    }
+    Ok(size)
+}
+
+pub(crate) fn check_out_len(out: &[f32], size: [usize; 2]) -> Result<(), EntropyError> {
+    let expected = size[0] * size[1];
+    if out.len() == expected {
+        Ok(())
+    } else {
+        Err(EntropyError::SizeMismatch {
+            expected,
+            actual: out.len(),
+        })
+    }
+}
+
+/// Block entropy of `src` into a buffer the caller owns.
+///
+/// `H = −(1/ln n)·Σ_B p ln p ∈ [0, 1]` over each block `B` of `n` pixels
+/// placed "valid" at the block's stride; `out` holds the row-major result of
+/// the size [`Block::output_size`] gives, which is also returned
+/// (`[columns, rows]`). See the crate docs for both models.
+///
+/// # Errors
+/// Invalid block or model, a block larger than `src` or of one pixel, an
+/// `out` of the wrong length, non-finite samples, and (proportional model)
+/// negative samples.
+pub fn block_entropy(
+    src: &Plane,
+    block: Block,
+    model: EntropyModel,
+    par: Par,
+    out: &mut [f32],
+) -> Result<[usize; 2], EntropyError> {
+    model.validate()?;
+    let size = entropy_output_size(block, src.width() as usize, src.height() as usize)?;
+    check_out_len(out, size)?;
+    let range = scan(src)?;
+    match model {
+        EntropyModel::Proportional => {
+            check_non_negative(src, range)?;
+            proportional(src, block, range.max_abs(), par, out);
+        }
+        EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, out),
+    }
+    Ok(size)
+}
+
+/// [`block_entropy`] into a new plane, with the map back to `src`.
+///
+/// # Errors
+/// Those of [`block_entropy`].
+pub fn block_entropy_plane(
+    src: &Plane,
+    block: Block,
+    model: EntropyModel,
+    par: Par,
+) -> Result<Mapped, EntropyError> {
+    model.validate()?;
+    let [w, h] = entropy_output_size(block, src.width() as usize, src.height() as usize)?;
+    let mut out = vec![0.0; w * h];
+    block_entropy(src, block, model, par, &mut out)?;
+    Ok(Mapped {
+        plane: crate::plane_from_vec(w as u32, h as u32, out)?,
+        map: block.map(src.width(), src.height()),
+    })
+}
+
+/// Threshold on the block mass below which a block is empty.
+pub(crate) fn empty_threshold(block: Block, max_value: f64) -> f64 {
+    EMPTY_BLOCK_REL * block.pixels() as f64 * max_value.max(1.0)
+}
+
+/// Fill the two quantities of the proportional model, `f` and `f ln f`.
+#[inline]
+pub(crate) fn fill_proportional(row: &[f32], f: &mut [f64], f_ln_f: &mut [f64]) {
+    for ((&v, a), b) in row.iter().zip(f.iter_mut()).zip(f_ln_f.iter_mut()) {
+        let v = f64::from(v);
+        *a = v;
+        *b = x_ln_x(v);
+    }
+}
+
+/// `H = (ln S − T/S) / ln n` per block, 0 for an empty block, clamped to
+/// [0, 1].
+#[inline]
+pub(crate) fn finish_proportional(
+    sums: &[f64],
+    sums_f_ln_f: &[f64],
+    empty: f64,
+    inv_ln_n: f64,
+    out: &mut [f32],
+) {
+    for ((o, &s), &t) in out.iter_mut().zip(sums).zip(sums_f_ln_f) {
+        let occupied = s > empty;
+        let s = if occupied { s } else { 1.0 };
+        let (ln_s, ratio) = ln_and_ratio(s, t);
+        let h = ((ln_s - ratio) * inv_ln_n).clamp(0.0, 1.0);
+        *o = if occupied { h as f32 } else { 0.0 };
+    }
+}
+
+/// Proportional block entropy of a checked, non-negative plane.
+fn proportional(src: &Plane, block: Block, max_value: f64, par: Par, out: &mut [f32]) {
+    let width = src.width() as usize;
+    let data = src.as_raw();
+    let out_width = (width - block.size[0]) / block.stride[0] + 1;
+    let empty = empty_threshold(block, max_value);
+    let inv_ln_n = 1.0 / (block.pixels() as f64).ln();
+    run_strips(
+        out,
+        out_width,
+        strip_rows(block.size[1]),
+        par,
+        |first, rows| {
+            let mut sliding = SlidingBox::new(width, block);
+            let mut next_row = first * block.stride[1];
+            for out_row in rows.chunks_exact_mut(out_width) {
+                loop {
+                    let row = &data[next_row * width..(next_row + 1) * width];
+                    next_row += 1;
+                    if sliding.push(|f, t| fill_proportional(row, f, t)) {
+                        break;
+                    }
+                }
+                sliding.box_sums();
+                finish_proportional(&sliding.box_a, &sliding.box_b, empty, inv_ln_n, out_row);
+            }
+        },
+    );
+}
+
+/// Bin of `v`: `min(⌊(v − min)/(max − min)·bins⌋, bins − 1)`; one bin for a
+/// constant plane.
+#[inline]
+fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
+    // `as usize` saturates: negative rounding noise goes to bin 0.
+    (((f64::from(v) - min) * scale) as usize).min(last)
+}
+
+/// Histogram block entropy: exact integer counts per bin, so every strip
+/// decomposition gives the same result.
+fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out: &mut [f32]) {
+    let width = src.width() as usize;
+    let data = src.as_raw();
+    let [block_w, block_h] = block.size;
+    let [stride_x, stride_y] = block.stride;
+    let out_width = (width - block_w) / stride_x + 1;
+    let n = block.pixels();
+    let min = f64::from(range.min);
+    let span = f64::from(range.max) - min;
+    let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
+    let last = bins - 1;
+    // g[c] = c ln c.
+    let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
+    let ln_n = (n as f64).ln();
+    let inv_norm = 1.0 / (n.min(bins) as f64).ln();
+    run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
+        // Column histograms over the window rows, and the bins of those rows.
+        let mut column_hist = vec![0u32; width * bins];
+        let mut ring = vec![0usize; width * block_h];
+        let mut window = vec![0u32; bins];
+        let mut pushed = 0usize;
+        let mut next_row = first * stride_y;
+        for out_row in rows.chunks_exact_mut(out_width) {
+            loop {
+                let row = &data[next_row * width..(next_row + 1) * width];
+                next_row += 1;
+                let slot = pushed % block_h;
+                let ring_row = &mut ring[slot * width..(slot + 1) * width];
+                for (x, (&v, old)) in row.iter().zip(ring_row.iter_mut()).enumerate() {
+                    let hist = &mut column_hist[x * bins..(x + 1) * bins];
+                    if pushed >= block_h {
+                        hist[*old] -= 1;
+                    }
+                    let bin = bin_of(v, min, scale, last);
+                    hist[bin] += 1;
+                    *old = bin;
+                }
+                pushed += 1;
+                if pushed >= block_h && (pushed - block_h) % stride_y == 0 {
+                    break;
+                }
+            }
+            window.fill(0);
+            for x in 0..block_w {
+                add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
+            }
+            for (j, o) in out_row.iter_mut().enumerate() {
+                if j > 0 {
+                    let x0 = j * stride_x;
+                    for x in x0 - stride_x..x0 {
+                        sub_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
+                    }
+                    for x in x0 - stride_x + block_w..x0 + block_w {
+                        add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
+                    }
+                }
+                let sum_c_ln_c: f64 = window.iter().map(|&c| g[c as usize]).sum();
+                *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
+            }
+        }
+    });
+}
+
+#[inline]
+fn add_counts(window: &mut [u32], column: &[u32]) {
+    for (w, c) in window.iter_mut().zip(column) {
+        *w += c;
+    }
+}
+
+#[inline]
+fn sub_counts(window: &mut [u32], column: &[u32]) {
+    for (w, c) in window.iter_mut().zip(column) {
+        *w -= c;
+    }
+}

@@ -1,0 +1,350 @@
+//! The entropy images: IEI and CEI, normalised to [0, 1] and thresholded.
+
+use crate::contrast::{ContrastStage, contrast_checked};
+use crate::entropy::{
+    EntropyModel, check_out_len, empty_threshold, entropy_output_size, fill_proportional,
+    finish_proportional,
+};
+use crate::scan::{check_non_negative, finite_range, scan};
+use crate::sliding::{SlidingBox, run_strips, strip_rows};
+use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
+
+/// Default threshold of [`IeiConfig`] and [`CeiConfig`]: normalised values
+/// below 0.1 become 0. The paper sets "values below the threshold to zero"
+/// and calls the CEI a sparse matrix without giving the value; 0.1 zeroes the
+/// flat background and the lowest tail (which carries rounding-level
+/// differences only) while keeping every textured region.
+pub const DEFAULT_THRESHOLD: f32 = 0.1;
+
+/// A block-entropy result whose range (max − min) is at most this counts as
+/// constant and normalises to all zeros: below it the differences are
+/// rounding, not information.
+pub const CONSTANT_RANGE: f32 = 1e-6;
+
+/// Default entropy block side of both images (9 × 9, stride 1).
+pub const DEFAULT_ENTROPY_BLOCK: usize = 9;
+/// Default contrast block side of the CEI (5 × 5, stride 1).
+pub const DEFAULT_CONTRAST_BLOCK: usize = 5;
+
+/// Check a threshold: inside [0, 1] and not NaN.
+fn check_threshold(threshold: f32) -> Result<(), EntropyError> {
+    if (0.0..=1.0).contains(&threshold) {
+        Ok(())
+    } else {
+        Err(EntropyError::ThresholdOutOfRange { threshold })
+    }
+}
+
+/// Min–max normalise `values` to [0, 1] in place (a constant result, range ≤
+/// [`CONSTANT_RANGE`], becomes all zeros), then set values below `threshold`
+/// to 0.
+///
+/// # Errors
+/// [`EntropyError::ThresholdOutOfRange`]; [`EntropyError::NonFinite`] if
+/// `values` holds NaN or ±∞ (the crate's own outputs never do).
+pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), EntropyError> {
+    check_threshold(threshold)?;
+    let Some(range) = finite_range(values) else {
+        let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
+        return Err(EntropyError::NonFinite {
+            x: index as u32,
+            y: 0,
+        });
+    };
+    let span = range.max - range.min;
+    if values.is_empty() || span <= CONSTANT_RANGE {
+        values.fill(0.0);
+        return Ok(());
+    }
+    let min = range.min;
+    let scale = 1.0 / span;
+    for v in values.iter_mut() {
+        let n = ((*v - min) * scale).clamp(0.0, 1.0);
+        *v = if n < threshold { 0.0 } else { n };
+    }
+    Ok(())
+}
+
+/// The intensity entropy image: block entropy of the intensity plane,
+/// normalised to [0, 1] and thresholded. The config is the transform.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IeiConfig {
+    /// Entropy block and stride.
+    pub block: Block,
+    /// Probability model.
+    pub model: EntropyModel,
+    /// Normalised values below this become 0; in [0, 1].
+    pub threshold: f32,
+}
+
+impl IeiConfig {
+    /// Documented defaults: 9 × 9 entropy block at stride 1, proportional
+    /// model (the paper's equations 1–2), threshold [`DEFAULT_THRESHOLD`].
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            block: Block::square(DEFAULT_ENTROPY_BLOCK),
+            model: EntropyModel::Proportional,
+            threshold: DEFAULT_THRESHOLD,
+        }
+    }
+
+    /// Check the parameters on their own (not against an image).
+    ///
+    /// # Errors
+    /// Invalid block, model or threshold.
+    pub fn validate(&self) -> Result<(), EntropyError> {
+        self.block.validate("entropy block")?;
+        self.model.validate()?;
+        check_threshold(self.threshold)
+    }
+
+    /// Output size `[columns, rows]` for a `width × height` source.
+    ///
+    /// # Errors
+    /// Invalid parameters, or a block that does not fit.
+    pub fn output_size(&self, width: usize, height: usize) -> Result<[usize; 2], EntropyError> {
+        self.validate()?;
+        entropy_output_size(self.block, width, height)
+    }
+
+    /// The IEI of `src` into a buffer the caller owns (row-major, of
+    /// [`IeiConfig::output_size`]); returns the map back to `src`.
+    ///
+    /// # Errors
+    /// Invalid parameters, a block larger than `src`, an `out` of the wrong
+    /// length, non-finite samples, negative samples (proportional model).
+    pub fn apply_into(
+        &self,
+        src: &Plane,
+        par: Par,
+        out: &mut [f32],
+    ) -> Result<PixelMap, EntropyError> {
+        self.validate()?;
+        crate::block_entropy(src, self.block, self.model, par, out)?;
+        normalize_threshold(out, self.threshold)?;
+        Ok(self.block.map(src.width(), src.height()))
+    }
+}
+
+impl Default for IeiConfig {
+    /// [`IeiConfig::paper`].
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl PlaneTransform for IeiConfig {
+    fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+        let [w, h] = self.output_size(src.width() as usize, src.height() as usize)?;
+        let mut out = vec![0.0; w * h];
+        let map = self.apply_into(src, par, &mut out)?;
+        Ok(Mapped {
+            plane: crate::plane_from_vec(w as u32, h as u32, out)?,
+            map,
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "iei"
+    }
+}
+
+/// The contrast entropy image: block entropy of the contrast image
+/// (equation 3), normalised to [0, 1] and thresholded. The config is the
+/// transform.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CeiConfig {
+    /// Contrast block and stride.
+    pub contrast: Block,
+    /// Entropy block and stride, over the contrast image.
+    pub entropy: Block,
+    /// Probability model of the entropy stage.
+    pub model: EntropyModel,
+    /// Normalised values below this become 0; in [0, 1].
+    pub threshold: f32,
+}
+
+impl CeiConfig {
+    /// Documented defaults: 5 × 5 contrast block at stride 1, 9 × 9 entropy
+    /// block at stride 1, proportional model, threshold
+    /// [`DEFAULT_THRESHOLD`].
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            contrast: Block::square(DEFAULT_CONTRAST_BLOCK),
+            entropy: Block::square(DEFAULT_ENTROPY_BLOCK),
+            model: EntropyModel::Proportional,
+            threshold: DEFAULT_THRESHOLD,
+        }
+    }
+
+    /// Check the parameters on their own (not against an image).
+    ///
+    /// # Errors
+    /// Invalid blocks, model or threshold.
+    pub fn validate(&self) -> Result<(), EntropyError> {
+        self.contrast.validate(crate::contrast::WHAT)?;
+        self.entropy.validate("entropy block")?;
+        self.model.validate()?;
+        check_threshold(self.threshold)
+    }
+
+    /// Contrast image size and output size for a `width × height` source.
+    fn sizes(&self, width: usize, height: usize) -> Result<([usize; 2], [usize; 2]), EntropyError> {
+        self.validate()?;
+        let contrast = self
+            .contrast
+            .output_size(crate::contrast::WHAT, width, height)?;
+        let out = entropy_output_size(self.entropy, contrast[0], contrast[1])?;
+        Ok((contrast, out))
+    }
+
+    /// Output size `[columns, rows]` for a `width × height` source.
+    ///
+    /// # Errors
+    /// Invalid parameters, or a block that does not fit.
+    pub fn output_size(&self, width: usize, height: usize) -> Result<[usize; 2], EntropyError> {
+        Ok(self.sizes(width, height)?.1)
+    }
+
+    /// The map from output pixels to `src` pixels: the contrast block's map
+    /// followed by the entropy block's.
+    #[must_use]
+    pub fn map(&self, width: u32, height: u32) -> PixelMap {
+        let contrast_w = (width as usize).saturating_sub(self.contrast.size[0])
+            / self.contrast.stride[0].max(1)
+            + 1;
+        let contrast_h = (height as usize).saturating_sub(self.contrast.size[1])
+            / self.contrast.stride[1].max(1)
+            + 1;
+        self.contrast
+            .map(width, height)
+            .then(&self.entropy.map(contrast_w as u32, contrast_h as u32))
+    }
+
+    /// The CEI of `src` into a buffer the caller owns (row-major, of
+    /// [`CeiConfig::output_size`]); returns the map back to `src`.
+    ///
+    /// The proportional model streams: contrast rows feed the entropy stage
+    /// as they are made, so no contrast plane is held.
+    ///
+    /// # Errors
+    /// Invalid parameters, blocks larger than the planes they apply to, an
+    /// `out` of the wrong length, non-finite samples.
+    pub fn apply_into(
+        &self,
+        src: &Plane,
+        par: Par,
+        out: &mut [f32],
+    ) -> Result<PixelMap, EntropyError> {
+        let (contrast_size, size) = self.sizes(src.width() as usize, src.height() as usize)?;
+        check_out_len(out, size)?;
+        let range = scan(src)?;
+        let stage = ContrastStage::new(self.contrast, range);
+        match self.model {
+            EntropyModel::Proportional => {
+                // The contrast never exceeds half the range.
+                cei_proportional(
+                    src,
+                    stage,
+                    self.entropy,
+                    range.half_width(),
+                    contrast_size,
+                    par,
+                    out,
+                );
+            }
+            EntropyModel::Histogram { .. } => {
+                let [cw, ch] = contrast_size;
+                let mut contrast = vec![0.0; cw * ch];
+                contrast_checked(src, stage, par, &mut contrast);
+                let contrast = crate::plane_from_vec(cw as u32, ch as u32, contrast)?;
+                let range = scan(&contrast)?;
+                check_non_negative(&contrast, range)?;
+                crate::block_entropy(&contrast, self.entropy, self.model, par, out)?;
+            }
+        }
+        normalize_threshold(out, self.threshold)?;
+        Ok(self.map(src.width(), src.height()))
+    }
+}
+
+impl Default for CeiConfig {
+    /// [`CeiConfig::paper`].
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl PlaneTransform for CeiConfig {
+    fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+        let [w, h] = self.output_size(src.width() as usize, src.height() as usize)?;
+        let mut out = vec![0.0; w * h];
+        let map = self.apply_into(src, par, &mut out)?;
+        Ok(Mapped {
+            plane: crate::plane_from_vec(w as u32, h as u32, out)?,
+            map,
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "cei"
+    }
+}
+
+/// Proportional CEI, fused: per strip of output rows, input rows stream
+/// through the contrast stage and each contrast row straight into the
+/// entropy stage. Memory per task: the two stages' windows.
+pub(crate) fn cei_proportional(
+    src: &Plane,
+    stage: ContrastStage,
+    entropy: Block,
+    max_contrast: f64,
+    contrast_size: [usize; 2],
+    par: Par,
+    out: &mut [f32],
+) {
+    let width = src.width() as usize;
+    let data = src.as_raw();
+    let contrast_w = contrast_size[0];
+    let out_width = (contrast_w - entropy.size[0]) / entropy.stride[0] + 1;
+    let empty = empty_threshold(entropy, max_contrast);
+    let inv_ln_n = 1.0 / (entropy.pixels() as f64).ln();
+    run_strips(
+        out,
+        out_width,
+        strip_rows(entropy.size[1]),
+        par,
+        |first, rows| {
+            let mut contrast = SlidingBox::new(width, stage.block);
+            let mut entropy_sums = SlidingBox::new(contrast_w, entropy);
+            let mut contrast_row = vec![0.0f32; contrast_w];
+            let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
+            for out_row in rows.chunks_exact_mut(out_width) {
+                loop {
+                    loop {
+                        let row = &data[next_row * width..(next_row + 1) * width];
+                        next_row += 1;
+                        if contrast.push(|a, b| stage.fill(row, a, b)) {
+                            break;
+                        }
+                    }
+                    contrast.box_sums();
+                    stage.finish(&contrast.box_a, &contrast.box_b, &mut contrast_row);
+                    if entropy_sums.push(|f, t| fill_proportional(&contrast_row, f, t)) {
+                        break;
+                    }
+                }
+                entropy_sums.box_sums();
+                finish_proportional(
+                    &entropy_sums.box_a,
+                    &entropy_sums.box_b,
+                    empty,
+                    inv_ln_n,
+                    out_row,
+                );
+            }
+        },
+    );
+}

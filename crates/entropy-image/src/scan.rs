@@ -1,0 +1,100 @@
+//! One pass over a plane: finiteness, minimum and maximum.
+
+use crate::{EntropyError, Plane};
+
+/// Range of a finite, non-empty plane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Range {
+    pub(crate) min: f32,
+    pub(crate) max: f32,
+}
+
+impl Range {
+    /// Half the range: the largest standard deviation any block can have.
+    pub(crate) fn half_width(&self) -> f64 {
+        (f64::from(self.max) - f64::from(self.min)) / 2.0
+    }
+
+    /// The midpoint, subtracted before squaring to keep `mean(I²) − mean(I)²`
+    /// well conditioned.
+    pub(crate) fn midpoint(&self) -> f64 {
+        (f64::from(self.max) + f64::from(self.min)) / 2.0
+    }
+
+    /// Largest absolute value.
+    pub(crate) fn max_abs(&self) -> f64 {
+        f64::from(self.max.abs().max(self.min.abs()))
+    }
+}
+
+/// Lanes of the vectorised scan.
+const LANES: usize = 8;
+
+/// Minimum and maximum of `values`, or `None` if any value is NaN or ±∞.
+pub(crate) fn finite_range(values: &[f32]) -> Option<Range> {
+    let mut lo = [f32::INFINITY; LANES];
+    let mut hi = [f32::NEG_INFINITY; LANES];
+    let mut bad = [0.0f32; LANES];
+    let mut chunks = values.chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for k in 0..LANES {
+            let v = chunk[k];
+            lo[k] = if v < lo[k] { v } else { lo[k] };
+            hi[k] = if v > hi[k] { v } else { hi[k] };
+            // 0 for a finite value, NaN for NaN or ±∞.
+            bad[k] += v - v;
+        }
+    }
+    let mut min = f32::INFINITY;
+    let mut max = f32::NEG_INFINITY;
+    let mut nan = false;
+    for k in 0..LANES {
+        min = min.min(lo[k]);
+        max = max.max(hi[k]);
+        nan |= bad[k].is_nan();
+    }
+    for &v in chunks.remainder() {
+        min = min.min(v);
+        max = max.max(v);
+        nan |= !v.is_finite();
+    }
+    (!nan && min.is_finite() && max.is_finite()).then_some(Range { min, max })
+}
+
+/// Check a plane for emptiness and non-finite samples; return its range.
+pub(crate) fn scan(plane: &Plane) -> Result<Range, EntropyError> {
+    if plane.width() == 0 || plane.height() == 0 {
+        return Err(EntropyError::EmptyImage {
+            width: plane.width(),
+            height: plane.height(),
+        });
+    }
+    match finite_range(plane.as_raw()) {
+        Some(range) => Ok(range),
+        None => {
+            crate::check_finite(plane)?;
+            // Unreachable in practice: `check_finite` found the offender.
+            Err(EntropyError::NonFinite { x: 0, y: 0 })
+        }
+    }
+}
+
+/// Check that a plane has no negative sample.
+pub(crate) fn check_non_negative(plane: &Plane, range: Range) -> Result<(), EntropyError> {
+    if range.min >= 0.0 {
+        return Ok(());
+    }
+    let width = plane.width() as usize;
+    let (index, value) = plane
+        .as_raw()
+        .iter()
+        .copied()
+        .enumerate()
+        .find(|(_, v)| *v < 0.0)
+        .unwrap_or((0, range.min));
+    Err(EntropyError::NegativeInput {
+        x: (index % width) as u32,
+        y: (index / width) as u32,
+        value,
+    })
+}
