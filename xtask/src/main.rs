@@ -1,5 +1,9 @@
 //! Developer tasks, run as `cargo xtask <task>` (see `.cargo/config.toml`).
 
+mod output;
+mod plot;
+mod stats;
+
 use std::process::ExitCode;
 
 fn usage() -> &'static str {
