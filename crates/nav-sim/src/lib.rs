@@ -1,0 +1,77 @@
+//! The navigation simulator of Huang, Liu & Liu (2015), section 3.3: a
+//! carrier flies off its plan, measures its offset from the plan by
+//! aligning a live nadir image with the reference image of the planned
+//! pose, filters the offset with a Kalman filter, and steers back.
+//!
+//! # The loop
+//!
+//! With `P_k` the planned pose, `T_k` the true pose and `x_k = T_k − P_k`
+//! the offset, each step ([`navigate`]):
+//!
+//! ```text
+//! z_k     = measure(P_k, T_k)                 reference at P_k, live at T_k, align, convert
+//! x̂_k     = Kalman update of x̂_k⁻ with z_k    H = I, R = diag(σ_z²), NIS gate
+//! c_k     = g ⊙ x̂_k                           commanded correction
+//! T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k  w_k ~ N(0, diag(σ_w²))
+//! x̂_{k+1}⁻ = x̂_k − c_k,  P⁻ = P + Q           F = I, B = −I, u = c_k, Q = diag(σ_w²)
+//! ```
+//!
+//! The measurement converts the aligner's affine (paper eq. 8, centred
+//! source pixels) to a pose offset (design.md "Motion model"):
+//! `s = 1 + (a1 + a5)/2`, `z_live = z_ref / s`,
+//! `ΔXY = −gsd(z_live)·(a3, a6)`, `gsd(z) = 2.8 m · z / 2000 m`
+//! ([`offset_from_affine`], over `motion_model::pose_offset`).
+//!
+//! A step whose estimate fails (too little texture, singular fit, a filter
+//! rejection) or whose NIS is gated out flies on prediction and is counted
+//! ([`StepStatus`]); a step whose images would leave the map ends the run
+//! with [`RunStatus::LeftMap`].
+//!
+//! # Plugging in
+//!
+//! The loop speaks only [`Measure`]. [`ImageMeasure`] is the real one: any
+//! [`Scene`] (here [`MapScene`] over `nav-scene`) plus any
+//! `motion_model::Aligner`. [`OracleMeasure`] reads the exact affine off the
+//! true and planned poses, for testing the loop without images.
+//! [`Scenario`] holds every constant (TOML, `deny_unknown_fields`) with the
+//! [`Scenario::paper`] preset.
+//!
+//! # Examples
+//!
+//! The paper scenario flown with the exact oracle:
+//!
+//! ```
+//! use nav_sim::{OracleMeasure, RunStatus, Scenario, navigate};
+//!
+//! let scenario = Scenario::paper();
+//! let plan = scenario.plan()?;
+//! let mut oracle = OracleMeasure::exact(scenario.sampling());
+//! let run = navigate(&scenario.loop_config(), &plan, &mut oracle)?;
+//! assert_eq!(run.status, RunStatus::Completed);
+//! assert_eq!(run.iterations_flown, 75);
+//! // Started (56, −56, −140) m off the plan; ends within a few σ of the
+//! // 2 m motion error.
+//! let e = run.final_error;
+//! assert!(e.dx_m.abs() < 10.0 && e.dy_m.abs() < 10.0 && e.dz_m.abs() < 10.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod carrier;
+mod config;
+mod error;
+mod measure;
+mod plan;
+mod pose;
+mod scene;
+mod sim;
+mod tracker;
+
+pub use carrier::{Carrier, CarrierConfig};
+pub use config::{AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario, TransformKind};
+pub use error::NavError;
+pub use measure::{FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between, offset_from_affine};
+pub use plan::{Plan, PlanSpec};
+pub use pose::{Pose, PoseDelta, wrap_angle};
+pub use scene::{MapScene, Role, Scene};
+pub use sim::{LoopConfig, RunResult, RunStatus, StepRecord, StepStatus, navigate};
+pub use tracker::{OffsetTracker, TrackerConfig, TrackerUpdate, YawTracking};

@@ -1,0 +1,223 @@
+//! The navigation loop (paper section 3.3) and its records.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Carrier, CarrierConfig, FitSummary, Measure, NavError, OffsetTracker, Plan, Pose, PoseDelta, TrackerConfig};
+
+/// Everything the loop needs besides the plan and the measurement source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopConfig {
+    /// The carrier's true start pose.
+    pub start: Pose,
+    /// Steps to fly.
+    pub iterations: usize,
+    /// Steering and motion error.
+    pub carrier: CarrierConfig,
+    /// The offset filter.
+    pub tracker: TrackerConfig,
+    /// Seed of the carrier's motion error.
+    pub seed: u64,
+}
+
+/// What happened to a step's measurement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum StepStatus {
+    /// Measured and used.
+    Ok,
+    /// No usable measurement; the step was flown on prediction.
+    EstimateFailed {
+        /// Why (the error message).
+        reason: String,
+    },
+    /// Measured but rejected by the NIS gate; flown on prediction.
+    GatedOut {
+        /// The rejected NIS.
+        nis: f64,
+        /// The gate bound.
+        bound: f64,
+    },
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum RunStatus {
+    /// All iterations flown.
+    Completed,
+    /// The images of step `step` would leave the map; the run stopped there.
+    LeftMap {
+        /// The step that could not be imaged.
+        step: usize,
+        /// The true pose then.
+        truth: Pose,
+    },
+}
+
+impl RunStatus {
+    /// A short name: `completed` or `left_map`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            RunStatus::Completed => "completed",
+            RunStatus::LeftMap { .. } => "left_map",
+        }
+    }
+}
+
+/// One step of a run, for plots and tables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Step index `k`.
+    pub step: usize,
+    /// True pose `T_k`.
+    pub truth: Pose,
+    /// Planned pose `P_k`.
+    pub planned: Pose,
+    /// `T_k − P_k`.
+    pub true_offset: PoseDelta,
+    /// The measured offset, if any.
+    pub measurement: Option<PoseDelta>,
+    /// The fit behind it, if any.
+    pub fit: Option<FitSummary>,
+    /// Filtered offset after the update.
+    pub estimate: PoseDelta,
+    /// Filter covariance after the update, row-major n×n (n = 3, or 4 with yaw).
+    pub covariance: Vec<f64>,
+    /// Innovation `z − x̂⁻`, if measured.
+    pub innovation: Option<Vec<f64>>,
+    /// Innovation covariance, row-major, if measured.
+    pub innovation_covariance: Option<Vec<f64>>,
+    /// `yᵀ S⁻¹ y`, if measured.
+    pub nis: Option<f64>,
+    /// The correction commanded for the next step.
+    pub correction: PoseDelta,
+    /// The carrier's random motion error on the way to the next step.
+    pub motion_error: PoseDelta,
+    /// What happened to the measurement.
+    pub status: StepStatus,
+}
+
+/// A finished run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// How it ended.
+    pub status: RunStatus,
+    /// One record per step flown.
+    pub records: Vec<StepRecord>,
+    /// Steps flown.
+    pub iterations_flown: usize,
+    /// The true pose at the end.
+    pub final_truth: Pose,
+    /// The planned pose at the end.
+    pub final_planned: Pose,
+    /// `final_truth − final_planned` (the paper's Table 1 quantity, signed).
+    pub final_error: PoseDelta,
+    /// Steps whose estimate failed.
+    pub n_failed_steps: usize,
+    /// Steps whose measurement was gated out.
+    pub n_gated_steps: usize,
+}
+
+/// Flies the loop:
+///
+/// 1. stop with [`RunStatus::LeftMap`] if step `k` cannot be imaged;
+/// 2. measure the offset `z_k ≈ T_k − P_k` (reference image at `P_k`, live
+///    image at `T_k`, align, convert);
+/// 3. Kalman update with `z_k` (gated); a failed or gated-out measurement
+///    leaves the prediction as the estimate and is counted;
+/// 4. command `c_k = g ⊙ x̂_k`;
+/// 5. fly `T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k`;
+/// 6. predict `x̂_{k+1} = x̂_k − c_k`, `P += Q`.
+///
+/// # Errors
+/// An invalid configuration, a plan shorter than `iterations + 1` poses, a
+/// filter prediction that overflows. Measurement failures are not errors.
+pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: &mut M) -> Result<RunResult, NavError> {
+    if plan.len() < config.iterations + 1 {
+        return Err(NavError::PlanTooShort { needed: config.iterations + 1, found: plan.len() });
+    }
+    let mut carrier = Carrier::new(config.start, config.carrier, config.seed)?;
+    let mut tracker = OffsetTracker::new(&config.tracker)?;
+    let mut records = Vec::with_capacity(config.iterations);
+    let mut status = RunStatus::Completed;
+    let (mut n_failed_steps, mut n_gated_steps) = (0, 0);
+    let poses = plan.poses();
+    for (k, planned) in poses.iter().enumerate().take(config.iterations) {
+        let truth = carrier.pose();
+        if !measure.contains(planned, &truth) {
+            status = RunStatus::LeftMap { step: k, truth };
+            break;
+        }
+        let mut record_measurement = None;
+        let mut fit = None;
+        let mut innovation = None;
+        let mut step_status = StepStatus::Ok;
+        let outcome = measure.measure(planned, &truth, k).and_then(|m| {
+            if m.offset.is_finite() { Ok(m) } else { Err(NavError::NonFiniteMeasurement { step: k }) }
+        });
+        match outcome {
+            Ok(m) => {
+                record_measurement = Some(m.offset);
+                fit = m.fit;
+                match tracker.update(&m.offset) {
+                    Ok(update) => {
+                        if !update.accepted {
+                            n_gated_steps += 1;
+                            step_status = StepStatus::GatedOut { nis: update.nis, bound: update.gate_bound.unwrap_or(f64::INFINITY) };
+                        }
+                        innovation = Some(update);
+                    }
+                    Err(e) => {
+                        n_failed_steps += 1;
+                        step_status = StepStatus::EstimateFailed { reason: e.to_string() };
+                    }
+                }
+            }
+            Err(e) => {
+                n_failed_steps += 1;
+                step_status = StepStatus::EstimateFailed { reason: e.to_string() };
+            }
+        }
+        let estimate = tracker.estimate();
+        let covariance = tracker.covariance();
+        let correction = carrier.config().correction(&estimate);
+        let motion_error = carrier.fly(&plan.increment(k), &correction);
+        tracker.predict(&correction)?;
+        records.push(StepRecord {
+            step: k,
+            truth,
+            planned: *planned,
+            true_offset: truth.offset_from(planned),
+            measurement: record_measurement,
+            fit,
+            estimate,
+            covariance,
+            nis: innovation.as_ref().map(|u| u.nis),
+            innovation_covariance: innovation.as_ref().map(|u| u.innovation_covariance.clone()),
+            innovation: innovation.map(|u| u.innovation),
+            correction,
+            motion_error,
+            status: step_status,
+        });
+    }
+    let iterations_flown = records.len();
+    let final_truth = carrier.pose();
+    let final_planned = poses.get(iterations_flown).copied().unwrap_or(*planned_last(poses));
+    Ok(RunResult {
+        status,
+        records,
+        iterations_flown,
+        final_truth,
+        final_planned,
+        final_error: final_truth.offset_from(&final_planned),
+        n_failed_steps,
+        n_gated_steps,
+    })
+}
+
+fn planned_last(poses: &[Pose]) -> &Pose {
+    // `Plan` is never empty.
+    static ORIGIN: Pose = Pose { x_m: 0.0, y_m: 0.0, z_m: 1.0, yaw_rad: 0.0 };
+    poses.last().unwrap_or(&ORIGIN)
+}

@@ -1,0 +1,221 @@
+//! The Kalman offset tracker: state = offset of the carrier from its plan,
+//! control = the commanded correction.
+
+use kalman::{ChiSquareGate, Col, GatedUpdate, KalmanFilter, Mat};
+use serde::{Deserialize, Serialize};
+
+use crate::{NavError, PoseDelta};
+
+/// Yaw tracking: adds the heading offset as a fourth state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct YawTracking {
+    /// Prior σ of the heading offset, radians.
+    pub initial_sigma_rad: f64,
+    /// Process σ per step, radians.
+    pub process_sigma_rad: f64,
+    /// Measurement σ, radians.
+    pub measurement_sigma_rad: f64,
+}
+
+/// The offset tracker's noise model and gate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackerConfig {
+    /// Prior σ of the offset in X, Y, Z, metres (the prior mean is zero:
+    /// the carrier believes it is on the plan).
+    pub initial_sigma_m: [f64; 3],
+    /// Process σ per step in X, Y, Z, metres (the carrier's motion error).
+    pub process_sigma_m: [f64; 3],
+    /// Measurement σ of the image offset in X, Y, Z, metres.
+    pub measurement_sigma_m: [f64; 3],
+    /// Chi-square gate probability on the NIS; `None` accepts every
+    /// measurement.
+    pub gate_probability: Option<f64>,
+    /// Track the heading too.
+    #[serde(default)]
+    pub yaw: Option<YawTracking>,
+}
+
+impl TrackerConfig {
+    /// The paper preset; see [`crate::Scenario::paper`].
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            initial_sigma_m: [100.0, 100.0, 200.0],
+            process_sigma_m: [2.0; 3],
+            measurement_sigma_m: [1.5, 1.5, 5.0],
+            gate_probability: Some(0.999),
+            yaw: None,
+        }
+    }
+
+    /// State dimension: 3, or 4 with yaw.
+    #[must_use]
+    pub fn dim(&self) -> usize {
+        if self.yaw.is_some() { 4 } else { 3 }
+    }
+
+    fn sigmas(&self) -> ([f64; 4], [f64; 4], [f64; 4]) {
+        let yaw = self.yaw.unwrap_or(YawTracking { initial_sigma_rad: 0.0, process_sigma_rad: 0.0, measurement_sigma_rad: 0.0 });
+        let [a, b, c] = self.initial_sigma_m;
+        let [d, e, f] = self.process_sigma_m;
+        let [g, h, i] = self.measurement_sigma_m;
+        ([a, b, c, yaw.initial_sigma_rad], [d, e, f, yaw.process_sigma_rad], [g, h, i, yaw.measurement_sigma_rad])
+    }
+
+    /// # Errors
+    /// Non-finite or negative sigmas, a zero initial or measurement sigma,
+    /// a gate probability outside (0, 1).
+    pub fn validate(&self) -> Result<(), NavError> {
+        let n = self.dim();
+        let (initial, process, measurement) = self.sigmas();
+        for (field, values, positive) in [
+            ("tracker.initial_sigma", initial, true),
+            ("tracker.process_sigma", process, false),
+            ("tracker.measurement_sigma", measurement, true),
+        ] {
+            for &value in &values[..n] {
+                let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
+                if !ok {
+                    return Err(NavError::InvalidConfig {
+                        field,
+                        value: value.to_string(),
+                        reason: if positive { "must be finite and positive" } else { "must be finite and non-negative" },
+                    });
+                }
+            }
+        }
+        if let Some(p) = self.gate_probability {
+            if !(p > 0.0 && p < 1.0) {
+                return Err(NavError::InvalidConfig { field: "tracker.gate_probability", value: p.to_string(), reason: "must be in (0, 1)" });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The filter of the navigation loop:
+///
+/// ```text
+/// state        x_k = T_k − P_k              (offset of true from planned pose)
+/// predict      x_{k+1} = x_k − c_k + w_k     F = I, B = −I, Q = diag(σ_process²)
+/// measurement  z_k = x_k + v_k               H = I, R = diag(σ_measurement²)
+/// ```
+///
+/// since the carrier flies `T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k`.
+#[derive(Clone, Debug)]
+pub struct OffsetTracker {
+    filter: KalmanFilter,
+    f: Mat<f64>,
+    b: Mat<f64>,
+    q: Mat<f64>,
+    h: Mat<f64>,
+    r: Mat<f64>,
+    gate: Option<ChiSquareGate>,
+}
+
+/// What the tracker did with a measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackerUpdate {
+    /// Whether the gate let it through.
+    pub accepted: bool,
+    /// The innovation `z − x̂⁻`.
+    pub innovation: Vec<f64>,
+    /// The innovation covariance, row-major.
+    pub innovation_covariance: Vec<f64>,
+    /// `yᵀ S⁻¹ y`.
+    pub nis: f64,
+    /// The gate bound, if gated.
+    pub gate_bound: Option<f64>,
+}
+
+fn diagonal(values: &[f64]) -> Mat<f64> {
+    Mat::from_fn(values.len(), values.len(), |i, j| if i == j { values[i] } else { 0.0 })
+}
+
+fn to_state(delta: &PoseDelta, n: usize) -> Col<f64> {
+    let values = delta.to_array();
+    Col::from_fn(n, |i| values[i])
+}
+
+impl OffsetTracker {
+    /// A tracker with prior mean zero offset.
+    ///
+    /// # Errors
+    /// An invalid configuration.
+    pub fn new(config: &TrackerConfig) -> Result<Self, NavError> {
+        config.validate()?;
+        let n = config.dim();
+        let (initial, process, measurement) = config.sigmas();
+        let square = |s: [f64; 4]| s.map(|v| v * v);
+        let filter = KalmanFilter::new(Col::zeros(n), diagonal(&square(initial)[..n]))?;
+        let gate = config.gate_probability.map(|p| ChiSquareGate::new(p, n)).transpose()?;
+        Ok(Self {
+            filter,
+            f: Mat::identity(n, n),
+            b: -Mat::<f64>::identity(n, n),
+            q: diagonal(&square(process)[..n]),
+            h: Mat::identity(n, n),
+            r: diagonal(&square(measurement)[..n]),
+            gate,
+        })
+    }
+
+    /// State dimension (3 or 4).
+    #[must_use]
+    pub fn dim(&self) -> usize {
+        self.filter.dim()
+    }
+
+    /// The filtered offset (yaw 0 when not tracked).
+    #[must_use]
+    pub fn estimate(&self) -> PoseDelta {
+        let mut values = [0.0; 4];
+        for (i, v) in values.iter_mut().enumerate().take(self.dim()) {
+            *v = self.filter.state()[i];
+        }
+        PoseDelta::from_array(values)
+    }
+
+    /// The state covariance, row-major `n × n`.
+    #[must_use]
+    pub fn covariance(&self) -> Vec<f64> {
+        let p = self.filter.covariance();
+        let n = self.dim();
+        (0..n * n).map(|k| p[(k / n, k % n)]).collect()
+    }
+
+    /// Measurement update with a measured offset (gated if configured).
+    ///
+    /// # Errors
+    /// Non-finite measurement or a failed update (the filter is unchanged).
+    pub fn update(&mut self, measured: &PoseDelta) -> Result<TrackerUpdate, NavError> {
+        let n = self.dim();
+        let z = to_state(measured, n);
+        let (accepted, innovation) = match &self.gate {
+            Some(gate) => match self.filter.update_gated(self.h.as_ref(), self.r.as_ref(), z.as_ref(), gate)? {
+                GatedUpdate::Accepted(i) => (true, i),
+                GatedUpdate::Rejected(i) => (false, i),
+            },
+            None => (true, self.filter.update(self.h.as_ref(), self.r.as_ref(), z.as_ref())?),
+        };
+        Ok(TrackerUpdate {
+            accepted,
+            innovation: (0..n).map(|i| innovation.y[i]).collect(),
+            innovation_covariance: (0..n * n).map(|k| innovation.s[(k / n, k % n)]).collect(),
+            nis: innovation.nis,
+            gate_bound: self.gate.map(|g| g.bound),
+        })
+    }
+
+    /// Time update with the correction the carrier was commanded.
+    ///
+    /// # Errors
+    /// A non-finite correction.
+    pub fn predict(&mut self, correction: &PoseDelta) -> Result<(), NavError> {
+        let u = to_state(correction, self.dim());
+        self.filter.predict_with_control(self.f.as_ref(), self.q.as_ref(), self.b.as_ref(), u.as_ref())?;
+        Ok(())
+    }
+}
