@@ -1,29 +1,120 @@
-//! Developer tasks, run as `cargo xtask <task>` (see `.cargo/config.toml`).
+//! Developer tasks, run as `cargo xtask <task>` (see `.cargo/config.toml`):
+//!
+//! - `reproduce [--quick] [--runs N] [--threads N] [--out DIR]` — the paper's
+//!   Table 1 and figures with Monte-Carlo statistics, into `target/reproduce/`;
+//! - `align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]` — accuracy and
+//!   speed of every transform × estimator on rendered pairs, into
+//!   `target/align-eval/`.
 
+mod align_eval;
+mod flow_methods;
 mod output;
 mod plot;
 mod stats;
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-fn usage() -> &'static str {
-    "usage: cargo xtask reproduce [--quick] [--runs N] [--threads N] [--out DIR]"
+const USAGE: &str = "usage:
+  cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
+  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]";
+
+/// Command-line flags after the task name: `--flag value` pairs and bare
+/// switches, std only.
+struct Flags {
+    args: Vec<String>,
+}
+
+impl Flags {
+    fn switch(&mut self, name: &str) -> bool {
+        if let Some(i) = self.args.iter().position(|a| a == name) {
+            self.args.remove(i);
+            true
+        } else {
+            false
+        }
+    }
+
+    fn value<T: std::str::FromStr>(&mut self, name: &str) -> Result<Option<T>, String> {
+        let Some(i) = self.args.iter().position(|a| a == name) else {
+            return Ok(None);
+        };
+        if i + 1 >= self.args.len() {
+            return Err(format!("{name} needs a value"));
+        }
+        let raw = self.args.remove(i + 1);
+        self.args.remove(i);
+        raw.parse()
+            .map(Some)
+            .map_err(|_| format!("{name}: cannot parse `{raw}`"))
+    }
+
+    fn finish(self) -> Result<(), String> {
+        match self.args.first() {
+            None => Ok(()),
+            Some(extra) => Err(format!("unknown argument `{extra}`")),
+        }
+    }
+}
+
+fn positive(name: &str, value: usize) -> Result<usize, String> {
+    if value == 0 {
+        Err(format!("{name} must be at least 1"))
+    } else {
+        Ok(value)
+    }
+}
+
+fn set_threads(threads: Option<usize>) -> Result<(), String> {
+    if let Some(n) = threads {
+        positive("--threads", n)?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| format!("cannot start {n} threads: {e}"))?;
+    }
+    Ok(())
+}
+
+fn run(task: &str, mut flags: Flags) -> Result<(), String> {
+    match task {
+        "align-eval" => {
+            let options = align_eval::Options {
+                pairs_per_map: positive("--pairs", flags.value("--pairs")?.unwrap_or(25))?,
+                maps: positive("--maps", flags.value("--maps")?.unwrap_or(2))?,
+                seed: flags.value("--seed")?.unwrap_or(2015),
+                out: flags
+                    .value::<PathBuf>("--out")?
+                    .unwrap_or_else(|| PathBuf::from("target/align-eval")),
+            };
+            flags.finish()?;
+            align_eval::run(&options)
+        }
+        "reproduce" => {
+            let _quick = flags.switch("--quick");
+            let _runs: Option<usize> = flags.value("--runs")?;
+            set_threads(flags.value("--threads")?)?;
+            let _out: Option<PathBuf> = flags.value("--out")?;
+            flags.finish()?;
+            println!("beenav reproduce: the navigation simulator is not built yet.");
+            Ok(())
+        }
+        other => Err(format!("unknown task `{other}`")),
+    }
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
-        Some("reproduce") => {
-            println!("beenav reproduce: the navigation pipeline is not built yet.");
-            println!("Available so far: the workspace skeleton.");
-            ExitCode::SUCCESS
-        }
-        Some("-h" | "--help") | None => {
-            println!("{}", usage());
-            ExitCode::SUCCESS
-        }
-        Some(other) => {
-            eprintln!("xtask: unknown task `{other}`; {}", usage());
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    if args.is_empty() || args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return ExitCode::SUCCESS;
+    }
+    let task = args.remove(0);
+    match run(&task, Flags { args }) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("xtask {task}: {message}");
+            eprintln!("{USAGE}");
             ExitCode::from(2)
         }
     }
