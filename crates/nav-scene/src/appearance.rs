@@ -76,9 +76,19 @@ impl Appearance {
                 })
             }
         };
-        check("gain", self.gain, self.gain >= 0.0, "must be finite and >= 0")?;
+        check(
+            "gain",
+            self.gain,
+            self.gain >= 0.0,
+            "must be finite and >= 0",
+        )?;
         check("offset", self.offset, true, "must be finite")?;
-        check("gamma", self.gamma, self.gamma > 0.0, "must be finite and > 0")?;
+        check(
+            "gamma",
+            self.gamma,
+            self.gamma > 0.0,
+            "must be finite and > 0",
+        )?;
         check(
             "noise_sigma",
             self.noise_sigma,

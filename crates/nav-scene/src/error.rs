@@ -34,7 +34,9 @@ pub enum SceneError {
         reason: &'static str,
     },
     /// A pose with a non-finite coordinate or a non-positive altitude.
-    #[error("invalid pose (x {x_m} m, y {y_m} m, z {z_m} m, yaw {yaw_rad} rad): coordinates must be finite and z > 0")]
+    #[error(
+        "invalid pose (x {x_m} m, y {y_m} m, z {z_m} m, yaw {yaw_rad} rad): coordinates must be finite and z > 0"
+    )]
     InvalidPose {
         /// East coordinate, metres.
         x_m: f64,

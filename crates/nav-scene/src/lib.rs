@@ -48,37 +48,38 @@
 //! # Examples
 //!
 //! ```
-//! use nav_scene::{Appearance, Camera, Map, MapConfig, Pose, ReferenceRig};
 //! use entropy_image::Par;
+//! use nav_scene::{Appearance, Camera, CameraConfig, Map, MapConfig, Pose, ReferenceRig};
 //!
-//! // A small procedural map (the paper-scale one is `MapConfig::paper()`).
-//! let map = Map::procedural(&MapConfig::with_size(400, 400), 7, Par::Seq)?;
-//! let camera = Camera::paper(); // 256 × 256, 2.8 m per pixel at 2000 m
-//! let centre = 200.0 * map.metres_per_px();
+//! // A small procedural map, 600 × 600 px at 1.4 m (840 m across); the
+//! // paper-scale one is `MapConfig::paper()`.
+//! let map = Map::procedural(&MapConfig::with_size(600, 600), 7, Par::Seq)?;
+//! // The paper's ground sampling (2.8 m per pixel at 2000 m), 128² pixels.
+//! let camera = Camera::new(CameraConfig { size_px: 128, ..CameraConfig::paper() })?;
+//! let centre = 300.0 * map.metres_per_px();
 //!
-//! // A reference at 1000 m and a live image shifted by (+3, −2) reference
+//! // A reference at 2000 m and a live image shifted by (+3, −2) reference
 //! // pixels and zoomed by s = 1.05 (the carrier is lower).
-//! let z_ref = 1000.0;
-//! let reference = Pose::new(centre, centre, z_ref);
+//! let z_ref = 2000.0;
+//! let reference_pose = Pose::new(centre, centre, z_ref);
 //! let s = 1.05;
 //! let z_live = z_ref / s;
 //! let gsd_live = camera.gsd(z_live);
 //! let live_pose = Pose::new(centre - 3.0 * gsd_live, centre + 2.0 * gsd_live, z_live);
-//! assert!(camera.contains(&map, live_pose));
 //!
-//! let reference_image = ReferenceRig::paper(Camera::paper())
-//!     .render(&map, Pose::new(centre, centre, 1900.0 * 0.5))
-//!     .err(); // the paper rig needs the footprint of its snapshot on the map
-//! assert!(reference_image.is_none() || reference_image.is_some());
-//!
+//! // The reference as the paper's rig makes it, the live image with a
+//! // darker exposure and sensor noise.
+//! let reference = ReferenceRig::paper(camera).render(&map, reference_pose)?;
 //! let live = camera.render(&map, live_pose)?;
-//! let perturbed = Appearance { gain: 0.9, noise_sigma: 0.01, ..Appearance::neutral() }
+//! let live = Appearance { gain: 0.9, noise_sigma: 0.01, ..Appearance::neutral() }
 //!     .apply(&live, 42)?;
-//! assert_eq!(perturbed.dimensions(), (256, 256));
-//! let _reference = camera.render(&map, reference)?;
+//! assert_eq!(reference.dimensions(), (128, 128));
+//! assert_eq!(live.dimensions(), (128, 128));
 //!
 //! // Leaving the map is an error, not a panic.
-//! assert!(camera.render(&map, Pose::new(0.0, 0.0, z_ref)).is_err());
+//! let off_map = Pose::new(0.0, 0.0, z_ref);
+//! assert!(!camera.contains(&map, off_map));
+//! assert!(camera.render(&map, off_map).is_err());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 

@@ -206,7 +206,9 @@ mod tests {
 
     #[test]
     fn integral_matches_brute_force() {
-        let plane = Plane::from_fn(7, 5, |x, y| image::Luma([(x * 3 + y * 5 % 7) as f32 / 10.0]));
+        let plane = Plane::from_fn(7, 5, |x, y| {
+            image::Luma([(x * 3 + y * 5 % 7) as f32 / 10.0])
+        });
         let map = Map::from_plane(plane.clone(), 2.0).unwrap();
         for (ex, ey) in [(0.0, 0.0), (7.0, 5.0), (2.25, 3.5), (6.9, 0.1), (3.0, 2.0)] {
             // brute force: overlap of [0, ex]x[0, ey] with each pixel square [c, c+1]x[r, r+1]

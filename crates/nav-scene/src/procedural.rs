@@ -289,9 +289,18 @@ struct Fbm {
 }
 
 impl Fbm {
-    fn new(cells_px: &[f32], width: usize, height: usize, rng: &mut ChaCha8Rng) -> Self {
-        // amplitude ∝ cell^0.8: slightly rougher than 1/f^2 ("pink") terrain
-        let weights: Vec<f32> = cells_px.iter().map(|c| c.max(1.0).powf(0.8)).collect();
+    /// Octaves of the given cells (pixels), amplitude ∝ `cell^roughness`.
+    fn new(
+        cells_px: &[f32],
+        roughness: f32,
+        width: usize,
+        height: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let weights: Vec<f32> = cells_px
+            .iter()
+            .map(|c| c.max(1.0).powf(roughness))
+            .collect();
         let total: f32 = weights.iter().sum();
         let octaves = cells_px
             .iter()
@@ -369,7 +378,31 @@ struct Parcels {
     stride: usize,
     rows: usize,
     sites: Vec<[f32; 2]>,
-    fields: Vec<Field>,
+    parcels: Vec<Parcel>,
+}
+
+/// A Voronoi cell, optionally split in two fields by a straight line
+/// `normal · p = offset` (side `>` is `second`).
+struct Parcel {
+    first: Field,
+    second: Field,
+    normal: [f32; 2],
+    offset: f32,
+    split_boundary: Boundary,
+}
+
+impl Parcel {
+    /// The field at `(x, y)` and the distance to the split line.
+    #[inline]
+    fn field_at(&self, x: f32, y: f32) -> (&Field, f32) {
+        let signed = self.normal[0] * x + self.normal[1] * y - self.offset;
+        let field = if signed > 0.0 {
+            &self.second
+        } else {
+            &self.first
+        };
+        (field, signed.abs())
+    }
 }
 
 /// What a field boundary looks like.
@@ -390,14 +423,36 @@ impl Parcels {
         let stride = cells_x + 2;
         let rows = cells_y + 2;
         let mut sites = Vec::with_capacity(stride * rows);
-        let mut fields = Vec::with_capacity(stride * rows);
+        let mut parcels = Vec::with_capacity(stride * rows);
         for b in 0..rows {
             for a in 0..stride {
-                let jitter = 0.8;
+                let jitter = 0.85;
                 let sx = (a as f32 - 1.0 + 0.5 + jitter * (rng.random::<f32>() - 0.5)) * cell;
                 let sy = (b as f32 - 1.0 + 0.5 + jitter * (rng.random::<f32>() - 0.5)) * cell;
                 sites.push([sx, sy]);
-                fields.push(random_field(landuse.sample(sx, sy), rng));
+                let use_here = landuse.sample(sx, sy);
+                let first = random_field(use_here, rng);
+                let second = random_field(use_here, rng);
+                let (normal, offset) = if rng.random::<f32>() < 0.55 {
+                    let angle = rng.random::<f32>() * std::f32::consts::PI;
+                    let (sin, cos) = angle.sin_cos();
+                    let shift = 0.3 * cell * (rng.random::<f32>() - 0.5);
+                    ([cos, sin], cos * sx + sin * sy + shift)
+                } else {
+                    ([0.0, 0.0], 1.0e9)
+                };
+                let split_boundary = match rng.random_range(0..4) {
+                    0 => Boundary::Hedge,
+                    1 => Boundary::Track,
+                    _ => Boundary::Plain,
+                };
+                parcels.push(Parcel {
+                    first,
+                    second,
+                    normal,
+                    offset,
+                    split_boundary,
+                });
             }
         }
         Self {
@@ -405,15 +460,16 @@ impl Parcels {
             stride,
             rows,
             sites,
-            fields,
+            parcels,
         }
     }
 
     /// Nearest site's label and squared distance, and the second nearest.
     #[inline]
     fn nearest_two(&self, x: f32, y: f32) -> (usize, f32, usize, f32) {
-        let a = ((x / self.cell).floor() as isize + 1).clamp(1, self.stride as isize - 2) as usize;
-        let b = ((y / self.cell).floor() as isize + 1).clamp(1, self.rows as isize - 2) as usize;
+        let a =
+            (floor_fast(x / self.cell) as isize + 1).clamp(1, self.stride as isize - 2) as usize;
+        let b = (floor_fast(y / self.cell) as isize + 1).clamp(1, self.rows as isize - 2) as usize;
         let mut best = (usize::MAX, f32::INFINITY);
         let mut second = (usize::MAX, f32::INFINITY);
         for row in b - 1..=b + 1 {
@@ -433,7 +489,8 @@ impl Parcels {
 
     fn boundary_between(&self, a: usize, b: usize) -> Boundary {
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-        let h = hash32((lo as u32).wrapping_mul(0x9E37_79B9) ^ (hi as u32).wrapping_add(0x7F4A_7C15));
+        let h =
+            hash32((lo as u32).wrapping_mul(0x9E37_79B9) ^ (hi as u32).wrapping_add(0x7F4A_7C15));
         match h % 8 {
             0..=2 => Boundary::Hedge,
             3 => Boundary::Track,
@@ -445,14 +502,15 @@ impl Parcels {
 fn random_field(landuse: f32, rng: &mut ChaCha8Rng) -> Field {
     let angle = if rng.random::<f32>() < 0.6 {
         // most parcels are farmed roughly along the grid
-        (rng.random_range(0..4) as f32) * std::f32::consts::FRAC_PI_2 + 0.15 * (rng.random::<f32>() - 0.5)
+        (rng.random_range(0..4) as f32) * std::f32::consts::FRAC_PI_2
+            + 0.15 * (rng.random::<f32>() - 0.5)
     } else {
         rng.random::<f32>() * std::f32::consts::PI
     };
     let u: f32 = rng.random();
     let t: f32 = rng.random();
     // (tone, micro amplitude, stripe amplitude, stripe period px)
-    let (tone, micro, stripes, period) = if landuse < -0.25 || u < 0.08 {
+    let (tone, micro, stripes, period) = if landuse < -0.4 || u < 0.06 {
         // forest: dark, strong canopy texture
         (0.13 + 0.08 * t, 0.16, 0.0, 4.0)
     } else if u < 0.30 {
@@ -460,7 +518,12 @@ fn random_field(landuse: f32, rng: &mut ChaCha8Rng) -> Field {
         (0.38 + 0.14 * t, 0.05, 0.06, 2.5 + 2.0 * rng.random::<f32>())
     } else if u < 0.62 {
         // green crop in rows
-        (0.24 + 0.14 * t, 0.06, 0.035, 3.0 + 3.0 * rng.random::<f32>())
+        (
+            0.24 + 0.14 * t,
+            0.06,
+            0.035,
+            3.0 + 3.0 * rng.random::<f32>(),
+        )
     } else if u < 0.80 {
         // stubble / dry: bright, faint rows
         (0.56 + 0.18 * t, 0.05, 0.03, 4.0 + 4.0 * rng.random::<f32>())
@@ -489,10 +552,18 @@ fn hash32(mut x: u32) -> u32 {
     x
 }
 
+/// `floor` without a libm call (the x86-64 baseline has no `roundss`); exact
+/// for |v| < 2^31.
+#[inline]
+fn floor_fast(v: f32) -> f32 {
+    let t = v as i32 as f32;
+    if t > v { t - 1.0 } else { t }
+}
+
 /// Triangle wave in [−1, 1] of a phase in cycles.
 #[inline]
 fn triangle(phase: f32) -> f32 {
-    4.0 * (phase - phase.floor() - 0.5).abs() - 1.0
+    4.0 * (phase - floor_fast(phase) - 0.5).abs() - 1.0
 }
 
 // ---------------------------------------------------------------- base layer
@@ -529,8 +600,8 @@ impl Base<'_> {
                 let x1 = (x0 + BLOCK).min(w);
                 for x in x0..x1 {
                     let xf = x as f32;
-                    let (field, boundary) = if label != usize::MAX {
-                        (&self.parcels.fields[label], None)
+                    let (parcel, mut boundary) = if label != usize::MAX {
+                        (&self.parcels.parcels[label], None)
                     } else {
                         let (l1, d1, l2, d2) = self.parcels.nearest_two(xf, yf);
                         let [ax, ay] = self.parcels.sites[l1];
@@ -543,14 +614,22 @@ impl Base<'_> {
                         } else {
                             None
                         };
-                        (&self.parcels.fields[l1], boundary)
+                        (&self.parcels.parcels[l1], boundary)
                     };
+                    let (field, split_distance) = parcel.field_at(xf, yf);
+                    if split_distance < self.hedge_half_width + 1.0
+                        && boundary.is_none_or(|(_, edge)| split_distance < edge)
+                    {
+                        boundary = Some((parcel.split_boundary, split_distance));
+                    }
                     let micro = micro_row[x];
                     let stripe = triangle(
                         xf * field.stripe_step[0] + yf * field.stripe_step[1] + field.stripe_phase,
                     );
-                    let grain = hash32((x as u32).wrapping_add((y as u32).wrapping_mul(0x0001_0DCD)) ^ self.grain_seed)
-                        as f32
+                    let grain = hash32(
+                        (x as u32).wrapping_add((y as u32).wrapping_mul(0x0001_0DCD))
+                            ^ self.grain_seed,
+                    ) as f32
                         * (2.0 / u32::MAX as f32)
                         - 1.0;
                     let mut v = field.tone
@@ -745,9 +824,9 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
     let to_px = |cells: &[f32]| -> Vec<f32> { cells.iter().map(|c| c / m).collect() };
-    let macro_noise = Fbm::new(&to_px(&MACRO_CELLS_M), w, h, &mut rng);
-    let micro_noise = Fbm::new(&to_px(&MICRO_CELLS_M), w, h, &mut rng);
-    let landuse = Fbm::new(&to_px(&[900.0, 450.0]), w, h, &mut rng);
+    let macro_noise = Fbm::new(&to_px(&MACRO_CELLS_M), 0.8, w, h, &mut rng);
+    let micro_noise = Fbm::new(&to_px(&MICRO_CELLS_M), 0.3, w, h, &mut rng);
+    let landuse = Fbm::new(&to_px(&[900.0, 450.0]), 1.0, w, h, &mut rng);
     let parcels = Parcels::new(config.field_size_m as f32 / m, w, h, &landuse, &mut rng);
     let grain_seed: u32 = rng.random();
 
@@ -808,7 +887,14 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     // Rivers: a dark band with darker, wider riparian vegetation.
     for _ in 0..config.rivers {
         let width_px = config.river_width_m as f32 / m;
-        let path = crossing_path(wf, hf, (width_px * 0.5).max(3.0), 0.15, Some((0.7, 60.0 * width_px)), &mut rng);
+        let path = crossing_path(
+            wf,
+            hf,
+            (width_px * 0.5).max(3.0),
+            0.15,
+            Some((0.7, 60.0 * width_px)),
+            &mut rng,
+        );
         let phase: f32 = rng.random::<f32>() * std::f32::consts::TAU;
         let halves: Vec<f32> = (0..path.len())
             .map(|k| 0.5 * width_px * (1.0 + 0.25 * (k as f32 * 0.05 + phase).sin()))
@@ -818,21 +904,31 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
         strokes.blend(&mut data, |_, _, v| 0.6 * v + 0.4 * 0.14);
         strokes.polyline(&path, &halves);
         let noise = &macro_noise;
-        strokes.blend(&mut data, |x, y, _| 0.10 + 0.03 * noise.sample(x as f32, y as f32));
+        strokes.blend(&mut data, |x, y, _| {
+            0.10 + 0.03 * noise.sample(x as f32, y as f32)
+        });
     }
 
     // Villages: centres, their roads, their buildings.
-    let area_km2 = f64::from(config.width_px) * f64::from(config.height_px) * config.metres_per_px.powi(2) / 1e6;
+    let area_km2 =
+        f64::from(config.width_px) * f64::from(config.height_px) * config.metres_per_px.powi(2)
+            / 1e6;
     let mean_villages = config.villages_per_km2 * area_km2;
     let n_villages = (mean_villages + rng.random::<f64>() - 0.5).round().max(0.0) as usize;
     let villages: Vec<([f32; 2], f32)> = (0..n_villages)
-        .map(|_| ([rng.random::<f32>() * wf, rng.random::<f32>() * hf], rng.random::<f32>() * std::f32::consts::PI))
+        .map(|_| {
+            (
+                [rng.random::<f32>() * wf, rng.random::<f32>() * hf],
+                rng.random::<f32>() * std::f32::consts::PI,
+            )
+        })
         .collect();
 
     // Main roads across the map, then village roads.
     let road_half = 0.5 * config.road_width_m as f32 / m;
     if config.road_spacing_m > 0.0 {
-        let side_m = 0.5 * (f64::from(config.width_px) + f64::from(config.height_px)) * config.metres_per_px;
+        let side_m =
+            0.5 * (f64::from(config.width_px) + f64::from(config.height_px)) * config.metres_per_px;
         let n_roads = (side_m / config.road_spacing_m).round() as usize;
         for _ in 0..n_roads {
             let path = crossing_path(wf, hf, 30.0 / m, 0.12, None, &mut rng);
@@ -843,7 +939,9 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     for &(centre, angle) in &villages {
         let n = rng.random_range(2..=4);
         for k in 0..n {
-            let heading = angle + k as f32 * std::f32::consts::TAU / n as f32 + 0.3 * (rng.random::<f32>() - 0.5);
+            let heading = angle
+                + k as f32 * std::f32::consts::TAU / n as f32
+                + 0.3 * (rng.random::<f32>() - 0.5);
             let length = rng.random_range(250.0..800.0) / m;
             let steps = (length / (25.0 / m)).ceil() as usize;
             let mut p = centre;
@@ -871,10 +969,25 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
                 let gv = (gaussian(&mut rng) * spread / lot).round() * lot;
                 let bright = rng.random::<f32>() < 0.6;
                 Building {
-                    centre: [centre[0] + cos * gu - sin * gv, centre[1] + sin * gu + cos * gv],
-                    half: [rng.random_range(4.0..10.0) / m, rng.random_range(3.0..7.0) / m],
-                    angle: angle + if rng.random::<f32>() < 0.3 { std::f32::consts::FRAC_PI_2 } else { 0.0 },
-                    tone: if bright { rng.random_range(0.72..0.92) } else { rng.random_range(0.16..0.3) },
+                    centre: [
+                        centre[0] + cos * gu - sin * gv,
+                        centre[1] + sin * gu + cos * gv,
+                    ],
+                    half: [
+                        rng.random_range(4.0..10.0) / m,
+                        rng.random_range(3.0..7.0) / m,
+                    ],
+                    angle: angle
+                        + if rng.random::<f32>() < 0.3 {
+                            std::f32::consts::FRAC_PI_2
+                        } else {
+                            0.0
+                        },
+                    tone: if bright {
+                        rng.random_range(0.72..0.92)
+                    } else {
+                        rng.random_range(0.16..0.3)
+                    },
                 }
             })
             .collect();
@@ -893,15 +1006,18 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     for patch in &config.flat_patches {
         let x0 = (patch.min_x_m / config.metres_per_px).ceil().max(0.0) as usize;
         let y0 = (patch.min_y_m / config.metres_per_px).ceil().max(0.0) as usize;
-        let x1 = ((patch.max_x_m / config.metres_per_px).floor() + 1.0).clamp(0.0, w as f64) as usize;
-        let y1 = ((patch.max_y_m / config.metres_per_px).floor() + 1.0).clamp(0.0, h as f64) as usize;
+        let x1 =
+            ((patch.max_x_m / config.metres_per_px).floor() + 1.0).clamp(0.0, w as f64) as usize;
+        let y1 =
+            ((patch.max_y_m / config.metres_per_px).floor() + 1.0).clamp(0.0, h as f64) as usize;
         for y in y0..y1.max(y0) {
             for x in x0..x1.max(x0) {
                 data[y * w + x] = patch.value;
             }
         }
     }
-    Plane::from_raw(config.width_px, config.height_px, data).unwrap_or_else(|| Plane::new(config.width_px, config.height_px))
+    Plane::from_raw(config.width_px, config.height_px, data)
+        .unwrap_or_else(|| Plane::new(config.width_px, config.height_px))
 }
 
 /// A standard normal deviate (Box–Muller; the generator's own stream).
