@@ -31,7 +31,12 @@ impl CarrierConfig {
     /// step in X, Y and Z, no yaw. See [`crate::Scenario::paper`] for why.
     #[must_use]
     pub fn paper() -> Self {
-        Self { gain: [0.5; 3], yaw_gain: 0.5, motion_sigma_m: [2.0; 3], yaw_sigma_rad: 0.0 }
+        Self {
+            gain: [0.5; 3],
+            yaw_gain: 0.5,
+            motion_sigma_m: [2.0; 3],
+            yaw_sigma_rad: 0.0,
+        }
     }
 
     /// # Errors
@@ -49,7 +54,11 @@ impl CarrierConfig {
         ];
         for (field, value) in values {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(NavError::InvalidConfig { field, value: value.to_string(), reason: "must be finite and non-negative" });
+                return Err(NavError::InvalidConfig {
+                    field,
+                    value: value.to_string(),
+                    reason: "must be finite and non-negative",
+                });
             }
         }
         Ok(())
@@ -84,7 +93,12 @@ impl Carrier {
     pub fn new(start: Pose, config: CarrierConfig, seed: u64) -> Result<Self, NavError> {
         start.validate("start")?;
         config.validate()?;
-        let sigmas = [config.motion_sigma_m[0], config.motion_sigma_m[1], config.motion_sigma_m[2], config.yaw_sigma_rad];
+        let sigmas = [
+            config.motion_sigma_m[0],
+            config.motion_sigma_m[1],
+            config.motion_sigma_m[2],
+            config.yaw_sigma_rad,
+        ];
         let mut noise = [Normal::new(0.0, 0.0).map_err(|_| NavError::InvalidConfig {
             field: "carrier.motion_sigma_m",
             value: "0".into(),
@@ -97,7 +111,12 @@ impl Carrier {
                 reason: "must be finite and non-negative",
             })?;
         }
-        Ok(Self { pose: start, config, noise, rng: ChaCha8Rng::seed_from_u64(seed) })
+        Ok(Self {
+            pose: start,
+            config,
+            noise,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
     }
 
     /// The true pose.

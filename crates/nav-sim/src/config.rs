@@ -1,10 +1,14 @@
 //! The scenario: every constant of a run, as TOML, with the paper preset.
 
 use motion_model::GroundSampling;
-use nav_scene::{Appearance, Camera, CameraConfig, Imager, Map, MapConfig, ReferenceRig, RigConfig};
+use nav_scene::{
+    Appearance, Camera, CameraConfig, Imager, Map, MapConfig, ReferenceRig, RigConfig,
+};
 use serde::{Deserialize, Serialize};
 
-use crate::{CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta, TrackerConfig};
+use crate::{
+    CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta, TrackerConfig,
+};
 
 /// Metres per map pixel in the paper's figures and start coordinates.
 pub const PAPER_METRES_PER_MAP_PX: f64 = 2.8;
@@ -176,7 +180,9 @@ impl Scenario {
             iterations: 75,
             start: Pose::from_map_px(160.0, 160.0, 1.86, m),
             planned_start: Pose::from_map_px(140.0, 180.0, 2.00, m),
-            plan: PlanSpec::Straight { step: PoseDelta::new(4.0, 4.0, 0.0) },
+            plan: PlanSpec::Straight {
+                step: PoseDelta::new(4.0, 4.0, 0.0),
+            },
             carrier: CarrierConfig::paper(),
             tracker: TrackerConfig::paper(),
             camera: CameraSpec {
@@ -186,8 +192,19 @@ impl Scenario {
                 reference_images: ReferenceMode::PaperRig,
             },
             transform: TransformKind::Cei,
-            appearance: AppearanceSpec { gain: 1.0, offset: 0.0, gamma: 1.0, noise_sigma: 0.01, blur_sigma_px: 0.0 },
-            map: MapSpec::Procedural { seed: 1, width_px: 2400, height_px: 2400, metres_per_px: 1.4 },
+            appearance: AppearanceSpec {
+                gain: 1.0,
+                offset: 0.0,
+                gamma: 1.0,
+                noise_sigma: 0.01,
+                blur_sigma_px: 0.0,
+            },
+            map: MapSpec::Procedural {
+                seed: 1,
+                width_px: 2400,
+                height_px: 2400,
+                metres_per_px: 1.4,
+            },
         }
     }
 
@@ -198,7 +215,11 @@ impl Scenario {
     pub fn preset(name: &str) -> Result<Self, NavError> {
         match name {
             "paper" => Ok(Self::paper()),
-            _ => Err(NavError::InvalidConfig { field: "preset", value: name.to_string(), reason: "unknown preset (known: paper)" }),
+            _ => Err(NavError::InvalidConfig {
+                field: "preset",
+                value: name.to_string(),
+                reason: "unknown preset (known: paper)",
+            }),
         }
     }
 
@@ -226,7 +247,11 @@ impl Scenario {
     /// The first invalid field.
     pub fn validate(&self) -> Result<(), NavError> {
         if self.iterations == 0 {
-            return Err(NavError::InvalidConfig { field: "iterations", value: "0".into(), reason: "must be at least 1" });
+            return Err(NavError::InvalidConfig {
+                field: "iterations",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
         }
         self.start.validate("start")?;
         self.planned_start.validate("planned_start")?;
@@ -235,16 +260,29 @@ impl Scenario {
         self.camera()?;
         Appearance::from(self.appearance).validate()?;
         let mpp = match &self.map {
-            MapSpec::Procedural { metres_per_px, width_px, height_px, .. } => {
+            MapSpec::Procedural {
+                metres_per_px,
+                width_px,
+                height_px,
+                ..
+            } => {
                 if *width_px == 0 || *height_px == 0 {
-                    return Err(NavError::InvalidConfig { field: "map.width_px", value: format!("{width_px}x{height_px}"), reason: "must be non-zero" });
+                    return Err(NavError::InvalidConfig {
+                        field: "map.width_px",
+                        value: format!("{width_px}x{height_px}"),
+                        reason: "must be non-zero",
+                    });
                 }
                 *metres_per_px
             }
             MapSpec::Image { metres_per_px, .. } => *metres_per_px,
         };
         if !(mpp.is_finite() && mpp > 0.0) {
-            return Err(NavError::InvalidConfig { field: "map.metres_per_px", value: mpp.to_string(), reason: "must be finite and positive" });
+            return Err(NavError::InvalidConfig {
+                field: "map.metres_per_px",
+                value: mpp.to_string(),
+                reason: "must be finite and positive",
+            });
         }
         self.plan()?;
         Ok(())
@@ -261,13 +299,22 @@ impl Scenario {
     /// The loop settings.
     #[must_use]
     pub fn loop_config(&self) -> LoopConfig {
-        LoopConfig { start: self.start, iterations: self.iterations, carrier: self.carrier, tracker: self.tracker, seed: self.seed }
+        LoopConfig {
+            start: self.start,
+            iterations: self.iterations,
+            carrier: self.carrier,
+            tracker: self.tracker,
+            seed: self.seed,
+        }
     }
 
     /// The camera's sampling law for the pose conversion.
     #[must_use]
     pub fn sampling(&self) -> GroundSampling {
-        GroundSampling { metres_per_px_at: self.camera.metres_per_px_at, reference_altitude_m: self.camera.reference_altitude_m }
+        GroundSampling {
+            metres_per_px_at: self.camera.metres_per_px_at,
+            reference_altitude_m: self.camera.reference_altitude_m,
+        }
     }
 
     /// The `nav-scene` camera.
@@ -275,7 +322,8 @@ impl Scenario {
     /// # Errors
     /// An invalid size or sampling.
     pub fn camera(&self) -> Result<Camera, NavError> {
-        if !(self.camera.reference_altitude_m.is_finite() && self.camera.reference_altitude_m > 0.0) {
+        if !(self.camera.reference_altitude_m.is_finite() && self.camera.reference_altitude_m > 0.0)
+        {
             return Err(NavError::InvalidConfig {
                 field: "camera.reference_altitude_m",
                 value: self.camera.reference_altitude_m.to_string(),
@@ -295,8 +343,16 @@ impl Scenario {
     /// As `nav_scene::Map::procedural`.
     pub fn procedural_map(&self, par: entropy_image::Par) -> Result<Option<Map>, NavError> {
         match &self.map {
-            MapSpec::Procedural { seed, width_px, height_px, metres_per_px } => {
-                let config = MapConfig { metres_per_px: *metres_per_px, ..MapConfig::with_size(*width_px, *height_px) };
+            MapSpec::Procedural {
+                seed,
+                width_px,
+                height_px,
+                metres_per_px,
+            } => {
+                let config = MapConfig {
+                    metres_per_px: *metres_per_px,
+                    ..MapConfig::with_size(*width_px, *height_px)
+                };
                 Ok(Some(Map::procedural(&config, *seed, par)?))
             }
             MapSpec::Image { .. } => Ok(None),
@@ -315,6 +371,12 @@ impl Scenario {
         };
         let appearance = Appearance::from(self.appearance);
         appearance.validate()?;
-        Ok(MapScene { map, reference, live: camera, appearance, seed: self.seed ^ 0x5EED_1AAE })
+        Ok(MapScene {
+            map,
+            reference,
+            live: camera,
+            appearance,
+            seed: self.seed ^ 0x5EED_1AAE,
+        })
     }
 }

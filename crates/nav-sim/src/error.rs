@@ -15,7 +15,9 @@ pub enum NavError {
         reason: &'static str,
     },
     /// A pose with non-finite coordinates or a non-positive altitude.
-    #[error("invalid {what} pose (x {x_m} m, y {y_m} m, z {z_m} m, yaw {yaw_rad} rad): coordinates must be finite and z > 0")]
+    #[error(
+        "invalid {what} pose (x {x_m} m, y {y_m} m, z {z_m} m, yaw {yaw_rad} rad): coordinates must be finite and z > 0"
+    )]
     InvalidPose {
         /// Which pose (`"start"`, `"plan"`, …).
         what: &'static str,

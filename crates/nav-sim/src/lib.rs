@@ -67,9 +67,15 @@ mod sim;
 mod tracker;
 
 pub use carrier::{Carrier, CarrierConfig};
-pub use config::{AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario, TransformKind};
+pub use config::{
+    AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
+    TransformKind,
+};
 pub use error::NavError;
-pub use measure::{FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between, offset_from_affine};
+pub use measure::{
+    FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
+    offset_from_affine,
+};
 pub use plan::{Plan, PlanSpec};
 pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use scene::{MapScene, Role, Scene};

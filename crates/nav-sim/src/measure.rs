@@ -1,7 +1,9 @@
 //! Measurement sources: the image path (scene + aligner) and the oracle.
 
 use entropy_image::Par;
-use motion_model::{Affine, Aligner, GroundSampling, MotionEstimate, PoseOffset, affine_from_pose, pose_offset};
+use motion_model::{
+    Affine, Aligner, GroundSampling, MotionEstimate, PoseOffset, affine_from_pose, pose_offset,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -24,7 +26,12 @@ pub struct FitSummary {
 
 impl From<&MotionEstimate> for FitSummary {
     fn from(estimate: &MotionEstimate) -> Self {
-        Self { affine: estimate.affine.a, n_points: estimate.n_points, n_inliers: estimate.n_inliers, rms: estimate.rms }
+        Self {
+            affine: estimate.affine.a,
+            n_points: estimate.n_points,
+            n_inliers: estimate.n_inliers,
+            rms: estimate.rms,
+        }
     }
 }
 
@@ -48,7 +55,12 @@ pub trait Measure {
     /// # Errors
     /// Any failure of rendering, alignment or conversion; the loop flies
     /// that step on prediction and records why.
-    fn measure(&mut self, planned: &Pose, truth: &Pose, step: usize) -> Result<Measurement, NavError>;
+    fn measure(
+        &mut self,
+        planned: &Pose,
+        truth: &Pose,
+        step: usize,
+    ) -> Result<Measurement, NavError>;
 
     /// Whether a measurement is possible at all (both images on the map).
     /// A `false` ends the run with [`crate::RunStatus::LeftMap`].
@@ -67,7 +79,11 @@ pub trait Measure {
 ///
 /// # Errors
 /// A non-finite affine or a non-positive scale.
-pub fn offset_from_affine(affine: &Affine, reference: &Pose, sampling: &GroundSampling) -> Result<PoseDelta, NavError> {
+pub fn offset_from_affine(
+    affine: &Affine,
+    reference: &Pose,
+    sampling: &GroundSampling,
+) -> Result<PoseDelta, NavError> {
     let offset = pose_offset(affine, reference.z_m, sampling)?;
     let (sin, cos) = reference.yaw_rad.sin_cos();
     Ok(PoseDelta {
@@ -83,7 +99,11 @@ pub fn offset_from_affine(affine: &Affine, reference: &Pose, sampling: &GroundSa
 ///
 /// # Errors
 /// A non-positive altitude.
-pub fn affine_between(reference: &Pose, truth: &Pose, sampling: &GroundSampling) -> Result<Affine, NavError> {
+pub fn affine_between(
+    reference: &Pose,
+    truth: &Pose,
+    sampling: &GroundSampling,
+) -> Result<Affine, NavError> {
     let world = truth.offset_from(reference);
     let (sin, cos) = reference.yaw_rad.sin_cos();
     let offset = PoseOffset {
@@ -113,7 +133,13 @@ impl OracleMeasure {
     pub fn exact(sampling: GroundSampling) -> Self {
         // σ = 0 is always a valid normal distribution.
         let zero = Normal::new(0.0, 0.0).unwrap_or_else(|_| unreachable!("σ = 0 is valid"));
-        Self { sampling, translation_noise: zero, scale_noise: zero, rng: ChaCha8Rng::seed_from_u64(0), bounds_m: None }
+        Self {
+            sampling,
+            translation_noise: zero,
+            scale_noise: zero,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            bounds_m: None,
+        }
     }
 
     /// An oracle whose affine carries noise: σ `translation_sigma_px` on
@@ -121,9 +147,18 @@ impl OracleMeasure {
     ///
     /// # Errors
     /// A negative or non-finite sigma.
-    pub fn noisy(sampling: GroundSampling, translation_sigma_px: f64, scale_sigma: f64, seed: u64) -> Result<Self, NavError> {
+    pub fn noisy(
+        sampling: GroundSampling,
+        translation_sigma_px: f64,
+        scale_sigma: f64,
+        seed: u64,
+    ) -> Result<Self, NavError> {
         let normal = |field: &'static str, sigma: f64| {
-            Normal::new(0.0, sigma).map_err(|_| NavError::InvalidConfig { field, value: sigma.to_string(), reason: "must be finite and non-negative" })
+            Normal::new(0.0, sigma).map_err(|_| NavError::InvalidConfig {
+                field,
+                value: sigma.to_string(),
+                reason: "must be finite and non-negative",
+            })
         };
         Ok(Self {
             sampling,
@@ -138,12 +173,20 @@ impl OracleMeasure {
     /// `[x_min, y_min, x_max, y_max]` (metres).
     #[must_use]
     pub fn with_bounds(self, bounds_m: [f64; 4]) -> Self {
-        Self { bounds_m: Some(bounds_m), ..self }
+        Self {
+            bounds_m: Some(bounds_m),
+            ..self
+        }
     }
 }
 
 impl Measure for OracleMeasure {
-    fn measure(&mut self, planned: &Pose, truth: &Pose, _step: usize) -> Result<Measurement, NavError> {
+    fn measure(
+        &mut self,
+        planned: &Pose,
+        truth: &Pose,
+        _step: usize,
+    ) -> Result<Measurement, NavError> {
         let mut affine = affine_between(planned, truth, &self.sampling)?;
         let ds = self.scale_noise.sample(&mut self.rng);
         affine.a[0] += ds;
@@ -153,16 +196,21 @@ impl Measure for OracleMeasure {
         let offset = offset_from_affine(&affine, planned, &self.sampling)?;
         Ok(Measurement {
             offset,
-            fit: Some(FitSummary { affine: affine.a, n_points: 0, n_inliers: 0, rms: 0.0 }),
+            fit: Some(FitSummary {
+                affine: affine.a,
+                n_points: 0,
+                n_inliers: 0,
+                rms: 0.0,
+            }),
         })
     }
 
     fn contains(&self, planned: &Pose, truth: &Pose) -> bool {
         match self.bounds_m {
             None => true,
-            Some([x0, y0, x1, y1]) => {
-                [planned, truth].iter().all(|p| p.x_m >= x0 && p.x_m <= x1 && p.y_m >= y0 && p.y_m <= y1)
-            }
+            Some([x0, y0, x1, y1]) => [planned, truth]
+                .iter()
+                .all(|p| p.x_m >= x0 && p.x_m <= x1 && p.y_m >= y0 && p.y_m <= y1),
         }
     }
 }
@@ -183,12 +231,20 @@ pub struct ImageMeasure<S, A> {
 }
 
 impl<S: Scene, A: Aligner> Measure for ImageMeasure<S, A> {
-    fn measure(&mut self, planned: &Pose, truth: &Pose, step: usize) -> Result<Measurement, NavError> {
+    fn measure(
+        &mut self,
+        planned: &Pose,
+        truth: &Pose,
+        step: usize,
+    ) -> Result<Measurement, NavError> {
         let reference = self.scene.render(planned, Role::Reference, step)?;
         let live = self.scene.render(truth, Role::Live, step)?;
         let estimate = self.aligner.align(&reference, &live, self.par)?;
         let offset = offset_from_affine(&estimate.affine, planned, &self.sampling)?;
-        Ok(Measurement { offset, fit: Some(FitSummary::from(&estimate)) })
+        Ok(Measurement {
+            offset,
+            fit: Some(FitSummary::from(&estimate)),
+        })
     }
 
     fn contains(&self, planned: &Pose, truth: &Pose) -> bool {

@@ -17,7 +17,10 @@ impl Plan {
     /// An empty list or an invalid pose (non-finite, `z ≤ 0`).
     pub fn from_poses(poses: Vec<Pose>) -> Result<Self, NavError> {
         if poses.is_empty() {
-            return Err(NavError::PlanTooShort { needed: 1, found: 0 });
+            return Err(NavError::PlanTooShort {
+                needed: 1,
+                found: 0,
+            });
         }
         for pose in &poses {
             pose.validate("plan")?;
@@ -46,7 +49,13 @@ impl Plan {
     ///
     /// # Errors
     /// `start` on the centre (no radius) or an invalid pose.
-    pub fn arc(start: Pose, centre_x_m: f64, centre_y_m: f64, angle_per_step_rad: f64, n_steps: usize) -> Result<Self, NavError> {
+    pub fn arc(
+        start: Pose,
+        centre_x_m: f64,
+        centre_y_m: f64,
+        angle_per_step_rad: f64,
+        n_steps: usize,
+    ) -> Result<Self, NavError> {
         let (rx, ry) = (start.x_m - centre_x_m, start.y_m - centre_y_m);
         let radius = rx.hypot(ry);
         if !(radius > 0.0 && radius.is_finite()) {
@@ -60,7 +69,11 @@ impl Plan {
         let poses = (0..=n_steps)
             .map(|k| {
                 let angle = angle0 + angle_per_step_rad * k as f64;
-                Pose { x_m: centre_x_m + radius * angle.cos(), y_m: centre_y_m + radius * angle.sin(), ..start }
+                Pose {
+                    x_m: centre_x_m + radius * angle.cos(),
+                    y_m: centre_y_m + radius * angle.sin(),
+                    ..start
+                }
             })
             .collect();
         Self::from_poses(poses)
@@ -72,7 +85,12 @@ impl Plan {
     ///
     /// # Errors
     /// A non-positive spacing or an invalid pose.
-    pub fn waypoints(start: Pose, waypoints: &[Pose], spacing_m: f64, n_steps: usize) -> Result<Self, NavError> {
+    pub fn waypoints(
+        start: Pose,
+        waypoints: &[Pose],
+        spacing_m: f64,
+        n_steps: usize,
+    ) -> Result<Self, NavError> {
         if !(spacing_m > 0.0 && spacing_m.is_finite()) {
             return Err(NavError::InvalidConfig {
                 field: "plan.spacing_m",
@@ -107,7 +125,11 @@ impl Plan {
             } else {
                 let (a, b) = (corners[leg], corners[leg + 1]);
                 let length = cumulative[leg + 1] - cumulative[leg];
-                let t = if length > 0.0 { ((s - cumulative[leg]) / length).clamp(0.0, 1.0) } else { 1.0 };
+                let t = if length > 0.0 {
+                    ((s - cumulative[leg]) / length).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
                 let d = b.offset_from(&a);
                 a.moved_by(&PoseDelta::from_array(d.to_array().map(|v| v * t)))
             };
@@ -185,14 +207,27 @@ impl PlanSpec {
     pub fn build(&self, planned_start: Pose, n_steps: usize) -> Result<Plan, NavError> {
         let plan = match self {
             PlanSpec::Straight { step } => Plan::straight(planned_start, *step, n_steps)?,
-            PlanSpec::Arc { centre_x_m, centre_y_m, angle_per_step_rad } => {
-                Plan::arc(planned_start, *centre_x_m, *centre_y_m, *angle_per_step_rad, n_steps)?
+            PlanSpec::Arc {
+                centre_x_m,
+                centre_y_m,
+                angle_per_step_rad,
+            } => Plan::arc(
+                planned_start,
+                *centre_x_m,
+                *centre_y_m,
+                *angle_per_step_rad,
+                n_steps,
+            )?,
+            PlanSpec::Waypoints { points, spacing_m } => {
+                Plan::waypoints(planned_start, points, *spacing_m, n_steps)?
             }
-            PlanSpec::Waypoints { points, spacing_m } => Plan::waypoints(planned_start, points, *spacing_m, n_steps)?,
             PlanSpec::Poses { poses } => Plan::from_poses(poses.clone())?,
         };
         if plan.len() < n_steps + 1 {
-            return Err(NavError::PlanTooShort { needed: n_steps + 1, found: plan.len() });
+            return Err(NavError::PlanTooShort {
+                needed: n_steps + 1,
+                found: plan.len(),
+            });
         }
         Ok(plan)
     }

@@ -41,14 +41,23 @@ pub struct PoseDelta {
 pub fn wrap_angle(angle: f64) -> f64 {
     let tau = std::f64::consts::TAU;
     let wrapped = angle - tau * (angle / tau).round();
-    if wrapped <= -std::f64::consts::PI { wrapped + tau } else { wrapped }
+    if wrapped <= -std::f64::consts::PI {
+        wrapped + tau
+    } else {
+        wrapped
+    }
 }
 
 impl Pose {
     /// A pose with zero yaw.
     #[must_use]
     pub fn new(x_m: f64, y_m: f64, z_m: f64) -> Self {
-        Self { x_m, y_m, z_m, yaw_rad: 0.0 }
+        Self {
+            x_m,
+            y_m,
+            z_m,
+            yaw_rad: 0.0,
+        }
     }
 
     /// The same pose with heading `yaw_rad`.
@@ -89,14 +98,23 @@ impl Pose {
     /// Finite coordinates and `z > 0`.
     #[must_use]
     pub fn is_valid(&self) -> bool {
-        [self.x_m, self.y_m, self.z_m, self.yaw_rad].iter().all(|v| v.is_finite()) && self.z_m > 0.0
+        [self.x_m, self.y_m, self.z_m, self.yaw_rad]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.z_m > 0.0
     }
 
     pub(crate) fn validate(&self, what: &'static str) -> Result<(), NavError> {
         if self.is_valid() {
             Ok(())
         } else {
-            Err(NavError::InvalidPose { what, x_m: self.x_m, y_m: self.y_m, z_m: self.z_m, yaw_rad: self.yaw_rad })
+            Err(NavError::InvalidPose {
+                what,
+                x_m: self.x_m,
+                y_m: self.y_m,
+                z_m: self.z_m,
+                yaw_rad: self.yaw_rad,
+            })
         }
     }
 }
@@ -111,7 +129,12 @@ impl PoseDelta {
     /// A translation-only delta.
     #[must_use]
     pub fn new(dx_m: f64, dy_m: f64, dz_m: f64) -> Self {
-        Self { dx_m, dy_m, dz_m, dyaw_rad: 0.0 }
+        Self {
+            dx_m,
+            dy_m,
+            dz_m,
+            dyaw_rad: 0.0,
+        }
     }
 
     /// `[dx, dy, dz, dyaw]`.
@@ -123,7 +146,12 @@ impl PoseDelta {
     /// From `[dx, dy, dz, dyaw]`.
     #[must_use]
     pub fn from_array(values: [f64; 4]) -> Self {
-        Self { dx_m: values[0], dy_m: values[1], dz_m: values[2], dyaw_rad: values[3] }
+        Self {
+            dx_m: values[0],
+            dy_m: values[1],
+            dz_m: values[2],
+            dyaw_rad: values[3],
+        }
     }
 
     /// Componentwise `−self`.

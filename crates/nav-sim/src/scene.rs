@@ -55,7 +55,9 @@ impl Scene for MapScene {
                 if self.appearance == Appearance::neutral() {
                     Ok(image)
                 } else {
-                    Ok(self.appearance.apply(&image, self.seed.wrapping_add(step as u64))?)
+                    Ok(self
+                        .appearance
+                        .apply(&image, self.seed.wrapping_add(step as u64))?)
                 }
             }
         }

@@ -2,7 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Carrier, CarrierConfig, FitSummary, Measure, NavError, OffsetTracker, Plan, Pose, PoseDelta, TrackerConfig};
+use crate::{
+    Carrier, CarrierConfig, FitSummary, Measure, NavError, OffsetTracker, Plan, Pose, PoseDelta,
+    TrackerConfig,
+};
 
 /// Everything the loop needs besides the plan and the measurement source.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -133,9 +136,16 @@ pub struct RunResult {
 /// # Errors
 /// An invalid configuration, a plan shorter than `iterations + 1` poses, a
 /// filter prediction that overflows. Measurement failures are not errors.
-pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: &mut M) -> Result<RunResult, NavError> {
+pub fn navigate<M: Measure + ?Sized>(
+    config: &LoopConfig,
+    plan: &Plan,
+    measure: &mut M,
+) -> Result<RunResult, NavError> {
     if plan.len() < config.iterations + 1 {
-        return Err(NavError::PlanTooShort { needed: config.iterations + 1, found: plan.len() });
+        return Err(NavError::PlanTooShort {
+            needed: config.iterations + 1,
+            found: plan.len(),
+        });
     }
     let mut carrier = Carrier::new(config.start, config.carrier, config.seed)?;
     let mut tracker = OffsetTracker::new(&config.tracker)?;
@@ -154,7 +164,11 @@ pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: 
         let mut innovation = None;
         let mut step_status = StepStatus::Ok;
         let outcome = measure.measure(planned, &truth, k).and_then(|m| {
-            if m.offset.is_finite() { Ok(m) } else { Err(NavError::NonFiniteMeasurement { step: k }) }
+            if m.offset.is_finite() {
+                Ok(m)
+            } else {
+                Err(NavError::NonFiniteMeasurement { step: k })
+            }
         });
         match outcome {
             Ok(m) => {
@@ -164,19 +178,26 @@ pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: 
                     Ok(update) => {
                         if !update.accepted {
                             n_gated_steps += 1;
-                            step_status = StepStatus::GatedOut { nis: update.nis, bound: update.gate_bound.unwrap_or(f64::INFINITY) };
+                            step_status = StepStatus::GatedOut {
+                                nis: update.nis,
+                                bound: update.gate_bound.unwrap_or(f64::INFINITY),
+                            };
                         }
                         innovation = Some(update);
                     }
                     Err(e) => {
                         n_failed_steps += 1;
-                        step_status = StepStatus::EstimateFailed { reason: e.to_string() };
+                        step_status = StepStatus::EstimateFailed {
+                            reason: e.to_string(),
+                        };
                     }
                 }
             }
             Err(e) => {
                 n_failed_steps += 1;
-                step_status = StepStatus::EstimateFailed { reason: e.to_string() };
+                step_status = StepStatus::EstimateFailed {
+                    reason: e.to_string(),
+                };
             }
         }
         let estimate = tracker.estimate();
@@ -203,7 +224,10 @@ pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: 
     }
     let iterations_flown = records.len();
     let final_truth = carrier.pose();
-    let final_planned = poses.get(iterations_flown).copied().unwrap_or(*planned_last(poses));
+    let final_planned = poses
+        .get(iterations_flown)
+        .copied()
+        .unwrap_or(*planned_last(poses));
     Ok(RunResult {
         status,
         records,
@@ -218,6 +242,11 @@ pub fn navigate<M: Measure + ?Sized>(config: &LoopConfig, plan: &Plan, measure: 
 
 fn planned_last(poses: &[Pose]) -> &Pose {
     // `Plan` is never empty.
-    static ORIGIN: Pose = Pose { x_m: 0.0, y_m: 0.0, z_m: 1.0, yaw_rad: 0.0 };
+    static ORIGIN: Pose = Pose {
+        x_m: 0.0,
+        y_m: 0.0,
+        z_m: 1.0,
+        yaw_rad: 0.0,
+    };
     poses.last().unwrap_or(&ORIGIN)
 }

@@ -57,11 +57,19 @@ impl TrackerConfig {
     }
 
     fn sigmas(&self) -> ([f64; 4], [f64; 4], [f64; 4]) {
-        let yaw = self.yaw.unwrap_or(YawTracking { initial_sigma_rad: 0.0, process_sigma_rad: 0.0, measurement_sigma_rad: 0.0 });
+        let yaw = self.yaw.unwrap_or(YawTracking {
+            initial_sigma_rad: 0.0,
+            process_sigma_rad: 0.0,
+            measurement_sigma_rad: 0.0,
+        });
         let [a, b, c] = self.initial_sigma_m;
         let [d, e, f] = self.process_sigma_m;
         let [g, h, i] = self.measurement_sigma_m;
-        ([a, b, c, yaw.initial_sigma_rad], [d, e, f, yaw.process_sigma_rad], [g, h, i, yaw.measurement_sigma_rad])
+        (
+            [a, b, c, yaw.initial_sigma_rad],
+            [d, e, f, yaw.process_sigma_rad],
+            [g, h, i, yaw.measurement_sigma_rad],
+        )
     }
 
     /// # Errors
@@ -81,14 +89,22 @@ impl TrackerConfig {
                     return Err(NavError::InvalidConfig {
                         field,
                         value: value.to_string(),
-                        reason: if positive { "must be finite and positive" } else { "must be finite and non-negative" },
+                        reason: if positive {
+                            "must be finite and positive"
+                        } else {
+                            "must be finite and non-negative"
+                        },
                     });
                 }
             }
         }
         if let Some(p) = self.gate_probability {
             if !(p > 0.0 && p < 1.0) {
-                return Err(NavError::InvalidConfig { field: "tracker.gate_probability", value: p.to_string(), reason: "must be in (0, 1)" });
+                return Err(NavError::InvalidConfig {
+                    field: "tracker.gate_probability",
+                    value: p.to_string(),
+                    reason: "must be in (0, 1)",
+                });
             }
         }
         Ok(())
@@ -131,7 +147,9 @@ pub struct TrackerUpdate {
 }
 
 fn diagonal(values: &[f64]) -> Mat<f64> {
-    Mat::from_fn(values.len(), values.len(), |i, j| if i == j { values[i] } else { 0.0 })
+    Mat::from_fn(values.len(), values.len(), |i, j| {
+        if i == j { values[i] } else { 0.0 }
+    })
 }
 
 fn to_state(delta: &PoseDelta, n: usize) -> Col<f64> {
@@ -150,7 +168,10 @@ impl OffsetTracker {
         let (initial, process, measurement) = config.sigmas();
         let square = |s: [f64; 4]| s.map(|v| v * v);
         let filter = KalmanFilter::new(Col::zeros(n), diagonal(&square(initial)[..n]))?;
-        let gate = config.gate_probability.map(|p| ChiSquareGate::new(p, n)).transpose()?;
+        let gate = config
+            .gate_probability
+            .map(|p| ChiSquareGate::new(p, n))
+            .transpose()?;
         Ok(Self {
             filter,
             f: Mat::identity(n, n),
@@ -194,11 +215,20 @@ impl OffsetTracker {
         let n = self.dim();
         let z = to_state(measured, n);
         let (accepted, innovation) = match &self.gate {
-            Some(gate) => match self.filter.update_gated(self.h.as_ref(), self.r.as_ref(), z.as_ref(), gate)? {
+            Some(gate) => match self.filter.update_gated(
+                self.h.as_ref(),
+                self.r.as_ref(),
+                z.as_ref(),
+                gate,
+            )? {
                 GatedUpdate::Accepted(i) => (true, i),
                 GatedUpdate::Rejected(i) => (false, i),
             },
-            None => (true, self.filter.update(self.h.as_ref(), self.r.as_ref(), z.as_ref())?),
+            None => (
+                true,
+                self.filter
+                    .update(self.h.as_ref(), self.r.as_ref(), z.as_ref())?,
+            ),
         };
         Ok(TrackerUpdate {
             accepted,
@@ -215,7 +245,12 @@ impl OffsetTracker {
     /// A non-finite correction.
     pub fn predict(&mut self, correction: &PoseDelta) -> Result<(), NavError> {
         let u = to_state(correction, self.dim());
-        self.filter.predict_with_control(self.f.as_ref(), self.q.as_ref(), self.b.as_ref(), u.as_ref())?;
+        self.filter.predict_with_control(
+            self.f.as_ref(),
+            self.q.as_ref(),
+            self.b.as_ref(),
+            u.as_ref(),
+        )?;
         Ok(())
     }
 }
