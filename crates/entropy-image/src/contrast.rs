@@ -44,27 +44,21 @@ impl ContrastStage {
         }
     }
 
-    /// Fill `x = (I − c)/r` and its square.
-    #[inline]
-    pub(crate) fn fill(&self, row: &[f32], sum: &mut [f64], sum_sq: &mut [f64]) {
-        let (offset, inv_half) = (self.offset, self.inv_half);
-        for ((&v, a), b) in row.iter().zip(sum.iter_mut()).zip(sum_sq.iter_mut()) {
-            let x = (f64::from(v) - offset) * inv_half;
-            *a = x;
-            *b = x * x;
-        }
+    /// `x = (I − c)/r` and its square.
+    #[inline(always)]
+    pub(crate) fn quantities(&self, v: f32) -> (f64, f64) {
+        let x = (f64::from(v) - self.offset) * self.inv_half;
+        (x, x * x)
     }
 
-    /// `r·sqrt(max(0, mean(x²) − mean(x)²))`, with the variance floor.
-    #[inline]
-    pub(crate) fn finish(&self, sums: &[f64], sums_sq: &[f64], out: &mut [f32]) {
-        let (inv_n, half) = (self.inv_n, self.half);
-        for ((o, &s), &q) in out.iter_mut().zip(sums).zip(sums_sq) {
-            let mean = s * inv_n;
-            let var = q * inv_n - mean * mean;
-            let var = if var > VARIANCE_FLOOR_REL { var } else { 0.0 };
-            *o = (var as f32).sqrt() * half;
-        }
+    /// `r·sqrt(max(0, mean(x²) − mean(x)²))` from the block sums, with the
+    /// variance floor.
+    #[inline(always)]
+    pub(crate) fn finish(&self, sum: f64, sum_sq: f64) -> f32 {
+        let mean = sum * self.inv_n;
+        let var = sum_sq * self.inv_n - mean * mean;
+        let var = if var > VARIANCE_FLOOR_REL { var } else { 0.0 };
+        (var as f32).sqrt() * self.half
     }
 }
 
@@ -114,18 +108,21 @@ pub(crate) fn contrast_checked(src: &Plane, stage: ContrastStage, par: Par, out:
         strip_rows(block.size[1]),
         par,
         |first, rows| {
-            let mut sliding = SlidingBox::new(width, block);
+            let mut sliding = SlidingBox::new(width, block, false);
             let mut next_row = first * block.stride[1];
             for out_row in rows.chunks_exact_mut(out_width) {
                 loop {
-                    let row = &data[next_row * width..(next_row + 1) * width];
+                    let new = &data[next_row * width..(next_row + 1) * width];
+                    let old = sliding.full().then(|| {
+                        let r = next_row - block.size[1];
+                        &data[r * width..(r + 1) * width]
+                    });
                     next_row += 1;
-                    if sliding.push(|a, b| stage.fill(row, a, b)) {
+                    if sliding.push(new, old, |v| stage.quantities(v)) {
                         break;
                     }
                 }
-                sliding.box_sums();
-                stage.finish(&sliding.box_a, &sliding.box_b, out_row);
+                sliding.finish(out_row, |s, q| stage.finish(s, q));
             }
         },
     );

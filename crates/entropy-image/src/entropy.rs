@@ -1,7 +1,7 @@
 //! Block entropy: the proportional model (equations 1–2) and the histogram
 //! model.
 
-use crate::fastmath::{ln_and_ratio, x_ln_x};
+use crate::fastmath::{ln_and_ratio, x_ln_x, x_ln_x_f32};
 use crate::scan::{Range, check_non_negative, scan};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, Plane};
@@ -137,33 +137,24 @@ pub(crate) fn empty_threshold(block: Block, max_value: f64) -> f64 {
     EMPTY_BLOCK_REL * block.pixels() as f64 * max_value.max(1.0)
 }
 
-/// Fill the two quantities of the proportional model, `f` and `f ln f`.
-#[inline]
-pub(crate) fn fill_proportional(row: &[f32], f: &mut [f64], f_ln_f: &mut [f64]) {
-    for ((&v, a), b) in row.iter().zip(f.iter_mut()).zip(f_ln_f.iter_mut()) {
-        let v = f64::from(v);
-        *a = v;
-        *b = x_ln_x(v);
-    }
+/// The two quantities of the proportional model, `f` and `f ln f`.
+#[inline(always)]
+pub(crate) fn proportional_quantities(v: f32) -> (f64, f64) {
+    (f64::from(v), x_ln_x_f32(v))
 }
 
-/// `H = (ln S − T/S) / ln n` per block, 0 for an empty block, clamped to
-/// [0, 1].
-#[inline]
-pub(crate) fn finish_proportional(
-    sums: &[f64],
-    sums_f_ln_f: &[f64],
-    empty: f64,
-    inv_ln_n: f64,
-    out: &mut [f32],
-) {
-    for ((o, &s), &t) in out.iter_mut().zip(sums).zip(sums_f_ln_f) {
-        let occupied = s > empty;
-        let s = if occupied { s } else { 1.0 };
-        let (ln_s, ratio) = ln_and_ratio(s, t);
-        let h = ((ln_s - ratio) * inv_ln_n).clamp(0.0, 1.0);
-        *o = if occupied { h as f32 } else { 0.0 };
-    }
+/// `H = (ln S − T/S) / ln n` from the block sums `S = Σf`, `T = Σ f ln f`;
+/// 0 for an empty block (`S ≤ empty`); clamped to [0, 1]. Branch-free so that
+/// it vectorises: an empty block computes a finite junk value from a clamped
+/// mass and is multiplied by 0.
+#[inline(always)]
+pub(crate) fn proportional_finish(s: f64, t: f64, empty: f64, inv_ln_n: f64) -> f32 {
+    let keep = if s > empty { 1.0 } else { 0.0 };
+    let (ln_s, ratio) = ln_and_ratio(s.max(f64::MIN_POSITIVE), t);
+    // max/min rather than clamp: they lower to SIMD min/max.
+    #[allow(clippy::manual_clamp)]
+    let h = ((ln_s - ratio) * inv_ln_n).max(0.0).min(1.0);
+    (h * keep) as f32
 }
 
 /// Proportional block entropy of a checked, non-negative plane.
@@ -179,18 +170,17 @@ fn proportional(src: &Plane, block: Block, max_value: f64, par: Par, out: &mut [
         strip_rows(block.size[1]),
         par,
         |first, rows| {
-            let mut sliding = SlidingBox::new(width, block);
+            let mut sliding = SlidingBox::new(width, block, true);
             let mut next_row = first * block.stride[1];
             for out_row in rows.chunks_exact_mut(out_width) {
                 loop {
                     let row = &data[next_row * width..(next_row + 1) * width];
                     next_row += 1;
-                    if sliding.push(|f, t| fill_proportional(row, f, t)) {
+                    if sliding.push_ring(row, proportional_quantities) {
                         break;
                     }
                 }
-                sliding.box_sums();
-                finish_proportional(&sliding.box_a, &sliding.box_b, empty, inv_ln_n, out_row);
+                sliding.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
             }
         },
     );
@@ -244,7 +234,7 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                     *old = bin;
                 }
                 pushed += 1;
-                if pushed >= block_h && (pushed - block_h) % stride_y == 0 {
+                if pushed >= block_h && (pushed - block_h).is_multiple_of(stride_y) {
                     break;
                 }
             }

@@ -59,16 +59,74 @@ pub(crate) fn ln_and_ratio(s: f64, t: f64) -> (f64, f64) {
     (k * std::f64::consts::LN_2 + ln_m, ratio)
 }
 
+/// Bit pattern of √½ in f32.
+const SQRT_HALF_BITS_F32: u32 = 0x3F35_04F3;
+/// The f32 exponent bias, in place.
+const BIAS_BITS_F32: u32 = 127 << 23;
+
+/// Natural logarithm of a positive normal f32 (`x ≥ f32::MIN_POSITIVE`), in
+/// f32 lanes (four per SSE register): the same split, then Cephes' `logf`
+/// polynomial in `t = m − 1` (no division); relative error about 1e-7.
+#[inline(always)]
+pub(crate) fn ln_f32(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let biased_k = bits
+        .wrapping_add(BIAS_BITS_F32)
+        .wrapping_sub(SQRT_HALF_BITS_F32)
+        >> 23;
+    let m = f32::from_bits(
+        bits.wrapping_add(BIAS_BITS_F32)
+            .wrapping_sub(biased_k << 23),
+    );
+    let k = (biased_k as i32 - 127) as f32;
+    let t = m - 1.0;
+    let z = t * t;
+    let p = 7.037_683_6e-2_f32;
+    let p = p * t - 1.151_461e-1;
+    let p = p * t + 1.167_699_9e-1;
+    let p = p * t - 1.242_014_1e-1;
+    let p = p * t + 1.424_932_3e-1;
+    let p = p * t - 1.666_805_8e-1;
+    let p = p * t + 2.000_071_5e-1;
+    let p = p * t - 2.499_999_4e-1;
+    let p = p * t + 3.333_333e-1;
+    let y = t * z * p + k * -2.121_944_4e-4 - 0.5 * z;
+    t + y + k * 0.693_359_4
+}
+
+/// `f · ln f` for `f ≥ 0` (`0 · ln 0 = 0`) with the f32 logarithm, as f64.
+#[inline(always)]
+pub(crate) fn x_ln_x_f32(f: f32) -> f64 {
+    f64::from(f) * f64::from(ln_f32(f.max(f32::MIN_POSITIVE)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ln_f32_is_accurate_to_about_one_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut x = f32::MIN_POSITIVE;
+        while x < 1e38 {
+            for f in [1.0f32, 1.1, 1.41, 1.414_3, 1.5, 1.9, 1.999_999] {
+                let v = x * f;
+                let exact = f64::from(v).ln();
+                let err = (f64::from(ln_f32(v)) - exact).abs() / exact.abs().max(1.0);
+                worst = worst.max(err);
+            }
+            x *= 1.7;
+        }
+        assert!(worst < 3e-7, "worst relative error {worst}");
+        assert_eq!(x_ln_x_f32(0.0), 0.0);
+    }
 
     #[test]
     fn ln_matches_libm_over_a_wide_range() {
         let mut worst: f64 = 0.0;
         let mut x = f64::MIN_POSITIVE;
         while x < 1e300 {
-            for f in [1.0, 1.1, 1.41, 1.4142, 1.5, 1.9, 1.999_999] {
+            for f in [1.0, 1.1, 1.41, 1.414_3, 1.5, 1.9, 1.999_999] {
                 let v = x * f;
                 worst = worst.max((ln(v) - v.ln()).abs() / v.ln().abs().max(1.0));
             }

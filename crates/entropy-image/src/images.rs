@@ -2,8 +2,8 @@
 
 use crate::contrast::{ContrastStage, contrast_checked};
 use crate::entropy::{
-    EntropyModel, check_out_len, empty_threshold, entropy_output_size, fill_proportional,
-    finish_proportional,
+    EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish,
+    proportional_quantities,
 };
 use crate::scan::{check_non_negative, finite_range, scan};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
@@ -44,6 +44,9 @@ fn check_threshold(threshold: f32) -> Result<(), EntropyError> {
 /// `values` holds NaN or ±∞ (the crate's own outputs never do).
 pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), EntropyError> {
     check_threshold(threshold)?;
+    if values.is_empty() {
+        return Ok(());
+    }
     let Some(range) = finite_range(values) else {
         let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
         return Err(EntropyError::NonFinite {
@@ -52,7 +55,7 @@ pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), Ent
         });
     };
     let span = range.max - range.min;
-    if values.is_empty() || span <= CONSTANT_RANGE {
+    if span <= CONSTANT_RANGE {
         values.fill(0.0);
         return Ok(());
     }
@@ -317,33 +320,30 @@ pub(crate) fn cei_proportional(
         strip_rows(entropy.size[1]),
         par,
         |first, rows| {
-            let mut contrast = SlidingBox::new(width, stage.block);
-            let mut entropy_sums = SlidingBox::new(contrast_w, entropy);
+            let contrast_rows = stage.block.size[1];
+            let mut contrast = SlidingBox::new(width, stage.block, false);
+            let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
             let mut contrast_row = vec![0.0f32; contrast_w];
             let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
             for out_row in rows.chunks_exact_mut(out_width) {
                 loop {
                     loop {
-                        let row = &data[next_row * width..(next_row + 1) * width];
+                        let new = &data[next_row * width..(next_row + 1) * width];
+                        let old = contrast.full().then(|| {
+                            let r = next_row - contrast_rows;
+                            &data[r * width..(r + 1) * width]
+                        });
                         next_row += 1;
-                        if contrast.push(|a, b| stage.fill(row, a, b)) {
+                        if contrast.push(new, old, |v| stage.quantities(v)) {
                             break;
                         }
                     }
-                    contrast.box_sums();
-                    stage.finish(&contrast.box_a, &contrast.box_b, &mut contrast_row);
-                    if entropy_sums.push(|f, t| fill_proportional(&contrast_row, f, t)) {
+                    contrast.finish(&mut contrast_row, |s, q| stage.finish(s, q));
+                    if entropy_sums.push_ring(&contrast_row, proportional_quantities) {
                         break;
                     }
                 }
-                entropy_sums.box_sums();
-                finish_proportional(
-                    &entropy_sums.box_a,
-                    &entropy_sums.box_b,
-                    empty,
-                    inv_ln_n,
-                    out_row,
-                );
+                entropy_sums.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
             }
         },
     );

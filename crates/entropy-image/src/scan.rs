@@ -28,37 +28,43 @@ impl Range {
 }
 
 /// Lanes of the vectorised scan.
-const LANES: usize = 8;
+const LANES: usize = 16;
+/// Exponent bits of an f32: all set for NaN and ±∞.
+const EXPONENT_MASK: u32 = 0x7f80_0000;
 
-/// Minimum and maximum of `values`, or `None` if any value is NaN or ±∞.
+/// Minimum and maximum of `values`, or `None` if any value is NaN or ±∞ (or
+/// `values` is empty).
 pub(crate) fn finite_range(values: &[f32]) -> Option<Range> {
     let mut lo = [f32::INFINITY; LANES];
     let mut hi = [f32::NEG_INFINITY; LANES];
-    let mut bad = [0.0f32; LANES];
+    let mut bad = [0u32; LANES];
     let mut chunks = values.chunks_exact(LANES);
     for chunk in &mut chunks {
-        for k in 0..LANES {
-            let v = chunk[k];
-            lo[k] = if v < lo[k] { v } else { lo[k] };
-            hi[k] = if v > hi[k] { v } else { hi[k] };
-            // 0 for a finite value, NaN for NaN or ±∞.
-            bad[k] += v - v;
+        for (((l, h), b), &v) in lo
+            .iter_mut()
+            .zip(hi.iter_mut())
+            .zip(bad.iter_mut())
+            .zip(chunk)
+        {
+            *l = if v < *l { v } else { *l };
+            *h = if v > *h { v } else { *h };
+            *b |= u32::from(v.to_bits() & EXPONENT_MASK == EXPONENT_MASK);
         }
     }
     let mut min = f32::INFINITY;
     let mut max = f32::NEG_INFINITY;
-    let mut nan = false;
+    let mut non_finite = false;
     for k in 0..LANES {
         min = min.min(lo[k]);
         max = max.max(hi[k]);
-        nan |= bad[k].is_nan();
+        non_finite |= bad[k] != 0;
     }
     for &v in chunks.remainder() {
         min = min.min(v);
         max = max.max(v);
-        nan |= !v.is_finite();
+        non_finite |= !v.is_finite();
     }
-    (!nan && min.is_finite() && max.is_finite()).then_some(Range { min, max })
+    (!non_finite && min <= max).then_some(Range { min, max })
 }
 
 /// Check a plane for emptiness and non-finite samples; return its range.

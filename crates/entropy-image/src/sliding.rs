@@ -22,155 +22,150 @@ pub(crate) fn strip_rows(block_rows: usize) -> usize {
     MIN_STRIP_ROWS.max(STRIP_BLOCK_HEIGHTS * block_rows)
 }
 
-/// Box sums of two quantities over a sliding window of rows.
+/// Box sums of two quantities `(a, b) = quantities(v)` of the samples `v`
+/// over a sliding window of rows. The two quantities are stored interleaved
+/// (`[a, b]` per column) so that every loop, the horizontal prefix included,
+/// runs both in one SIMD register.
 pub(crate) struct SlidingBox {
     block: Block,
-    /// The last `block rows` input rows of each quantity, as a ring.
-    ring_a: Vec<f64>,
-    ring_b: Vec<f64>,
-    /// Scratch rows that `push` fills.
-    new_a: Vec<f64>,
-    new_b: Vec<f64>,
+    /// The last `block rows` rows of both quantities, as a ring (empty when
+    /// the caller supplies outgoing rows itself).
+    ring: Vec<[f64; 2]>,
     /// Column sums over the window.
-    col_a: Vec<f64>,
-    col_b: Vec<f64>,
-    /// Row prefixes of the column sums (`width + 1`).
-    pre_a: Vec<f64>,
-    pre_b: Vec<f64>,
-    /// Box sums of the current window (`out_width`).
-    pub(crate) box_a: Vec<f64>,
-    pub(crate) box_b: Vec<f64>,
+    col: Vec<[f64; 2]>,
+    /// Row prefix of the column sums (`width + 1`).
+    pre: Vec<[f64; 2]>,
     pushed: usize,
+}
+
+#[inline(always)]
+fn add(x: [f64; 2], y: [f64; 2]) -> [f64; 2] {
+    [x[0] + y[0], x[1] + y[1]]
 }
 
 impl SlidingBox {
     /// State for rows of `width` samples; the block must fit (checked by the
-    /// caller) so `out_width ≥ 1`.
-    pub(crate) fn new(width: usize, block: Block) -> Self {
-        let out_width = (width - block.size[0]) / block.stride[0] + 1;
-        let ring = width * block.size[1];
+    /// caller). `ring` keeps the window's rows for [`SlidingBox::push_ring`].
+    pub(crate) fn new(width: usize, block: Block, ring: bool) -> Self {
+        let ring_len = if ring { width * block.size[1] } else { 0 };
         Self {
             block,
-            ring_a: vec![0.0; ring],
-            ring_b: vec![0.0; ring],
-            new_a: vec![0.0; width],
-            new_b: vec![0.0; width],
-            col_a: vec![0.0; width],
-            col_b: vec![0.0; width],
-            pre_a: vec![0.0; width + 1],
-            pre_b: vec![0.0; width + 1],
-            box_a: vec![0.0; out_width],
-            box_b: vec![0.0; out_width],
+            ring: vec![[0.0; 2]; ring_len],
+            col: vec![[0.0; 2]; width],
+            pre: vec![[0.0; 2]; width + 1],
             pushed: 0,
         }
     }
 
-    /// Push the next input row: `fill(a, b)` writes its two quantities.
-    /// Returns `true` when the window now covers the rows of an output row
-    /// (after `block rows` pushes, then every `stride y` pushes); the box sums
-    /// are then ready to be computed with [`SlidingBox::box_sums`].
-    pub(crate) fn push(&mut self, fill: impl FnOnce(&mut [f64], &mut [f64])) -> bool {
-        let width = self.col_a.len();
-        let rows = self.block.size[1];
-        fill(&mut self.new_a, &mut self.new_b);
-        let slot = self.pushed % rows;
-        let ring_a = &mut self.ring_a[slot * width..(slot + 1) * width];
-        let ring_b = &mut self.ring_b[slot * width..(slot + 1) * width];
-        if self.pushed < rows {
-            for ((c, r), n) in self
-                .col_a
-                .iter_mut()
-                .zip(ring_a.iter_mut())
-                .zip(&self.new_a)
-            {
-                *c += *n;
-                *r = *n;
-            }
-            for ((c, r), n) in self
-                .col_b
-                .iter_mut()
-                .zip(ring_b.iter_mut())
-                .zip(&self.new_b)
-            {
-                *c += *n;
-                *r = *n;
-            }
-        } else {
-            for ((c, r), n) in self
-                .col_a
-                .iter_mut()
-                .zip(ring_a.iter_mut())
-                .zip(&self.new_a)
-            {
-                *c += *n - *r;
-                *r = *n;
-            }
-            for ((c, r), n) in self
-                .col_b
-                .iter_mut()
-                .zip(ring_b.iter_mut())
-                .zip(&self.new_b)
-            {
-                *c += *n - *r;
-                *r = *n;
-            }
-        }
-        self.pushed += 1;
-        self.pushed >= rows && (self.pushed - rows) % self.block.stride[1] == 0
+    /// Whether the window is full, so the next push drops its oldest row.
+    pub(crate) fn full(&self) -> bool {
+        self.pushed >= self.block.size[1]
     }
 
-    /// Compute `box_a`, `box_b`: the sums of both quantities over each block
-    /// of the current window.
-    pub(crate) fn box_sums(&mut self) {
-        prefix(&self.col_a, &mut self.pre_a);
-        prefix(&self.col_b, &mut self.pre_b);
-        let [block_w, _] = self.block.size;
+    /// Count a push; `true` when the window covers an output row (after
+    /// `block rows` pushes, then every `stride y` pushes).
+    fn pushed_one(&mut self) -> bool {
+        self.pushed += 1;
+        let rows = self.block.size[1];
+        self.pushed >= rows && (self.pushed - rows).is_multiple_of(self.block.stride[1])
+    }
+
+    /// Push row `new`; `old` is the row leaving the window, given exactly
+    /// when [`SlidingBox::full`]. Returns `true` when an output row is ready
+    /// for [`SlidingBox::finish`].
+    #[inline]
+    pub(crate) fn push<F>(&mut self, new: &[f32], old: Option<&[f32]>, quantities: F) -> bool
+    where
+        F: Fn(f32) -> (f64, f64),
+    {
+        match old {
+            None => {
+                for (c, &v) in self.col.iter_mut().zip(new) {
+                    let (a, b) = quantities(v);
+                    *c = add(*c, [a, b]);
+                }
+            }
+            Some(old) => {
+                for (c, (&v, &u)) in self.col.iter_mut().zip(new.iter().zip(old)) {
+                    let (a, b) = quantities(v);
+                    let (a_old, b_old) = quantities(u);
+                    *c = add(*c, [a - a_old, b - b_old]);
+                }
+            }
+        }
+        self.pushed_one()
+    }
+
+    /// Push row `new`, taking the outgoing row from the ring (the state must
+    /// have been made with `ring = true`).
+    #[inline]
+    pub(crate) fn push_ring<F>(&mut self, new: &[f32], quantities: F) -> bool
+    where
+        F: Fn(f32) -> (f64, f64),
+    {
+        let width = self.col.len();
+        let slot = self.pushed % self.block.size[1];
+        let ring = &mut self.ring[slot * width..(slot + 1) * width];
+        if self.pushed < self.block.size[1] {
+            for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
+                let (a, b) = quantities(v);
+                *c = add(*c, [a, b]);
+                *r = [a, b];
+            }
+        } else {
+            for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
+                let (a, b) = quantities(v);
+                *c = add(*c, [a - r[0], b - r[1]]);
+                *r = [a, b];
+            }
+        }
+        self.pushed_one()
+    }
+
+    /// For each block of the current window, `out[j] = finish(Σa, Σb)`.
+    #[inline]
+    pub(crate) fn finish<G>(&mut self, out: &mut [f32], finish: G)
+    where
+        G: Fn(f64, f64) -> f32,
+    {
+        prefix(&self.col, &mut self.pre);
+        let block_w = self.block.size[0];
         let stride = self.block.stride[0];
-        differences(&self.pre_a, block_w, stride, &mut self.box_a);
-        differences(&self.pre_b, block_w, stride, &mut self.box_b);
+        let pre = &self.pre;
+        if stride == 1 {
+            for ((o, hi), lo) in out.iter_mut().zip(&pre[block_w..]).zip(pre) {
+                *o = finish(hi[0] - lo[0], hi[1] - lo[1]);
+            }
+        } else {
+            let hi = pre[block_w..].iter().step_by(stride);
+            for ((o, hi), lo) in out.iter_mut().zip(hi).zip(pre.iter().step_by(stride)) {
+                *o = finish(hi[0] - lo[0], hi[1] - lo[1]);
+            }
+        }
     }
 }
 
-/// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]`, four at a time so that the
-/// carried dependency is one add per four samples.
+/// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]`, four columns at a time so
+/// that the carried dependency is one add per four columns.
 #[inline]
-fn prefix(col: &[f64], pre: &mut [f64]) {
-    let mut carry = 0.0;
-    pre[0] = 0.0;
+fn prefix(col: &[[f64; 2]], pre: &mut [[f64; 2]]) {
+    let mut carry = [0.0; 2];
+    pre[0] = carry;
     let mut cols = col.chunks_exact(4);
     let mut pres = pre[1..].chunks_exact_mut(4);
     for (c, p) in (&mut cols).zip(&mut pres) {
-        let s0 = c[0];
-        let s1 = s0 + c[1];
-        let s2 = s1 + c[2];
-        let s3 = s2 + c[3];
-        p[0] = carry + s0;
-        p[1] = carry + s1;
-        p[2] = carry + s2;
-        p[3] = carry + s3;
-        carry += s3;
+        let s1 = add(c[0], c[1]);
+        let s2 = add(s1, c[2]);
+        let s3 = add(s2, c[3]);
+        p[0] = add(carry, c[0]);
+        p[1] = add(carry, s1);
+        p[2] = add(carry, s2);
+        p[3] = add(carry, s3);
+        carry = add(carry, s3);
     }
     for (c, p) in cols.remainder().iter().zip(pres.into_remainder()) {
-        carry += c;
+        carry = add(carry, *c);
         *p = carry;
-    }
-}
-
-/// `out[j] = pre[j·stride + block] − pre[j·stride]`.
-#[inline]
-fn differences(pre: &[f64], block: usize, stride: usize, out: &mut [f64]) {
-    if stride == 1 {
-        for ((o, hi), lo) in out.iter_mut().zip(&pre[block..]).zip(pre) {
-            *o = hi - lo;
-        }
-    } else {
-        for ((o, hi), lo) in out
-            .iter_mut()
-            .zip(pre[block..].iter().step_by(stride))
-            .zip(pre.iter().step_by(stride))
-        {
-            *o = hi - lo;
-        }
     }
 }
 
