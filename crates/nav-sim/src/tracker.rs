@@ -98,14 +98,14 @@ impl TrackerConfig {
                 }
             }
         }
-        if let Some(p) = self.gate_probability {
-            if !(p > 0.0 && p < 1.0) {
-                return Err(NavError::InvalidConfig {
-                    field: "tracker.gate_probability",
-                    value: p.to_string(),
-                    reason: "must be in (0, 1)",
-                });
-            }
+        if let Some(p) = self.gate_probability
+            && !(p > 0.0 && p < 1.0)
+        {
+            return Err(NavError::InvalidConfig {
+                field: "tracker.gate_probability",
+                value: p.to_string(),
+                reason: "must be in (0, 1)",
+            });
         }
         Ok(())
     }

@@ -9,10 +9,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-fn run_oracle(scenario: &Scenario) -> RunResult {
-    let plan = scenario.plan().unwrap();
+fn run_oracle(scenario: &Scenario) -> Result<RunResult, NavError> {
+    let plan = scenario.plan()?;
     let mut oracle = OracleMeasure::exact(scenario.sampling());
-    navigate(&scenario.loop_config(), &plan, &mut oracle).unwrap()
+    navigate(&scenario.loop_config(), &plan, &mut oracle)
 }
 
 fn all_finite(run: &RunResult) -> bool {
@@ -73,7 +73,7 @@ fn oracle_loop_converges_to_the_noise_floor() {
             seed,
             ..base.clone()
         };
-        let run = run_oracle(&scenario);
+        let run = run_oracle(&scenario).unwrap();
         assert_eq!(run.status, RunStatus::Completed);
         assert_eq!(run.n_failed_steps, 0);
         assert!(all_finite(&run));
@@ -103,7 +103,7 @@ fn oracle_loop_converges_to_the_noise_floor() {
 
 #[test]
 fn oracle_removes_the_initial_offset_quickly() {
-    let run = run_oracle(&Scenario::paper());
+    let run = run_oracle(&Scenario::paper()).unwrap();
     let first = run.records[0].true_offset;
     assert!(
         (first.dx_m - 56.0).abs() < 1e-9
@@ -127,13 +127,14 @@ fn oracle_removes_the_initial_offset_quickly() {
 
 #[test]
 fn same_seed_same_numbers() {
-    let a = run_oracle(&Scenario::paper());
-    let b = run_oracle(&Scenario::paper());
+    let a = run_oracle(&Scenario::paper()).unwrap();
+    let b = run_oracle(&Scenario::paper()).unwrap();
     assert_eq!(a, b);
     let c = run_oracle(&Scenario {
         seed: 1,
         ..Scenario::paper()
-    });
+    })
+    .unwrap();
     assert_ne!(a.final_error, c.final_error);
 }
 
