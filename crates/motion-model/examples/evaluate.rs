@@ -10,9 +10,11 @@ mod common;
 use std::time::Instant;
 
 use common::{Rng, Texture, errors, photometric};
+use entropy_flow::LucasKanade;
 use entropy_image::{CeiConfig, Identity, IeiConfig, Par, PlaneTransform};
 use motion_model::{
-    Affine, Aligner, DirectAligner, DirectConfig, DirectEstimator, RetransformAligner, RetransformConfig,
+    Affine, AffineFit, Aligner, DirectAligner, DirectConfig, DirectEstimator, FlowFitAligner,
+    FlowThenFit, RetransformAligner, RetransformConfig, SimilarityFit,
 };
 
 const N: u32 = 256;
@@ -42,7 +44,11 @@ fn pairs(count: usize, photometric_change: bool, seed: u64) -> Vec<Pair> {
                 let gamma = rng.range(0.6, 1.6) as f32;
                 live = photometric(&live, gain, offset, gamma);
             }
-            Pair { reference, live, truth }
+            Pair {
+                reference,
+                live,
+                truth,
+            }
         })
         .collect()
 }
@@ -89,23 +95,115 @@ fn retransform<T: PlaneTransform>(t: T) -> RetransformAligner<T, DirectEstimator
     RetransformAligner {
         transform: t,
         initial: direct(),
-        residual: DirectEstimator::new(DirectConfig { levels: 2, ..DirectConfig::defaults() }),
+        residual: DirectEstimator::new(DirectConfig {
+            levels: 2,
+            ..DirectConfig::defaults()
+        }),
+        config: RetransformConfig::defaults(),
+    }
+}
+
+fn flowfit<T: PlaneTransform>(t: T) -> FlowFitAligner<T, LucasKanade, AffineFit> {
+    FlowFitAligner {
+        transform: t,
+        flow: LucasKanade::default(),
+        fit: AffineFit::paper_defaults(),
+    }
+}
+
+fn retransform_flow<T: PlaneTransform>(
+    t: T,
+) -> RetransformAligner<T, FlowThenFit<LucasKanade, AffineFit>> {
+    let inner = FlowThenFit {
+        flow: LucasKanade::default(),
+        fit: AffineFit::paper_defaults(),
+    };
+    RetransformAligner {
+        transform: t,
+        initial: inner.clone(),
+        residual: inner,
         config: RetransformConfig::defaults(),
     }
 }
 
 fn main() {
-    let count = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(30);
-    for (label, photo) in [("clean (noise 0.01)", false), ("gain/offset/gamma changed", true)] {
+    let count = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(30);
+    for (label, photo) in [
+        ("clean (noise 0.01)", false),
+        ("gain/offset/gamma changed", true),
+    ] {
         let set = pairs(count, photo, if photo { 2 } else { 1 });
         println!("\n{label}, {count} pairs of {N}x{N}\n");
-        println!("| estimator × transform              | t med px | t p95 px | s med %   | s p95 %   | ms/pair | fail |");
+        println!(
+            "| estimator × transform              | t med px | t p95 px | s med %   | s p95 %   | ms/pair | fail |"
+        );
         println!("|---|---|---|---|---|---|---|");
-        row("direct × identity", &DirectAligner { transform: Identity, estimator: direct() }, &set);
-        row("direct × cei", &DirectAligner { transform: CeiConfig::paper(), estimator: direct() }, &set);
-        row("direct × iei", &DirectAligner { transform: IeiConfig::paper(), estimator: direct() }, &set);
-        row("retransform(direct) × identity", &retransform(Identity), &set);
-        row("retransform(direct) × cei", &retransform(CeiConfig::paper()), &set);
-        row("retransform(direct) × iei", &retransform(IeiConfig::paper()), &set);
+        row(
+            "direct × identity",
+            &DirectAligner {
+                transform: Identity,
+                estimator: direct(),
+            },
+            &set,
+        );
+        row(
+            "direct × cei",
+            &DirectAligner {
+                transform: CeiConfig::paper(),
+                estimator: direct(),
+            },
+            &set,
+        );
+        row(
+            "direct × iei",
+            &DirectAligner {
+                transform: IeiConfig::paper(),
+                estimator: direct(),
+            },
+            &set,
+        );
+        row("flow-fit(LK, affine) × identity", &flowfit(Identity), &set);
+        row(
+            "flow-fit(LK, affine) × cei",
+            &flowfit(CeiConfig::paper()),
+            &set,
+        );
+        row(
+            "flow-fit(LK, affine) × iei",
+            &flowfit(IeiConfig::paper()),
+            &set,
+        );
+        row(
+            "flow-fit(LK, similarity) × cei",
+            &FlowFitAligner {
+                transform: CeiConfig::paper(),
+                flow: LucasKanade::default(),
+                fit: SimilarityFit::paper_defaults(),
+            },
+            &set,
+        );
+        row(
+            "retransform(flow-fit) × cei",
+            &retransform_flow(CeiConfig::paper()),
+            &set,
+        );
+        row(
+            "retransform(direct) × identity",
+            &retransform(Identity),
+            &set,
+        );
+        row(
+            "retransform(direct) × cei",
+            &retransform(CeiConfig::paper()),
+            &set,
+        );
+        row(
+            "retransform(direct) × iei",
+            &retransform(IeiConfig::paper()),
+            &set,
+        );
     }
 }

@@ -14,11 +14,21 @@ pub trait PlaneMotion: Send + Sync {
     ///
     /// # Errors
     /// Whatever the estimator reports.
-    fn estimate_planes(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<MotionEstimate, MotionError>;
+    fn estimate_planes(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError>;
 }
 
 impl PlaneMotion for DirectEstimator {
-    fn estimate_planes(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn estimate_planes(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         self.estimate(reference, live, par)
     }
 }
@@ -33,7 +43,12 @@ pub struct FlowThenFit<F, M> {
 }
 
 impl<F: FlowEstimator, M: MotionFit> PlaneMotion for FlowThenFit<F, M> {
-    fn estimate_planes(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn estimate_planes(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         let field = self.flow.estimate(reference, live, par)?;
         self.fit.fit(&field)
     }
@@ -65,7 +80,12 @@ pub struct FlowFitAligner<T, F, M> {
 }
 
 impl<T: PlaneTransform, F: FlowEstimator, M: MotionFit> Aligner for FlowFitAligner<T, F, M> {
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
@@ -84,7 +104,12 @@ pub struct DirectAligner<T> {
 }
 
 impl<T: PlaneTransform> Aligner for DirectAligner<T> {
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
@@ -182,7 +207,10 @@ pub struct CropRect {
 #[must_use]
 pub fn valid_crop(affine: &Affine, width: u32, height: u32, margin: u32) -> Option<CropRect> {
     let inverse = affine.inverse()?;
-    let (cx, cy) = ((f64::from(width) - 1.0) / 2.0, (f64::from(height) - 1.0) / 2.0);
+    let (cx, cy) = (
+        (f64::from(width) - 1.0) / 2.0,
+        (f64::from(height) - 1.0) / 2.0,
+    );
     let (wm, hm) = (f64::from(width) - 1.0, f64::from(height) - 1.0);
     // the live corners pulled back into the reference
     let back = |x: f64, y: f64| {
@@ -211,7 +239,8 @@ pub fn valid_crop(affine: &Affine, width: u32, height: u32, margin: u32) -> Opti
     }
     let m = f64::from(margin);
     let (x0, y0, x1, y1) = (x0 + m, y0 + m, x1 - m, y1 - m);
-    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) || x1 < x0 || y1 < y0 {
+    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) || x1 < x0 || y1 < y0
+    {
         return None;
     }
     Some(CropRect {
@@ -276,7 +305,12 @@ fn transform_crop<T: PlaneTransform>(
 }
 
 impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;

@@ -276,7 +276,10 @@ impl PlaneWarp {
     fn new(affine: &Affine, reference: &PixelMap, live: &PixelMap, centre: (f64, f64)) -> Self {
         let (m, t) = affine.matrix();
         // source-centred c = o + k·p − centre; c' = M c + t; p' = (c' + centre − o')/k'
-        let (ox, oy) = (reference.origin[0] - centre.0, reference.origin[1] - centre.1);
+        let (ox, oy) = (
+            reference.origin[0] - centre.0,
+            reference.origin[1] - centre.1,
+        );
         let (kx, ky) = (reference.step[0], reference.step[1]);
         let (lx, ly) = (live.step[0], live.step[1]);
         let (lox, loy) = (live.origin[0] - centre.0, live.origin[1] - centre.1);
@@ -349,8 +352,89 @@ fn hessian(rl: &RefLevel<'_>, intervals: &[(usize, usize)], mask: Option<&[bool]
     h
 }
 
-/// One pass: residuals at the current warp, `ΣJᵀe`, `Σe²`, and optionally
-/// the residuals themselves.
+/// Bilinear sample in f32 at `(x, y)` inside `[0, w−1] × [0, h−1]`
+/// (non-negative, so truncation is the floor).
+#[inline(always)]
+fn bilinear32(data: &[f32], width: usize, height: usize, x: f32, y: f32) -> f32 {
+    let x0 = (x as usize).min(width - 2);
+    let y0 = (y as usize).min(height - 2);
+    let fx = x - x0 as f32;
+    let fy = y - y0 as f32;
+    let i = y0 * width + x0;
+    let (a, b) = (data[i], data[i + 1]);
+    let (c, d) = (data[i + width], data[i + width + 1]);
+    let top = a + fx * (b - a);
+    let bottom = c + fx * (d - c);
+    top + fy * (bottom - top)
+}
+
+/// Sums of one reference row over columns `j0..j1`.
+#[inline(always)]
+fn row_sums<const MASKED: bool>(
+    rl: &RefLevel<'_>,
+    live: &Level,
+    warp: &PlaneWarp,
+    i: usize,
+    (j0, j1): (usize, usize),
+    mask: &[bool],
+) -> RowSums {
+    let w = rl.level.width;
+    let mut out = RowSums::default();
+    if j1 <= j0 {
+        return out;
+    }
+    // positions relative to the row start, in f32 (1e-5 px at 256 px)
+    let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+    let (sx, sy) = (
+        (ax + warp.xx * j0 as f64) as f32,
+        (ay + warp.yx * j0 as f64) as f32,
+    );
+    let (dx, dy) = (warp.xx as f32, warp.yx as f32);
+    let base = i * w;
+    let reference = &rl.level.data[base + j0..base + j1];
+    let gxs = &rl.gx[base + j0..base + j1];
+    let gys = &rl.gy[base + j0..base + j1];
+    let cxs = &rl.cx[j0..j1];
+    let masks = if MASKED {
+        &mask[base + j0..base + j1]
+    } else {
+        &mask[..0]
+    };
+    let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f32, 0.0_f32, 0.0_f32, 0.0_f32);
+    let mut sse = 0.0_f32;
+    let mut count = 0usize;
+    let (lw, lh) = (live.width, live.height);
+    for (n, (((&r, &gx), &gy), &cx)) in reference.iter().zip(gxs).zip(gys).zip(cxs).enumerate() {
+        if MASKED && !masks[n] {
+            continue;
+        }
+        let t = n as f32;
+        let e = bilinear32(&live.data, lw, lh, sx + dx * t, sy + dy * t) - r;
+        let (ex, ey) = (gx * e, gy * e);
+        let cx = cx as f32;
+        s_gx += ex;
+        s_gxx += ex * cx;
+        s_gy += ey;
+        s_gyx += ey * cx;
+        sse += e * e;
+        count += 1;
+    }
+    let cy = rl.cy[i];
+    let (s_gx, s_gxx, s_gy, s_gyx) = (
+        f64::from(s_gx),
+        f64::from(s_gxx),
+        f64::from(s_gy),
+        f64::from(s_gyx),
+    );
+    out.b = [s_gxx, cy * s_gx, s_gx, s_gyx, cy * s_gy, s_gy];
+    out.sse = f64::from(sse);
+    out.count = count;
+    out
+}
+
+/// One pass: residuals at the current warp, `ΣJᵀe` and `Σe²` per row. Rows
+/// are summed in f32 (a row is at most a few hundred terms) and the rows in
+/// f64, in row order whatever `par`, so both paths give identical results.
 fn gradient_pass(
     rl: &RefLevel<'_>,
     live: &Level,
@@ -359,41 +443,11 @@ fn gradient_pass(
     mask: Option<&[bool]>,
     par: Par,
 ) -> Vec<RowSums> {
-    let w = rl.level.width;
     let row = |i: usize| -> RowSums {
-        let (j0, j1) = intervals[i];
-        let mut out = RowSums::default();
-        if j1 <= j0 {
-            return out;
+        match mask {
+            None => row_sums::<false>(rl, live, warp, i, intervals[i], &[]),
+            Some(m) => row_sums::<true>(rl, live, warp, i, intervals[i], m),
         }
-        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-        let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
-        let mut sse = 0.0_f64;
-        let mut count = 0usize;
-        for j in j0..j1 {
-            let k = i * w + j;
-            if let Some(m) = mask
-                && !m[k]
-            {
-                continue;
-            }
-            let x = ax + warp.xx * j as f64;
-            let y = ay + warp.yx * j as f64;
-            let e = f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
-            let (gx, gy) = (f64::from(rl.gx[k]) * e, f64::from(rl.gy[k]) * e);
-            let cx = rl.cx[j];
-            s_gx += gx;
-            s_gxx += gx * cx;
-            s_gy += gy;
-            s_gyx += gy * cx;
-            sse += e * e;
-            count += 1;
-        }
-        let cy = rl.cy[i];
-        out.b = [s_gxx, cy * s_gx, s_gx, s_gyx, cy * s_gy, s_gy];
-        out.sse = sse;
-        out.count = count;
-        out
     };
     let h = rl.level.height;
     match par {
@@ -420,7 +474,8 @@ fn trim_mask(
             let x = ax + warp.xx * j as f64;
             let y = ay + warp.yx * j as f64;
             let k = i * w + j;
-            let e = f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
+            let e =
+                f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
             all[k] = e.abs();
             residuals.push(e.abs());
         }
@@ -428,6 +483,9 @@ fn trim_mask(
     let threshold = mad_threshold(&residuals, k);
     all.iter().map(|r| *r <= threshold).collect()
 }
+
+/// Row intervals, the factor of `ΣJᵀJ` over them, its gradient energy, pixel count.
+type CachedSystem = (Vec<(usize, usize)>, SpdFactor, f64, usize);
 
 /// What one level returns.
 struct LevelResult {
@@ -451,7 +509,12 @@ impl DirectEstimator {
     /// # Errors
     /// Planes of different sizes or maps, non-finite samples, a plane too
     /// small, textureless planes, a singular system at the finest level.
-    pub fn estimate(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<MotionEstimate, MotionError> {
+    pub fn estimate(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         self.estimate_from(reference, live, &Affine::identity(), par)
     }
 
@@ -526,7 +589,8 @@ impl DirectEstimator {
         let n_points = result.count;
         if let Some(k) = self.config.robust_k {
             for _ in 0..self.config.robust_rounds {
-                let warp = PlaneWarp::new(&result.affine, &rl.level.map, &live_levels[0].map, centre);
+                let warp =
+                    PlaneWarp::new(&result.affine, &rl.level.map, &live_levels[0].map, centre);
                 let intervals: Vec<_> = (0..rl.level.height)
                     .map(|i| row_interval(&rl, &live_levels[0], &warp, i))
                     .collect();
@@ -565,9 +629,10 @@ impl DirectEstimator {
         let centre = rl.centre;
         let level_index_energy_floor = self.config.min_gradient_energy;
         let mut affine = start;
-        let mut cached: Option<(Vec<(usize, usize)>, SpdFactor, f64, usize)> = None;
+        let mut cached: Option<CachedSystem> = None;
         let mut last_sse = 0.0;
         let mut last_count = 0;
+        let mut previous: Option<(Affine, f64)> = None;
         let tol = self.config.tolerance_px * rl.level.map.step[0].max(rl.level.map.step[1]);
         let (half_w, half_h) = (
             f64::from(rl.level.map.source_size[0]) / 2.0,
@@ -597,7 +662,7 @@ impl DirectEstimator {
                     });
                 }
                 let energy = (h[2 * 6 + 2] + h[5 * 6 + 5]) / count as f64;
-                if !(energy >= level_index_energy_floor) || energy == 0.0 {
+                if energy.is_nan() || energy < level_index_energy_floor || energy == 0.0 {
                     return Err(MotionError::Textureless {
                         level: rl.index,
                         gradient_energy: energy,
@@ -622,6 +687,16 @@ impl DirectEstimator {
                 sse += r.sse;
                 count += r.count;
             }
+            // Gauss–Newton safeguard: a step that raised the mean squared
+            // residual is undone and the level stops there
+            let mean = sse / count.max(1) as f64;
+            if let Some((previous_affine, previous_mean)) = previous
+                && mean > previous_mean
+            {
+                affine = previous_affine;
+                break;
+            }
+            previous = Some((affine, mean));
             last_sse = sse;
             last_count = count;
             let delta = factor.solve(&b);

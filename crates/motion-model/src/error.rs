@@ -74,9 +74,7 @@ pub enum MotionError {
         min_energy: f64,
     },
     /// Reference and live images (or planes) differ in size or pixel map.
-    #[error(
-        "sizes differ: reference {reference_w}x{reference_h}, live {live_w}x{live_h} ({what})"
-    )]
+    #[error("sizes differ: reference {reference_w}x{reference_h}, live {live_w}x{live_h} ({what})")]
     SizeMismatch {
         /// Reference width.
         reference_w: u32,

@@ -279,9 +279,9 @@ fn fit_similarity_once(
     for (i, ji) in jac.iter().enumerate() {
         for (j, jj) in jac.iter().enumerate() {
             let mut acc = 0.0;
-            for k in 0..4 {
-                for l in 0..4 {
-                    acc += ji[k] * solved.inverse[k * 4 + l] * jj[l];
+            for (k, jik) in ji.iter().enumerate() {
+                for (l, jjl) in jj.iter().enumerate() {
+                    acc += jik * solved.inverse[k * 4 + l] * jjl;
                 }
             }
             cov[i][j] = var * acc;

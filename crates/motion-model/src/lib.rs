@@ -82,8 +82,8 @@ pub mod pose;
 
 pub use affine::Affine;
 pub use aligners::{
-    CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner, RetransformConfig,
-    valid_crop, warp_crop,
+    CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner,
+    RetransformConfig, valid_crop, warp_crop,
 };
 pub use direct::{DirectConfig, DirectEstimator};
 pub use entropy_flow::FlowField;
@@ -136,5 +136,10 @@ pub trait MotionFit: Send + Sync {
 pub trait Aligner: Send + Sync {
     /// # Errors
     /// Any error of the transform, the flow or the fit.
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError>;
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError>;
 }

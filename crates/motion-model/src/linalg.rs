@@ -60,7 +60,7 @@ impl SpdFactor {
         let mut diag = vec![0.0; n];
         for (i, d) in diag.iter_mut().enumerate() {
             let v = normal[i * n + i];
-            if !(v > 0.0) {
+            if v.is_nan() || v <= 0.0 {
                 return Err(singular(f64::INFINITY));
             }
             *d = 1.0 / v.sqrt();
@@ -76,7 +76,7 @@ impl SpdFactor {
         } else {
             f64::INFINITY
         };
-        if !(condition <= MAX_CONDITION) {
+        if condition.is_nan() || condition > MAX_CONDITION {
             return Err(singular(condition));
         }
         let llt = matrix.llt(Side::Lower).map_err(|_| singular(condition))?;

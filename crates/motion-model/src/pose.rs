@@ -88,7 +88,11 @@ pub struct PoseOffset {
 ///
 /// # Errors
 /// A non-finite affine, a non-positive scale, a bad sampling law or altitude.
-pub fn pose_offset(affine: &Affine, z_ref_m: f64, sampling: &GroundSampling) -> Result<PoseOffset, MotionError> {
+pub fn pose_offset(
+    affine: &Affine,
+    z_ref_m: f64,
+    sampling: &GroundSampling,
+) -> Result<PoseOffset, MotionError> {
     sampling.validate()?;
     if !(z_ref_m.is_finite() && z_ref_m > 0.0) {
         return Err(MotionError::InvalidParameter {
@@ -104,7 +108,7 @@ pub fn pose_offset(affine: &Affine, z_ref_m: f64, sampling: &GroundSampling) -> 
         });
     }
     let scale = affine.similarity_scale();
-    if !(scale > 1e-6) {
+    if scale.is_nan() || scale <= 1e-6 {
         return Err(MotionError::BadAffine {
             a: affine.a,
             why: "scale is not positive",
@@ -131,7 +135,11 @@ pub fn pose_offset(affine: &Affine, z_ref_m: f64, sampling: &GroundSampling) -> 
 ///
 /// # Errors
 /// A non-positive or non-finite altitude, a bad sampling law.
-pub fn affine_from_pose(offset: &PoseOffset, z_ref_m: f64, sampling: &GroundSampling) -> Result<Affine, MotionError> {
+pub fn affine_from_pose(
+    offset: &PoseOffset,
+    z_ref_m: f64,
+    sampling: &GroundSampling,
+) -> Result<Affine, MotionError> {
     sampling.validate()?;
     for (name, value) in [("z_ref_m", z_ref_m), ("z_live_m", offset.z_live_m)] {
         if !(value.is_finite() && value > 0.0) {

@@ -23,14 +23,26 @@ fn check(truth: Affine, tol_px: f64, tol_scale: f64) {
     let tex = Texture::standard(11);
     let r = tex.reference(N);
     let l = tex.render(N, &truth, 0.0, 1);
-    let est = direct().estimate(&mapped(&r), &mapped(&l), Par::Seq).unwrap();
+    let est = direct()
+        .estimate(&mapped(&r), &mapped(&l), Par::Seq)
+        .unwrap();
     let (dt, ds) = errors(&est.affine, &truth);
-    assert!(dt < tol_px && ds < tol_scale, "truth {truth:?} est {:?}: {dt} px {ds}", est.affine);
+    assert!(
+        dt < tol_px && ds < tol_scale,
+        "truth {truth:?} est {:?}: {dt} px {ds}",
+        est.affine
+    );
 }
 
 #[test]
 fn translation_is_recovered() {
-    check(Affine { a: [0.0, 0.0, 3.3, 0.0, 0.0, -1.7] }, 0.02, 2e-4);
+    check(
+        Affine {
+            a: [0.0, 0.0, 3.3, 0.0, 0.0, -1.7],
+        },
+        0.02,
+        2e-4,
+    );
 }
 
 #[test]
@@ -53,14 +65,23 @@ fn zoom_rotation_and_translation_are_recovered() {
 #[test]
 fn pyramid_converges_where_one_level_does_not() {
     let tex = Texture::standard(5);
-    let truth = Affine { a: [0.0, 0.0, 14.0, 0.0, 0.0, -11.0] };
+    let truth = Affine {
+        a: [0.0, 0.0, 14.0, 0.0, 0.0, -11.0],
+    };
     let r = mapped(&tex.reference(N));
     let l = mapped(&tex.render(N, &truth, 0.0, 1));
     let pyramid = direct().estimate(&r, &l, Par::Seq).unwrap();
     assert!(errors(&pyramid.affine, &truth).0 < 0.02);
-    let single = DirectEstimator::new(DirectConfig { levels: 1, ..DirectConfig::defaults() });
+    let single = DirectEstimator::new(DirectConfig {
+        levels: 1,
+        ..DirectConfig::defaults()
+    });
     match single.estimate(&r, &l, Par::Seq) {
-        Ok(e) => assert!(errors(&e.affine, &truth).0 > 1.0, "one level should not converge: {:?}", e.affine),
+        Ok(e) => assert!(
+            errors(&e.affine, &truth).0 > 1.0,
+            "one level should not converge: {:?}",
+            e.affine
+        ),
         Err(_) => {}
     }
 }
@@ -80,19 +101,31 @@ fn sequential_and_parallel_paths_agree() {
 fn textureless_planes_are_a_typed_error() {
     let flat = plane_from_vec(64, 64, vec![0.5; 64 * 64]).unwrap();
     let m = mapped(&flat);
-    assert!(matches!(direct().estimate(&m, &m, Par::Seq), Err(MotionError::Textureless { level: 0, .. })));
+    assert!(matches!(
+        direct().estimate(&m, &m, Par::Seq),
+        Err(MotionError::Textureless { level: 0, .. })
+    ));
 }
 
 #[test]
 fn mismatched_planes_are_a_typed_error() {
     let a = mapped(&plane_from_vec(64, 64, vec![0.5; 64 * 64]).unwrap());
     let b = mapped(&plane_from_vec(64, 60, vec![0.5; 64 * 60]).unwrap());
-    assert!(matches!(direct().estimate(&a, &b, Par::Seq), Err(MotionError::SizeMismatch { what: "planes", .. })));
+    assert!(matches!(
+        direct().estimate(&a, &b, Par::Seq),
+        Err(MotionError::SizeMismatch { what: "planes", .. })
+    ));
     let mut c = a.clone();
-    c.map = PixelMap { origin: [1.0, 1.0], ..c.map };
+    c.map = PixelMap {
+        origin: [1.0, 1.0],
+        ..c.map
+    };
     assert!(matches!(
         direct().estimate(&a, &c, Par::Seq),
-        Err(MotionError::SizeMismatch { what: "pixel maps", .. })
+        Err(MotionError::SizeMismatch {
+            what: "pixel maps",
+            ..
+        })
     ));
 }
 
@@ -101,10 +134,17 @@ fn non_finite_plane_is_a_typed_error() {
     let a = mapped(&plane_from_vec(64, 64, vec![0.5; 64 * 64]).unwrap());
     let mut data = vec![0.5; 64 * 64];
     data[2 * 64 + 3] = f32::NAN;
-    let b = Mapped { plane: plane_from_vec(64, 64, data).unwrap(), map: a.map };
+    let b = Mapped {
+        plane: plane_from_vec(64, 64, data).unwrap(),
+        map: a.map,
+    };
     assert!(matches!(
         direct().estimate(&a, &b, Par::Seq),
-        Err(MotionError::NonFinitePlane { which: "live", x: 3, y: 2 })
+        Err(MotionError::NonFinitePlane {
+            which: "live",
+            x: 3,
+            y: 2
+        })
     ));
 }
 
@@ -118,7 +158,11 @@ impl PlaneTransform for Decimate {
         let plane = Plane::from_fn(w, h, |x, y| *src.get_pixel(2 * x + 1, 2 * y + 1));
         Ok(Mapped {
             plane,
-            map: PixelMap { origin: [1.0, 1.0], step: [2.0, 2.0], source_size: [src.width(), src.height()] },
+            map: PixelMap {
+                origin: [1.0, 1.0],
+                step: [2.0, 2.0],
+                source_size: [src.width(), src.height()],
+            },
         })
     }
     fn name(&self) -> &'static str {
@@ -132,7 +176,12 @@ fn pixel_maps_are_honoured() {
     let truth = Affine::from_similarity(1.04, 0.01, 5.5, -2.25);
     let r = tex.reference(N);
     let l = tex.render(N, &truth, 0.0, 1);
-    let est = DirectAligner { transform: Decimate, estimator: direct() }.align(&r, &l, Par::Seq).unwrap();
+    let est = DirectAligner {
+        transform: Decimate,
+        estimator: direct(),
+    }
+    .align(&r, &l, Par::Seq)
+    .unwrap();
     let (dt, ds) = errors(&est.affine, &truth);
     assert!(dt < 0.05 && ds < 5e-4, "{:?}: {dt} {ds}", est.affine);
 }
@@ -144,7 +193,12 @@ fn direct_aligner_survives_noise_and_large_offsets() {
     let truth = Affine::from_similarity(0.94, 0.0, -18.0, 17.0);
     let r = tex.render(n, &Affine::identity(), 0.01, 2);
     let l = tex.render(n, &truth, 0.01, 3);
-    let est = DirectAligner { transform: Identity, estimator: direct() }.align(&r, &l, Par::Seq).unwrap();
+    let est = DirectAligner {
+        transform: Identity,
+        estimator: direct(),
+    }
+    .align(&r, &l, Par::Seq)
+    .unwrap();
     let (dt, ds) = errors(&est.affine, &truth);
     assert!(dt < 0.05 && ds < 5e-4, "{:?}: {dt} {ds}", est.affine);
 }
@@ -158,7 +212,10 @@ fn retransform_aligner_with_identity_is_exact() {
     let aligner = RetransformAligner {
         transform: Identity,
         initial: direct(),
-        residual: DirectEstimator::new(DirectConfig { levels: 2, ..DirectConfig::defaults() }),
+        residual: DirectEstimator::new(DirectConfig {
+            levels: 2,
+            ..DirectConfig::defaults()
+        }),
         config: RetransformConfig::defaults(),
     };
     let est = aligner.align(&r, &l, Par::Seq).unwrap();
@@ -167,14 +224,19 @@ fn retransform_aligner_with_identity_is_exact() {
 }
 
 #[test]
-fn photometric_change_breaks_nothing_for_gain_only_when_robust() {
-    // identity planes and a gain change: the plain direct estimate is pulled,
-    // so this only checks the estimator returns finite numbers
+fn identity_direct_estimate_stays_finite_under_a_gain_change() {
     let tex = Texture::standard(6);
-    let truth = Affine { a: [0.0, 0.0, 2.0, 0.0, 0.0, 1.0] };
+    let truth = Affine {
+        a: [0.0, 0.0, 2.0, 0.0, 0.0, 1.0],
+    };
     let r = tex.reference(N);
     let l = photometric(&tex.render(N, &truth, 0.0, 1), 1.3, 0.05, 1.0);
-    let est = DirectAligner { transform: Identity, estimator: direct() }.align(&r, &l, Par::Seq).unwrap();
+    let est = DirectAligner {
+        transform: Identity,
+        estimator: direct(),
+    }
+    .align(&r, &l, Par::Seq)
+    .unwrap();
     assert!(est.affine.is_finite());
 }
 
@@ -182,6 +244,54 @@ fn photometric_change_breaks_nothing_for_gain_only_when_robust() {
 fn images_of_different_sizes_are_an_error() {
     let a = plane_from_vec(64, 64, vec![0.5; 64 * 64]).unwrap();
     let b = plane_from_vec(64, 65, vec![0.5; 64 * 65]).unwrap();
-    let aligner = DirectAligner { transform: Identity, estimator: direct() };
-    assert!(matches!(aligner.align(&a, &b, Par::Seq), Err(MotionError::SizeMismatch { what: "images", .. })));
+    let aligner = DirectAligner {
+        transform: Identity,
+        estimator: direct(),
+    };
+    assert!(matches!(
+        aligner.align(&a, &b, Par::Seq),
+        Err(MotionError::SizeMismatch { what: "images", .. })
+    ));
+}
+
+#[test]
+fn flow_fit_aligner_recovers_a_warp() {
+    use entropy_flow::LucasKanade;
+    use motion_model::{AffineFit, FlowFitAligner, SimilarityFit};
+    let tex = Texture::standard(12);
+    let truth = Affine::from_similarity(1.05, 0.01, -7.0, 9.5);
+    let r = tex.reference(N);
+    let l = tex.render(N, &truth, 0.0, 1);
+    let affine = FlowFitAligner {
+        transform: Identity,
+        flow: LucasKanade::default(),
+        fit: AffineFit::paper_defaults(),
+    };
+    let est = affine.align(&r, &l, Par::Seq).unwrap();
+    let (dt, ds) = errors(&est.affine, &truth);
+    assert!(dt < 0.05 && ds < 5e-4, "{:?}: {dt} {ds}", est.affine);
+    let similarity = FlowFitAligner {
+        transform: Identity,
+        flow: LucasKanade::default(),
+        fit: SimilarityFit::paper_defaults(),
+    };
+    let est = similarity.align(&r, &l, Par::Seq).unwrap();
+    let (dt, ds) = errors(&est.affine, &truth);
+    assert!(dt < 0.05 && ds < 5e-4, "{:?}: {dt} {ds}", est.affine);
+}
+
+#[test]
+fn cei_direct_aligner_survives_gain_offset_and_gamma() {
+    use entropy_image::CeiConfig;
+    let tex = Texture::standard(13);
+    let truth = Affine::from_similarity(0.95, 0.0, 11.0, -6.0);
+    let n = 192;
+    let r = tex.render(n, &Affine::identity(), 0.01, 4);
+    let l = photometric(&tex.render(n, &truth, 0.01, 5), 1.3, -0.1, 1.4);
+    let cei = DirectAligner {
+        transform: CeiConfig::paper(),
+        estimator: direct(),
+    };
+    let (dt, ds) = errors(&cei.align(&r, &l, Par::Seq).unwrap().affine, &truth);
+    assert!(dt < 0.1 && ds < 1e-3, "cei: {dt} {ds}");
 }

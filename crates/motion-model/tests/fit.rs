@@ -1,7 +1,9 @@
 //! The flow fits: exactness, outlier rejection, typed errors.
 
 use entropy_flow::{FlowField, FlowPoint, InvalidReason, PointStatus};
-use motion_model::{Affine, AffineFit, AffineFitConfig, ModelKind, MotionError, MotionFit, SimilarityFit};
+use motion_model::{
+    Affine, AffineFit, AffineFitConfig, ModelKind, MotionError, MotionFit, SimilarityFit,
+};
 use proptest::prelude::*;
 
 mod common;
@@ -25,7 +27,10 @@ fn grid_flow(affine: &Affine, spacing: u32) -> FlowField {
             });
         }
     }
-    FlowField { source_size: [N, N], points }
+    FlowField {
+        source_size: [N, N],
+        points,
+    }
 }
 
 /// Dyadic parameters (k / 2^14), so the flow at integer-or-half pixels is exact in f32.
@@ -43,7 +48,10 @@ fn dyadic_affine() -> impl Strategy<Value = Affine> {
 }
 
 fn max_diff(a: &Affine, b: &Affine) -> f64 {
-    a.a.iter().zip(&b.a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.a.iter()
+        .zip(&b.a)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 proptest! {
@@ -106,7 +114,9 @@ proptest! {
 
 #[test]
 fn invalid_points_are_ignored() {
-    let truth = Affine { a: [0.01, 0.0, 3.0, 0.0, 0.01, -2.0] };
+    let truth = Affine {
+        a: [0.01, 0.0, 3.0, 0.0, 0.01, -2.0],
+    };
     let mut flow = grid_flow(&truth, 16);
     for p in flow.points.iter_mut().step_by(3) {
         p.u = 1000.0;
@@ -121,7 +131,9 @@ fn invalid_points_are_ignored() {
 fn covariance_matches_the_scatter_of_repeated_fits() {
     // σ = 0.1 px per component; compare the reported variance of a3 with the
     // empirical variance over many noisy fits
-    let truth = Affine { a: [0.02, -0.01, 4.0, 0.01, -0.03, -6.0] };
+    let truth = Affine {
+        a: [0.02, -0.01, 4.0, 0.01, -0.03, -6.0],
+    };
     let mut rng = Rng(7);
     let mut a3 = Vec::new();
     let mut reported = 0.0;
@@ -131,14 +143,23 @@ fn covariance_matches_the_scatter_of_repeated_fits() {
             p.u += (0.1 * rng.normal()) as f32;
             p.v += (0.1 * rng.normal()) as f32;
         }
-        let fit = AffineFit { config: AffineFitConfig { max_rounds: 0, ..AffineFitConfig::paper_defaults() } }
-            .fit(&flow).unwrap();
+        let fit = AffineFit {
+            config: AffineFitConfig {
+                max_rounds: 0,
+                ..AffineFitConfig::paper_defaults()
+            },
+        }
+        .fit(&flow)
+        .unwrap();
         a3.push(fit.affine.a[2]);
         reported += fit.covariance[2][2] / 200.0;
     }
     let mean = a3.iter().sum::<f64>() / a3.len() as f64;
     let var = a3.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (a3.len() - 1) as f64;
-    assert!((var / reported - 1.0).abs() < 0.3, "empirical {var} reported {reported}");
+    assert!(
+        (var / reported - 1.0).abs() < 0.3,
+        "empirical {var} reported {reported}"
+    );
 }
 
 #[test]
@@ -147,12 +168,20 @@ fn too_few_points_is_a_typed_error() {
     flow.points.truncate(2);
     assert!(matches!(
         AffineFit::paper_defaults().fit(&flow),
-        Err(MotionError::TooFewPoints { found: 2, needed: 3, .. })
+        Err(MotionError::TooFewPoints {
+            found: 2,
+            needed: 3,
+            ..
+        })
     ));
     flow.points.truncate(1);
     assert!(matches!(
         SimilarityFit::paper_defaults().fit(&flow),
-        Err(MotionError::TooFewPoints { found: 1, needed: 2, .. })
+        Err(MotionError::TooFewPoints {
+            found: 1,
+            needed: 2,
+            ..
+        })
     ));
 }
 
@@ -180,6 +209,14 @@ fn non_finite_flow_is_a_typed_error() {
 #[test]
 fn bad_config_is_a_typed_error() {
     let flow = grid_flow(&Affine::identity(), 16);
-    let fit = AffineFit { config: AffineFitConfig { mad_k: -1.0, ..AffineFitConfig::paper_defaults() } };
-    assert!(matches!(fit.fit(&flow), Err(MotionError::InvalidParameter { name: "mad_k", .. })));
+    let fit = AffineFit {
+        config: AffineFitConfig {
+            mad_k: -1.0,
+            ..AffineFitConfig::paper_defaults()
+        },
+    };
+    assert!(matches!(
+        fit.fit(&flow),
+        Err(MotionError::InvalidParameter { name: "mad_k", .. })
+    ));
 }

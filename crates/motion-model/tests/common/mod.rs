@@ -42,7 +42,10 @@ impl Texture {
     pub fn new(seed: u64, n_waves: usize, min_wavelength: f64) -> Self {
         let mut rng = Rng(seed);
         let mut waves = Vec::with_capacity(n_waves);
-        let (wmin, wmax) = (std::f64::consts::TAU / 128.0, std::f64::consts::TAU / min_wavelength);
+        let (wmin, wmax) = (
+            std::f64::consts::TAU / 128.0,
+            std::f64::consts::TAU / min_wavelength,
+        );
         let mut total = 0.0;
         for _ in 0..n_waves {
             // log-uniform frequency
@@ -50,7 +53,12 @@ impl Texture {
             let dir = rng.range(0.0, std::f64::consts::TAU);
             let amp = 1.0 / (w / wmin).sqrt();
             total += amp;
-            waves.push((w * dir.cos(), w * dir.sin(), rng.range(0.0, std::f64::consts::TAU), amp));
+            waves.push((
+                w * dir.cos(),
+                w * dir.sin(),
+                rng.range(0.0, std::f64::consts::TAU),
+                amp,
+            ));
         }
         for wave in &mut waves {
             wave.3 *= 0.4 / total.max(1e-12) * 2.0;
@@ -64,7 +72,11 @@ impl Texture {
     }
 
     pub fn value(&self, x: f64, y: f64) -> f64 {
-        0.5 + self.waves.iter().map(|(wx, wy, p, a)| a * (wx * x + wy * y + p).sin()).sum::<f64>()
+        0.5 + self
+            .waves
+            .iter()
+            .map(|(wx, wy, p, a)| a * (wx * x + wy * y + p).sin())
+            .sum::<f64>()
     }
 
     /// The reference image: `f` at each pixel.
@@ -95,7 +107,11 @@ impl Texture {
 
 /// `out = gain · clamp(v, 0, ∞)^gamma + offset`.
 pub fn photometric(plane: &Plane, gain: f32, offset: f32, gamma: f32) -> Plane {
-    let data = plane.as_raw().iter().map(|v| gain * v.max(0.0).powf(gamma) + offset).collect();
+    let data = plane
+        .as_raw()
+        .iter()
+        .map(|v| gain * v.max(0.0).powf(gamma) + offset)
+        .collect();
     plane_from_vec(plane.width(), plane.height(), data).unwrap_or_else(|_| plane.clone())
 }
 

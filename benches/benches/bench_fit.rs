@@ -1,0 +1,144 @@
+//! The motion model: the affine fit of ~2000 flow points, and each aligner on
+//! a 256² pair (identity and CEI), single thread.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use entropy_flow::{FlowField, FlowPoint, LucasKanade, PointStatus};
+use entropy_image::{CeiConfig, Identity, Par, Plane, PlaneTransform};
+use motion_model::{
+    Affine, AffineFit, Aligner, DirectAligner, DirectConfig, DirectEstimator, FlowFitAligner,
+    MotionFit, RetransformAligner, RetransformConfig,
+};
+
+/// A smooth analytic texture seen through `affine` (reference → live).
+fn texture(n: u32, affine: &Affine) -> Plane {
+    let inverse = affine.inverse().unwrap_or_default();
+    let c = (f64::from(n) - 1.0) / 2.0;
+    let waves = [
+        (0.31, 0.17, 0.0, 0.12),
+        (-0.41, 0.23, 1.0, 0.10),
+        (0.53, 0.37, 2.0, 0.08),
+        (0.05, -0.09, 0.5, 0.15),
+        (0.9, -0.6, 1.7, 0.05),
+        (-1.1, -0.8, 0.3, 0.04),
+        (0.12, 0.02, 2.5, 0.1),
+    ];
+    Plane::from_fn(n, n, |x, y| {
+        let (u, v) = inverse.map_point(f64::from(x) - c, f64::from(y) - c);
+        let (u, v) = (u + c, v + c);
+        let value: f64 = 0.5
+            + waves
+                .iter()
+                .map(|(wx, wy, p, a)| a * (wx * u + wy * v + p).sin())
+                .sum::<f64>();
+        [value as f32].into()
+    })
+}
+
+fn bench_affine_fit(c: &mut Criterion) {
+    let truth = Affine::from_similarity(1.04, 0.01, 7.0, -5.0);
+    let mut points = Vec::new();
+    let mut k = 0u32;
+    for y in 0..45 {
+        for x in 0..45 {
+            let (px, py) = (3.0 + 5.6 * f64::from(x), 3.0 + 5.6 * f64::from(y));
+            let (mut u, mut v) = truth.flow_at(px - 127.5, py - 127.5);
+            k = k.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            if k % 10 < 2 {
+                u += 9.0;
+                v -= 7.0;
+            }
+            points.push(FlowPoint {
+                x: px as f32,
+                y: py as f32,
+                u: u as f32,
+                v: v as f32,
+                status: PointStatus::Valid,
+            });
+        }
+    }
+    let flow = FlowField {
+        source_size: [256, 256],
+        points,
+    };
+    let mut group = c.benchmark_group("affine_fit");
+    group.throughput(Throughput::Elements(flow.points.len() as u64));
+    group.bench_function(BenchmarkId::new("mad_threshold", flow.points.len()), |b| {
+        b.iter(|| AffineFit::paper_defaults().fit(&flow))
+    });
+    group.finish();
+}
+
+fn retransform<T: PlaneTransform>(t: T) -> RetransformAligner<T, DirectEstimator> {
+    RetransformAligner {
+        transform: t,
+        initial: DirectEstimator::default(),
+        residual: DirectEstimator::new(DirectConfig {
+            levels: 2,
+            ..DirectConfig::defaults()
+        }),
+        config: RetransformConfig::defaults(),
+    }
+}
+
+fn bench_aligners(c: &mut Criterion) {
+    let n = 256;
+    let truth = Affine::from_similarity(1.05, 0.0, 13.0, -11.0);
+    let (reference, live) = (texture(n, &Affine::identity()), texture(n, &truth));
+    let mut group = c.benchmark_group("align_256");
+    group.throughput(Throughput::Elements(u64::from(n * n)));
+    group.sample_size(20);
+    let aligners: Vec<(&str, Box<dyn Aligner>)> = vec![
+        (
+            "direct/identity",
+            Box::new(DirectAligner {
+                transform: Identity,
+                estimator: DirectEstimator::default(),
+            }),
+        ),
+        (
+            "direct/cei",
+            Box::new(DirectAligner {
+                transform: CeiConfig::paper(),
+                estimator: DirectEstimator::default(),
+            }),
+        ),
+        (
+            "flow_fit/identity",
+            Box::new(FlowFitAligner {
+                transform: Identity,
+                flow: LucasKanade::default(),
+                fit: AffineFit::paper_defaults(),
+            }),
+        ),
+        (
+            "flow_fit/cei",
+            Box::new(FlowFitAligner {
+                transform: CeiConfig::paper(),
+                flow: LucasKanade::default(),
+                fit: AffineFit::paper_defaults(),
+            }),
+        ),
+        (
+            "retransform_direct/identity",
+            Box::new(retransform(Identity)),
+        ),
+        (
+            "retransform_direct/cei",
+            Box::new(retransform(CeiConfig::paper())),
+        ),
+    ];
+    for (name, aligner) in &aligners {
+        group.bench_function(*name, |b| {
+            b.iter(|| aligner.align(&reference, &live, Par::Seq))
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    #[allow(missing_docs)]
+    name = benches;
+    config = Criterion::default();
+    targets = bench_affine_fit, bench_aligners
+}
+criterion_main!(benches);
