@@ -33,6 +33,14 @@ pub enum StepStatus {
         /// Why (the error message).
         reason: String,
     },
+    /// Rejected by the gate once too often in a row: the filter was
+    /// re-initialised on this measurement (see `TrackerConfig::reset_after_gated`).
+    Reset {
+        /// The rejected NIS.
+        nis: f64,
+        /// The gate bound.
+        bound: f64,
+    },
     /// Measured but rejected by the NIS gate; flown on prediction.
     GatedOut {
         /// The rejected NIS.
@@ -120,6 +128,8 @@ pub struct RunResult {
     pub n_failed_steps: usize,
     /// Steps whose measurement was gated out.
     pub n_gated_steps: usize,
+    /// Steps that re-initialised the filter.
+    pub n_reset_steps: usize,
 }
 
 /// Flies the loop:
@@ -128,7 +138,9 @@ pub struct RunResult {
 /// 2. measure the offset `z_k ≈ T_k − P_k` (reference image at `P_k`, live
 ///    image at `T_k`, align, convert);
 /// 3. Kalman update with `z_k` (gated); a failed or gated-out measurement
-///    leaves the prediction as the estimate and is counted;
+///    leaves the prediction as the estimate and is counted; after
+///    `reset_after_gated` rejections in a row the filter restarts from its
+///    prior and the measurement;
 /// 4. command `c_k = g ⊙ x̂_k`;
 /// 5. fly `T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k`;
 /// 6. predict `x̂_{k+1} = x̂_k − c_k`, `P += Q`.
@@ -151,7 +163,7 @@ pub fn navigate<M: Measure + ?Sized>(
     let mut tracker = OffsetTracker::new(&config.tracker)?;
     let mut records = Vec::with_capacity(config.iterations);
     let mut status = RunStatus::Completed;
-    let (mut n_failed_steps, mut n_gated_steps) = (0, 0);
+    let (mut n_failed_steps, mut n_gated_steps, mut n_reset_steps) = (0, 0, 0);
     let poses = plan.poses();
     for (k, planned) in poses.iter().enumerate().take(config.iterations) {
         let truth = carrier.pose();
@@ -176,11 +188,18 @@ pub fn navigate<M: Measure + ?Sized>(
                 fit = m.fit;
                 match tracker.update(&m.offset) {
                     Ok(update) => {
-                        if !update.accepted {
+                        let bound = update.gate_bound.unwrap_or(f64::INFINITY);
+                        if update.reset {
+                            n_reset_steps += 1;
+                            step_status = StepStatus::Reset {
+                                nis: update.nis,
+                                bound,
+                            };
+                        } else if !update.accepted {
                             n_gated_steps += 1;
                             step_status = StepStatus::GatedOut {
                                 nis: update.nis,
-                                bound: update.gate_bound.unwrap_or(f64::INFINITY),
+                                bound,
                             };
                         }
                         innovation = Some(update);
@@ -237,6 +256,7 @@ pub fn navigate<M: Measure + ?Sized>(
         final_error: final_truth.offset_from(&final_planned),
         n_failed_steps,
         n_gated_steps,
+        n_reset_steps,
     })
 }
 

@@ -32,6 +32,12 @@ pub struct TrackerConfig {
     /// Chi-square gate probability on the NIS; `None` accepts every
     /// measurement.
     pub gate_probability: Option<f64>,
+    /// Re-initialise the filter on the measurement when the gate has
+    /// rejected this many measurements in a row (a filter that accepted one
+    /// bad early measurement would otherwise reject every good one after
+    /// it); `None` never resets.
+    #[serde(default)]
+    pub reset_after_gated: Option<usize>,
     /// Track the heading too.
     #[serde(default)]
     pub yaw: Option<YawTracking>,
@@ -46,6 +52,7 @@ impl TrackerConfig {
             process_sigma_m: [2.0; 3],
             measurement_sigma_m: [1.5, 1.5, 5.0],
             gate_probability: Some(0.999),
+            reset_after_gated: Some(3),
             yaw: None,
         }
     }
@@ -98,6 +105,13 @@ impl TrackerConfig {
                 }
             }
         }
+        if self.reset_after_gated == Some(0) {
+            return Err(NavError::InvalidConfig {
+                field: "tracker.reset_after_gated",
+                value: "0".into(),
+                reason: "must be at least 1",
+            });
+        }
         if let Some(p) = self.gate_probability
             && !(p > 0.0 && p < 1.0)
         {
@@ -129,13 +143,20 @@ pub struct OffsetTracker {
     h: Mat<f64>,
     r: Mat<f64>,
     gate: Option<ChiSquareGate>,
+    initial: KalmanFilter,
+    reset_after_gated: Option<usize>,
+    consecutive_gated: usize,
 }
 
 /// What the tracker did with a measurement.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrackerUpdate {
-    /// Whether the gate let it through.
+    /// Whether the measurement was used (passed the gate, or reset the filter).
     pub accepted: bool,
+    /// The gate rejected it, but it was the `reset_after_gated`-th rejection
+    /// in a row, so the filter was re-initialised from its prior and this
+    /// measurement. `innovation` and `nis` are those of the rejection.
+    pub reset: bool,
     /// The innovation `z − x̂⁻`.
     pub innovation: Vec<f64>,
     /// The innovation covariance, row-major.
@@ -173,6 +194,9 @@ impl OffsetTracker {
             .map(|p| ChiSquareGate::new(p, n))
             .transpose()?;
         Ok(Self {
+            initial: filter.clone(),
+            reset_after_gated: config.reset_after_gated,
+            consecutive_gated: 0,
             filter,
             f: Mat::identity(n, n),
             b: -Mat::<f64>::identity(n, n),
@@ -214,7 +238,7 @@ impl OffsetTracker {
     pub fn update(&mut self, measured: &PoseDelta) -> Result<TrackerUpdate, NavError> {
         let n = self.dim();
         let z = to_state(measured, n);
-        let (accepted, innovation) = match &self.gate {
+        let (mut accepted, innovation) = match &self.gate {
             Some(gate) => match self.filter.update_gated(
                 self.h.as_ref(),
                 self.r.as_ref(),
@@ -230,8 +254,26 @@ impl OffsetTracker {
                     .update(self.h.as_ref(), self.r.as_ref(), z.as_ref())?,
             ),
         };
+        let mut reset = false;
+        if accepted {
+            self.consecutive_gated = 0;
+        } else {
+            self.consecutive_gated += 1;
+            if self
+                .reset_after_gated
+                .is_some_and(|n| self.consecutive_gated >= n)
+            {
+                let mut fresh = self.initial.clone();
+                fresh.update(self.h.as_ref(), self.r.as_ref(), z.as_ref())?;
+                self.filter = fresh;
+                self.consecutive_gated = 0;
+                accepted = true;
+                reset = true;
+            }
+        }
         Ok(TrackerUpdate {
             accepted,
+            reset,
             innovation: (0..n).map(|i| innovation.y[i]).collect(),
             innovation_covariance: (0..n * n).map(|k| innovation.s[(k / n, k % n)]).collect(),
             nis: innovation.nis,

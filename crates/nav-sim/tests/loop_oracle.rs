@@ -319,3 +319,33 @@ fn noisy_oracle_still_meets_the_paper_claim() {
         "worst final errors {worst:?}"
     );
 }
+
+#[test]
+fn a_bad_first_measurement_is_recovered_by_a_reset() {
+    let scenario = Scenario::paper();
+    let plan = scenario.plan().unwrap();
+    // Step 0 accepts a measurement 300 m off (the prior is wide); steps 1
+    // and 2 are then gated out, step 3 resets the filter.
+    let mut outlier = Outlier {
+        inner: OracleMeasure::exact(scenario.sampling()),
+        at: 0,
+    };
+    let run = navigate(&scenario.loop_config(), &plan, &mut outlier).unwrap();
+    assert!(matches!(run.records[0].status, StepStatus::Ok));
+    assert!(matches!(run.records[1].status, StepStatus::GatedOut { .. }));
+    assert!(matches!(run.records[2].status, StepStatus::GatedOut { .. }));
+    assert!(matches!(run.records[3].status, StepStatus::Reset { .. }));
+    assert_eq!((run.n_gated_steps, run.n_reset_steps), (2, 1));
+    let e = run.records[3].estimate.dx_m - run.records[3].true_offset.dx_m;
+    assert!(e.abs() < 0.1, "estimate after reset off by {e}");
+    assert!(run.final_error.dx_m.abs() < 10.0);
+    // Without resets the filter stays locked on its bad belief.
+    let mut locked = scenario.clone();
+    locked.tracker.reset_after_gated = None;
+    let mut outlier = Outlier {
+        inner: OracleMeasure::exact(scenario.sampling()),
+        at: 0,
+    };
+    let run = navigate(&locked.loop_config(), &plan, &mut outlier).unwrap();
+    assert!(run.n_gated_steps > 60, "{}", run.n_gated_steps);
+}
