@@ -29,8 +29,11 @@ pub(crate) fn strip_rows(block_rows: usize) -> usize {
 pub(crate) struct SlidingBox {
     block: Block,
     /// The last `block rows` rows of both quantities, as a ring (empty when
-    /// the caller supplies outgoing rows itself).
-    ring: Vec<[f64; 2]>,
+    /// the caller supplies outgoing rows itself). Stored as f32: the ring's
+    /// quantities are f32-exact (the sample and its f32-logarithm product,
+    /// rounded once), and the smaller ring stays in cache; the subtracted
+    /// value is exactly the one that was added.
+    ring: Vec<[f32; 2]>,
     /// Column sums over the window.
     col: Vec<[f64; 2]>,
     /// Row prefix of the column sums (`width + 1`).
@@ -50,7 +53,7 @@ impl SlidingBox {
         let ring_len = if ring { width * block.size[1] } else { 0 };
         Self {
             block,
-            ring: vec![[0.0; 2]; ring_len],
+            ring: vec![[0.0f32; 2]; ring_len],
             col: vec![[0.0; 2]; width],
             pre: vec![[0.0; 2]; width + 1],
             pushed: 0,
@@ -109,13 +112,21 @@ impl SlidingBox {
         if self.pushed < self.block.size[1] {
             for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
                 let (a, b) = quantities(v);
-                *c = add(*c, [a, b]);
+                let (a, b) = (a as f32, b as f32);
+                *c = add(*c, [f64::from(a), f64::from(b)]);
                 *r = [a, b];
             }
         } else {
             for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
                 let (a, b) = quantities(v);
-                *c = add(*c, [a - r[0], b - r[1]]);
+                let (a, b) = (a as f32, b as f32);
+                *c = add(
+                    *c,
+                    [
+                        f64::from(a) - f64::from(r[0]),
+                        f64::from(b) - f64::from(r[1]),
+                    ],
+                );
                 *r = [a, b];
             }
         }
