@@ -105,8 +105,11 @@ pub enum MapSpec {
     },
 }
 
-/// A whole navigation scenario. Every field is required in a TOML file
-/// (unknown fields are errors); start from [`Scenario::paper`].
+/// A whole navigation scenario. Unknown fields are errors; every field is
+/// required except the yaw ones (`yaw_rad`, `dyaw_rad`, `carrier.yaw_gain`,
+/// `carrier.yaw_sigma_rad`, `tracker.yaw`: default 0 / none) and
+/// `tracker.reset_after_gated` (default none). Start from
+/// [`Scenario::paper`] (`scenarios/paper.toml` in this crate is its TOML).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
@@ -173,13 +176,14 @@ impl Scenario {
     ///   the camera's sampling at 2000 m, as `nav_scene::MapConfig::paper`).
     #[must_use]
     pub fn paper() -> Self {
-        let m = PAPER_METRES_PER_MAP_PX;
         Self {
             name: "paper".into(),
             seed: 2015,
             iterations: 75,
-            start: Pose::from_map_px(160.0, 160.0, 1.86, m),
-            planned_start: Pose::from_map_px(140.0, 180.0, 2.00, m),
+            // (160, 160, 1.86) and (140, 180, 2.00) in (px of 2.8 m, px, km),
+            // written in exact metres so that the TOML reads cleanly.
+            start: Pose::new(448.0, 448.0, 1860.0),
+            planned_start: Pose::new(392.0, 504.0, 2000.0),
             plan: PlanSpec::Straight {
                 step: PoseDelta::new(4.0, 4.0, 0.0),
             },

@@ -349,3 +349,33 @@ fn a_bad_first_measurement_is_recovered_by_a_reset() {
     let run = navigate(&locked.loop_config(), &plan, &mut outlier).unwrap();
     assert!(run.n_gated_steps > 60, "{}", run.n_gated_steps);
 }
+
+#[test]
+fn yaw_is_tracked_and_steered_when_enabled() {
+    let mut scenario = Scenario::paper();
+    scenario.start.yaw_rad = 0.2;
+    scenario.carrier.yaw_sigma_rad = 0.005;
+    scenario.tracker.yaw = Some(nav_sim::YawTracking {
+        initial_sigma_rad: 0.5,
+        process_sigma_rad: 0.005,
+        measurement_sigma_rad: 0.002,
+    });
+    let run = run_oracle(&scenario).unwrap();
+    assert_eq!(run.records[0].covariance.len(), 16);
+    assert!((run.records[0].estimate.dyaw_rad - 0.2).abs() < 1e-3);
+    assert!(
+        run.records[30..]
+            .iter()
+            .all(|r| r.true_offset.dyaw_rad.abs() < 0.03)
+    );
+    let e = run.final_error;
+    assert!(
+        e.dx_m.abs() < 10.0 && e.dy_m.abs() < 10.0 && e.dz_m.abs() < 10.0,
+        "{e:?}"
+    );
+    // Without yaw tracking the heading error is never corrected.
+    scenario.tracker.yaw = None;
+    let run = run_oracle(&scenario).unwrap();
+    assert_eq!(run.records[0].covariance.len(), 9);
+    assert!(run.final_error.dyaw_rad.abs() > 0.1);
+}

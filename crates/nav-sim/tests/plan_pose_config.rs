@@ -144,6 +144,10 @@ fn paper_preset_has_the_papers_numbers() {
         (s.planned_start.x_m - 392.0).abs() < 1e-9 && (s.planned_start.y_m - 504.0).abs() < 1e-9
     );
     assert_eq!(s.planned_start.z_m, 2000.0);
+    let paper_px = Pose::from_map_px(140.0, 180.0, 2.0, nav_sim::PAPER_METRES_PER_MAP_PX);
+    assert!(
+        (paper_px.y_m - s.planned_start.y_m).abs() < 1e-9 && (paper_px.z_m - 2000.0).abs() < 1e-9
+    );
     assert_eq!(s.camera.image_size_px, 256);
     assert_eq!(s.transform, TransformKind::Cei);
     s.validate().unwrap();
@@ -233,4 +237,19 @@ fn bad_scenario_files_are_errors() {
         s.validate(),
         Err(NavError::InvalidPose { what: "start", .. })
     ));
+}
+
+#[test]
+fn committed_paper_scenario_file_matches_the_preset() {
+    // `REGENERATE=1 cargo test -p nav-sim` rewrites it on purpose.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml");
+    let text = Scenario::paper().to_toml_string().unwrap();
+    if std::env::var_os("REGENERATE").is_some() {
+        std::fs::write(path, &text).unwrap();
+    }
+    let committed = std::fs::read_to_string(path).unwrap();
+    assert_eq!(
+        Scenario::from_toml_str(&committed).unwrap(),
+        Scenario::paper()
+    );
 }
