@@ -98,3 +98,9 @@ pub trait FlowEstimator: Send + Sync {
     fn estimate(&self, reference: &Mapped, live: &Mapped, par: Par)
     -> Result<FlowField, FlowError>;
 }
+
+impl<T: FlowEstimator + ?Sized> FlowEstimator for Box<T> {
+    fn estimate(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<FlowField, FlowError> {
+        (**self).estimate(reference, live, par)
+    }
+}

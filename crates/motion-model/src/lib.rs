@@ -143,3 +143,21 @@ pub trait Aligner: Send + Sync {
         par: Par,
     ) -> Result<MotionEstimate, MotionError>;
 }
+
+impl<T: Aligner + ?Sized> Aligner for Box<T> {
+    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+        (**self).align(reference, live, par)
+    }
+}
+
+impl<T: Aligner + ?Sized> Aligner for std::sync::Arc<T> {
+    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+        (**self).align(reference, live, par)
+    }
+}
+
+impl<T: MotionFit + ?Sized> MotionFit for Box<T> {
+    fn fit(&self, flow: &FlowField) -> Result<MotionEstimate, MotionError> {
+        (**self).fit(flow)
+    }
+}
