@@ -1,7 +1,7 @@
 //! The motion model: the affine fit of ~2000 flow points, and each aligner on
 //! a 256² pair (identity and CEI), single thread.
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_flow::{FlowField, FlowPoint, LucasKanade, PointStatus};
 use entropy_image::{CeiConfig, Identity, Par, Plane, PlaneTransform};
 use motion_model::{
@@ -135,10 +135,9 @@ fn bench_aligners(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group! {
-    #[allow(missing_docs)]
-    name = benches;
-    config = Criterion::default();
-    targets = bench_affine_fit, bench_aligners
+/// The group lives in a private module, so its generated `pub fn` needs no docs.
+mod group {
+    use super::{bench_affine_fit, bench_aligners};
+    criterion::criterion_group!(benches, bench_affine_fit, bench_aligners);
 }
-criterion_main!(benches);
+criterion_main!(group::benches);
