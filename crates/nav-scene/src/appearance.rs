@@ -133,6 +133,9 @@ impl Appearance {
                 y: (index / width) as u32,
             });
         }
+        if image.is_empty() {
+            return Ok(image.clone());
+        }
         let mut out = if self.blur_sigma_px > 0.0 {
             gaussian_blur(image, self.blur_sigma_px)
         } else {
@@ -177,27 +180,27 @@ fn gaussian_blur(image: &Plane, sigma: f64) -> Plane {
     let w = image.width() as usize;
     let h = image.height() as usize;
     let src = image.as_raw();
-    let r = radius as isize;
-    let clamp = |i: isize, n: usize| i.clamp(0, n as isize - 1) as usize;
+    // Horizontal pass over a row padded by replicating its end pixels.
     let mut horizontal = vec![0.0_f32; w * h];
-    for y in 0..h {
-        let row = &src[y * w..(y + 1) * w];
-        for x in 0..w {
-            let mut sum = 0.0_f32;
-            for (k, &weight) in kernel.iter().enumerate() {
-                sum += weight * row[clamp(x as isize + k as isize - r, w)];
+    let mut padded = vec![0.0_f32; w + 2 * radius];
+    for (row, out_row) in src.chunks_exact(w).zip(horizontal.chunks_exact_mut(w)) {
+        padded[..radius].fill(row[0]);
+        padded[radius..radius + w].copy_from_slice(row);
+        padded[radius + w..].fill(row[w - 1]);
+        for (k, &weight) in kernel.iter().enumerate() {
+            for (o, &p) in out_row.iter_mut().zip(&padded[k..k + w]) {
+                *o += weight * p;
             }
-            horizontal[y * w + x] = sum;
         }
     }
+    // Vertical pass: accumulate whole rows, clamping the row index.
     let mut out = Plane::new(image.width(), image.height());
     let dst: &mut [f32] = out.as_mut();
-    for y in 0..h {
+    for (y, out_row) in dst.chunks_exact_mut(w).enumerate() {
         for (k, &weight) in kernel.iter().enumerate() {
-            let sy = clamp(y as isize + k as isize - r, h);
-            let src_row = &horizontal[sy * w..(sy + 1) * w];
-            for (d, &s) in dst[y * w..(y + 1) * w].iter_mut().zip(src_row) {
-                *d += weight * s;
+            let sy = (y + k).saturating_sub(radius).min(h - 1);
+            for (o, &p) in out_row.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
+                *o += weight * p;
             }
         }
     }

@@ -318,24 +318,62 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
     }
 }
 
-/// Non-zero yaw: each pixel's axis-aligned square around its rotated centre,
-/// four table look-ups.
+/// Side of the pixel tiles the rotated render walks.
+const ROTATED_TILE: usize = 16;
+
+/// Non-zero yaw: each pixel's axis-aligned square around its rotated centre.
+/// The square's two column edges and two row edges are split into table cells
+/// once each; the four corner values then need sixteen table reads.
 fn render_rotated(map: &Map, u0: f64, v0: f64, g: f64, yaw: f64, n: usize, out: &mut [f32]) {
+    let w = map.width() as usize;
+    let h = map.height() as usize;
+    let stride = w + 1;
+    let sat = map.sat();
     let (sin, cos) = yaw.sin_cos();
     let c = (n as f64 - 1.0) / 2.0;
     let half = g / 2.0;
     let inverse_area = 1.0 / (g * g);
-    for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
-        let b = i as f64 - c;
-        for (j, pixel) in out_row.iter_mut().enumerate() {
-            let a = j as f64 - c;
-            let eu = u0 + 0.5 + g * (cos * a - sin * b);
-            let ev = v0 + 0.5 + g * (sin * a + cos * b);
-            let sum = map.integral(eu + half, ev + half)
-                - map.integral(eu - half, ev + half)
-                - map.integral(eu + half, ev - half)
-                + map.integral(eu - half, ev - half);
-            *pixel = (sum * inverse_area) as f32;
+    // The footprint check guarantees every edge lies in [0, W] x [0, H];
+    // `split` clamps anyway, so a rounding slip cannot index out of bounds.
+    let row_pair = |iy: usize, fy: f64, ix0: usize, fx0: f64, ix1: usize, fx1: f64| {
+        let top = iy * stride;
+        let bottom = top + stride;
+        let lerp = |base: usize, ix: usize, fx: f64| {
+            let a = sat[base + ix];
+            a + fx * (sat[base + ix + 1] - a)
+        };
+        let upper0 = lerp(top, ix0, fx0);
+        let upper1 = lerp(top, ix1, fx1);
+        let lower0 = lerp(bottom, ix0, fx0);
+        let lower1 = lerp(bottom, ix1, fx1);
+        // I(x1, y) − I(x0, y) at this row edge
+        let upper = upper1 - upper0;
+        let lower = lower1 - lower0;
+        upper + fy * (lower - upper)
+    };
+    // Tiles of camera pixels, so that the table rows a tile reads stay in
+    // cache (a rotated image row crosses hundreds of table rows).
+    let (du, dv) = (g * cos, g * sin);
+    for tile_i in (0..n).step_by(ROTATED_TILE) {
+        for tile_j in (0..n).step_by(ROTATED_TILE) {
+            for i in tile_i..(tile_i + ROTATED_TILE).min(n) {
+                let b = i as f64 - c;
+                let a = tile_j as f64 - c;
+                let mut eu = u0 + 0.5 + g * (cos * a - sin * b);
+                let mut ev = v0 + 0.5 + g * (sin * a + cos * b);
+                let row = &mut out[i * n..(i + 1) * n];
+                for pixel in &mut row[tile_j..(tile_j + ROTATED_TILE).min(n)] {
+                    let (ix0, fx0) = crate::map::split(eu - half, w);
+                    let (ix1, fx1) = crate::map::split(eu + half, w);
+                    let (iy0, fy0) = crate::map::split(ev - half, h);
+                    let (iy1, fy1) = crate::map::split(ev + half, h);
+                    let sum = row_pair(iy1, fy1, ix0, fx0, ix1, fx1)
+                        - row_pair(iy0, fy0, ix0, fx0, ix1, fx1);
+                    *pixel = (sum * inverse_area) as f32;
+                    eu += du;
+                    ev += dv;
+                }
+            }
         }
     }
 }

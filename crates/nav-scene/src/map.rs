@@ -123,8 +123,9 @@ impl Map {
     /// Sum of the map over `[0, ex] × [0, ey]` in *edge* coordinates
     /// (`e = pixel coordinate + ½`, so `[0, W] × [0, H]` is the whole map),
     /// the map being piecewise constant: exactly the bilinear interpolation of
-    /// the summed-area table. Arguments are clamped into the map.
-    #[inline]
+    /// the summed-area table. Arguments are clamped into the map. (The camera
+    /// inlines this with shared edges; kept as the reference for tests.)
+    #[cfg(test)]
     pub(crate) fn integral(&self, ex: f64, ey: f64) -> f64 {
         let w = self.plane.width() as usize;
         let h = self.plane.height() as usize;

@@ -181,6 +181,10 @@ const MACRO_CELLS_M: [f32; 4] = [540.0, 270.0, 135.0, 67.0];
 const MICRO_CELLS_M: [f32; 4] = [34.0, 17.0, 8.4, 4.2];
 /// Amplitude of the large-scale variation added to every field.
 const MACRO_AMPLITUDE: f32 = 0.09;
+/// Size of the tile of per-pixel grain (co-prime sides, so the repeat is
+/// not a short lattice).
+const GRAIN_COLUMNS: usize = 509;
+const GRAIN_ROWS: usize = 503;
 /// Amplitude of the per-pixel grain.
 const GRAIN_AMPLITUDE: f32 = 0.012;
 
@@ -464,24 +468,89 @@ impl Parcels {
         }
     }
 
-    /// Nearest site's label and squared distance, and the second nearest.
+    /// Nearest site's label only.
     #[inline]
-    fn nearest_two(&self, x: f32, y: f32) -> (usize, f32, usize, f32) {
-        let a =
-            (floor_fast(x / self.cell) as isize + 1).clamp(1, self.stride as isize - 2) as usize;
-        let b = (floor_fast(y / self.cell) as isize + 1).clamp(1, self.rows as isize - 2) as usize;
+    fn nearest(&self, x: f32, y: f32) -> usize {
+        let (a, b) = self.grid_cell(x, y);
         let mut best = (usize::MAX, f32::INFINITY);
-        let mut second = (usize::MAX, f32::INFINITY);
         for row in b - 1..=b + 1 {
             for label in row * self.stride + a - 1..=row * self.stride + a + 1 {
                 let [sx, sy] = self.sites[label];
                 let d = (x - sx) * (x - sx) + (y - sy) * (y - sy);
                 if d < best.1 {
-                    second = best;
                     best = (label, d);
-                } else if d < second.1 {
-                    second = (label, d);
                 }
+            }
+        }
+        best.0
+    }
+
+    /// Grid cell (with the margin offset) of a point, clamped so that its
+    /// 3 × 3 neighbourhood exists.
+    #[inline]
+    fn grid_cell(&self, x: f32, y: f32) -> (usize, usize) {
+        let a =
+            (floor_fast(x / self.cell) as isize + 1).clamp(1, self.stride as isize - 2) as usize;
+        let b = (floor_fast(y / self.cell) as isize + 1).clamp(1, self.rows as isize - 2) as usize;
+        (a, b)
+    }
+
+    /// The sites that can be nearest, or second nearest within `margin`
+    /// pixels of an edge, for some pixel of the rectangle `[x0, x1] × [y0, y1]`:
+    /// site `j` is kept when its distance to the rectangle is at most
+    /// `min_k (farthest corner distance of k) + 2·margin` (the second nearest
+    /// `d2` of a pixel within `e` of the bisector has `d2 − d1 ≤ 2e`).
+    fn candidates(
+        &self,
+        x0: f32,
+        y0: f32,
+        x1: f32,
+        y1: f32,
+        margin: f32,
+        out: &mut [u32; 9],
+    ) -> usize {
+        let (a, b) = self.grid_cell(0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let mut near = [0.0_f32; 9];
+        let mut labels = [0_u32; 9];
+        let mut best_far = f32::INFINITY;
+        let mut k = 0;
+        for row in b - 1..=b + 1 {
+            for label in row * self.stride + a - 1..=row * self.stride + a + 1 {
+                let [sx, sy] = self.sites[label];
+                let dx = (x0 - sx).max(sx - x1).max(0.0);
+                let dy = (y0 - sy).max(sy - y1).max(0.0);
+                let fx = (sx - x0).abs().max((sx - x1).abs());
+                let fy = (sy - y0).abs().max((sy - y1).abs());
+                near[k] = (dx * dx + dy * dy).sqrt();
+                best_far = best_far.min((fx * fx + fy * fy).sqrt());
+                labels[k] = label as u32;
+                k += 1;
+            }
+        }
+        let mut n = 0;
+        for k in 0..9 {
+            if near[k] <= best_far + 2.0 * margin {
+                out[n] = labels[k];
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Nearest and second nearest among `candidates` (at least two).
+    #[inline]
+    fn nearest_two_among(&self, candidates: &[u32], x: f32, y: f32) -> (usize, f32, usize, f32) {
+        let mut best = (usize::MAX, f32::INFINITY);
+        let mut second = (usize::MAX, f32::INFINITY);
+        for &label in candidates {
+            let label = label as usize;
+            let [sx, sy] = self.sites[label];
+            let d = (x - sx) * (x - sx) + (y - sy) * (y - sy);
+            if d < best.1 {
+                second = best;
+                best = (label, d);
+            } else if d < second.1 {
+                second = (label, d);
             }
         }
         (best.0, best.1, second.0, second.1)
@@ -578,7 +647,8 @@ struct Base<'a> {
     /// inside one parcel, else `usize::MAX`.
     block_label: Vec<usize>,
     hedge_half_width: f32,
-    grain_seed: u32,
+    /// A tile of uniform values in [−1, 1], repeated over the map.
+    grain: Vec<f32>,
 }
 
 impl Base<'_> {
@@ -589,21 +659,47 @@ impl Base<'_> {
         let mut micro_rows = FbmRows::new(self.micro_noise, w);
         let mut macro_row = vec![0.0_f32; w];
         let mut micro_row = vec![0.0_f32; w];
+        let mut candidates = vec![(0_usize, [0_u32; 9]); self.blocks_x];
+        let mut candidates_row = usize::MAX;
+        let margin = self.hedge_half_width + 1.0;
         for (dy, out_row) in out.chunks_exact_mut(w).enumerate() {
             let y = y0 + dy;
             macro_rows.row(y, &mut macro_row);
             micro_rows.row(y, &mut micro_row);
-            let block_row = &self.block_label[(y / BLOCK) * self.blocks_x..][..self.blocks_x];
+            let by = y / BLOCK;
+            let block_row = &self.block_label[by * self.blocks_x..][..self.blocks_x];
+            if by != candidates_row {
+                candidates_row = by;
+                let top = (by * BLOCK) as f32;
+                for (bx, (&label, (n, list))) in block_row.iter().zip(&mut candidates).enumerate() {
+                    if label == usize::MAX {
+                        let left = (bx * BLOCK) as f32;
+                        let span = (BLOCK - 1) as f32;
+                        *n = self.parcels.candidates(
+                            left,
+                            top,
+                            left + span,
+                            top + span,
+                            margin,
+                            list,
+                        );
+                    }
+                }
+            }
+            let grain_row = &self.grain[(y % GRAIN_ROWS) * GRAIN_COLUMNS..][..GRAIN_COLUMNS];
             let yf = y as f32;
             for (bx, &label) in block_row.iter().enumerate() {
                 let x0 = bx * BLOCK;
                 let x1 = (x0 + BLOCK).min(w);
+                let (n, list) = &candidates[bx];
                 for x in x0..x1 {
                     let xf = x as f32;
                     let (parcel, mut boundary) = if label != usize::MAX {
                         (&self.parcels.parcels[label], None)
+                    } else if *n == 1 {
+                        (&self.parcels.parcels[list[0] as usize], None)
                     } else {
-                        let (l1, d1, l2, d2) = self.parcels.nearest_two(xf, yf);
+                        let (l1, d1, l2, d2) = self.parcels.nearest_two_among(&list[..*n], xf, yf);
                         let [ax, ay] = self.parcels.sites[l1];
                         let [bx2, by2] = self.parcels.sites[l2];
                         let sep = ((ax - bx2) * (ax - bx2) + (ay - by2) * (ay - by2)).sqrt();
@@ -626,12 +722,7 @@ impl Base<'_> {
                     let stripe = triangle(
                         xf * field.stripe_step[0] + yf * field.stripe_step[1] + field.stripe_phase,
                     );
-                    let grain = hash32(
-                        (x as u32).wrapping_add((y as u32).wrapping_mul(0x0001_0DCD))
-                            ^ self.grain_seed,
-                    ) as f32
-                        * (2.0 / u32::MAX as f32)
-                        - 1.0;
+                    let grain = grain_row[x % GRAIN_COLUMNS];
                     let mut v = field.tone
                         + MACRO_AMPLITUDE * macro_row[x]
                         + field.micro_amplitude * micro
@@ -828,7 +919,9 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     let micro_noise = Fbm::new(&to_px(&MICRO_CELLS_M), 0.3, w, h, &mut rng);
     let landuse = Fbm::new(&to_px(&[900.0, 450.0]), 1.0, w, h, &mut rng);
     let parcels = Parcels::new(config.field_size_m as f32 / m, w, h, &landuse, &mut rng);
-    let grain_seed: u32 = rng.random();
+    let grain: Vec<f32> = (0..GRAIN_ROWS * GRAIN_COLUMNS)
+        .map(|_| 2.0 * rng.random::<f32>() - 1.0)
+        .collect();
 
     // Field labels of blocks: a block is uniform when the 4×4 block corners
     // around it (one block of margin) share a nearest site; Voronoi cells are
@@ -842,7 +935,7 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
         .map(|k| {
             let cx = (k % corners_x) as f32 - 1.0;
             let cy = (k / corners_x) as f32 - 1.0;
-            parcels.nearest_two(cx * BLOCK as f32, cy * BLOCK as f32).0
+            parcels.nearest(cx * BLOCK as f32, cy * BLOCK as f32)
         })
         .collect();
     let block_label: Vec<usize> = (0..blocks_x * blocks_y)
@@ -868,7 +961,7 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
         blocks_x,
         block_label,
         hedge_half_width,
-        grain_seed,
+        grain,
     };
     let mut data = vec![0.0_f32; w * h];
     match par {

@@ -521,6 +521,18 @@ fn neutral_appearance_is_the_identity() {
     let image = random_plane(50, 40, 9);
     let out = Appearance::neutral().apply(&image, 1).unwrap();
     assert_eq!(out, image);
+    // An empty image passes through every setting.
+    let busy = Appearance {
+        gain: 2.0,
+        gamma: 0.5,
+        noise_sigma: 0.1,
+        blur_sigma_px: 2.0,
+        ..Appearance::neutral()
+    };
+    assert_eq!(
+        busy.apply(&Plane::new(0, 7), 1).unwrap().dimensions(),
+        (0, 7)
+    );
 }
 
 #[test]
