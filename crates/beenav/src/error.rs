@@ -24,10 +24,12 @@ pub enum CliError {
         source: image::ImageError,
     },
     /// An output path whose extension names no supported format.
-    #[error("unsupported output format for {path}: use .png or .npy")]
+    #[error("unsupported output format for {path}: use {expected}")]
     UnknownExtension {
         /// The path.
         path: PathBuf,
+        /// The extensions this command writes.
+        expected: &'static str,
     },
     /// An output file that cannot be written.
     #[error("cannot write {path}: {source}")]
@@ -63,5 +65,85 @@ pub enum CliError {
         threads: usize,
         /// Why.
         source: rayon::ThreadPoolBuildError,
+    },
+    /// Reference and live images of different sizes.
+    #[error(
+        "images differ in size: {reference} is {reference_w}x{reference_h}, {live} is {live_w}x{live_h}"
+    )]
+    SizeMismatch {
+        /// The reference file.
+        reference: PathBuf,
+        /// Its width.
+        reference_w: u32,
+        /// Its height.
+        reference_h: u32,
+        /// The live file.
+        live: PathBuf,
+        /// Its width.
+        live_w: u32,
+        /// Its height.
+        live_h: u32,
+    },
+    /// An image with one value everywhere: no motion can be measured.
+    #[error("{path} is a constant image (every sample {value}): no texture to measure motion from")]
+    ConstantImage {
+        /// The file.
+        path: PathBuf,
+        /// Its one value, in [0, 1] for 8- and 16-bit images.
+        value: f32,
+    },
+    /// A Lucas–Kanade parameter outside its domain.
+    #[error("{source}")]
+    InvalidFlowParameter {
+        /// Which parameter, and what is allowed.
+        source: entropy_flow::FlowError,
+    },
+    /// The flow estimator failed on a pair.
+    #[error("flow from {reference} to {live}: {source}")]
+    Flow {
+        /// The reference file.
+        reference: PathBuf,
+        /// The live file.
+        live: PathBuf,
+        /// Why.
+        source: entropy_flow::FlowError,
+    },
+    /// The alignment failed on a pair.
+    #[error("aligning {reference} to {live}: {source}")]
+    Align {
+        /// The reference file.
+        reference: PathBuf,
+        /// The live file.
+        live: PathBuf,
+        /// Why.
+        source: motion_model::MotionError,
+    },
+    /// The pose offset could not be derived from the affine.
+    #[error("pose offset of {live} against {reference}: {source}")]
+    Pose {
+        /// The reference file.
+        reference: PathBuf,
+        /// The live file.
+        live: PathBuf,
+        /// Why.
+        source: motion_model::MotionError,
+    },
+    /// A computed value that is NaN or infinite (never printed).
+    #[error("non-finite result {what} = {value} for {reference} and {live}")]
+    NonFinite {
+        /// Which value.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// The reference file.
+        reference: PathBuf,
+        /// The live file.
+        live: PathBuf,
+    },
+    /// Options that cannot be combined.
+    #[error("{what}")]
+    Incompatible {
+        /// What cannot be combined, and what to do instead.
+        what: &'static str,
     },
 }

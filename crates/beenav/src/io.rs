@@ -56,26 +56,46 @@ impl OutputFormat {
             Some("npy") => Ok(Self::Npy),
             _ => Err(CliError::UnknownExtension {
                 path: path.to_path_buf(),
+                expected: ".png or .npy",
             }),
         }
     }
 }
 
-/// Write `plane` to `path` in the format its extension names. The data go to
-/// a temporary file in the same directory that is renamed over `path` only
-/// when complete, so a failure leaves no partial output.
+/// Write `plane` to `path` in the format its extension names, atomically
+/// (see [`write_atomically`]).
 ///
 /// # Errors
 /// [`CliError::UnknownExtension`], [`CliError::Write`], [`CliError::Encode`].
 pub fn save_plane(plane: &Plane, path: &Path) -> Result<(), CliError> {
     let format = OutputFormat::from_path(path)?;
+    write_atomically(path, |out| write_plane(plane, format, path, out))
+}
+
+/// Run `write` on a buffered temporary file in the same directory as `path`
+/// and rename it over `path` only when `write` succeeded and the data are
+/// synced, so a failure leaves no partial output (and no temporary file).
+///
+/// # Errors
+/// [`CliError::Write`] for file-system failures, or whatever `write` returns.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> Result<(), CliError>,
+) -> Result<(), CliError> {
     let temporary = temporary_path(path);
-    let result = write_to(plane, format, path, &temporary).and_then(|()| {
-        std::fs::rename(&temporary, path).map_err(|source| CliError::Write {
-            path: path.to_path_buf(),
-            source,
-        })
-    });
+    let write_error = |source| CliError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let result = (|| {
+        let file = File::create(&temporary).map_err(write_error)?;
+        let mut out = BufWriter::new(file);
+        write(&mut out)?;
+        let file = out.into_inner().map_err(|e| write_error(e.into_error()))?;
+        file.sync_all().map_err(write_error)?;
+        drop(file);
+        std::fs::rename(&temporary, path).map_err(write_error)
+    })();
     if result.is_err() {
         // Best effort: the temporary file may not even exist.
         let _ = std::fs::remove_file(&temporary);
@@ -96,18 +116,16 @@ fn temporary_path(path: &Path) -> PathBuf {
     }
 }
 
-fn write_to(
+fn write_plane(
     plane: &Plane,
     format: OutputFormat,
     path: &Path,
-    temporary: &Path,
+    out: &mut BufWriter<File>,
 ) -> Result<(), CliError> {
     let write_error = |source| CliError::Write {
         path: path.to_path_buf(),
         source,
     };
-    let file = File::create(temporary).map_err(write_error)?;
-    let mut out = BufWriter::new(file);
     match format {
         OutputFormat::Png => {
             let grey = image::GrayImage::from_fn(plane.width(), plane.height(), |x, y| {
@@ -115,7 +133,7 @@ fn write_to(
                 // NaN never reaches here; clamp maps it to 0 anyway.
                 image::Luma([(v.clamp(0.0, 1.0) * 255.0).round() as u8])
             });
-            grey.write_to(&mut out, image::ImageFormat::Png)
+            grey.write_to(out, image::ImageFormat::Png)
                 .map_err(|source| CliError::Encode {
                     path: path.to_path_buf(),
                     source,
@@ -127,7 +145,7 @@ fn write_to(
             let mut writer = npyz::WriteOptions::new()
                 .default_dtype()
                 .shape(&shape)
-                .writer(&mut out)
+                .writer(out)
                 .begin_nd()
                 .map_err(write_error)?;
             writer
@@ -136,8 +154,44 @@ fn write_to(
             writer.finish().map_err(write_error)?;
         }
     }
-    let file = out.into_inner().map_err(|e| write_error(e.into_error()))?;
-    file.sync_all().map_err(write_error)?;
-    drop(file);
     Ok(())
+}
+
+/// Load a reference and a live image for a pairwise command: both must
+/// decode, have the same size, and neither may be constant.
+///
+/// # Errors
+/// As [`load_luma`]; [`CliError::SizeMismatch`] naming both files and sizes;
+/// [`CliError::ConstantImage`] naming the constant file.
+pub fn load_pair(reference: &Path, live: &Path) -> Result<(Plane, Plane), CliError> {
+    let r = load_luma(reference)?;
+    let l = load_luma(live)?;
+    if r.dimensions() != l.dimensions() {
+        return Err(CliError::SizeMismatch {
+            reference: reference.to_path_buf(),
+            reference_w: r.width(),
+            reference_h: r.height(),
+            live: live.to_path_buf(),
+            live_w: l.width(),
+            live_h: l.height(),
+        });
+    }
+    for (plane, path) in [(&r, reference), (&l, live)] {
+        if let Some(value) = constant_value(plane) {
+            return Err(CliError::ConstantImage {
+                path: path.to_path_buf(),
+                value,
+            });
+        }
+    }
+    Ok((r, l))
+}
+
+/// The one value of a non-empty plane whose samples are all equal, else
+/// `None`. Non-finite samples are left to the transforms, which report them
+/// with their position.
+fn constant_value(plane: &Plane) -> Option<f32> {
+    let samples = plane.as_raw();
+    let first = *samples.first()?;
+    (first.is_finite() && samples.iter().all(|&v| v == first)).then_some(first)
 }

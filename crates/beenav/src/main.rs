@@ -5,8 +5,11 @@
 //! Every error becomes one line on stderr (`beenav: <message>`) and exit
 //! code 1; usage errors are clap's, with exit code 2.
 
+mod cmd_align;
 mod cmd_entropy;
+mod cmd_flow;
 mod error;
+mod flags;
 mod io;
 
 use clap::{Parser, Subcommand};
@@ -27,12 +30,21 @@ enum Command {
     /// Compute an image's intensity or contrast entropy image (or its luma
     /// plane) and write it as .png or .npy.
     Entropy(cmd_entropy::EntropyArgs),
+    /// Compute the Lucas–Kanade flow field from a reference to a live image
+    /// (on their CEI, IEI or luma planes) and write it as .csv or as a .png of
+    /// arrows.
+    Flow(cmd_flow::FlowArgs),
+    /// Estimate the global affine motion from a reference to a live image and
+    /// the live camera's pose offset; print it as text or one JSON object.
+    Align(cmd_align::AlignArgs),
 }
 
 /// Run one subcommand.
 fn dispatch(command: &Command) -> Result<(), CliError> {
     match command {
         Command::Entropy(args) => cmd_entropy::run(args),
+        Command::Flow(args) => cmd_flow::run(args),
+        Command::Align(args) => cmd_align::run(args),
     }
 }
 

@@ -1,0 +1,333 @@
+//! `beenav align`: the global affine motion from a reference to a live image
+//! and the live camera's pose offset, as text or one JSON object.
+
+use crate::cmd_flow::transform_image;
+use crate::error::CliError;
+use crate::flags::{
+    DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags,
+};
+use crate::io::load_pair;
+use clap::{Args, ValueEnum};
+use entropy_flow::LucasKanade;
+use entropy_image::{Par, Plane, PlaneTransform};
+use motion_model::{
+    AffineFit, Aligner, DirectAligner, DirectEstimator, FlowFitAligner, GroundSampling,
+    MotionError, MotionEstimate, PoseOffset, RetransformAligner, SimilarityFit, pose_offset,
+};
+use std::path::PathBuf;
+
+/// How the motion is estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Estimator {
+    /// Lucas–Kanade flow on a grid, then a least-squares fit with the
+    /// automatic outlier threshold (the paper's pipeline).
+    FlowFit,
+    /// The six parameters straight from Hx·u + Hy·v + Ht = 0 over all
+    /// pixels, Gauss–Newton coarse to fine (the most accurate measured).
+    Direct,
+    /// Direct, then warp the live image with the estimate, re-transform it
+    /// and estimate the residual, a few rounds.
+    Retransform,
+}
+
+impl Estimator {
+    fn name(self) -> &'static str {
+        match self {
+            Self::FlowFit => "flow-fit",
+            Self::Direct => "direct",
+            Self::Retransform => "retransform",
+        }
+    }
+}
+
+/// Which motion model is fitted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// Six-parameter affine (paper eq. 8).
+    Affine,
+    /// Four-parameter similarity: scale, rotation, translation (flow-fit only).
+    Similarity,
+}
+
+impl ModelArg {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Affine => "affine",
+            Self::Similarity => "similarity",
+        }
+    }
+}
+
+/// The altitude at which `--gsd-at-ref` holds (the camera law of
+/// `GroundSampling::paper`).
+const LAW_ALTITUDE_M: f64 = 2000.0;
+
+/// Arguments of `beenav align`.
+#[derive(Debug, Args)]
+pub struct AlignArgs {
+    /// Reference image (same formats and sample mapping as `entropy`).
+    pub reference: PathBuf,
+    /// Live image, the same size as the reference.
+    pub live: PathBuf,
+    /// Plane the motion is estimated on.
+    #[arg(long, value_enum, default_value_t = Kind::Cei)]
+    pub transform: Kind,
+    /// Motion estimator.
+    #[arg(long, value_enum, default_value_t = Estimator::Direct)]
+    pub estimator: Estimator,
+    /// Motion model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Affine)]
+    pub model: ModelArg,
+    /// Print one JSON object: {"a": [a1..a6], "scale", "rotation_deg",
+    /// "translation_px": [tx, ty], "n_points", "n_inliers", "rms", "transform",
+    /// "estimator", "model", "pose": {"dx_m", "dy_m", "z_live_m", "yaw_deg",
+    /// "ref_altitude_m", "gsd_at_ref_m"}}.
+    #[arg(long)]
+    pub json: bool,
+    /// Altitude of the reference camera, metres (for the pose offset).
+    #[arg(long, default_value_t = 2000.0)]
+    pub ref_altitude: f64,
+    /// Ground sampling of the camera at 2000 m altitude, metres per pixel:
+    /// gsd(z) = M·z / 2000 m (GroundSampling::paper).
+    #[arg(long, default_value_t = 2.8)]
+    pub gsd_at_ref: f64,
+    /// Entropy-image parameters.
+    #[command(flatten, next_help_heading = "Entropy image")]
+    pub entropy: EntropyFlags,
+    /// Lucas–Kanade parameters.
+    #[command(flatten, next_help_heading = "Lucas–Kanade flow (flow-fit)")]
+    pub lk: LkFlags,
+    /// Fit parameters.
+    #[command(flatten, next_help_heading = "Flow fit (flow-fit)")]
+    pub fit: FitFlags,
+    /// Direct-estimator parameters.
+    #[command(flatten, next_help_heading = "Direct estimator (direct, retransform)")]
+    pub direct: DirectFlags,
+    /// Re-transform parameters.
+    #[command(flatten, next_help_heading = "Re-transforming (retransform)")]
+    pub retransform: RetransformFlags,
+    /// Threads.
+    #[command(flatten)]
+    pub threads: ThreadFlags,
+}
+
+impl AlignArgs {
+    /// The aligner these arguments describe.
+    fn aligner(&self, transform: Box<dyn PlaneTransform>) -> Result<Box<dyn Aligner>, CliError> {
+        let direct = DirectEstimator::new(self.direct.config());
+        match (self.estimator, self.model) {
+            (Estimator::FlowFit, model) => {
+                let flow = LucasKanade::new(self.lk.config())
+                    .map_err(|source| CliError::InvalidFlowParameter { source })?;
+                let config = self.fit.config();
+                Ok(match model {
+                    ModelArg::Affine => Box::new(FlowFitAligner {
+                        transform,
+                        flow,
+                        fit: AffineFit { config },
+                    }),
+                    ModelArg::Similarity => Box::new(FlowFitAligner {
+                        transform,
+                        flow,
+                        fit: SimilarityFit { config },
+                    }),
+                })
+            }
+            (_, ModelArg::Similarity) => Err(CliError::Incompatible {
+                what: "--model similarity needs --estimator flow-fit: the direct and retransform estimators fit the affine model only",
+            }),
+            (Estimator::Direct, ModelArg::Affine) => Ok(Box::new(DirectAligner {
+                transform,
+                estimator: direct,
+            })),
+            (Estimator::Retransform, ModelArg::Affine) => Ok(Box::new(RetransformAligner {
+                transform,
+                initial: direct,
+                residual: direct,
+                config: self.retransform.config(),
+            })),
+        }
+    }
+
+    fn sampling(&self) -> GroundSampling {
+        GroundSampling {
+            metres_per_px_at: self.gsd_at_ref,
+            reference_altitude_m: LAW_ALTITUDE_M,
+        }
+    }
+}
+
+/// Run `beenav align`.
+///
+/// # Errors
+/// Incompatible options or invalid flow parameters (before any work),
+/// unreadable, mismatched or constant inputs, transform, estimation and pose
+/// failures, a non-finite result.
+pub fn run(args: &AlignArgs) -> Result<(), CliError> {
+    let aligner = args.aligner(args.entropy.transform(args.transform))?;
+    let par = crate::parallelism(args.threads.threads)?;
+    let (reference, live) = load_pair(&args.reference, &args.live)?;
+    let estimate = aligner
+        .align(&reference, &live, par)
+        .map_err(|source| attribute(args, &reference, &live, par, source))?;
+    let pose =
+        pose_offset(&estimate.affine, args.ref_altitude, &args.sampling()).map_err(|source| {
+            CliError::Pose {
+                reference: args.reference.clone(),
+                live: args.live.clone(),
+                source,
+            }
+        })?;
+    let report = Report::new(&estimate, &pose);
+    report.check_finite(args)?;
+    if args.json {
+        println!("{}", report.json(args));
+    } else {
+        print!("{}", report.text(args));
+    }
+    Ok(())
+}
+
+/// An alignment error wrapped with the files; a transform failure is traced
+/// to the image that causes it (by transforming each again — error path only).
+fn attribute(
+    args: &AlignArgs,
+    reference: &Plane,
+    live: &Plane,
+    par: Par,
+    source: MotionError,
+) -> CliError {
+    if matches!(source, MotionError::Transform(_)) {
+        let transform = args.entropy.transform(args.transform);
+        for (image, path) in [(reference, &args.reference), (live, &args.live)] {
+            if let Err(error) = transform_image(transform.as_ref(), image, path, par) {
+                return error;
+            }
+        }
+    }
+    CliError::Align {
+        reference: args.reference.clone(),
+        live: args.live.clone(),
+        source,
+    }
+}
+
+/// Everything printed.
+struct Report {
+    a: [f64; 6],
+    scale: f64,
+    rotation_deg: f64,
+    translation: [f64; 2],
+    n_points: usize,
+    n_inliers: usize,
+    rms: f64,
+    pose: PoseOffset,
+}
+
+impl Report {
+    fn new(estimate: &MotionEstimate, pose: &PoseOffset) -> Self {
+        let affine = &estimate.affine;
+        let (tx, ty) = affine.translation();
+        Self {
+            a: affine.a,
+            scale: affine.similarity_scale(),
+            rotation_deg: affine.rotation_rad().to_degrees(),
+            translation: [tx, ty],
+            n_points: estimate.n_points,
+            n_inliers: estimate.n_inliers,
+            rms: estimate.rms,
+            pose: *pose,
+        }
+    }
+
+    /// Every printed number must be finite.
+    fn check_finite(&self, args: &AlignArgs) -> Result<(), CliError> {
+        const NAMES: [&str; 6] = ["a1", "a2", "a3", "a4", "a5", "a6"];
+        let named = NAMES.iter().copied().zip(self.a).chain([
+            ("scale", self.scale),
+            ("rotation_deg", self.rotation_deg),
+            ("rms", self.rms),
+            ("pose dx_m", self.pose.dx_m),
+            ("pose dy_m", self.pose.dy_m),
+            ("pose z_live_m", self.pose.z_live_m),
+            ("pose yaw", self.pose.yaw_rad),
+        ]);
+        for (what, value) in named {
+            if !value.is_finite() {
+                return Err(CliError::NonFinite {
+                    what,
+                    value,
+                    reference: args.reference.clone(),
+                    live: args.live.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn json(&self, args: &AlignArgs) -> serde_json::Value {
+        serde_json::json!({
+            "a": self.a,
+            "scale": self.scale,
+            "rotation_deg": self.rotation_deg,
+            "translation_px": self.translation,
+            "n_points": self.n_points,
+            "n_inliers": self.n_inliers,
+            "rms": self.rms,
+            "transform": args.entropy.transform(args.transform).name(),
+            "estimator": args.estimator.name(),
+            "model": args.model.name(),
+            "pose": {
+                "dx_m": self.pose.dx_m,
+                "dy_m": self.pose.dy_m,
+                "z_live_m": self.pose.z_live_m,
+                "yaw_deg": self.pose.yaw_rad.to_degrees(),
+                "ref_altitude_m": args.ref_altitude,
+                "gsd_at_ref_m": args.gsd_at_ref,
+            },
+        })
+    }
+
+    fn text(&self, args: &AlignArgs) -> String {
+        let a = &self.a;
+        let rms_unit = match args.estimator {
+            Estimator::FlowFit => "px (flow residual)",
+            _ => "px (intensity residual / RMS gradient)",
+        };
+        format!(
+            "{transform} / {estimator} / {model}: {reference} -> {live}\n\
+             affine (reference -> live; x, y from the image centre, source pixels):\n\
+             \x20 u = {a1:+.6}·x {a2:+.6}·y {a3:+.4}\n\
+             \x20 v = {a4:+.6}·x {a5:+.6}·y {a6:+.4}\n\
+             scale {scale:.6}, rotation {rotation:.4}°, translation ({tx:.4}, {ty:.4}) px\n\
+             points {n_points}, inliers {n_inliers}, rms {rms:.4} {rms_unit}\n\
+             pose offset of the live camera (reference at {z_ref} m, {gsd} m/px at {law} m):\n\
+             \x20 dx {dx:.3} m, dy {dy:.3} m, altitude {z:.2} m, yaw {yaw:.4}°\n",
+            transform = args.entropy.transform(args.transform).name(),
+            estimator = args.estimator.name(),
+            model = args.model.name(),
+            reference = args.reference.display(),
+            live = args.live.display(),
+            a1 = a[0],
+            a2 = a[1],
+            a3 = a[2],
+            a4 = a[3],
+            a5 = a[4],
+            a6 = a[5],
+            scale = self.scale,
+            rotation = self.rotation_deg,
+            tx = self.translation[0],
+            ty = self.translation[1],
+            n_points = self.n_points,
+            n_inliers = self.n_inliers,
+            rms = self.rms,
+            z_ref = args.ref_altitude,
+            gsd = args.gsd_at_ref,
+            law = LAW_ALTITUDE_M,
+            dx = self.pose.dx_m,
+            dy = self.pose.dy_m,
+            z = self.pose.z_live_m,
+            yaw = self.pose.yaw_rad.to_degrees(),
+        )
+    }
+}
