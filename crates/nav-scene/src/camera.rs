@@ -318,6 +318,16 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
     }
 }
 
+/// [`crate::map::split`] for a coordinate already known to lie in `[0, n]`
+/// up to rounding: the saturating cast maps a tiny negative to cell 0 and
+/// `min` keeps `n` in the last cell, so indices stay in bounds and the
+/// fraction is off by at most the rounding slip.
+#[inline]
+fn split_inside(e: f64, n: usize) -> (usize, f64) {
+    let i = (e as usize).min(n - 1);
+    (i, e - i as f64)
+}
+
 /// Side of the pixel tiles the rotated render walks.
 const ROTATED_TILE: usize = 16;
 
@@ -363,10 +373,10 @@ fn render_rotated(map: &Map, u0: f64, v0: f64, g: f64, yaw: f64, n: usize, out: 
                 let mut ev = v0 + 0.5 + g * (sin * a + cos * b);
                 let row = &mut out[i * n..(i + 1) * n];
                 for pixel in &mut row[tile_j..(tile_j + ROTATED_TILE).min(n)] {
-                    let (ix0, fx0) = crate::map::split(eu - half, w);
-                    let (ix1, fx1) = crate::map::split(eu + half, w);
-                    let (iy0, fy0) = crate::map::split(ev - half, h);
-                    let (iy1, fy1) = crate::map::split(ev + half, h);
+                    let (ix0, fx0) = split_inside(eu - half, w);
+                    let (ix1, fx1) = split_inside(eu + half, w);
+                    let (iy0, fy0) = split_inside(ev - half, h);
+                    let (iy1, fy1) = split_inside(ev + half, h);
                     let sum = row_pair(iy1, fy1, ix0, fx0, ix1, fx1)
                         - row_pair(iy0, fy0, ix0, fx0, ix1, fx1);
                     *pixel = (sum * inverse_area) as f32;

@@ -746,13 +746,15 @@ impl Base<'_> {
 
 // ---------------------------------------------------------------- overlays
 
-/// Coverage of thick polylines, merged by maximum, then blended once.
+/// Coverage of thick polylines, merged by maximum, then blended once. Stored
+/// sparsely (one column span per touched row) so a road across the map
+/// touches only its own pixels' memory.
 struct Strokes {
     width: usize,
     height: usize,
-    coverage: Vec<f32>,
-    /// Per row, the touched column span `[lo, hi)`.
-    spans: Vec<(usize, usize)>,
+    /// Per row: first column of the span and the span's coverage.
+    rows: Vec<(usize, Vec<f32>)>,
+    touched: Vec<usize>,
 }
 
 impl Strokes {
@@ -760,9 +762,30 @@ impl Strokes {
         Self {
             width,
             height,
-            coverage: vec![0.0; width * height],
-            spans: vec![(usize::MAX, 0); height],
+            rows: vec![(0, Vec::new()); height],
+            touched: Vec::new(),
         }
+    }
+
+    /// The coverage of row `y`, columns `[x0, x1)`, growing the row's span.
+    fn span(&mut self, y: usize, x0: usize, x1: usize) -> &mut [f32] {
+        let (lo, data) = &mut self.rows[y];
+        if data.is_empty() {
+            self.touched.push(y);
+            *lo = x0;
+            data.resize(x1 - x0, 0.0);
+        } else {
+            let hi = *lo + data.len();
+            if x0 < *lo {
+                let mut grown = vec![0.0; hi.max(x1) - x0];
+                grown[*lo - x0..hi - x0].copy_from_slice(data);
+                *data = grown;
+                *lo = x0;
+            } else if x1 > hi {
+                data.resize(x1 - *lo, 0.0);
+            }
+        }
+        &mut data[x0 - *lo..x1 - *lo]
     }
 
     /// Add a segment from `p` to `q` of half-width `half` (pixels), with
@@ -779,23 +802,32 @@ impl Strokes {
         let d = [q[0] - p[0], q[1] - p[1]];
         let length2 = (d[0] * d[0] + d[1] * d[1]).max(1e-12);
         for y in y0..y1 {
-            let row = &mut self.coverage[y * self.width..(y + 1) * self.width];
-            let mut touched = false;
-            for (x, c) in row.iter_mut().enumerate().take(x1).skip(x0) {
-                let r = [x as f32 - p[0], y as f32 - p[1]];
+            // the columns this row of the segment's capsule can reach
+            let ry = y as f32 - p[1];
+            let (lo, hi) = if d[1].abs() > 1e-6 {
+                let t0 = ((ry - reach) / d[1]).clamp(0.0, 1.0);
+                let t1 = ((ry + reach) / d[1]).clamp(0.0, 1.0);
+                let (a, b) = (p[0] + t0 * d[0], p[0] + t1 * d[0]);
+                let slack = reach * (1.0 + (d[0] / d[1]).abs());
+                (a.min(b) - slack, a.max(b) + slack)
+            } else {
+                (p[0].min(q[0]) - reach, p[0].max(q[0]) + reach)
+            };
+            let cx0 = (lo.floor().max(x0 as f32) as usize).max(x0);
+            let cx1 = (hi.ceil().max(0.0) as usize).min(x1);
+            if cx0 >= cx1 {
+                continue;
+            }
+            let row = self.span(y, cx0, cx1);
+            for (k, c) in row.iter_mut().enumerate() {
+                let r = [(cx0 + k) as f32 - p[0], ry];
                 let t = ((r[0] * d[0] + r[1] * d[1]) / length2).clamp(0.0, 1.0);
                 let e = [r[0] - t * d[0], r[1] - t * d[1]];
                 let distance = (e[0] * e[0] + e[1] * e[1]).sqrt();
                 let coverage = (half + 0.5 - distance).clamp(0.0, 1.0);
                 if coverage > *c {
                     *c = coverage;
-                    touched = true;
                 }
-            }
-            if touched {
-                let span = &mut self.spans[y];
-                span.0 = span.0.min(x0);
-                span.1 = span.1.max(x1);
             }
         }
     }
@@ -808,22 +840,19 @@ impl Strokes {
 
     /// Blend `value ← value + coverage · (tone(x, y, value) − value)` and clear.
     fn blend(&mut self, plane: &mut [f32], tone: impl Fn(usize, usize, f32) -> f32) {
-        for y in 0..self.height {
-            let (lo, hi) = self.spans[y];
-            if lo >= hi {
-                continue;
-            }
-            let row = y * self.width;
-            for x in lo..hi {
-                let c = self.coverage[row + x];
+        for &y in &self.touched {
+            let (lo, data) = &mut self.rows[y];
+            let row = &mut plane[y * self.width..(y + 1) * self.width];
+            for (k, &c) in data.iter().enumerate() {
                 if c > 0.0 {
-                    let v = plane[row + x];
-                    plane[row + x] = v + c * (tone(x, y, v) - v);
-                    self.coverage[row + x] = 0.0;
+                    let x = *lo + k;
+                    let v = row[x];
+                    row[x] = v + c * (tone(x, y, v) - v);
                 }
             }
-            self.spans[y] = (usize::MAX, 0);
+            data.clear();
         }
+        self.touched.clear();
     }
 }
 
@@ -1026,8 +1055,8 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
         for _ in 0..n_roads {
             let path = crossing_path(wf, hf, 30.0 / m, 0.12, None, &mut rng);
             strokes.polyline(&path, &[road_half]);
+            strokes.blend(&mut data, |_, _, _| 0.58);
         }
-        strokes.blend(&mut data, |_, _, _| 0.58);
     }
     for &(centre, angle) in &villages {
         let n = rng.random_range(2..=4);
@@ -1046,9 +1075,9 @@ fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
                 path.push(p);
             }
             strokes.polyline(&path, &[0.6 * road_half]);
+            strokes.blend(&mut data, |_, _, _| 0.66);
         }
     }
-    strokes.blend(&mut data, |_, _, _| 0.66);
 
     for &(centre, angle) in &villages {
         let lot = 18.0 / m;
