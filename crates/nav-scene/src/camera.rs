@@ -319,12 +319,13 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
 }
 
 /// [`crate::map::split`] for a coordinate already known to lie in `[0, n]`
-/// up to rounding: the saturating cast maps a tiny negative to cell 0 and
+/// up to rounding (and below 2^31): a tiny negative goes to cell 0 and
 /// `min` keeps `n` in the last cell, so indices stay in bounds and the
 /// fraction is off by at most the rounding slip.
 #[inline]
 fn split_inside(e: f64, n: usize) -> (usize, f64) {
-    let i = (e as usize).min(n - 1);
+    // via i32: a shorter conversion than the saturating f64 → u64 one
+    let i = ((e as i32).max(0) as usize).min(n - 1);
     (i, e - i as f64)
 }
 

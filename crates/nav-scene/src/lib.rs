@@ -27,6 +27,21 @@
 //! map: no aliasing as the altitude changes, and at `gsd(z) = m`, zero yaw and
 //! pixel-aligned centres the image is the map patch itself.
 //!
+//! # Accuracy and cost
+//!
+//! - The camera equals a brute-force area integral to 1e-5 (proptest), and the
+//!   zoom and shift between renders at two altitudes follow `gsd(z) = k·z` to
+//!   better than 0.03 px at the image edge (a coarse-to-fine Gauss–Newton fit
+//!   in the tests). The rig, which resamples a snapshot bilinearly, is within
+//!   0.1 px at the edge (measured up to 0.09 px).
+//! - A 256² render at zero yaw reads a `(N+1)²` grid of table corners (about
+//!   0.15–0.3 ms on one thread of the 2-core dev machine, `bench_scene`); at
+//!   non-zero yaw each pixel needs sixteen table reads (about 1–2 ms).
+//! - [`Map::procedural`] of the paper map (2400², [`MapConfig::paper`]) takes
+//!   about 135 ms of CPU on one thread (`Par::Rayon` splits the base layer by
+//!   rows, bit-identical); a map holds 12 bytes per pixel (plane + `f64`
+//!   summed-area table): 69 MB for the paper map.
+//!
 //! # Evaluation pairs for the motion model
 //!
 //! A reference/live pair with a known translation and scale is two renders.
