@@ -10,6 +10,7 @@ mod align_eval;
 mod flow_methods;
 mod output;
 mod plot;
+mod reproduce;
 mod stats;
 
 use std::path::PathBuf;
@@ -91,13 +92,17 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
             align_eval::run(&options)
         }
         "reproduce" => {
-            let _quick = flags.switch("--quick");
-            let _runs: Option<usize> = flags.value("--runs")?;
+            let quick = flags.switch("--quick");
+            let runs = flags
+                .value("--runs")?
+                .map(|n| positive("--runs", n))
+                .transpose()?;
             set_threads(flags.value("--threads")?)?;
-            let _out: Option<PathBuf> = flags.value("--out")?;
+            let out = flags
+                .value::<PathBuf>("--out")?
+                .unwrap_or_else(|| PathBuf::from("target/reproduce"));
             flags.finish()?;
-            println!("beenav reproduce: the navigation simulator is not built yet.");
-            Ok(())
+            reproduce::run(&reproduce::Options { quick, runs, out })
         }
         other => Err(format!("unknown task `{other}`")),
     }

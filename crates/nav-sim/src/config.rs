@@ -4,10 +4,13 @@ use motion_model::GroundSampling;
 use nav_scene::{
     Appearance, Camera, CameraConfig, Imager, Map, MapConfig, ReferenceRig, RigConfig,
 };
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta, TrackerConfig,
+    AlignerSpec, CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta,
+    TrackerConfig,
 };
 
 /// Metres per map pixel in the paper's figures and start coordinates.
@@ -132,8 +135,8 @@ pub struct Scenario {
     pub tracker: TrackerConfig,
     /// The camera.
     pub camera: CameraSpec,
-    /// The plane transform of the aligner.
-    pub transform: TransformKind,
+    /// The measurement: transform, entropy model, estimator.
+    pub aligner: AlignerSpec,
     /// Live-versus-reference appearance.
     pub appearance: AppearanceSpec,
     /// The ground.
@@ -168,7 +171,8 @@ impl Scenario {
     /// - **camera**: 256 × 256 pixels (the size the speed goal names),
     ///   2.8 m per pixel at 2000 m (design.md), references from the paper's
     ///   rig (snapshots every 50 m from 1850 to 2150 m);
-    /// - **transform**: CEI (the paper's method);
+    /// - **aligner**: CEI (the paper's method) with the proportional model and
+    ///   the direct estimator ([`AlignerSpec::default`]);
     /// - **appearance**: neutral gain/offset/gamma with sensor noise σ 0.01
     ///   (about 1 % of the intensity range), no blur: the live camera is not
     ///   the one that took the references;
@@ -195,7 +199,7 @@ impl Scenario {
                 reference_altitude_m: 2000.0,
                 reference_images: ReferenceMode::PaperRig,
             },
-            transform: TransformKind::Cei,
+            aligner: AlignerSpec::default(),
             appearance: AppearanceSpec {
                 gain: 1.0,
                 offset: 0.0,
@@ -288,6 +292,7 @@ impl Scenario {
                 reason: "must be finite and positive",
             });
         }
+        self.aligner.transform()?;
         self.plan()?;
         Ok(())
     }
@@ -367,7 +372,8 @@ impl Scenario {
     ///
     /// # Errors
     /// An invalid camera or appearance.
-    pub fn scene(&self, map: Map) -> Result<MapScene, NavError> {
+    pub fn scene(&self, map: impl Into<Arc<Map>>) -> Result<MapScene, NavError> {
+        let map = map.into();
         let camera = self.camera()?;
         let reference = match self.camera.reference_images {
             ReferenceMode::Camera => Imager::Camera(camera),

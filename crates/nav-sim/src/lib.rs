@@ -56,6 +56,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod aligner;
 mod carrier;
 mod config;
 mod error;
@@ -66,6 +67,7 @@ mod scene;
 mod sim;
 mod tracker;
 
+pub use aligner::{AlignerSpec, DEFAULT_HISTOGRAM_BINS, EstimatorKind, ModelKind};
 pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,

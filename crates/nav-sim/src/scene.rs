@@ -1,6 +1,8 @@
 //! What the loop needs from a renderer, and its implementation over
 //! `nav-scene`.
 
+use std::sync::Arc;
+
 use entropy_image::Plane;
 use nav_scene::{Appearance, Camera, Imager, Map};
 
@@ -33,8 +35,8 @@ pub trait Scene {
 /// by the [`Appearance`] change with seed `seed + step`.
 #[derive(Clone, Debug)]
 pub struct MapScene {
-    /// The ground.
-    pub map: Map,
+    /// The ground (shared: many runs may fly over one map).
+    pub map: Arc<Map>,
     /// How reference images are made.
     pub reference: Imager,
     /// The carrier's camera.

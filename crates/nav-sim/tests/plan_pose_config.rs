@@ -149,7 +149,7 @@ fn paper_preset_has_the_papers_numbers() {
         (paper_px.y_m - s.planned_start.y_m).abs() < 1e-9 && (paper_px.z_m - 2000.0).abs() < 1e-9
     );
     assert_eq!(s.camera.image_size_px, 256);
-    assert_eq!(s.transform, TransformKind::Cei);
+    assert_eq!(s.aligner.transform, TransformKind::Cei);
     s.validate().unwrap();
     assert_eq!(s.plan().unwrap().len(), 76);
     assert!(Scenario::preset("paper").is_ok());
