@@ -123,7 +123,7 @@ fn identity_keeps_the_luma_plane() {
         out.to_str().unwrap(),
         "--kind",
         "identity",
-        "--model",
+        "--entropy-model",
         "histogram",
     ]);
     assert!(output.status.success(), "{output:?}");
@@ -223,7 +223,7 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
                 o,
                 "--kind",
                 "iei",
-                "--model",
+                "--entropy-model",
                 "histogram",
                 "--bins",
                 "1",
@@ -277,7 +277,7 @@ fn usage_errors_exit_with_two() {
         "--contrast-block",
         "--contrast-stride",
         "--threshold",
-        "--model",
+        "--entropy-model",
         "--bins",
         "--threads",
         "[default: 9]",
