@@ -11,10 +11,14 @@ fn map_generation(c: &mut Criterion) {
     group.sample_size(10);
     for side in [1200_u32, 2400] {
         group.throughput(Throughput::Elements(u64::from(side) * u64::from(side)));
-        group.bench_with_input(BenchmarkId::new("procedural_seq", side), &side, |b, &side| {
-            let config = MapConfig::with_size(side, side);
-            b.iter(|| Map::procedural(&config, 1, Par::Seq));
-        });
+        group.bench_with_input(
+            BenchmarkId::new("procedural_seq", side),
+            &side,
+            |b, &side| {
+                let config = MapConfig::with_size(side, side);
+                b.iter(|| Map::procedural(&config, 1, Par::Seq));
+            },
+        );
     }
     group.finish();
 }
@@ -48,6 +52,18 @@ fn render(c: &mut Criterion) {
         blur_sigma_px: 0.7,
     };
     group.bench_function("appearance_all", |b| b.iter(|| appearance.apply(&image, 3)));
+    let linear = Appearance {
+        gamma: 1.0,
+        ..appearance
+    };
+    group.bench_function("appearance_linear", |b| b.iter(|| linear.apply(&image, 3)));
+    let noise_only = Appearance {
+        noise_sigma: 0.01,
+        ..Appearance::neutral()
+    };
+    group.bench_function("appearance_noise", |b| {
+        b.iter(|| noise_only.apply(&image, 3))
+    });
     group.finish();
 }
 
