@@ -4,9 +4,11 @@
 //!   Table 1 and figures with Monte-Carlo statistics, into `target/reproduce/`;
 //! - `align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]` — accuracy and
 //!   speed of every transform × estimator on rendered pairs, into
-//!   `target/align-eval/`.
+//!   `target/align-eval/`;
+//! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse.
 
 mod align_eval;
+mod check;
 mod flow_methods;
 mod output;
 mod plot;
@@ -18,7 +20,8 @@ use std::process::ExitCode;
 
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
-  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]";
+  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]
+  cargo xtask check-reproduce DIR";
 
 /// Command-line flags after the task name: `--flag value` pairs and bare
 /// switches, std only.
@@ -103,6 +106,16 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 .unwrap_or_else(|| PathBuf::from("target/reproduce"));
             flags.finish()?;
             reproduce::run(&reproduce::Options { quick, runs, out })
+        }
+        "check-reproduce" => {
+            let dir = flags
+                .args
+                .first()
+                .cloned()
+                .ok_or("check-reproduce needs the output directory")?;
+            flags.args.remove(0);
+            flags.finish()?;
+            check::run(std::path::Path::new(&dir))
         }
         other => Err(format!("unknown task `{other}`")),
     }
