@@ -117,8 +117,11 @@ impl AlignArgs {
         let direct = DirectEstimator::new(self.direct.config());
         match (self.estimator, self.model) {
             (Estimator::FlowFit, model) => {
-                let flow = LucasKanade::new(self.lk.config())
-                    .map_err(|source| CliError::InvalidFlowParameter { source })?;
+                let flow = LucasKanade::new(self.lk.config()).map_err(|source| {
+                    CliError::InvalidFlowParameter {
+                        source: Box::new(source),
+                    }
+                })?;
                 let config = self.fit.config();
                 Ok(match model {
                     ModelArg::Affine => Box::new(FlowFitAligner {
@@ -175,7 +178,7 @@ pub fn run(args: &AlignArgs) -> Result<(), CliError> {
             CliError::Pose {
                 reference: args.reference.clone(),
                 live: args.live.clone(),
-                source,
+                source: Box::new(source),
             }
         })?;
     let report = Report::new(&estimate, &pose);
@@ -208,7 +211,7 @@ fn attribute(
     CliError::Align {
         reference: args.reference.clone(),
         live: args.live.clone(),
-        source,
+        source: Box::new(source),
     }
 }
 

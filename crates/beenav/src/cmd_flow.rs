@@ -89,8 +89,10 @@ pub(crate) fn transform_image(
 /// write failures.
 pub fn run(args: &FlowArgs) -> Result<(), CliError> {
     let format = FlowFormat::from_path(&args.output)?;
-    let lk = LucasKanade::new(args.lk.config())
-        .map_err(|source| CliError::InvalidFlowParameter { source })?;
+    let lk =
+        LucasKanade::new(args.lk.config()).map_err(|source| CliError::InvalidFlowParameter {
+            source: Box::new(source),
+        })?;
     let transform = args.entropy.transform(args.transform);
     let par = crate::parallelism(args.threads.threads)?;
     let (reference, live) = load_pair(&args.reference, &args.live)?;
@@ -99,7 +101,7 @@ pub fn run(args: &FlowArgs) -> Result<(), CliError> {
     let field = lk.estimate(&r, &l, par).map_err(|source| CliError::Flow {
         reference: args.reference.clone(),
         live: args.live.clone(),
-        source,
+        source: Box::new(source),
     })?;
     for p in &field.points {
         for (what, value) in [("x", p.x), ("y", p.y), ("u", p.u), ("v", p.v)] {

@@ -96,7 +96,7 @@ pub enum CliError {
     #[error("{source}")]
     InvalidFlowParameter {
         /// Which parameter, and what is allowed.
-        source: entropy_flow::FlowError,
+        source: Box<entropy_flow::FlowError>,
     },
     /// The flow estimator failed on a pair.
     #[error("flow from {reference} to {live}: {source}")]
@@ -106,7 +106,7 @@ pub enum CliError {
         /// The live file.
         live: PathBuf,
         /// Why.
-        source: entropy_flow::FlowError,
+        source: Box<entropy_flow::FlowError>,
     },
     /// The alignment failed on a pair.
     #[error("aligning {reference} to {live}: {source}")]
@@ -116,7 +116,7 @@ pub enum CliError {
         /// The live file.
         live: PathBuf,
         /// Why.
-        source: motion_model::MotionError,
+        source: Box<motion_model::MotionError>,
     },
     /// The pose offset could not be derived from the affine.
     #[error("pose offset of {live} against {reference}: {source}")]
@@ -126,7 +126,7 @@ pub enum CliError {
         /// The live file.
         live: PathBuf,
         /// Why.
-        source: motion_model::MotionError,
+        source: Box<motion_model::MotionError>,
     },
     /// A computed value that is NaN or infinite (never printed).
     #[error("non-finite result {what} = {value} for {reference} and {live}")]
