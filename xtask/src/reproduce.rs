@@ -90,21 +90,21 @@ pub fn variants() -> Vec<Variant> {
         variant(
             "cei",
             "main",
-            "CEI, the project's default estimator",
+            "CEI, proportional model, direct estimator (the project's default)",
             with(Cei, best.estimator, proportional),
             false,
         ),
         variant(
             "iei",
             "main",
-            "IEI, the project's default estimator",
+            "IEI, proportional model, direct estimator",
             with(Iei, best.estimator, proportional),
             false,
         ),
         variant(
             "identity",
             "main",
-            "raw intensities (control)",
+            "raw intensities, direct estimator (control)",
             with(Identity, best.estimator, proportional),
             false,
         ),
@@ -141,13 +141,6 @@ pub fn variants() -> Vec<Variant> {
             "estimator",
             "CEI, pyramidal Lucas–Kanade + affine fit",
             with(Cei, PyramidLk, proportional),
-            false,
-        ),
-        variant(
-            "cei-direct",
-            "estimator",
-            "CEI, direct six-parameter estimator",
-            with(Cei, Direct, proportional),
             false,
         ),
         variant(
@@ -445,6 +438,14 @@ fn figure1(map: &Map) -> Result<ImageRow, String> {
     let cei = CeiConfig::paper()
         .apply(&image, Par::Seq)
         .map_err(|e| e.to_string())?;
+    let cei_histogram = CeiConfig {
+        model: entropy_image::EntropyModel::Histogram {
+            bins: nav_sim::DEFAULT_HISTOGRAM_BINS,
+        },
+        ..CeiConfig::paper()
+    }
+    .apply(&image, Par::Seq)
+    .map_err(|e| e.to_string())?;
     let panel = |title: &str, plane: &entropy_image::Plane| {
         Panel {
             title: title.to_string(),
@@ -455,11 +456,12 @@ fn figure1(map: &Map) -> Result<ImageRow, String> {
         .downsampled(128)
     };
     Ok(ImageRow {
-        caption: "Figure 1 — nadir image at the planned start (2000 m), its IEI and its CEI".into(),
+        caption: "Figure 1 — nadir image at the planned start (2000 m), its IEI and its CEI (proportional and histogram models)".into(),
         panels: vec![
             panel("image", &image),
             panel("IEI (9×9 blocks)", &iei.plane),
             panel("CEI (5×5 contrast, 9×9 entropy)", &cei.plane),
+            panel("CEI, histogram model (32 bins)", &cei_histogram.plane),
         ],
         side: 256,
     })
