@@ -107,7 +107,7 @@ pub struct AlignArgs {
     #[command(flatten, next_help_heading = "Re-transforming (retransform)")]
     pub retransform: RetransformFlags,
     /// Threads.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
 }
 

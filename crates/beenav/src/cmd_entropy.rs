@@ -24,7 +24,7 @@ pub struct EntropyArgs {
     #[command(flatten, next_help_heading = "Entropy image")]
     pub entropy: EntropyFlags,
     /// Threads.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
 }
 

@@ -37,7 +37,7 @@ pub struct FlowArgs {
     #[command(flatten, next_help_heading = "Lucas–Kanade flow")]
     pub lk: LkFlags,
     /// Threads.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
 }
 
