@@ -1,7 +1,7 @@
 //! `beenav entropy`: an image's IEI, CEI or identity plane, to PNG or NPY.
 
 use crate::error::CliError;
-use crate::flags::{EntropyFlags, Kind, ThreadFlags};
+use crate::flags::{EntropyFlags, Kind, Model, ThreadFlags};
 use crate::io::{OutputFormat, load_luma, save_plane};
 use clap::Args;
 use std::path::PathBuf;
@@ -23,6 +23,16 @@ pub struct EntropyArgs {
     /// Entropy-image parameters.
     #[command(flatten, next_help_heading = "Entropy image")]
     pub entropy: EntropyFlags,
+    /// Probability model of the block entropy: the same as --entropy-model
+    /// (which `flow` and `align` use, where --model names the motion model)
+    /// [default: proportional].
+    #[arg(
+        long,
+        value_enum,
+        conflicts_with = "entropy_model",
+        help_heading = "Entropy image"
+    )]
+    pub model: Option<Model>,
     /// Threads.
     #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
@@ -36,7 +46,14 @@ pub struct EntropyArgs {
 pub fn run(args: &EntropyArgs) -> Result<(), CliError> {
     // Fail on the output name before doing any work.
     OutputFormat::from_path(&args.output)?;
-    let transform = args.entropy.transform(args.kind);
+    let transform = match args.model {
+        Some(model) => EntropyFlags {
+            entropy_model: model,
+            ..args.entropy.clone()
+        }
+        .transform(args.kind),
+        None => args.entropy.transform(args.kind),
+    };
     let par = crate::parallelism(args.threads.threads)?;
     let plane = load_luma(&args.input)?;
     let mapped = transform

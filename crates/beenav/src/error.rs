@@ -146,4 +146,46 @@ pub enum CliError {
         /// What cannot be combined, and what to do instead.
         what: &'static str,
     },
+    /// A flag value outside its domain.
+    #[error("invalid {flag} {value}: {why}")]
+    InvalidArgument {
+        /// The flag.
+        flag: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        why: &'static str,
+    },
+    /// A scenario file that does not parse or validate.
+    #[error("scenario {path}: {source}")]
+    Scenario {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: Box<nav_sim::NavError>,
+    },
+    /// A navigation failure outside any one file.
+    #[error("{what}: {source}")]
+    Nav {
+        /// What was being done.
+        what: &'static str,
+        /// Why.
+        source: Box<nav_sim::NavError>,
+    },
+    /// An image that cannot be a map.
+    #[error("map {path}: {source}")]
+    Map {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: Box<nav_scene::SceneError>,
+    },
+    /// A navigation result that is not a finite number (never printed).
+    #[error("non-finite navigation result: {what} = {value}")]
+    NonFiniteNavigation {
+        /// Which value.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
 }

@@ -35,7 +35,7 @@ pub enum Model {
 pub const DEFAULT_BINS: usize = 16;
 
 /// Parameters of the entropy images (IEI, CEI); ignored by `identity`.
-#[derive(Debug, Args)]
+#[derive(Clone, Debug, Args)]
 pub struct EntropyFlags {
     /// Entropy block side in pixels (for iei and cei).
     #[arg(long, default_value_t = DEFAULT_ENTROPY_BLOCK)]

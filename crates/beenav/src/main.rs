@@ -8,6 +8,7 @@
 mod cmd_align;
 mod cmd_entropy;
 mod cmd_flow;
+mod cmd_navigate;
 mod error;
 mod flags;
 mod io;
@@ -37,6 +38,9 @@ enum Command {
     /// Estimate the global affine motion from a reference to a live image and
     /// the live camera's pose offset; print it as text or one JSON object.
     Align(cmd_align::AlignArgs),
+    /// Fly a navigation scenario (the paper preset or a TOML file) over a
+    /// procedural or image map and report the final distance from the plan.
+    Navigate(cmd_navigate::NavigateArgs),
 }
 
 /// Run one subcommand.
@@ -45,6 +49,7 @@ fn dispatch(command: &Command) -> Result<(), CliError> {
         Command::Entropy(args) => cmd_entropy::run(args),
         Command::Flow(args) => cmd_flow::run(args),
         Command::Align(args) => cmd_align::run(args),
+        Command::Navigate(args) => cmd_navigate::run(args),
     }
 }
 

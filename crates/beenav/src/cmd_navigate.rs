@@ -1,0 +1,376 @@
+//! `beenav navigate`: fly a navigation scenario (the paper preset, or a
+//! TOML scenario file) and report how far from the plan the carrier ends.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use nav_scene::Map;
+use nav_sim::{
+    EstimatorKind, ImageMeasure, MapSpec, ModelKind, RunResult, Scenario, StepStatus,
+    TransformKind, navigate,
+};
+
+use crate::error::CliError;
+use crate::io::{load_luma, write_atomically};
+
+/// The plane transform of the measurement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TransformArg {
+    /// Raw intensities.
+    Identity,
+    /// Intensity entropy image.
+    Iei,
+    /// Contrast entropy image.
+    Cei,
+}
+
+/// The estimator of the measurement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EstimatorArg {
+    /// The paper's single Lucas–Kanade step, then the affine fit.
+    PaperLk,
+    /// Pyramidal Lucas–Kanade, then the affine fit.
+    PyramidLk,
+    /// The direct six-parameter estimator (default of the paper preset).
+    Direct,
+    /// The direct estimator inside the re-transforming loop.
+    Retransform,
+}
+
+/// The entropy probability model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EntropyModelArg {
+    /// p = f / Σf (paper eq. 1–2).
+    Proportional,
+    /// Frequencies of quantised values.
+    Histogram,
+}
+
+/// `beenav navigate` options. Flags override the preset or the scenario
+/// file; everything else comes from it (see `nav_sim::Scenario::paper` for
+/// every constant and why).
+#[derive(Debug, Args)]
+pub struct NavigateArgs {
+    /// Start from a named preset (known: paper). Ignored with --config.
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
+    /// Start from a TOML scenario file instead of the preset (every field
+    /// required; `crates/nav-sim/scenarios/paper.toml` is the paper preset).
+    #[arg(long, value_name = "SCENARIO.toml")]
+    pub config: Option<PathBuf>,
+    /// Fly over this image (any format the image crate reads, as luma)
+    /// instead of the procedural map; needs --map-gsd.
+    #[arg(long, value_name = "IMG")]
+    pub map: Option<PathBuf>,
+    /// Metres per pixel of the --map image.
+    #[arg(long, value_name = "M")]
+    pub map_gsd: Option<f64>,
+    /// The plane transform [default: from the scenario; the paper preset: cei].
+    #[arg(long, value_enum)]
+    pub transform: Option<TransformArg>,
+    /// The estimator [default: from the scenario; the paper preset: direct].
+    #[arg(long, value_enum)]
+    pub estimator: Option<EstimatorArg>,
+    /// The entropy model [default: from the scenario; the paper preset: proportional].
+    #[arg(long, value_enum)]
+    pub entropy_model: Option<EntropyModelArg>,
+    /// Seed of the carrier's motion error and the sensor noise [default:
+    /// from the scenario; the paper preset: 2015].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Seed of the procedural map [default: from the scenario; paper: 1].
+    #[arg(long)]
+    pub map_seed: Option<u64>,
+    /// Steps to fly [default: from the scenario; the paper preset: 75].
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Write one CSV row per step (true and planned pose, measurement,
+    /// estimate, NIS, status) to this file.
+    #[arg(long, value_name = "OUT.csv")]
+    pub csv: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn invalid(flag: &'static str, value: String, why: &'static str) -> CliError {
+    CliError::InvalidArgument { flag, value, why }
+}
+
+/// The scenario the flags describe.
+fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
+    let mut scenario = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|source| CliError::Open {
+                path: path.clone(),
+                source,
+            })?;
+            Scenario::from_toml_str(&text).map_err(|source| CliError::Scenario {
+                path: path.clone(),
+                source: Box::new(source),
+            })?
+        }
+        None => Scenario::preset(&args.preset).map_err(|_| {
+            invalid(
+                "--preset",
+                args.preset.clone(),
+                "unknown preset (known: paper)",
+            )
+        })?,
+    };
+    if let Some(t) = args.transform {
+        scenario.aligner.transform = match t {
+            TransformArg::Identity => TransformKind::Identity,
+            TransformArg::Iei => TransformKind::Iei,
+            TransformArg::Cei => TransformKind::Cei,
+        };
+    }
+    if let Some(e) = args.estimator {
+        scenario.aligner.estimator = match e {
+            EstimatorArg::PaperLk => EstimatorKind::PaperLk,
+            EstimatorArg::PyramidLk => EstimatorKind::PyramidLk,
+            EstimatorArg::Direct => EstimatorKind::Direct,
+            EstimatorArg::Retransform => EstimatorKind::Retransform,
+        };
+    }
+    if let Some(m) = args.entropy_model {
+        scenario.aligner.model = match m {
+            EntropyModelArg::Proportional => ModelKind::Proportional,
+            EntropyModelArg::Histogram => ModelKind::Histogram,
+        };
+    }
+    if let Some(seed) = args.seed {
+        scenario.seed = seed;
+    }
+    if let Some(n) = args.iterations {
+        if n == 0 {
+            return Err(invalid("--iterations", "0".into(), "must be at least 1"));
+        }
+        scenario.iterations = n;
+    }
+    match (&args.map, args.map_gsd) {
+        (Some(path), Some(gsd)) => {
+            if !(gsd.is_finite() && gsd > 0.0) {
+                return Err(invalid(
+                    "--map-gsd",
+                    gsd.to_string(),
+                    "must be a positive number of metres",
+                ));
+            }
+            scenario.map = MapSpec::Image {
+                path: path.display().to_string(),
+                metres_per_px: gsd,
+            };
+        }
+        (Some(_), None) => {
+            return Err(CliError::Incompatible {
+                what: "--map needs --map-gsd (metres per pixel of the image)",
+            });
+        }
+        (None, Some(_)) => {
+            return Err(CliError::Incompatible {
+                what: "--map-gsd needs --map",
+            });
+        }
+        (None, None) => {}
+    }
+    if let Some(seed) = args.map_seed {
+        match &mut scenario.map {
+            MapSpec::Procedural { seed: s, .. } => *s = seed,
+            MapSpec::Image { .. } => {
+                return Err(CliError::Incompatible {
+                    what: "--map-seed applies to the procedural map, not to --map",
+                });
+            }
+        }
+    }
+    scenario.validate().map_err(|source| CliError::Nav {
+        what: "scenario",
+        source: Box::new(source),
+    })?;
+    Ok(scenario)
+}
+
+/// The ground of `scenario`: procedural, or the image file it names.
+fn load_map(scenario: &Scenario) -> Result<Map, CliError> {
+    match &scenario.map {
+        MapSpec::Image {
+            path,
+            metres_per_px,
+        } => {
+            let path = PathBuf::from(path);
+            let plane = load_luma(&path)?;
+            Map::from_plane(plane, *metres_per_px).map_err(|source| CliError::Map {
+                path,
+                source: Box::new(source),
+            })
+        }
+        MapSpec::Procedural { .. } => scenario
+            .procedural_map(entropy_image::Par::Rayon(0))
+            .map_err(|source| CliError::Nav {
+                what: "procedural map",
+                source: Box::new(source),
+            })?
+            .ok_or(CliError::Incompatible {
+                what: "the scenario names no map",
+            }),
+    }
+}
+
+fn status_name(status: &StepStatus) -> &'static str {
+    match status {
+        StepStatus::Ok => "ok",
+        StepStatus::EstimateFailed { .. } => "estimate_failed",
+        StepStatus::GatedOut { .. } => "gated_out",
+        StepStatus::Reset { .. } => "reset",
+    }
+}
+
+fn write_csv(result: &RunResult, path: &Path) -> Result<(), CliError> {
+    write_atomically(path, |out| {
+        let io = |source| CliError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        writeln!(
+            out,
+            "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nis,status,reason"
+        )
+        .map_err(io)?;
+        for r in &result.records {
+            let m = r.measurement;
+            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+            let n = (r.covariance.len() as f64).sqrt().round() as usize;
+            let sigma = |k: usize| {
+                r.covariance
+                    .get(k * n + k)
+                    .map_or(String::new(), |v| format!("{:.6}", v.max(0.0).sqrt()))
+            };
+            let reason = match &r.status {
+                StepStatus::EstimateFailed { reason } => reason.replace(['"', '\n'], "'"),
+                _ => String::new(),
+            };
+            writeln!(
+                out,
+                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{},{},{},{},\"{}\"",
+                r.step,
+                r.truth.x_m,
+                r.truth.y_m,
+                r.truth.z_m,
+                r.planned.x_m,
+                r.planned.y_m,
+                r.planned.z_m,
+                r.true_offset.dx_m,
+                r.true_offset.dy_m,
+                r.true_offset.dz_m,
+                opt(m.map(|m| m.dx_m)),
+                opt(m.map(|m| m.dy_m)),
+                opt(m.map(|m| m.dz_m)),
+                r.estimate.dx_m,
+                r.estimate.dy_m,
+                r.estimate.dz_m,
+                sigma(0),
+                sigma(1),
+                sigma(2),
+                opt(r.nis),
+                status_name(&r.status),
+                reason,
+            )
+            .map_err(io)?;
+        }
+        Ok(())
+    })
+}
+
+/// Run the subcommand.
+///
+/// # Errors
+/// Invalid flags or scenario, an unreadable map, a run that cannot start.
+pub fn run(args: &NavigateArgs) -> Result<(), CliError> {
+    let scenario = scenario(args)?;
+    let nav = |what| {
+        move |source| CliError::Nav {
+            what,
+            source: Box::new(source),
+        }
+    };
+    let map = load_map(&scenario)?;
+    let plan = scenario.plan().map_err(nav("plan"))?;
+    let mut measure = ImageMeasure {
+        scene: scenario.scene(map).map_err(nav("scene"))?,
+        aligner: scenario.aligner.build().map_err(nav("aligner"))?,
+        sampling: scenario.sampling(),
+        par: entropy_image::Par::Seq,
+    };
+    let started = std::time::Instant::now();
+    let result =
+        navigate(&scenario.loop_config(), &plan, &mut measure).map_err(nav("navigation"))?;
+    let seconds = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.csv {
+        write_csv(&result, path)?;
+    }
+    let e = result.final_error;
+    let error = [e.dx_m, e.dy_m, e.dz_m];
+    if let Some((k, v)) = error.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(CliError::NonFiniteNavigation {
+            what: ["final X error", "final Y error", "final Z error"][k],
+            value: *v,
+        });
+    }
+    let failures: Vec<serde_json::Value> = result
+        .records
+        .iter()
+        .filter_map(|r| match &r.status {
+            StepStatus::EstimateFailed { reason } => {
+                Some(serde_json::json!({"step": r.step, "reason": reason}))
+            }
+            _ => None,
+        })
+        .collect();
+    if args.json {
+        let object = serde_json::json!({
+            "final_error_m": error,
+            "status": result.status.name(),
+            "n_failed_steps": result.n_failed_steps,
+            "n_gated_steps": result.n_gated_steps,
+            "n_reset_steps": result.n_reset_steps,
+            "iterations": result.iterations_flown,
+            "iterations_planned": scenario.iterations,
+            "transform": format!("{:?}", scenario.aligner.transform).to_lowercase(),
+            "estimator": format!("{:?}", scenario.aligner.estimator),
+            "seed": scenario.seed,
+            "failed_steps": failures,
+            "seconds": seconds,
+        });
+        println!("{object}");
+    } else {
+        println!(
+            "{}: {} after {} of {} steps ({:.1} ms per step)",
+            scenario.name,
+            result.status.name(),
+            result.iterations_flown,
+            scenario.iterations,
+            seconds * 1e3 / result.iterations_flown.max(1) as f64
+        );
+        println!(
+            "final error (true − planned): X {:+.3} m, Y {:+.3} m, Z {:+.3} m ({:+.4} km)",
+            error[0],
+            error[1],
+            error[2],
+            error[2] / 1000.0
+        );
+        println!(
+            "steps: {} failed, {} gated out, {} filter resets",
+            result.n_failed_steps, result.n_gated_steps, result.n_reset_steps
+        );
+        for f in failures.iter().take(5) {
+            println!(
+                "  failed step {}: {}",
+                f["step"],
+                f["reason"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(())
+}
