@@ -180,6 +180,8 @@ struct RefLevel<'a> {
     /// Centred source coordinate of each column and row.
     cx: Vec<f64>,
     cy: Vec<f64>,
+    /// `cx` in f32, for the per-pixel sums.
+    cx32: Vec<f32>,
     /// Source centre.
     centre: (f64, f64),
     /// Pyramid level (0 = finest).
@@ -201,9 +203,10 @@ impl<'a> RefLevel<'a> {
                 gy[k] = sy * (d[k + w] - d[k - w]);
             }
         }
-        let cx = (0..w)
+        let cx: Vec<f64> = (0..w)
             .map(|j| level.map.to_source(j as f64, 0.0).0 - centre.0)
             .collect();
+        let cx32 = cx.iter().map(|&v| v as f32).collect();
         let cy = (0..h)
             .map(|i| level.map.to_source(0.0, i as f64).1 - centre.1)
             .collect();
@@ -213,6 +216,7 @@ impl<'a> RefLevel<'a> {
             gy,
             cx,
             cy,
+            cx32,
             centre,
             index,
         }
@@ -294,18 +298,46 @@ impl PlaneWarp {
     }
 }
 
-/// Accumulate `ΣJᵀJ` over the given row intervals (and mask).
-fn hessian(rl: &RefLevel<'_>, intervals: &[(usize, usize)], mask: Option<&[bool]>) -> [f64; 36] {
-    let w = rl.level.width;
-    // blocks G_ab[φi φj], φ = (x, y, 1), for ab ∈ {xx, xy, yy}
-    let mut g = [[0.0_f64; 9]; 3];
-    for (i, &(j0, j1)) in intervals.iter().enumerate() {
-        if j1 <= j0 {
-            continue;
+/// `ΣJᵀJ` kept per row as the moments `Σ g_ab·x^p` (ab ∈ {xx, xy, yy},
+/// p = 0..2) over the row's current interval, so that when the intervals
+/// move with the estimate only the columns that entered or left are summed
+/// (the Hessian of the inverse-compositional step depends on the reference
+/// and the pixel set only).
+struct RowMoments {
+    /// Current interval of each row.
+    intervals: Vec<(usize, usize)>,
+    /// `[g_xx·(1, x, x²), g_xy·(…), g_yy·(…)]` per row.
+    moments: Vec<[f64; 9]>,
+    /// Used pixels per row.
+    counts: Vec<usize>,
+}
+
+impl RowMoments {
+    fn new(height: usize) -> Self {
+        Self {
+            intervals: vec![(0, 0); height],
+            moments: vec![[0.0; 9]; height],
+            counts: vec![0; height],
         }
-        // per-row moments Σ g_ab · x^p, p = 0..2
-        let mut s = [[0.0_f64; 3]; 3];
-        for j in j0..j1 {
+    }
+
+    /// Signed moments of columns `a..b` of row `i`.
+    fn add_columns(
+        rl: &RefLevel<'_>,
+        mask: Option<&[bool]>,
+        i: usize,
+        (a, b): (usize, usize),
+        sign: f64,
+        acc: &mut [f64; 9],
+        count: &mut usize,
+    ) {
+        if b <= a {
+            return;
+        }
+        let w = rl.level.width;
+        let mut s = [0.0_f64; 9];
+        let mut n = 0usize;
+        for j in a..b {
             let k = i * w + j;
             if let Some(m) = mask
                 && !m[k]
@@ -314,42 +346,84 @@ fn hessian(rl: &RefLevel<'_>, intervals: &[(usize, usize)], mask: Option<&[bool]
             }
             let (gx, gy) = (f64::from(rl.gx[k]), f64::from(rl.gy[k]));
             let x = rl.cx[j];
-            let prods = [gx * gx, gx * gy, gy * gy];
-            for (sp, p) in s.iter_mut().zip(prods) {
-                sp[0] += p;
-                sp[1] += p * x;
-                sp[2] += p * x * x;
+            let x2 = x * x;
+            for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
+                s[3 * q] += p;
+                s[3 * q + 1] += p * x;
+                s[3 * q + 2] += p * x2;
             }
+            n += 1;
         }
-        let y = rl.cy[i];
-        for (gb, sp) in g.iter_mut().zip(&s) {
-            // φφᵀ = [[x², xy, x], [xy, y², y], [x, y, 1]]
-            let m = [
-                sp[2],
-                y * sp[1],
-                sp[1],
-                y * sp[1],
-                y * y * sp[0],
-                y * sp[0],
-                sp[1],
-                y * sp[0],
-                sp[0],
-            ];
-            for (acc, v) in gb.iter_mut().zip(m) {
-                *acc += v;
-            }
+        for (a, v) in acc.iter_mut().zip(s) {
+            *a += sign * v;
+        }
+        if sign > 0.0 {
+            *count += n;
+        } else {
+            *count -= n;
         }
     }
-    let mut h = [0.0_f64; 36];
-    for r in 0..3 {
-        for c in 0..3 {
-            h[r * 6 + c] = g[0][r * 3 + c];
-            h[r * 6 + c + 3] = g[1][r * 3 + c];
-            h[(r + 3) * 6 + c] = g[1][r * 3 + c];
-            h[(r + 3) * 6 + c + 3] = g[2][r * 3 + c];
+
+    /// Move every row to its new interval.
+    fn update(&mut self, rl: &RefLevel<'_>, intervals: &[(usize, usize)], mask: Option<&[bool]>) {
+        for (i, &(n0, n1)) in intervals.iter().enumerate() {
+            let (o0, o1) = self.intervals[i];
+            let (o0, o1, n1) = (o0, o1.max(o0), n1.max(n0));
+            if (o0, o1) == (n0, n1) {
+                continue;
+            }
+            let (acc, count) = (&mut self.moments[i], &mut self.counts[i]);
+            if o0 == o1 || n0 == n1 || n1 <= o0 || o1 <= n0 {
+                // empty or disjoint: start the row afresh
+                *acc = [0.0; 9];
+                *count = 0;
+                Self::add_columns(rl, mask, i, (n0, n1), 1.0, acc, count);
+            } else {
+                if n0 < o0 {
+                    Self::add_columns(rl, mask, i, (n0, o0), 1.0, acc, count);
+                } else {
+                    Self::add_columns(rl, mask, i, (o0, n0), -1.0, acc, count);
+                }
+                if n1 > o1 {
+                    Self::add_columns(rl, mask, i, (o1, n1), 1.0, acc, count);
+                } else {
+                    Self::add_columns(rl, mask, i, (n1, o1), -1.0, acc, count);
+                }
+            }
+            self.intervals[i] = (n0, n1);
         }
     }
-    h
+
+    /// Used pixels.
+    fn count(&self) -> usize {
+        self.counts.iter().sum()
+    }
+
+    /// `ΣJᵀJ` (6×6, row-major) from the row moments.
+    fn hessian(&self, rl: &RefLevel<'_>) -> [f64; 36] {
+        // blocks G_ab[φi φj], φ = (x, y, 1), for ab ∈ {xx, xy, yy}
+        let mut g = [[0.0_f64; 9]; 3];
+        for (sp, &y) in self.moments.iter().zip(&rl.cy) {
+            for (q, gb) in g.iter_mut().enumerate() {
+                let (s0, s1, s2) = (sp[3 * q], sp[3 * q + 1], sp[3 * q + 2]);
+                // φφᵀ = [[x², xy, x], [xy, y², y], [x, y, 1]]
+                let m = [s2, y * s1, s1, y * s1, y * y * s0, y * s0, s1, y * s0, s0];
+                for (acc, v) in gb.iter_mut().zip(m) {
+                    *acc += v;
+                }
+            }
+        }
+        let mut h = [0.0_f64; 36];
+        for r in 0..3 {
+            for c in 0..3 {
+                h[r * 6 + c] = g[0][r * 3 + c];
+                h[r * 6 + c + 3] = g[1][r * 3 + c];
+                h[(r + 3) * 6 + c] = g[1][r * 3 + c];
+                h[(r + 3) * 6 + c + 3] = g[2][r * 3 + c];
+            }
+        }
+        h
+    }
 }
 
 /// Bilinear sample in f32 at `(x, y)` inside `[0, w−1] × [0, h−1]`
@@ -361,8 +435,12 @@ fn bilinear32(data: &[f32], width: usize, height: usize, x: f32, y: f32) -> f32 
     let fx = x - x0 as f32;
     let fy = y - y0 as f32;
     let i = y0 * width + x0;
-    let (a, b) = (data[i], data[i + 1]);
-    let (c, d) = (data[i + width], data[i + width + 1]);
+    // one bounds check for the 2×2 neighbourhood
+    let Some(q) = data.get(i..i + width + 2) else {
+        return 0.0;
+    };
+    let (a, b) = (q[0], q[1]);
+    let (c, d) = (q[width], q[width + 1]);
     let top = a + fx * (b - a);
     let bottom = c + fx * (d - c);
     top + fy * (bottom - top)
@@ -394,7 +472,7 @@ fn row_sums<const MASKED: bool>(
     let reference = &rl.level.data[base + j0..base + j1];
     let gxs = &rl.gx[base + j0..base + j1];
     let gys = &rl.gy[base + j0..base + j1];
-    let cxs = &rl.cx[j0..j1];
+    let cxs = &rl.cx32[j0..j1];
     let masks = if MASKED {
         &mask[base + j0..base + j1]
     } else {
@@ -411,13 +489,17 @@ fn row_sums<const MASKED: bool>(
         let t = n as f32;
         let e = bilinear32(&live.data, lw, lh, sx + dx * t, sy + dy * t) - r;
         let (ex, ey) = (gx * e, gy * e);
-        let cx = cx as f32;
         s_gx += ex;
         s_gxx += ex * cx;
         s_gy += ey;
         s_gyx += ey * cx;
         sse += e * e;
-        count += 1;
+        if MASKED {
+            count += 1;
+        }
+    }
+    if !MASKED {
+        count = j1 - j0;
     }
     let cy = rl.cy[i];
     let (s_gx, s_gxx, s_gy, s_gyx) = (
@@ -630,6 +712,7 @@ impl DirectEstimator {
         let level_index_energy_floor = self.config.min_gradient_energy;
         let mut affine = start;
         let mut cached: Option<CachedSystem> = None;
+        let mut moments = RowMoments::new(rl.level.height);
         let mut last_sse = 0.0;
         let mut last_count = 0;
         let mut previous: Option<(Affine, f64)> = None;
@@ -645,15 +728,9 @@ impl DirectEstimator {
                 .collect();
             let reuse = matches!(&cached, Some((iv, ..)) if *iv == intervals);
             if !reuse {
-                let h = hessian(rl, &intervals, mask);
-                let count: usize = intervals
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &(j0, j1))| match mask {
-                        None => j1.saturating_sub(j0),
-                        Some(m) => (j0..j1).filter(|&j| m[i * rl.level.width + j]).count(),
-                    })
-                    .sum();
+                moments.update(rl, &intervals, mask);
+                let h = moments.hessian(rl);
+                let count = moments.count();
                 if count < 6 {
                     return Err(MotionError::TooFewPoints {
                         found: count,

@@ -145,13 +145,23 @@ pub trait Aligner: Send + Sync {
 }
 
 impl<T: Aligner + ?Sized> Aligner for Box<T> {
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         (**self).align(reference, live, par)
     }
 }
 
 impl<T: Aligner + ?Sized> Aligner for std::sync::Arc<T> {
-    fn align(&self, reference: &Plane, live: &Plane, par: Par) -> Result<MotionEstimate, MotionError> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         (**self).align(reference, live, par)
     }
 }
