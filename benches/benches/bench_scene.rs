@@ -2,7 +2,7 @@
 //!
 //! Single thread throughout (the navigation step budget is per thread).
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_image::Par;
 use nav_scene::{Appearance, Camera, Map, MapConfig, Pose, ReferenceRig};
 
@@ -67,5 +67,9 @@ fn render(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, map_generation, render);
-criterion_main!(benches);
+/// The group lives in a private module, so its generated `pub fn` needs no docs.
+mod group {
+    use super::{map_generation, render};
+    criterion::criterion_group!(benches, map_generation, render);
+}
+criterion_main!(group::benches);
