@@ -60,6 +60,19 @@ impl ContrastStage {
         let var = if var > VARIANCE_FLOOR_REL { var } else { 0.0 };
         (var as f32).sqrt() * self.half
     }
+
+    /// The standard deviation in units of the half-range, `σ/r ∈ [0, 1]`:
+    /// [`ContrastStage::finish`] without the factor back to intensity units.
+    /// Proportional entropy does not depend on that factor, and in these
+    /// units the logarithms of the entropy stage stay small, which keeps its
+    /// f32 arithmetic accurate for every gain.
+    #[inline(always)]
+    pub(crate) fn finish_unit(&self, sum: f64, sum_sq: f64) -> f32 {
+        let mean = sum * self.inv_n;
+        let var = sum_sq * self.inv_n - mean * mean;
+        let var = if var > VARIANCE_FLOOR_REL { var } else { 0.0 };
+        (var as f32).sqrt()
+    }
 }
 
 /// Contrast image of `src` into a buffer the caller owns: per block, the

@@ -1,7 +1,7 @@
 //! Block entropy: the proportional model (equations 1–2) and the histogram
 //! model.
 
-use crate::fastmath::{ln_and_ratio, x_ln_x, x_ln_x_f32};
+use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
 use crate::scan::{Range, check_non_negative, scan};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, Plane};
@@ -137,10 +137,11 @@ pub(crate) fn empty_threshold(block: Block, max_value: f64) -> f64 {
     EMPTY_BLOCK_REL * block.pixels() as f64 * max_value.max(1.0)
 }
 
-/// The two quantities of the proportional model, `f` and `f ln f`.
+/// The second quantity of the proportional model, `f ln f` (the first is
+/// `f`).
 #[inline(always)]
-pub(crate) fn proportional_quantities(v: f32) -> (f64, f64) {
-    (f64::from(v), x_ln_x_f32(v))
+pub(crate) fn proportional_quantity(v: f32) -> f32 {
+    x_ln_x_f32(v)
 }
 
 /// `H = (ln S − T/S) / ln n` from the block sums `S = Σf`, `T = Σ f ln f`;
@@ -155,6 +156,24 @@ pub(crate) fn proportional_finish(s: f64, t: f64, empty: f64, inv_ln_n: f64) -> 
     #[allow(clippy::manual_clamp)]
     let h = ((ln_s - ratio) * inv_ln_n).max(0.0).min(1.0);
     (h * keep) as f32
+}
+
+/// [`proportional_finish`] in f32 lanes (four per SSE register) from f32
+/// block sums, for masses in units where `S ≤ n` and the logarithms are
+/// small (the CEI's contrast in half-range units): `ln S` by the f32
+/// logarithm, `T/S` by an f32 division. Absolute error of `H` about `1e-6`
+/// at worst, `1e-7` typically.
+#[inline(always)]
+pub(crate) fn proportional_finish_f32(s: f32, t: f32, empty: f32, inv_ln_n: f32) -> f32 {
+    let s_c = if s > f32::MIN_POSITIVE {
+        s
+    } else {
+        f32::MIN_POSITIVE
+    };
+    let h = ln_minus_ratio_f32(s_c, t) * inv_ln_n;
+    let h = if h > 0.0 { h } else { 0.0 };
+    let h = if h < 1.0 { h } else { 1.0 };
+    if s > empty { h } else { 0.0 }
 }
 
 /// Proportional block entropy of a checked, non-negative plane.
@@ -176,7 +195,7 @@ fn proportional(src: &Plane, block: Block, max_value: f64, par: Par, out: &mut [
                 loop {
                     let row = &data[next_row * width..(next_row + 1) * width];
                     next_row += 1;
-                    if sliding.push_ring(row, proportional_quantities) {
+                    if sliding.push_ring(row, proportional_quantity) {
                         break;
                     }
                 }

@@ -94,10 +94,24 @@ pub(crate) fn ln_f32(x: f32) -> f32 {
     t + y + k * 0.693_359_4
 }
 
-/// `f · ln f` for `f ≥ 0` (`0 · ln 0 = 0`) with the f32 logarithm, as f64.
+/// `f · ln f` for `f ≥ 0` (`0 · ln 0 = 0`) with the f32 logarithm. The f32
+/// product is the correctly rounded exact product, as if taken in f64 and
+/// rounded once.
 #[inline(always)]
-pub(crate) fn x_ln_x_f32(f: f32) -> f64 {
-    f64::from(f) * f64::from(ln_f32(f.max(f32::MIN_POSITIVE)))
+pub(crate) fn x_ln_x_f32(f: f32) -> f32 {
+    // A compare-and-select rather than `max`: no NaN can occur here, and
+    // the select lowers to one `maxps`.
+    f * ln_f32(if f > f32::MIN_POSITIVE {
+        f
+    } else {
+        f32::MIN_POSITIVE
+    })
+}
+
+/// `(ln s − t/s)` in f32 for a positive normal `s`.
+#[inline(always)]
+pub(crate) fn ln_minus_ratio_f32(s: f32, t: f32) -> f32 {
+    ln_f32(s) - t / s
 }
 
 #[cfg(test)]

@@ -2,8 +2,8 @@
 
 use crate::contrast::{ContrastStage, contrast_checked};
 use crate::entropy::{
-    EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish,
-    proportional_quantities,
+    EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
+    proportional_quantity,
 };
 use crate::scan::{check_non_negative, finite_range, scan};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
@@ -299,6 +299,11 @@ impl PlaneTransform for CeiConfig {
 /// Proportional CEI, fused: per strip of output rows, input rows stream
 /// through the contrast stage and each contrast row straight into the
 /// entropy stage. Memory per task: the two stages' windows.
+///
+/// The contrast rows are in units of the half-range `max_contrast` (the
+/// proportional entropy does not depend on the unit), so that the entropy
+/// stage's masses lie in [0, 1] and its finish runs in f32 lanes; the empty
+/// threshold is converted to the same units.
 pub(crate) fn cei_proportional(
     src: &Plane,
     stage: ContrastStage,
@@ -313,7 +318,14 @@ pub(crate) fn cei_proportional(
     let contrast_w = contrast_size[0];
     let out_width = (contrast_w - entropy.size[0]) / entropy.stride[0] + 1;
     let empty = empty_threshold(entropy, max_contrast);
-    let inv_ln_n = 1.0 / (entropy.pixels() as f64).ln();
+    // Every unit mass is at most n, so an infinite threshold (constant
+    // plane) empties every block.
+    let empty_unit = if max_contrast > 0.0 {
+        (empty / max_contrast) as f32
+    } else {
+        f32::INFINITY
+    };
+    let inv_ln_n = (1.0 / (entropy.pixels() as f64).ln()) as f32;
     run_strips(
         out,
         out_width,
@@ -324,6 +336,8 @@ pub(crate) fn cei_proportional(
             let mut contrast = SlidingBox::new(width, stage.block, false);
             let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
             let mut contrast_row = vec![0.0f32; contrast_w];
+            let mut sum_f = vec![0.0f32; out_width];
+            let mut sum_t = vec![0.0f32; out_width];
             let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
             for out_row in rows.chunks_exact_mut(out_width) {
                 loop {
@@ -338,12 +352,15 @@ pub(crate) fn cei_proportional(
                             break;
                         }
                     }
-                    contrast.finish(&mut contrast_row, |s, q| stage.finish(s, q));
-                    if entropy_sums.push_ring(&contrast_row, proportional_quantities) {
+                    contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
+                    if entropy_sums.push_ring(&contrast_row, proportional_quantity) {
                         break;
                     }
                 }
-                entropy_sums.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
+                entropy_sums.sums_f32(&mut sum_f, &mut sum_t);
+                for ((o, &s), &t) in out_row.iter_mut().zip(&sum_f).zip(&sum_t) {
+                    *o = proportional_finish_f32(s, t, empty_unit, inv_ln_n);
+                }
             }
         },
     );

@@ -23,39 +23,46 @@ pub(crate) fn strip_rows(block_rows: usize) -> usize {
 }
 
 /// Box sums of two quantities `(a, b) = quantities(v)` of the samples `v`
-/// over a sliding window of rows. The two quantities are stored interleaved
-/// (`[a, b]` per column) so that every loop, the horizontal prefix included,
-/// runs both in one SIMD register.
+/// over a sliding window of rows. Each quantity has its own arrays (columns
+/// side by side, not interleaved), so that every loop runs over contiguous
+/// lanes of one quantity and vectorises: four f32 or two f64 per SSE
+/// register.
 pub(crate) struct SlidingBox {
     block: Block,
     /// The last `block rows` rows of both quantities, as a ring (empty when
     /// the caller supplies outgoing rows itself). Stored as f32: the ring's
-    /// quantities are f32-exact (the sample and its f32-logarithm product,
-    /// rounded once), and the smaller ring stays in cache; the subtracted
-    /// value is exactly the one that was added.
-    ring: Vec<[f32; 2]>,
+    /// quantities are f32 (the sample and its f32-logarithm product), and
+    /// the smaller ring stays in cache; the subtracted value is exactly the
+    /// one that was added.
+    ring_a: Vec<f32>,
+    /// The ring of the second quantity, one row per slot (rows are swapped
+    /// with `scratch`, not copied).
+    ring_b: Vec<Vec<f32>>,
+    /// The second quantity of the row being pushed.
+    scratch: Vec<f32>,
     /// Column sums over the window.
-    col: Vec<[f64; 2]>,
+    col_a: Vec<f64>,
+    col_b: Vec<f64>,
     /// Row prefix of the column sums (`width + 1`).
-    pre: Vec<[f64; 2]>,
+    pre_a: Vec<f64>,
+    pre_b: Vec<f64>,
     pushed: usize,
-}
-
-#[inline(always)]
-fn add(x: [f64; 2], y: [f64; 2]) -> [f64; 2] {
-    [x[0] + y[0], x[1] + y[1]]
 }
 
 impl SlidingBox {
     /// State for rows of `width` samples; the block must fit (checked by the
     /// caller). `ring` keeps the window's rows for [`SlidingBox::push_ring`].
     pub(crate) fn new(width: usize, block: Block, ring: bool) -> Self {
-        let ring_len = if ring { width * block.size[1] } else { 0 };
+        let ring_rows = if ring { block.size[1] } else { 0 };
         Self {
             block,
-            ring: vec![[0.0f32; 2]; ring_len],
-            col: vec![[0.0; 2]; width],
-            pre: vec![[0.0; 2]; width + 1],
+            ring_a: vec![0.0; width * ring_rows],
+            ring_b: vec![vec![0.0; width]; ring_rows],
+            scratch: vec![0.0; if ring { width } else { 0 }],
+            col_a: vec![0.0; width],
+            col_b: vec![0.0; width],
+            pre_a: vec![0.0; width + 1],
+            pre_b: vec![0.0; width + 1],
             pushed: 0,
         }
     }
@@ -81,18 +88,21 @@ impl SlidingBox {
     where
         F: Fn(f32) -> (f64, f64),
     {
+        let cols = self.col_a.iter_mut().zip(self.col_b.iter_mut());
         match old {
             None => {
-                for (c, &v) in self.col.iter_mut().zip(new) {
+                for ((ca, cb), &v) in cols.zip(new) {
                     let (a, b) = quantities(v);
-                    *c = add(*c, [a, b]);
+                    *ca += a;
+                    *cb += b;
                 }
             }
             Some(old) => {
-                for (c, (&v, &u)) in self.col.iter_mut().zip(new.iter().zip(old)) {
+                for ((ca, cb), (&v, &u)) in cols.zip(new.iter().zip(old)) {
                     let (a, b) = quantities(v);
                     let (a_old, b_old) = quantities(u);
-                    *c = add(*c, [a - a_old, b - b_old]);
+                    *ca += a - a_old;
+                    *cb += b - b_old;
                 }
             }
         }
@@ -100,36 +110,39 @@ impl SlidingBox {
     }
 
     /// Push row `new`, taking the outgoing row from the ring (the state must
-    /// have been made with `ring = true`).
+    /// have been made with `ring = true`). The second quantity is `b(v)`;
+    /// the first is the sample itself.
+    ///
+    /// Two passes: `b` over the row in f32 lanes (four per register, the
+    /// expensive part), then the f64 column update (two per register).
     #[inline]
-    pub(crate) fn push_ring<F>(&mut self, new: &[f32], quantities: F) -> bool
+    pub(crate) fn push_ring<F>(&mut self, new: &[f32], b: F) -> bool
     where
-        F: Fn(f32) -> (f64, f64),
+        F: Fn(f32) -> f32,
     {
-        let width = self.col.len();
+        let width = self.col_a.len();
         let slot = self.pushed % self.block.size[1];
-        let ring = &mut self.ring[slot * width..(slot + 1) * width];
+        for (t, &v) in self.scratch.iter_mut().zip(new) {
+            *t = b(v);
+        }
+        let ring_a = &mut self.ring_a[slot * width..(slot + 1) * width];
+        let ring_b = &mut self.ring_b[slot];
+        let cols = self.col_a.iter_mut().zip(self.col_b.iter_mut());
+        let rows = new.iter().zip(&self.scratch);
         if self.pushed < self.block.size[1] {
-            for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
-                let (a, b) = quantities(v);
-                let (a, b) = (a as f32, b as f32);
-                *c = add(*c, [f64::from(a), f64::from(b)]);
-                *r = [a, b];
+            for ((ca, cb), (&a, &b)) in cols.zip(rows) {
+                *ca += f64::from(a);
+                *cb += f64::from(b);
             }
         } else {
-            for ((c, r), &v) in self.col.iter_mut().zip(ring.iter_mut()).zip(new) {
-                let (a, b) = quantities(v);
-                let (a, b) = (a as f32, b as f32);
-                *c = add(
-                    *c,
-                    [
-                        f64::from(a) - f64::from(r[0]),
-                        f64::from(b) - f64::from(r[1]),
-                    ],
-                );
-                *r = [a, b];
+            let rings = ring_a.iter().zip(ring_b.iter());
+            for (((ca, cb), (&a, &b)), (&ra, &rb)) in cols.zip(rows).zip(rings) {
+                *ca += f64::from(a) - f64::from(ra);
+                *cb += f64::from(b) - f64::from(rb);
             }
         }
+        ring_a.copy_from_slice(new);
+        std::mem::swap(ring_b, &mut self.scratch);
         self.pushed_one()
     }
 
@@ -139,18 +152,44 @@ impl SlidingBox {
     where
         G: Fn(f64, f64) -> f32,
     {
-        prefix(&self.col, &mut self.pre);
+        prefix(&self.col_a, &mut self.pre_a);
+        prefix(&self.col_b, &mut self.pre_b);
         let block_w = self.block.size[0];
         let stride = self.block.stride[0];
-        let pre = &self.pre;
+        let (pa, pb) = (&self.pre_a, &self.pre_b);
         if stride == 1 {
-            for ((o, hi), lo) in out.iter_mut().zip(&pre[block_w..]).zip(pre) {
-                *o = finish(hi[0] - lo[0], hi[1] - lo[1]);
+            let hi = pa[block_w..].iter().zip(&pb[block_w..]);
+            for ((o, (ha, hb)), (la, lb)) in out.iter_mut().zip(hi).zip(pa.iter().zip(pb)) {
+                *o = finish(ha - la, hb - lb);
             }
         } else {
-            let hi = pre[block_w..].iter().step_by(stride);
-            for ((o, hi), lo) in out.iter_mut().zip(hi).zip(pre.iter().step_by(stride)) {
-                *o = finish(hi[0] - lo[0], hi[1] - lo[1]);
+            let hi = pa[block_w..].iter().zip(&pb[block_w..]).step_by(stride);
+            let lo = pa.iter().zip(pb).step_by(stride);
+            for ((o, (ha, hb)), (la, lb)) in out.iter_mut().zip(hi).zip(lo) {
+                *o = finish(ha - la, hb - lb);
+            }
+        }
+    }
+
+    /// The box sums of the current window as f32: `sa[j] = Σa`,
+    /// `sb[j] = Σb` of block `j` (taken in f64, rounded once), for a caller
+    /// whose finish runs in f32 lanes.
+    #[inline]
+    pub(crate) fn sums_f32(&mut self, sa: &mut [f32], sb: &mut [f32]) {
+        prefix(&self.col_a, &mut self.pre_a);
+        prefix(&self.col_b, &mut self.pre_b);
+        let block_w = self.block.size[0];
+        let stride = self.block.stride[0];
+        for (out, pre) in [(sa, &self.pre_a), (sb, &self.pre_b)] {
+            if stride == 1 {
+                for ((o, hi), lo) in out.iter_mut().zip(&pre[block_w..]).zip(pre.iter()) {
+                    *o = (hi - lo) as f32;
+                }
+            } else {
+                let hi = pre[block_w..].iter().step_by(stride);
+                for ((o, hi), lo) in out.iter_mut().zip(hi).zip(pre.iter().step_by(stride)) {
+                    *o = (hi - lo) as f32;
+                }
             }
         }
     }
@@ -159,23 +198,23 @@ impl SlidingBox {
 /// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]`, four columns at a time so
 /// that the carried dependency is one add per four columns.
 #[inline]
-fn prefix(col: &[[f64; 2]], pre: &mut [[f64; 2]]) {
-    let mut carry = [0.0; 2];
+fn prefix(col: &[f64], pre: &mut [f64]) {
+    let mut carry = 0.0;
     pre[0] = carry;
     let mut cols = col.chunks_exact(4);
     let mut pres = pre[1..].chunks_exact_mut(4);
     for (c, p) in (&mut cols).zip(&mut pres) {
-        let s1 = add(c[0], c[1]);
-        let s2 = add(s1, c[2]);
-        let s3 = add(s2, c[3]);
-        p[0] = add(carry, c[0]);
-        p[1] = add(carry, s1);
-        p[2] = add(carry, s2);
-        p[3] = add(carry, s3);
-        carry = add(carry, s3);
+        let s1 = c[0] + c[1];
+        let s2 = s1 + c[2];
+        let s3 = s2 + c[3];
+        p[0] = carry + c[0];
+        p[1] = carry + s1;
+        p[2] = carry + s2;
+        p[3] = carry + s3;
+        carry += s3;
     }
     for (c, p) in cols.remainder().iter().zip(pres.into_remainder()) {
-        carry = add(carry, *c);
+        carry += *c;
         *p = carry;
     }
 }
