@@ -152,8 +152,7 @@ impl SlidingBox {
     where
         G: Fn(f64, f64) -> f32,
     {
-        prefix(&self.col_a, &mut self.pre_a);
-        prefix(&self.col_b, &mut self.pre_b);
+        prefix2(&self.col_a, &self.col_b, &mut self.pre_a, &mut self.pre_b);
         let block_w = self.block.size[0];
         let stride = self.block.stride[0];
         let (pa, pb) = (&self.pre_a, &self.pre_b);
@@ -176,8 +175,7 @@ impl SlidingBox {
     /// whose finish runs in f32 lanes.
     #[inline]
     pub(crate) fn sums_f32(&mut self, sa: &mut [f32], sb: &mut [f32]) {
-        prefix(&self.col_a, &mut self.pre_a);
-        prefix(&self.col_b, &mut self.pre_b);
+        prefix2(&self.col_a, &self.col_b, &mut self.pre_a, &mut self.pre_b);
         let block_w = self.block.size[0];
         let stride = self.block.stride[0];
         for (out, pre) in [(sa, &self.pre_a), (sb, &self.pre_b)] {
@@ -195,27 +193,45 @@ impl SlidingBox {
     }
 }
 
-/// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]`, four columns at a time so
+/// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]` for both quantities at once
+/// (the pair `[a, b]` shares one SIMD register), four columns at a time so
 /// that the carried dependency is one add per four columns.
 #[inline]
-fn prefix(col: &[f64], pre: &mut [f64]) {
-    let mut carry = 0.0;
-    pre[0] = carry;
-    let mut cols = col.chunks_exact(4);
-    let mut pres = pre[1..].chunks_exact_mut(4);
-    for (c, p) in (&mut cols).zip(&mut pres) {
-        let s1 = c[0] + c[1];
-        let s2 = s1 + c[2];
-        let s3 = s2 + c[3];
-        p[0] = carry + c[0];
-        p[1] = carry + s1;
-        p[2] = carry + s2;
-        p[3] = carry + s3;
-        carry += s3;
+fn prefix2(col_a: &[f64], col_b: &[f64], pre_a: &mut [f64], pre_b: &mut [f64]) {
+    #[inline(always)]
+    fn add(x: [f64; 2], y: [f64; 2]) -> [f64; 2] {
+        [x[0] + y[0], x[1] + y[1]]
     }
-    for (c, p) in cols.remainder().iter().zip(pres.into_remainder()) {
-        carry += *c;
-        *p = carry;
+    let n = col_a.len();
+    let (col_b, pre_a, pre_b) = (&col_b[..n], &mut pre_a[..=n], &mut pre_b[..=n]);
+    pre_a[0] = 0.0;
+    pre_b[0] = 0.0;
+    let mut carry = [0.0; 2];
+    let quads = n / 4;
+    for q in 0..quads {
+        let j = 4 * q;
+        let (ca, cb) = (&col_a[j..j + 4], &col_b[j..j + 4]);
+        let c0 = [ca[0], cb[0]];
+        let s1 = add(c0, [ca[1], cb[1]]);
+        let s2 = add(s1, [ca[2], cb[2]]);
+        let s3 = add(s2, [ca[3], cb[3]]);
+        let p = [
+            add(carry, c0),
+            add(carry, s1),
+            add(carry, s2),
+            add(carry, s3),
+        ];
+        let (pa, pb) = (&mut pre_a[j + 1..j + 5], &mut pre_b[j + 1..j + 5]);
+        for k in 0..4 {
+            pa[k] = p[k][0];
+            pb[k] = p[k][1];
+        }
+        carry = p[3];
+    }
+    for j in 4 * quads..n {
+        carry = add(carry, [col_a[j], col_b[j]]);
+        pre_a[j + 1] = carry[0];
+        pre_b[j + 1] = carry[1];
     }
 }
 
