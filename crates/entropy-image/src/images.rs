@@ -5,7 +5,7 @@ use crate::entropy::{
     EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
     proportional_quantity,
 };
-use crate::scan::{check_non_negative, finite_range, scan};
+use crate::scan::{Range, check_non_negative, finite_range, scan};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
 
@@ -54,10 +54,16 @@ pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), Ent
             y: 0,
         });
     };
+    normalize_in_range(values, threshold, range);
+    Ok(())
+}
+
+/// [`normalize_threshold`] of finite `values` whose range is known.
+fn normalize_in_range(values: &mut [f32], threshold: f32, range: Range) {
     let span = range.max - range.min;
     if span <= CONSTANT_RANGE {
         values.fill(0.0);
-        return Ok(());
+        return;
     }
     let min = range.min;
     let scale = 1.0 / span;
@@ -65,7 +71,6 @@ pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), Ent
         let n = ((*v - min) * scale).clamp(0.0, 1.0);
         *v = if n < threshold { 0.0 } else { n };
     }
-    Ok(())
 }
 
 /// The intensity entropy image: block entropy of the intensity plane,
@@ -248,7 +253,7 @@ impl CeiConfig {
         match self.model {
             EntropyModel::Proportional => {
                 // The contrast never exceeds half the range.
-                cei_proportional(
+                let out_range = cei_proportional(
                     src,
                     stage,
                     self.entropy,
@@ -257,6 +262,10 @@ impl CeiConfig {
                     par,
                     out,
                 );
+                match out_range {
+                    Some(range) => normalize_in_range(out, self.threshold, range),
+                    None => normalize_threshold(out, self.threshold)?,
+                }
             }
             EntropyModel::Histogram { .. } => {
                 let [cw, ch] = contrast_size;
@@ -266,9 +275,9 @@ impl CeiConfig {
                 let range = scan(&contrast)?;
                 check_non_negative(&contrast, range)?;
                 crate::block_entropy(&contrast, self.entropy, self.model, par, out)?;
+                normalize_threshold(out, self.threshold)?;
             }
         }
-        normalize_threshold(out, self.threshold)?;
         Ok(self.map(src.width(), src.height()))
     }
 }
@@ -303,7 +312,10 @@ impl PlaneTransform for CeiConfig {
 /// The contrast rows are in units of the half-range `max_contrast` (the
 /// proportional entropy does not depend on the unit), so that the entropy
 /// stage's masses lie in [0, 1] and its finish runs in f32 lanes; the empty
-/// threshold is converted to the same units.
+/// threshold is converted to the same units. Returns the range of `out`,
+/// taken row by row while each row is in cache so that normalising needs no
+/// second scan (`None` if a value were not finite, which the clamped finish
+/// rules out).
 pub(crate) fn cei_proportional(
     src: &Plane,
     stage: ContrastStage,
@@ -312,7 +324,7 @@ pub(crate) fn cei_proportional(
     contrast_size: [usize; 2],
     par: Par,
     out: &mut [f32],
-) {
+) -> Option<Range> {
     let width = src.width() as usize;
     let data = src.as_raw();
     let contrast_w = contrast_size[0];
@@ -326,7 +338,7 @@ pub(crate) fn cei_proportional(
         f32::INFINITY
     };
     let inv_ln_n = (1.0 / (entropy.pixels() as f64).ln()) as f32;
-    run_strips(
+    let ranges = run_strips(
         out,
         out_width,
         strip_rows(entropy.size[1]),
@@ -339,6 +351,7 @@ pub(crate) fn cei_proportional(
             let mut sum_f = vec![0.0f32; out_width];
             let mut sum_t = vec![0.0f32; out_width];
             let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
+            let mut range = Some(EMPTY_RANGE);
             for out_row in rows.chunks_exact_mut(out_width) {
                 loop {
                     loop {
@@ -361,7 +374,28 @@ pub(crate) fn cei_proportional(
                 for ((o, &s), &t) in out_row.iter_mut().zip(&sum_f).zip(&sum_t) {
                     *o = proportional_finish_f32(s, t, empty_unit, inv_ln_n);
                 }
+                // The row is still in L1: its range costs a fraction of a
+                // second pass over the output.
+                range = merge(range, finite_range(out_row));
             }
+            range
         },
     );
+    // Min and max are exact, so the strips merge in any order.
+    ranges.into_iter().fold(Some(EMPTY_RANGE), merge)
+}
+
+/// The range that [`merge`] starts from.
+const EMPTY_RANGE: Range = Range {
+    min: f32::INFINITY,
+    max: f32::NEG_INFINITY,
+};
+
+/// The range of two parts; `None` (a non-finite part) wins.
+fn merge(a: Option<Range>, b: Option<Range>) -> Option<Range> {
+    let (a, b) = (a?, b?);
+    Some(Range {
+        min: a.min.min(b.min),
+        max: a.max.max(b.max),
+    })
 }

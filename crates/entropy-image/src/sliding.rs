@@ -236,36 +236,43 @@ fn prefix2(col_a: &[f64], col_b: &[f64], pre_a: &mut [f64], pre_b: &mut [f64]) {
 }
 
 /// Run `work(first_output_row, rows)` over strips of `strip` output rows of
-/// `out` (row length `out_width`), sequentially or on rayon. The strips are
-/// the same either way; rayon groups consecutive strips into at most
-/// `par.tasks()` tasks.
-pub(crate) fn run_strips<F>(
+/// `out` (row length `out_width`), sequentially or on rayon, and return the
+/// strips' results in strip order. The strips are the same either way; rayon
+/// groups consecutive strips into at most `par.tasks()` tasks.
+pub(crate) fn run_strips<F, R>(
     out: &mut [f32],
     out_width: usize,
     strip: usize,
     par: crate::Par,
     work: F,
-) where
-    F: Fn(usize, &mut [f32]) + Sync,
+) -> Vec<R>
+where
+    F: Fn(usize, &mut [f32]) -> R + Sync,
+    R: Send,
 {
     use rayon::prelude::*;
     let strip_len = strip * out_width;
     match par {
-        crate::Par::Seq => {
-            for (index, rows) in out.chunks_mut(strip_len).enumerate() {
-                work(index * strip, rows);
-            }
-        }
+        crate::Par::Seq => out
+            .chunks_mut(strip_len)
+            .enumerate()
+            .map(|(index, rows)| work(index * strip, rows))
+            .collect(),
         crate::Par::Rayon(_) => {
             let n_strips = out.len().div_ceil(strip_len);
             let per_task = n_strips.div_ceil(par.tasks().max(1)).max(1);
-            out.par_chunks_mut(per_task * strip_len)
+            let groups: Vec<Vec<R>> = out
+                .par_chunks_mut(per_task * strip_len)
                 .enumerate()
-                .for_each(|(task, group)| {
-                    for (index, rows) in group.chunks_mut(strip_len).enumerate() {
-                        work((task * per_task + index) * strip, rows);
-                    }
-                });
+                .map(|(task, group)| {
+                    group
+                        .chunks_mut(strip_len)
+                        .enumerate()
+                        .map(|(index, rows)| work((task * per_task + index) * strip, rows))
+                        .collect()
+                })
+                .collect();
+            groups.into_iter().flatten().collect()
         }
     }
 }
