@@ -4,7 +4,7 @@
 use crate::cmd_flow::transform_image;
 use crate::error::CliError;
 use crate::flags::{
-    DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags,
+    DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags, check_real,
 };
 use crate::io::load_pair;
 use clap::{Args, ValueEnum};
@@ -152,6 +152,37 @@ impl AlignArgs {
         }
     }
 
+    /// Check the flags of the chosen estimator (and the pose flags) before
+    /// any file is read.
+    fn validate(&self) -> Result<(), CliError> {
+        self.entropy.validate()?;
+        match self.estimator {
+            Estimator::FlowFit => {
+                self.lk.validate()?;
+                self.fit.validate()?;
+            }
+            Estimator::Direct => self.direct.validate()?,
+            Estimator::Retransform => {
+                self.direct.validate()?;
+                self.retransform.validate()?;
+            }
+        }
+        check_real(
+            "--ref-altitude",
+            self.ref_altitude,
+            0.0,
+            true,
+            "must be a finite altitude > 0 m",
+        )?;
+        check_real(
+            "--gsd-at-ref",
+            self.gsd_at_ref,
+            0.0,
+            true,
+            "must be finite and > 0 m per pixel",
+        )
+    }
+
     fn sampling(&self) -> GroundSampling {
         GroundSampling {
             metres_per_px_at: self.gsd_at_ref,
@@ -167,6 +198,7 @@ impl AlignArgs {
 /// unreadable, mismatched or constant inputs, transform, estimation and pose
 /// failures, a non-finite result.
 pub fn run(args: &AlignArgs) -> Result<(), CliError> {
+    args.validate()?;
     let aligner = args.aligner(args.entropy.transform(args.transform))?;
     let par = crate::parallelism(args.threads.threads)?;
     let (reference, live) = load_pair(&args.reference, &args.live)?;

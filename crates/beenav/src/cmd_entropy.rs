@@ -46,6 +46,7 @@ pub struct EntropyArgs {
 pub fn run(args: &EntropyArgs) -> Result<(), CliError> {
     // Fail on the output name before doing any work.
     OutputFormat::from_path(&args.output)?;
+    args.entropy.validate()?;
     let transform = match args.model {
         Some(model) => EntropyFlags {
             entropy_model: model,

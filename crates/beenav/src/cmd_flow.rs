@@ -89,6 +89,8 @@ pub(crate) fn transform_image(
 /// write failures.
 pub fn run(args: &FlowArgs) -> Result<(), CliError> {
     let format = FlowFormat::from_path(&args.output)?;
+    args.entropy.validate()?;
+    args.lk.validate()?;
     let lk =
         LucasKanade::new(args.lk.config()).map_err(|source| CliError::InvalidFlowParameter {
             source: Box::new(source),

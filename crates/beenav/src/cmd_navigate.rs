@@ -98,6 +98,73 @@ fn invalid(flag: &'static str, value: String, why: &'static str) -> CliError {
     CliError::InvalidArgument { flag, value, why }
 }
 
+/// A scenario error with the line it concerns: the TOML parser's span, or
+/// for a value that parses but does not validate, the line that sets that
+/// key (in its `[section]` when the field is dotted).
+fn scenario_error(path: &Path, text: &str, source: nav_sim::NavError) -> CliError {
+    let at = |line: usize, message: String| {
+        let source_line = text.lines().nth(line - 1).unwrap_or("").trim().to_string();
+        CliError::ScenarioAt {
+            path: path.to_path_buf(),
+            line,
+            source_line,
+            message,
+        }
+    };
+    let key = match &source {
+        nav_sim::NavError::Toml(error) => {
+            if let Some(span) = error.span() {
+                let before = &text.as_bytes()[..span.start.min(text.len())];
+                let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+                return at(line, error.message().trim().to_string());
+            }
+            None
+        }
+        nav_sim::NavError::InvalidConfig { field, .. } => Some(*field),
+        nav_sim::NavError::Scene(nav_scene::SceneError::InvalidParameter { name, .. }) => {
+            Some(*name)
+        }
+        nav_sim::NavError::InvalidPose { what, .. } => Some(*what),
+        _ => None,
+    };
+    match key.and_then(|key| key_line(text, key)) {
+        Some(line) => at(line, source.to_string()),
+        None => CliError::Scenario {
+            path: path.to_path_buf(),
+            source: Box::new(source),
+        },
+    }
+}
+
+/// The 1-based line of `text` that sets `field` (`key` or `section.key`;
+/// a bare section name finds its `[section]` header).
+fn key_line(text: &str, field: &str) -> Option<usize> {
+    let (section, key) = match field.rsplit_once('.') {
+        Some((section, key)) => (Some(section), key),
+        None => (None, field),
+    };
+    let mut current = "";
+    for (index, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(header) = line.strip_prefix('[') {
+            current = header.trim_end_matches(']').trim();
+            if section.is_none() && current == key {
+                return Some(index + 1);
+            }
+            continue;
+        }
+        let sets_key = line
+            .strip_prefix(key)
+            .is_some_and(|rest| rest.trim_start().starts_with('='));
+        let in_section =
+            section.is_none_or(|s| current == s || current.starts_with(&format!("{s}.")));
+        if sets_key && in_section {
+            return Some(index + 1);
+        }
+    }
+    None
+}
+
 /// The scenario the flags describe.
 fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
     let mut scenario = match &args.config {
@@ -106,10 +173,7 @@ fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
                 path: path.clone(),
                 source,
             })?;
-            Scenario::from_toml_str(&text).map_err(|source| CliError::Scenario {
-                path: path.clone(),
-                source: Box::new(source),
-            })?
+            Scenario::from_toml_str(&text).map_err(|source| scenario_error(path, &text, source))?
         }
         None => Scenario::preset(&args.preset).map_err(|_| {
             invalid(

@@ -15,6 +15,38 @@ pub enum CliError {
         /// Why.
         source: std::io::Error,
     },
+    /// A directory where an input file is expected.
+    #[error("{path} is a directory, not a file")]
+    NotAFile {
+        /// The path.
+        path: PathBuf,
+    },
+    /// An input file of zero bytes.
+    #[error("{path} is empty (0 bytes)")]
+    EmptyFile {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A `.npy` input that is malformed or not a 2-D float array.
+    #[error("cannot read array {path}: {why}")]
+    Npy {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
+    },
+    /// A NaN or infinite value in a `.npy` input.
+    #[error("{path}: value {value} at pixel ({x}, {y}) (column, row) is not a finite float32")]
+    NonFiniteInput {
+        /// The file.
+        path: PathBuf,
+        /// Column.
+        x: u32,
+        /// Row.
+        y: u32,
+        /// The value (or the float64 value that does not fit a float32).
+        value: f64,
+    },
     /// An input file that is not a readable image.
     #[error("cannot read image {path}: {source}")]
     Decode {
@@ -163,6 +195,18 @@ pub enum CliError {
         path: PathBuf,
         /// Why.
         source: Box<nav_sim::NavError>,
+    },
+    /// A scenario file that does not parse or validate, at a known line.
+    #[error("scenario {path} line {line}: {message} (at `{source_line}`)")]
+    ScenarioAt {
+        /// The file.
+        path: PathBuf,
+        /// Line number, from 1.
+        line: usize,
+        /// The text of that line, trimmed.
+        source_line: String,
+        /// What is wrong (names the key).
+        message: String,
     },
     /// A navigation failure outside any one file.
     #[error("{what}: {source}")]

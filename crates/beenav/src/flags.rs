@@ -11,6 +11,62 @@ use entropy_image::{
 };
 use motion_model::{AffineFitConfig, DirectConfig, RetransformConfig};
 
+use crate::error::CliError;
+
+/// An integer flag in `min..=max`.
+pub(crate) fn check_range(
+    flag: &'static str,
+    value: usize,
+    min: usize,
+    max: usize,
+    why: &'static str,
+) -> Result<(), CliError> {
+    if (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(CliError::InvalidArgument {
+            flag,
+            value: value.to_string(),
+            why,
+        })
+    }
+}
+
+/// A real flag that must be finite and `> min` (`strict`) or `>= min`.
+pub(crate) fn check_real(
+    flag: &'static str,
+    value: f64,
+    min: f64,
+    strict: bool,
+    why: &'static str,
+) -> Result<(), CliError> {
+    let above = if strict { value > min } else { value >= min };
+    if value.is_finite() && above {
+        Ok(())
+    } else {
+        Err(CliError::InvalidArgument {
+            flag,
+            value: value.to_string(),
+            why,
+        })
+    }
+}
+
+/// [`check_real`] for an `f32` flag, printed as given.
+fn check_real32(
+    flag: &'static str,
+    value: f32,
+    min: f64,
+    strict: bool,
+    why: &'static str,
+) -> Result<(), CliError> {
+    check_real(flag, f64::from(value), min, strict, why).map_err(|_| CliError::InvalidArgument {
+        flag,
+        value: value.to_string(),
+        why,
+    })
+}
+
 /// Which plane to compute.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Kind {
@@ -61,6 +117,63 @@ pub struct EntropyFlags {
 }
 
 impl EntropyFlags {
+    /// The flags' defaults (the paper's: `DEFAULT_ENTROPY_BLOCK`, dense,
+    /// `DEFAULT_CONTRAST_BLOCK`, `DEFAULT_THRESHOLD`, proportional model).
+    pub fn defaults() -> Self {
+        Self {
+            block: DEFAULT_ENTROPY_BLOCK,
+            stride: 1,
+            contrast_block: DEFAULT_CONTRAST_BLOCK,
+            contrast_stride: 1,
+            threshold: DEFAULT_THRESHOLD,
+            entropy_model: Model::Proportional,
+            bins: DEFAULT_BINS,
+        }
+    }
+
+    /// Check every flag's domain (before any file is read), naming the flag.
+    ///
+    /// # Errors
+    /// [`CliError::InvalidArgument`] for the first value out of range.
+    pub fn validate(&self) -> Result<(), CliError> {
+        check_range(
+            "--block",
+            self.block,
+            2,
+            usize::MAX,
+            "must be at least 2 pixels (an entropy needs two samples)",
+        )?;
+        check_range(
+            "--stride",
+            self.stride,
+            1,
+            self.block,
+            "must be in 1..=--block",
+        )?;
+        check_range(
+            "--contrast-block",
+            self.contrast_block,
+            2,
+            usize::MAX,
+            "must be at least 2 pixels",
+        )?;
+        check_range(
+            "--contrast-stride",
+            self.contrast_stride,
+            1,
+            self.contrast_block,
+            "must be in 1..=--contrast-block",
+        )?;
+        if !(0.0..=1.0).contains(&self.threshold) {
+            return Err(CliError::InvalidArgument {
+                flag: "--threshold",
+                value: self.threshold.to_string(),
+                why: "must be in [0, 1]",
+            });
+        }
+        check_range("--bins", self.bins, 2, 1024, "must be in 2..=1024")
+    }
+
     /// The transform of `kind` with these parameters.
     pub fn transform(&self, kind: Kind) -> Box<dyn PlaneTransform> {
         let model = match self.entropy_model {
@@ -154,6 +267,56 @@ pub struct LkFlags {
 }
 
 impl LkFlags {
+    /// Check every flag's domain (the ranges of `LkConfig`), naming the flag.
+    ///
+    /// # Errors
+    /// [`CliError::InvalidArgument`] for the first value out of range.
+    pub fn validate(&self) -> Result<(), CliError> {
+        check_range(
+            "--window-radius",
+            self.window_radius,
+            1,
+            64,
+            "must be in 1..=64",
+        )?;
+        check_real32(
+            "--window-sigma",
+            self.window_sigma,
+            0.0,
+            true,
+            "must be finite and > 0",
+        )?;
+        check_range(
+            "--grid-spacing",
+            self.grid_spacing,
+            1,
+            usize::MAX,
+            "must be at least 1",
+        )?;
+        check_range("--lk-levels", self.lk_levels, 1, 16, "must be in 1..=16")?;
+        check_range(
+            "--lk-iterations",
+            self.lk_iterations,
+            1,
+            usize::MAX,
+            "must be at least 1",
+        )?;
+        check_real32(
+            "--lk-epsilon",
+            self.lk_epsilon,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )?;
+        check_real32(
+            "--min-eigenvalue",
+            self.min_eigenvalue,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )
+    }
+
     /// The Lucas–Kanade configuration these flags describe (checked later by
     /// `LucasKanade::new`).
     pub fn config(&self) -> LkConfig {
@@ -199,6 +362,21 @@ pub struct FitFlags {
 }
 
 impl FitFlags {
+    /// Check every flag's domain, naming the flag.
+    ///
+    /// # Errors
+    /// [`CliError::InvalidArgument`] for the first value out of range.
+    pub fn validate(&self) -> Result<(), CliError> {
+        check_real("--fit-k", self.fit_k, 0.0, true, "must be finite and > 0")?;
+        check_real(
+            "--fit-min-threshold",
+            self.fit_min_threshold,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )
+    }
+
     /// The fit configuration.
     pub fn config(&self) -> AffineFitConfig {
         AffineFitConfig {
@@ -213,32 +391,78 @@ impl FitFlags {
 #[derive(Debug, Args)]
 pub struct DirectFlags {
     /// Pyramid levels of the direct estimator at most, >= 1.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = DirectConfig::defaults().levels)]
     pub direct_levels: usize,
     /// Smallest side of a direct-estimator pyramid level, pixels.
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = DirectConfig::defaults().min_level_size)]
     pub direct_min_level_size: u32,
     /// Gauss–Newton iterations per level at most, >= 1.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = DirectConfig::defaults().max_iterations)]
     pub direct_iterations: usize,
     /// Stop a level when an update moves no image corner by more than this,
     /// source pixels, >= 0.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = DirectConfig::defaults().tolerance_px)]
     pub direct_tolerance: f64,
     /// Smallest mean squared gradient per source pixel² of the finest level;
     /// below it the planes are textureless.
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = DirectConfig::defaults().min_gradient_energy)]
     pub direct_min_gradient_energy: f64,
     /// Trim pixels with |residual| > median + k·1.4826·MAD at the finest
     /// level and re-run. Default: no trimming.
     #[arg(long)]
     pub direct_robust_k: Option<f64>,
     /// Trimming rounds when --direct-robust-k is given.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DirectConfig::defaults().robust_rounds)]
     pub direct_robust_rounds: usize,
 }
 
 impl DirectFlags {
+    /// Check every flag's domain, naming the flag.
+    ///
+    /// # Errors
+    /// [`CliError::InvalidArgument`] for the first value out of range.
+    pub fn validate(&self) -> Result<(), CliError> {
+        check_range(
+            "--direct-levels",
+            self.direct_levels,
+            1,
+            16,
+            "must be in 1..=16",
+        )?;
+        check_range(
+            "--direct-min-level-size",
+            self.direct_min_level_size as usize,
+            2,
+            usize::MAX,
+            "must be at least 2 pixels",
+        )?;
+        check_range(
+            "--direct-iterations",
+            self.direct_iterations,
+            1,
+            usize::MAX,
+            "must be at least 1",
+        )?;
+        check_real(
+            "--direct-tolerance",
+            self.direct_tolerance,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )?;
+        check_real(
+            "--direct-min-gradient-energy",
+            self.direct_min_gradient_energy,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )?;
+        if let Some(k) = self.direct_robust_k {
+            check_real("--direct-robust-k", k, 0.0, true, "must be finite and > 0")?;
+        }
+        Ok(())
+    }
+
     /// The direct-estimator configuration.
     pub fn config(&self) -> DirectConfig {
         DirectConfig {
@@ -270,6 +494,20 @@ pub struct RetransformFlags {
 }
 
 impl RetransformFlags {
+    /// Check every flag's domain, naming the flag.
+    ///
+    /// # Errors
+    /// [`CliError::InvalidArgument`] for the first value out of range.
+    pub fn validate(&self) -> Result<(), CliError> {
+        check_real(
+            "--retransform-tolerance",
+            self.retransform_tolerance,
+            0.0,
+            false,
+            "must be finite and >= 0",
+        )
+    }
+
     /// The re-transforming configuration.
     pub fn config(&self) -> RetransformConfig {
         RetransformConfig {
@@ -284,6 +522,20 @@ impl RetransformFlags {
 mod tests {
     use super::*;
     use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Entropy {
+        #[command(flatten)]
+        entropy: EntropyFlags,
+    }
+
+    #[test]
+    fn entropy_defaults_are_the_flag_defaults() {
+        let parsed = Entropy::parse_from(["x"]).entropy;
+        let defaults = EntropyFlags::defaults();
+        assert_eq!(format!("{parsed:?}"), format!("{defaults:?}"));
+        defaults.validate().unwrap();
+    }
 
     #[derive(Debug, Parser)]
     struct All {
@@ -304,6 +556,10 @@ mod tests {
         assert_eq!(all.fit.config(), AffineFitConfig::paper_defaults());
         assert_eq!(all.direct.config(), DirectConfig::defaults());
         assert_eq!(all.retransform.config(), RetransformConfig::defaults());
+        all.lk.validate().unwrap();
+        all.fit.validate().unwrap();
+        all.direct.validate().unwrap();
+        all.retransform.validate().unwrap();
         let paper = All::parse_from(["x", "--paper-lk"]);
         assert_eq!(paper.lk.config(), LkConfig::paper());
     }

@@ -201,11 +201,11 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
         ),
         (
             vec!["entropy", g, "-o", o, "--kind", "iei", "--block", "0"],
-            "zero side",
+            "--block",
         ),
         (
             vec!["entropy", g, "-o", o, "--kind", "iei", "--stride", "10"],
-            "stride",
+            "--stride",
         ),
         (
             vec!["entropy", g, "-o", o, "--kind", "cei", "--threshold", "1.5"],

@@ -394,7 +394,7 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
         ),
         (
             vec!["flow", r, l, "-o", csv, "--window-radius", "0"],
-            vec!["window_radius"],
+            vec!["--window-radius", "1..=64"],
         ),
         (
             vec!["align", r, l, "--estimator", "flow-fit", "--lk-levels", "9"],
@@ -411,7 +411,7 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
                 "--lk-levels",
                 "3",
             ],
-            vec!["mad_k"],
+            vec!["--fit-k", "-1"],
         ),
         (
             vec!["align", r, l, "--block", "99"],
@@ -421,7 +421,10 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
             vec!["align", r, l, "--model", "similarity"],
             vec!["--estimator flow-fit"],
         ),
-        (vec!["align", r, l, "--ref-altitude=-5"], vec!["z_ref_m"]),
+        (
+            vec!["align", r, l, "--ref-altitude=-5"],
+            vec!["--ref-altitude", "-5"],
+        ),
     ];
     for (args, needles) in cases {
         let output = beenav(&args);
