@@ -11,7 +11,21 @@
 //! [Rx·x, Rx·y, Rx, Ry·x, Ry·y, Ry]`, `Δa = (ΣJᵀJ)⁻¹ ΣJᵀe` — the flow
 //! constraint with `Ht = e` summed over the image (paper eq. 4 with the
 //! affine flow of eq. 8 substituted) — and the update composes inversely,
-//! `A ← A ∘ (Δa)⁻¹`, so `ΣJᵀJ` depends on the reference only.
+//! `A ← A ∘ (Δa)⁻¹`, so `ΣJᵀJ` depends on the reference only (it is kept
+//! per row and updated only where the pixels whose warp lands inside the
+//! live plane change).
+//!
+//! **Step gain.** The inverse-compositional step assumes the live plane
+//! responds to motion as the reference does. Entropy planes of a noisy live
+//! image and a clean reference do not: their contrast differs (on the
+//! paper scenario the live CEI responds about 1.8× as strongly), and the
+//! plain step overshoots, oscillating at a ratio `1 − k` per iteration. The
+//! step is therefore taken as `g·Δa`, with the response `k` measured by the
+//! secant of successive steps (`Δa' ≈ (1 − k·g)·Δa`, projected in the
+//! `ΣJᵀJ` metric), `g = 1/k` clamped to [0.25, 2], carried from level to
+//! level. A step that raises the mean squared residual is undone and retried
+//! at half the gain (twice at most), unless it was already below 0.1 level
+//! pixels, which is the noise floor.
 
 use entropy_image::{Mapped, Par, PixelMap};
 use rayon::prelude::*;
@@ -49,14 +63,16 @@ pub struct DirectConfig {
 impl DirectConfig {
     /// Defaults: 5 levels (down to 16² from 256², so ±20 px is ±1.25 px at
     /// the top), levels no smaller than 12 px, 30 iterations per level,
-    /// tolerance 0.001 px, minimum gradient energy 1e-10, no trimming.
+    /// tolerance 0.01 px (below the estimator's accuracy on rendered pairs,
+    /// about 0.02 px; a tighter one only spends iterations at the noise
+    /// floor), minimum gradient energy 1e-10, no trimming.
     #[must_use]
     pub fn defaults() -> Self {
         Self {
             levels: 5,
             min_level_size: 12,
             max_iterations: 30,
-            tolerance_px: 1e-3,
+            tolerance_px: 1e-2,
             min_gradient_energy: 1e-10,
             robust_k: None,
             robust_rounds: 2,
@@ -576,6 +592,8 @@ struct LevelResult {
     sse: f64,
     count: usize,
     gradient_energy: f64,
+    /// The step gain reached (handed to the next finer level).
+    gain: f64,
 }
 
 impl DirectEstimator {
@@ -642,17 +660,19 @@ impl DirectEstimator {
         }
         let centre = reference.map.source_centre();
         let mut affine = *initial;
+        let mut gain = 1.0;
         let n_levels = ref_levels.len();
         let mut finest = None;
         for level in (0..n_levels).rev() {
             let rl = RefLevel::new(&ref_levels[level], centre, level);
-            let result = self.run_level(&rl, &live_levels[level], affine, None, par);
+            let result = self.run_level(&rl, &live_levels[level], affine, gain, None, par);
             match result {
                 Ok(r) => {
                     if level == 0 {
                         finest = Some((r, rl));
                     } else {
                         affine = r.affine;
+                        gain = r.gain;
                     }
                 }
                 // a coarse level without enough structure is skipped
@@ -677,7 +697,14 @@ impl DirectEstimator {
                     .map(|i| row_interval(&rl, &live_levels[0], &warp, i))
                     .collect();
                 let mask = trim_mask(&rl, &live_levels[0], &warp, &intervals, k);
-                result = self.run_level(&rl, &live_levels[0], result.affine, Some(&mask), par)?;
+                result = self.run_level(
+                    &rl,
+                    &live_levels[0],
+                    result.affine,
+                    result.gain,
+                    Some(&mask),
+                    par,
+                )?;
             }
         }
         let dof = (result.count as f64 - 6.0).max(1.0);
@@ -705,6 +732,7 @@ impl DirectEstimator {
         rl: &RefLevel<'_>,
         live: &Level,
         start: Affine,
+        start_gain: f64,
         mask: Option<&[bool]>,
         par: Par,
     ) -> Result<LevelResult, MotionError> {
@@ -715,8 +743,14 @@ impl DirectEstimator {
         let mut moments = RowMoments::new(rl.level.height);
         let mut last_sse = 0.0;
         let mut last_count = 0;
-        let mut previous: Option<(Affine, f64)> = None;
-        let tol = self.config.tolerance_px * rl.level.map.step[0].max(rl.level.map.step[1]);
+        // the last accepted point: estimate, mean squared residual, raw step
+        let mut previous: Option<Accepted> = None;
+        let mut gain = start_gain;
+        let mut backtracks = 0;
+        let level_step = rl.level.map.step[0].max(rl.level.map.step[1]);
+        let tol = self.config.tolerance_px * level_step;
+        let small = NOISE_FLOOR_STEP_PX * level_step;
+        let mut last_step = f64::INFINITY;
         let (half_w, half_h) = (
             f64::from(rl.level.map.source_size[0]) / 2.0,
             f64::from(rl.level.map.source_size[1]) / 2.0,
@@ -764,21 +798,49 @@ impl DirectEstimator {
                 sse += r.sse;
                 count += r.count;
             }
-            // Gauss–Newton safeguard: a step that raised the mean squared
-            // residual is undone and the level stops there
             let mean = sse / count.max(1) as f64;
-            if let Some((previous_affine, previous_mean)) = previous
-                && mean > previous_mean
-            {
-                affine = previous_affine;
-                break;
+            let raw: [f64; 6];
+            match &mut previous {
+                // safeguard: a step that raised the mean squared residual is
+                // undone and retried at half the gain, twice at most
+                Some(p) if mean > p.mean => {
+                    backtracks += 1;
+                    affine = p.affine;
+                    // a small step that did not pay is the noise floor
+                    if backtracks > 2 || last_step < small {
+                        break;
+                    }
+                    gain *= 0.5;
+                    p.gain = gain;
+                    raw = p.raw;
+                }
+                _ => {
+                    // secant estimate of the response: after the step
+                    // `g·Δp` the new raw step is `Δ ≈ (1 − k·g)·Δp`; with
+                    // `⟨Δ, Δp⟩_H = Δ·bp` this gives `k`, and the gain `1/k`
+                    let delta = factor.solve(&b);
+                    raw = [delta[0], delta[1], delta[2], delta[3], delta[4], delta[5]];
+                    if let Some(p) = &previous {
+                        let along: f64 = raw.iter().zip(&p.b).map(|(d, b)| d * b).sum();
+                        let norm: f64 = p.raw.iter().zip(&p.b).map(|(d, b)| d * b).sum();
+                        let k = (1.0 - along / norm) / p.gain;
+                        if norm > 0.0 && k.is_finite() && k > 0.0 {
+                            gain = (1.0 / k).clamp(MIN_GAIN, MAX_GAIN);
+                        }
+                    }
+                    previous = Some(Accepted {
+                        affine,
+                        mean,
+                        raw,
+                        b,
+                        gain,
+                    });
+                    last_sse = sse;
+                    last_count = count;
+                }
             }
-            previous = Some((affine, mean));
-            last_sse = sse;
-            last_count = count;
-            let delta = factor.solve(&b);
             let step = Affine {
-                a: [delta[0], delta[1], delta[2], delta[3], delta[4], delta[5]],
+                a: raw.map(|v| v * gain),
             };
             let Some(step_inverse) = step.inverse() else {
                 return Err(MotionError::BadAffine {
@@ -794,7 +856,8 @@ impl DirectEstimator {
                 });
             }
             affine = next;
-            if step.max_corner_flow(half_w, half_h) < tol {
+            last_step = step.max_corner_flow(half_w, half_h);
+            if last_step < tol {
                 break;
             }
         }
@@ -811,8 +874,30 @@ impl DirectEstimator {
             sse: last_sse,
             count: last_count,
             gradient_energy: energy,
+            gain,
         })
     }
+}
+
+/// Smallest Gauss–Newton step gain.
+const MIN_GAIN: f64 = 0.25;
+/// Largest Gauss–Newton step gain.
+const MAX_GAIN: f64 = 2.0;
+/// A step below this (level pixels at the image corners) that raised the
+/// mean squared residual ends the level without backtracking: it is the
+/// noise floor, not an overshoot.
+const NOISE_FLOOR_STEP_PX: f64 = 0.1;
+
+/// The last accepted Gauss–Newton point of a level.
+struct Accepted {
+    affine: Affine,
+    mean: f64,
+    /// `(ΣJᵀJ)⁻¹ ΣJᵀe` there.
+    raw: [f64; 6],
+    /// `ΣJᵀe` there.
+    b: [f64; 6],
+    /// The gain the step from here was taken with.
+    gain: f64,
 }
 
 /// Same size, same map, finite samples.

@@ -38,7 +38,7 @@ fn check(truth: Affine, tol_px: f64, tol_scale: f64) {
 fn translation_is_recovered() {
     check(
         Affine {
-            a: [0.0, 0.0, 3.3, 0.0, 0.0, -1.7],
+            a: [0.0, 0.0, 20.0, 0.0, 0.0, -16.0],
         },
         0.02,
         2e-4,
@@ -64,9 +64,12 @@ fn zoom_rotation_and_translation_are_recovered() {
 
 #[test]
 fn pyramid_converges_where_one_level_does_not() {
+    // (with the adaptive step gain a single level converges from (14, −11)
+    // on this smooth texture; (20, −16) is beyond it, and within the
+    // pyramid's reach)
     let tex = Texture::standard(5);
     let truth = Affine {
-        a: [0.0, 0.0, 14.0, 0.0, 0.0, -11.0],
+        a: [0.0, 0.0, 20.0, 0.0, 0.0, -16.0],
     };
     let r = mapped(&tex.reference(N));
     let l = mapped(&tex.render(N, &truth, 0.0, 1));
@@ -227,7 +230,7 @@ fn retransform_aligner_with_identity_is_exact() {
 fn identity_direct_estimate_stays_finite_under_a_gain_change() {
     let tex = Texture::standard(6);
     let truth = Affine {
-        a: [0.0, 0.0, 2.0, 0.0, 0.0, 1.0],
+        a: [0.0, 0.0, 20.0, 0.0, 0.0, -16.0],
     };
     let r = tex.reference(N);
     let l = photometric(&tex.render(N, &truth, 0.0, 1), 1.3, 0.05, 1.0);
