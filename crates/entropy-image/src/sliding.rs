@@ -12,7 +12,7 @@
 use crate::Block;
 
 /// Output rows per strip: at least this many.
-const MIN_STRIP_ROWS: usize = 256;
+const MIN_STRIP_ROWS: usize = 512;
 /// Output rows per strip: at least this many block heights, so that the
 /// warm-up of each strip (block height − 1 rows) stays a small share.
 const STRIP_BLOCK_HEIGHTS: usize = 8;

@@ -480,8 +480,8 @@ fn normalize_threshold_scales_and_cuts() {
 
 #[test]
 fn tall_images_across_strips_match_the_naive_loop() {
-    // Taller than one strip (256 output rows), so several strips run.
-    let p = textured(17, 700, 3);
+    // Taller than one strip (512 output rows), so several strips run.
+    let p = textured(17, 1300, 3);
     let block = Block {
         size: [5, 7],
         stride: [1, 2],
@@ -498,7 +498,8 @@ fn tall_images_across_strips_match_the_naive_loop() {
 
 #[test]
 fn sequential_and_parallel_are_bit_identical() {
-    let p = textured(37, 900, 5);
+    // Tall enough for several strips (512 output rows) with every block.
+    let p = textured(37, 1700, 5);
     let blocks = [
         Block::square(5),
         Block {
