@@ -45,8 +45,14 @@
 //! differences of a row prefix, so the cost per pixel does not depend on the
 //! block size and memory is `O(block rows × width)` per task; the
 //! proportional CEI streams contrast rows straight into the entropy stage.
-//! The logarithm is a branch-free, vectorisable one (absolute error below
-//! `2e-11`). Work is cut into strips of output rows fixed by the image and the
+//! The logarithms are branch-free and vectorise: `f ln f` in f32 lanes
+//! (relative error about `1e-7`, four per SSE register), the IEI's finish in
+//! f64 (absolute error below `2e-11`). The CEI's entropy stage works on the
+//! contrast in units of the image's half-range (the proportional entropy does
+//! not depend on the unit), so its masses are at most `n` and its finish
+//! (`ln S`, `T/S`) runs in f32 lanes too (error of `H` against the naive f64
+//! loop below `1e-6` in the property tests).
+//! Work is cut into strips of output rows fixed by the image and the
 //! block, so [`Par::Seq`] and [`Par::Rayon`] give bit-identical results.
 //!
 //! # Examples
