@@ -442,25 +442,10 @@ impl RowMoments {
     }
 }
 
-/// Bilinear sample in f32 at `(x, y)` inside `[0, w−1] × [0, h−1]`
-/// (non-negative, so truncation is the floor).
-#[inline(always)]
-fn bilinear32(data: &[f32], width: usize, height: usize, x: f32, y: f32) -> f32 {
-    let x0 = (x as usize).min(width - 2);
-    let y0 = (y as usize).min(height - 2);
-    let fx = x - x0 as f32;
-    let fy = y - y0 as f32;
-    let i = y0 * width + x0;
-    // one bounds check for the 2×2 neighbourhood
-    let Some(q) = data.get(i..i + width + 2) else {
-        return 0.0;
-    };
-    let (a, b) = (q[0], q[1]);
-    let (c, d) = (q[width], q[width + 1]);
-    let top = a + fx * (b - a);
-    let bottom = c + fx * (d - c);
-    top + fy * (bottom - top)
-}
+/// One in 32.32 fixed point.
+const FIXED_ONE: f64 = 4_294_967_296.0;
+/// The weight of one fixed-point unit.
+const FIXED_STEP: f32 = 1.0 / 4_294_967_296.0;
 
 /// Sums of one reference row over columns `j0..j1`.
 #[inline(always)]
@@ -477,13 +462,8 @@ fn row_sums<const MASKED: bool>(
     if j1 <= j0 {
         return out;
     }
-    // positions relative to the row start, in f32 (1e-5 px at 256 px)
     let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-    let (sx, sy) = (
-        (ax + warp.xx * j0 as f64) as f32,
-        (ay + warp.yx * j0 as f64) as f32,
-    );
-    let (dx, dy) = (warp.xx as f32, warp.yx as f32);
+    let (sx, sy) = (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64);
     let base = i * w;
     let reference = &rl.level.data[base + j0..base + j1];
     let gxs = &rl.gx[base + j0..base + j1];
@@ -498,12 +478,33 @@ fn row_sums<const MASKED: bool>(
     let mut sse = 0.0_f32;
     let mut count = 0usize;
     let (lw, lh) = (live.width, live.height);
+    // positions along the row in 32.32 fixed point: the integer part is
+    // the bilinear cell, the fraction its weight (2⁻³² px per step)
+    let fixed = |v: f64| (v * FIXED_ONE).round() as i64;
+    let (mut px, mut py) = (fixed(sx), fixed(sy));
+    let (qx, qy) = (fixed(warp.xx), fixed(warp.yx));
+    let (max_x, max_y) = (lw as i64 - 2, lh as i64 - 2);
+    let data = &live.data[..];
     for (n, (((&r, &gx), &gy), &cx)) in reference.iter().zip(gxs).zip(gys).zip(cxs).enumerate() {
+        let (x, y) = (px, py);
+        px += qx;
+        py += qy;
         if MASKED && !masks[n] {
             continue;
         }
-        let t = n as f32;
-        let e = bilinear32(&live.data, lw, lh, sx + dx * t, sy + dy * t) - r;
+        let x0 = (x >> 32).clamp(0, max_x);
+        let y0 = (y >> 32).clamp(0, max_y);
+        let fx = (x - (x0 << 32)) as f32 * FIXED_STEP;
+        let fy = (y - (y0 << 32)) as f32 * FIXED_STEP;
+        let i = y0 as usize * lw + x0 as usize;
+        let Some(q) = data.get(i..i + lw + 2) else {
+            continue;
+        };
+        let (a, b) = (q[0], q[1]);
+        let (c, d) = (q[lw], q[lw + 1]);
+        let top = a + fx * (b - a);
+        let bottom = c + fx * (d - c);
+        let e = top + fy * (bottom - top) - r;
         let (ex, ey) = (gx * e, gy * e);
         s_gx += ex;
         s_gxx += ex * cx;
