@@ -5,11 +5,14 @@
 //! - `align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]` — accuracy and
 //!   speed of every transform × estimator on rendered pairs, into
 //!   `target/align-eval/`;
-//! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse.
+//! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse;
+//! - `fuzz [--iterations N] [--seed S]` — mutation fuzzing of `beenav`'s
+//!   decode-and-transform path; panicking inputs go to `target/fuzz/`.
 
 mod align_eval;
 mod check;
 mod flow_methods;
+mod fuzz;
 mod output;
 mod plot;
 mod reproduce;
@@ -21,7 +24,8 @@ use std::process::ExitCode;
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]
-  cargo xtask check-reproduce DIR";
+  cargo xtask check-reproduce DIR
+  cargo xtask fuzz [--iterations N] [--seed S]";
 
 /// Command-line flags after the task name: `--flag value` pairs and bare
 /// switches, std only.
@@ -116,6 +120,18 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
             flags.args.remove(0);
             flags.finish()?;
             check::run(std::path::Path::new(&dir))
+        }
+        "fuzz" => {
+            let options = fuzz::Options {
+                iterations: positive(
+                    "--iterations",
+                    flags.value("--iterations")?.unwrap_or(20_000),
+                )?,
+                seed: flags.value("--seed")?.unwrap_or(1),
+                out: PathBuf::from("target/fuzz"),
+            };
+            flags.finish()?;
+            fuzz::run(&options)
         }
         other => Err(format!("unknown task `{other}`")),
     }

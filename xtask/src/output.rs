@@ -75,3 +75,99 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     }
     result
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("xtask-output-{}-{name}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn claim_creates_a_new_directory_and_accepts_its_own_output_again() {
+        let base = temp_dir("own");
+        let root = base.join("nested/out");
+        let out = OutDir::claim(&root).unwrap();
+        out.write("table1.md", b"| a |\n").unwrap();
+        drop(out);
+        // a second run over its own earlier output is fine and overwrites it
+        let again = OutDir::claim(&root).unwrap();
+        again.write("table1.md", b"| b |\n").unwrap();
+        assert_eq!(
+            fs::read_to_string(root.join("table1.md")).unwrap(),
+            "| b |\n"
+        );
+        assert_eq!(names(&root), [MARKER, "table1.md"]);
+        fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn claim_accepts_an_empty_directory() {
+        let root = temp_dir("empty");
+        fs::create_dir_all(&root).unwrap();
+        OutDir::claim(&root).unwrap();
+        assert_eq!(names(&root), [MARKER]);
+        fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn claim_refuses_unrelated_files_and_touches_nothing() {
+        let root = temp_dir("foreign");
+        fs::create_dir_all(&root).unwrap();
+        fs::write(root.join("thesis.tex"), "precious").unwrap();
+        let error = OutDir::claim(&root).err().unwrap();
+        assert!(error.contains("did not write"), "{error}");
+        assert!(error.contains(&root.display().to_string()), "{error}");
+        assert_eq!(names(&root), ["thesis.tex"]);
+        assert_eq!(
+            fs::read_to_string(root.join("thesis.tex")).unwrap(),
+            "precious"
+        );
+        // a file where the directory should be
+        let file = root.join("thesis.tex");
+        let error = OutDir::claim(&file).err().unwrap();
+        assert!(error.contains("not a directory"), "{error}");
+        fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn a_failed_atomic_write_leaves_no_partial_file() {
+        let root = temp_dir("atomic");
+        fs::create_dir_all(&root).unwrap();
+        let path = root.join("figure.svg");
+        fs::write(&path, "old figure").unwrap();
+        // a directory where the temporary file should go makes the write fail
+        let blocker = root.join(format!(".figure.svg.tmp-{}", std::process::id()));
+        fs::create_dir(&blocker).unwrap();
+        assert!(write_atomic(&path, b"new figure").is_err());
+        assert_eq!(fs::read_to_string(&path).unwrap(), "old figure");
+        fs::remove_dir(&blocker).unwrap();
+        // the target in a vanished directory: an error and nothing written
+        let gone = root.join("gone/figure.svg");
+        assert!(write_atomic(&gone, b"x").is_err());
+        assert!(!root.join("gone").exists());
+        // a rename onto a directory fails and removes the temporary
+        let occupied = root.join("occupied");
+        fs::create_dir(&occupied).unwrap();
+        fs::write(occupied.join("inside"), "x").unwrap();
+        assert!(write_atomic(&occupied, b"data").is_err());
+        assert_eq!(names(&root), ["figure.svg", "occupied"]);
+        // and a successful write replaces the file whole
+        write_atomic(&path, b"new figure").unwrap();
+        assert_eq!(fs::read_to_string(&path).unwrap(), "new figure");
+        assert_eq!(names(&root), ["figure.svg", "occupied"]);
+        fs::remove_dir_all(&root).unwrap();
+    }
+}
