@@ -114,7 +114,37 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
         check_pair(&r, &l)?;
-        self.estimator.estimate(&r, &l, par)
+        finite_estimate(self.estimator.estimate(&r, &l, par)?, "direct")
+    }
+}
+
+/// `estimate` if every number in it is finite, else
+/// [`MotionError::NonFiniteEstimate`] naming the first bad part.
+fn finite_estimate(
+    estimate: MotionEstimate,
+    model: &'static str,
+) -> Result<MotionEstimate, MotionError> {
+    let bad = [
+        (
+            "affine",
+            estimate.affine.a.iter().copied().find(|v| !v.is_finite()),
+        ),
+        ("rms", Some(estimate.rms).filter(|v| !v.is_finite())),
+        (
+            "covariance",
+            estimate
+                .covariance
+                .iter()
+                .flatten()
+                .copied()
+                .find(|v| !v.is_finite()),
+        ),
+    ]
+    .into_iter()
+    .find_map(|(what, value)| value.map(|v| (what, v)));
+    match bad {
+        Some((what, value)) => Err(MotionError::NonFiniteEstimate { what, value, model }),
+        None => Ok(estimate),
     }
 }
 
@@ -316,11 +346,11 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
         let l = self.transform.apply(live, par)?;
         let mut estimate = self.initial.estimate_planes(&r, &l, par)?;
         if self.config.max_rounds == 0 {
-            return Ok(estimate);
+            return finite_estimate(estimate, "retransform");
         }
         let (w, h) = reference.dimensions();
         let Some(rect) = valid_crop(&estimate.affine, w, h, self.config.crop_margin_px) else {
-            return Ok(estimate);
+            return finite_estimate(estimate, "retransform");
         };
         let r_crop = transform_crop(&self.transform, &crop(reference, rect), rect, [w, h], par)?;
         let (half_w, half_h) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
@@ -337,6 +367,6 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
                 break;
             }
         }
-        Ok(estimate)
+        finite_estimate(estimate, "retransform")
     }
 }

@@ -59,6 +59,17 @@ pub enum MotionError {
         /// What is wrong with it.
         why: &'static str,
     },
+    /// An estimate with a NaN or infinite part (from planes whose values
+    /// overflow the sums, for example samples near 1e30).
+    #[error("non-finite {what} = {value} in the {model} estimate (plane values too extreme?)")]
+    NonFiniteEstimate {
+        /// Which part (`"affine"`, `"rms"`, `"covariance"`).
+        what: &'static str,
+        /// The first non-finite value.
+        value: f64,
+        /// Which estimator (`"direct"`, `"retransform"`).
+        model: &'static str,
+    },
     /// The direct estimator found (almost) no gradient energy.
     #[error(
         "textureless planes at pyramid level {level}: gradient energy {gradient_energy:e} per pixel over {n_pixels} pixels, need at least {min_energy:e}"
