@@ -12,8 +12,8 @@ use criterion::{Criterion, criterion_main};
 use entropy_image::Par;
 use motion_model::Aligner;
 use nav_sim::{
-    AlignerSpec, ImageMeasure, MapSpec, Measure, OffsetTracker, Scenario, TransformKind,
-    navigate, offset_from_affine,
+    AlignerSpec, ImageMeasure, MapSpec, Measure, OffsetTracker, Scenario, TransformKind, navigate,
+    offset_from_affine,
 };
 use nav_sim::{Role, Scene};
 

@@ -492,8 +492,8 @@ fn row_sums<const MASKED: bool>(
         if MASKED && !masks[n] {
             continue;
         }
-        let x0 = (x >> 32).clamp(0, max_x);
-        let y0 = (y >> 32).clamp(0, max_y);
+        let x0 = (x >> 32).max(0).min(max_x);
+        let y0 = (y >> 32).max(0).min(max_y);
         let fx = (x - (x0 << 32)) as f32 * FIXED_STEP;
         let fy = (y - (y0 << 32)) as f32 * FIXED_STEP;
         let i = y0 as usize * lw + x0 as usize;
