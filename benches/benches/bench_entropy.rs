@@ -3,7 +3,7 @@
 //! source image.
 
 // Criterion's macros generate undocumented functions; a bench may unwrap.
-#![allow(missing_docs, clippy::unwrap_used)]
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use benches::textured_plane;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};

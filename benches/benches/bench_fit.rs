@@ -1,6 +1,9 @@
 //! The motion model: the affine fit of ~2000 flow points, and each aligner on
 //! a 256² pair (identity and CEI), single thread.
 
+// A bench aborts on a broken setup: unwrap is the clearest way to say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_flow::{FlowField, FlowPoint, LucasKanade, PointStatus};
 use entropy_image::{CeiConfig, Identity, Par, Plane, PlaneTransform};

@@ -2,6 +2,9 @@
 //! planes and CEI planes of a textured pair moved by (1.3, −0.7) px. Reported
 //! per call (and as source pixels per second).
 
+// A bench aborts on a broken setup: unwrap is the clearest way to say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_flow::{FlowEstimator, LkConfig, LucasKanade, PointSelection};
 use entropy_image::{CeiConfig, Identity, Par, Plane, PlaneTransform, plane_from_vec};

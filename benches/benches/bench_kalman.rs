@@ -1,5 +1,8 @@
 //! Kalman predict + update for the navigation filter's sizes.
 
+// A bench aborts on a broken setup: unwrap is the clearest way to say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{BenchmarkId, Criterion, criterion_main};
 use kalman::{Col, KalmanFilter, Mat};
 use std::hint::black_box;

@@ -8,6 +8,9 @@
 //! (1.68 km, enough for the paper trajectory) instead of the preset's 2400²,
 //! so that the setup is quick; a step's cost does not depend on the map size.
 
+// A bench aborts on a broken setup: unwrap is the clearest way to say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{Criterion, criterion_main};
 use entropy_image::Par;
 use motion_model::Aligner;

@@ -2,6 +2,9 @@
 //!
 //! Single thread throughout (the navigation step budget is per thread).
 
+// A bench aborts on a broken setup: unwrap is the clearest way to say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_image::Par;
 use nav_scene::{Appearance, Camera, Map, MapConfig, Pose, ReferenceRig};

@@ -75,6 +75,10 @@ pub struct NavigateArgs {
     /// The entropy model [default: from the scenario; the paper preset: proportional].
     #[arg(long, value_enum)]
     pub entropy_model: Option<EntropyModelArg>,
+    /// CEI contrast floor, a fraction of the image's half-range (0 = the
+    /// paper's CEI) [default: from the scenario; the paper preset: 0.15].
+    #[arg(long)]
+    pub contrast_floor: Option<f32>,
     /// Seed of the carrier's motion error and the sensor noise [default:
     /// from the scenario; the paper preset: 2015].
     #[arg(long)]
@@ -203,6 +207,9 @@ fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
             EntropyModelArg::Proportional => ModelKind::Proportional,
             EntropyModelArg::Histogram => ModelKind::Histogram,
         };
+    }
+    if let Some(floor) = args.contrast_floor {
+        scenario.aligner.contrast_floor = floor;
     }
     if let Some(seed) = args.seed {
         scenario.seed = seed;

@@ -6,8 +6,8 @@
 use clap::{Args, ValueEnum};
 use entropy_flow::{Gradient, LkConfig, PointSelection};
 use entropy_image::{
-    Block, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD,
-    EntropyModel, Identity, IeiConfig, PlaneTransform,
+    Block, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_CONTRAST_FLOOR, DEFAULT_ENTROPY_BLOCK,
+    DEFAULT_THRESHOLD, EntropyModel, Identity, IeiConfig, PlaneTransform,
 };
 use motion_model::{AffineFitConfig, DirectConfig, RetransformConfig};
 
@@ -108,6 +108,12 @@ pub struct EntropyFlags {
     /// Normalised values below this become 0; in [0, 1].
     #[arg(long, default_value_t = DEFAULT_THRESHOLD)]
     pub threshold: f32,
+    /// CEI, proportional model: constant added to every contrast value before
+    /// the entropy stage, as a fraction of the image's half-range, in [0, 1]
+    /// (0 = the paper's CEI; keeps sensor noise on flat ground from deciding
+    /// the entropy there).
+    #[arg(long, default_value_t = DEFAULT_CONTRAST_FLOOR)]
+    pub contrast_floor: f32,
     /// Probability model of the block entropy.
     #[arg(long, value_enum, default_value_t = Model::Proportional)]
     pub entropy_model: Model,
@@ -126,6 +132,7 @@ impl EntropyFlags {
             contrast_block: DEFAULT_CONTRAST_BLOCK,
             contrast_stride: 1,
             threshold: DEFAULT_THRESHOLD,
+            contrast_floor: DEFAULT_CONTRAST_FLOOR,
             entropy_model: Model::Proportional,
             bins: DEFAULT_BINS,
         }
@@ -171,6 +178,13 @@ impl EntropyFlags {
                 why: "must be in [0, 1]",
             });
         }
+        if !(0.0..=1.0).contains(&self.contrast_floor) {
+            return Err(CliError::InvalidArgument {
+                flag: "--contrast-floor",
+                value: self.contrast_floor.to_string(),
+                why: "must be in [0, 1]",
+            });
+        }
         check_range("--bins", self.bins, 2, 1024, "must be in 2..=1024")
     }
 
@@ -193,6 +207,7 @@ impl EntropyFlags {
                 entropy,
                 model,
                 threshold: self.threshold,
+                contrast_floor: self.contrast_floor,
             }),
         }
     }

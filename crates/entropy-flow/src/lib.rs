@@ -100,7 +100,12 @@ pub trait FlowEstimator: Send + Sync {
 }
 
 impl<T: FlowEstimator + ?Sized> FlowEstimator for Box<T> {
-    fn estimate(&self, reference: &Mapped, live: &Mapped, par: Par) -> Result<FlowField, FlowError> {
+    fn estimate(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<FlowField, FlowError> {
         (**self).estimate(reference, live, par)
     }
 }

@@ -84,6 +84,12 @@ pub enum EntropyError {
         /// The threshold given.
         threshold: f32,
     },
+    /// A CEI contrast floor that is negative, above 1 or NaN.
+    #[error("contrast floor {floor} is outside [0, 1] (a fraction of the image's half-range)")]
+    ContrastFloorOutOfRange {
+        /// The floor given.
+        floor: f32,
+    },
     /// A histogram with too few or too many bins.
     #[error("histogram bins {bins} outside the supported range {min}..={max}")]
     BinsOutOfRange {

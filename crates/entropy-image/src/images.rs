@@ -171,7 +171,26 @@ pub struct CeiConfig {
     pub model: EntropyModel,
     /// Normalised values below this become 0; in [0, 1].
     pub threshold: f32,
+    /// Proportional model only: a constant added to every contrast value
+    /// before the entropy stage, as a fraction of the source's half-range
+    /// `(max − min)/2`; in [0, 1]. The proportional entropy ignores the
+    /// magnitude of the contrast, so on nearly flat ground it measures the
+    /// *shape* of whatever small contrast there is — sensor noise in one image,
+    /// smooth shading in another — and two images of the same ground disagree
+    /// there. A floor well above the noise makes such blocks uniform (entropy
+    /// ≈ 1) in both, and leaves blocks whose contrast is well above it
+    /// unchanged. Being relative to the range, it keeps the CEI invariant to
+    /// `a·I + b`. 0 is the paper's CEI; the default is
+    /// [`DEFAULT_CONTRAST_FLOOR`].
+    pub contrast_floor: f32,
 }
+
+/// Default [`CeiConfig::contrast_floor`]: 15 % of the half-range, chosen on the
+/// paper scenario (`beenav navigate --contrast-floor F --csv …`): with sensor
+/// noise on the live image only, the median |error| of the Z measurement is
+/// 0.66 m at 0 (with gross failures), 0.14 m at 0.05 and 0.15, 0.21 m at 0.3;
+/// X/Y is best at 0.15.
+pub const DEFAULT_CONTRAST_FLOOR: f32 = 0.15;
 
 impl CeiConfig {
     /// Documented defaults: 5 × 5 contrast block at stride 1, 9 × 9 entropy
@@ -184,17 +203,23 @@ impl CeiConfig {
             entropy: Block::square(DEFAULT_ENTROPY_BLOCK),
             model: EntropyModel::Proportional,
             threshold: DEFAULT_THRESHOLD,
+            contrast_floor: DEFAULT_CONTRAST_FLOOR,
         }
     }
 
     /// Check the parameters on their own (not against an image).
     ///
     /// # Errors
-    /// Invalid blocks, model or threshold.
+    /// Invalid blocks, model, threshold or contrast floor.
     pub fn validate(&self) -> Result<(), EntropyError> {
         self.contrast.validate(crate::contrast::WHAT)?;
         self.entropy.validate("entropy block")?;
         self.model.validate()?;
+        if !(0.0..=1.0).contains(&self.contrast_floor) {
+            return Err(EntropyError::ContrastFloorOutOfRange {
+                floor: self.contrast_floor,
+            });
+        }
         check_threshold(self.threshold)
     }
 
@@ -258,6 +283,7 @@ impl CeiConfig {
                     stage,
                     self.entropy,
                     range.half_width(),
+                    self.contrast_floor,
                     contrast_size,
                     par,
                     out,
@@ -312,15 +338,19 @@ impl PlaneTransform for CeiConfig {
 /// The contrast rows are in units of the half-range `max_contrast` (the
 /// proportional entropy does not depend on the unit), so that the entropy
 /// stage's masses lie in [0, 1] and its finish runs in f32 lanes; the empty
-/// threshold is converted to the same units. Returns the range of `out`,
+/// threshold is converted to the same units, and `floor_unit` (the contrast
+/// floor, a fraction of the half-range) is added to every contrast value.
+/// Returns the range of `out`,
 /// taken row by row while each row is in cache so that normalising needs no
 /// second scan (`None` if a value were not finite, which the clamped finish
 /// rules out).
+#[allow(clippy::too_many_arguments)] // crate-internal: the CEI passes its parts, the tests their own
 pub(crate) fn cei_proportional(
     src: &Plane,
     stage: ContrastStage,
     entropy: Block,
     max_contrast: f64,
+    floor_unit: f32,
     contrast_size: [usize; 2],
     par: Par,
     out: &mut [f32],
@@ -366,6 +396,9 @@ pub(crate) fn cei_proportional(
                         }
                     }
                     contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
+                    if floor_unit > 0.0 {
+                        contrast_row.iter_mut().for_each(|c| *c += floor_unit);
+                    }
                     if entropy_sums.push_ring(&contrast_row, proportional_quantity) {
                         break;
                     }

@@ -105,8 +105,8 @@ pub use entropy::{
 };
 pub use error::EntropyError;
 pub use images::{
-    CONSTANT_RANGE, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD,
-    IeiConfig, normalize_threshold,
+    CONSTANT_RANGE, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_CONTRAST_FLOOR,
+    DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD, IeiConfig, normalize_threshold,
 };
 pub use plane::{Mapped, Par, PixelMap, Plane, check_finite, plane_from_vec};
 pub use transform::{Identity, PlaneTransform};

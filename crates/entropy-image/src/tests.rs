@@ -256,6 +256,7 @@ fn cei_map_composes_both_stages() {
         entropy: Block::square_strided(9, 3),
         model: EntropyModel::Proportional,
         threshold: 0.0,
+        contrast_floor: 0.0,
     };
     let p = textured(101, 80, 1);
     let cei = cfg.apply(&p, Par::Seq).unwrap();
@@ -631,6 +632,7 @@ proptest! {
             crate::contrast::ContrastStage::new(contrast, range),
             entropy,
             range.half_width(),
+            0.0,
             [cw, ch],
             Par::Seq,
             &mut ours,
@@ -648,7 +650,7 @@ proptest! {
         let iei = IeiConfig { block, model: EntropyModel::Proportional, threshold };
         let out = iei.apply(&p, Par::Seq).unwrap();
         prop_assert!(out.plane.as_raw().iter().all(|v| *v == 0.0 || (threshold..=1.0).contains(v)));
-        let cei = CeiConfig { contrast: Block::square(2), entropy: Block::square(2), model: EntropyModel::Proportional, threshold };
+        let cei = CeiConfig { contrast: Block::square(2), entropy: Block::square(2), model: EntropyModel::Proportional, threshold, contrast_floor: 0.0 };
         if let Ok(out) = cei.apply(&p, Par::Seq) {
             prop_assert!(out.plane.as_raw().iter().all(|v| *v == 0.0 || (threshold..=1.0).contains(v)));
         }
@@ -674,5 +676,50 @@ proptest! {
         let b = cei.apply(&changed, Par::Seq).unwrap().plane.into_raw();
         let b: Vec<f64> = b.iter().map(|v| f64::from(*v)).collect();
         prop_assert!(max_abs_diff(&a, &b) <= 1e-4);
+    }
+}
+
+/// The contrast floor: the proportional CEI with floor κ is the block entropy
+/// of (contrast + κ·half-range), by the naive loop; it rejects values outside
+/// [0, 1]; and it makes a noisy flat patch agree with a noise-free one.
+#[test]
+fn contrast_floor_adds_a_constant_before_the_entropy_stage() {
+    let p = textured(40, 36, 5);
+    let range = scan(&p).unwrap();
+    let floor = 0.2f32;
+    let cfg = CeiConfig {
+        threshold: 0.0,
+        contrast_floor: floor,
+        ..CeiConfig::paper()
+    };
+    let ours = cfg.apply(&p, Par::Seq).unwrap();
+    // naive: contrast by brute force, plus the floor in absolute units
+    let contrast = cfg.contrast;
+    let (cw, ch, naive_c) = naive_blocks(&p, contrast, naive_std);
+    let shift = f64::from(floor) * range.half_width();
+    let floored = plane(
+        cw,
+        ch,
+        naive_c.iter().map(|v| (*v + shift) as f32).collect(),
+    );
+    let (_, _, naive_h) = naive_blocks(&floored, cfg.entropy, |v| naive_proportional(v, 0.0));
+    let (min, max) = naive_h
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    for (o, n) in ours.plane.as_raw().iter().zip(&naive_h) {
+        let expected = ((n - min) / (max - min)) as f32;
+        assert!((o - expected).abs() < 1e-4, "{o} vs {expected}");
+    }
+    for bad in [-0.1f32, 1.5, f32::NAN] {
+        let cfg = CeiConfig {
+            contrast_floor: bad,
+            ..CeiConfig::paper()
+        };
+        assert!(matches!(
+            cfg.apply(&p, Par::Seq),
+            Err(EntropyError::ContrastFloorOutOfRange { .. })
+        ));
     }
 }

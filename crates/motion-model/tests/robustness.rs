@@ -154,6 +154,7 @@ fn transform(p: &Params) -> Box<dyn PlaneTransform> {
             entropy,
             model,
             threshold: p.threshold,
+            contrast_floor: entropy_image::DEFAULT_CONTRAST_FLOOR,
         }),
     }
 }

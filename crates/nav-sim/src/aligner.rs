@@ -40,7 +40,7 @@ pub enum ModelKind {
 }
 
 /// The measurement's transform, entropy model and estimator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AlignerSpec {
     /// IEI, CEI or the raw intensities.
@@ -49,6 +49,10 @@ pub struct AlignerSpec {
     pub model: ModelKind,
     /// Bins of the histogram model.
     pub histogram_bins: usize,
+    /// CEI with the proportional model: the contrast floor, a fraction of the
+    /// image's half-range (`entropy_image::CeiConfig::contrast_floor`; 0 is
+    /// the paper's CEI).
+    pub contrast_floor: f32,
     /// The estimator.
     pub estimator: EstimatorKind,
 }
@@ -64,6 +68,7 @@ impl Default for AlignerSpec {
             transform: TransformKind::Cei,
             model: ModelKind::Proportional,
             histogram_bins: DEFAULT_HISTOGRAM_BINS,
+            contrast_floor: entropy_image::DEFAULT_CONTRAST_FLOOR,
             estimator: EstimatorKind::Direct,
         }
     }
@@ -89,9 +94,12 @@ impl AlignerSpec {
     pub fn transform(&self) -> Result<Box<dyn PlaneTransform>, NavError> {
         let model = self.entropy_model();
         let invalid = |e: entropy_image::EntropyError| NavError::InvalidConfig {
-            field: "aligner.histogram_bins",
-            value: format!("{} ({e})", self.histogram_bins),
-            reason: "not a valid entropy model",
+            field: "aligner",
+            value: format!(
+                "histogram_bins {}, contrast_floor {} ({e})",
+                self.histogram_bins, self.contrast_floor
+            ),
+            reason: "not a valid entropy transform",
         };
         Ok(match self.transform {
             TransformKind::Identity => Box::new(Identity),
@@ -106,6 +114,7 @@ impl AlignerSpec {
             TransformKind::Cei => {
                 let config = CeiConfig {
                     model,
+                    contrast_floor: self.contrast_floor,
                     ..CeiConfig::paper()
                 };
                 config.validate().map_err(invalid)?;

@@ -3,6 +3,9 @@
 //! the repository). When the data are absent the test says so and passes
 //! without checking anything.
 
+// Test helpers may unwrap (clippy.toml allows it only inside #[test] fns).
+#![allow(clippy::unwrap_used)]
+
 use std::path::PathBuf;
 
 use nav_scene::Map;
