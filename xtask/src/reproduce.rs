@@ -109,6 +109,16 @@ pub fn variants() -> Vec<Variant> {
             false,
         ),
         variant(
+            "cei-no-floor",
+            "model",
+            "CEI without the contrast floor (the paper's CEI exactly)",
+            AlignerSpec {
+                contrast_floor: 0.0,
+                ..with(Cei, best.estimator, proportional)
+            },
+            false,
+        ),
+        variant(
             "cei-histogram",
             "model",
             "CEI, histogram probability model (32 bins)",
