@@ -74,26 +74,35 @@ fn image_measure_recovers_a_known_offset() {
     assert!(!measure.contains(&planned, &Pose::new(50.0, 700.0, 2000.0)));
 }
 
-fn fly_paper<T: PlaneTransform>(transform: T) -> Result<nav_sim::RunResult, NavError> {
+fn fly_paper<A: motion_model::Aligner>(aligner: A) -> Result<nav_sim::RunResult, NavError> {
     let scenario = small_paper();
     let map = map_of(&scenario)?;
     let mut measure = ImageMeasure {
         scene: scenario.scene(map)?,
-        aligner: aligner(transform),
+        aligner,
         sampling: scenario.sampling(),
         par: Par::Seq,
     };
     navigate(&scenario.loop_config(), &scenario.plan()?, &mut measure)
 }
 
-// The paper's own method (CEI) is not asserted here: with the CEI planes of
-// this workspace at the time of writing the measured offsets are far off
-// even for a pure 10-pixel shift (see `examples/probe_measure.rs`).
+/// The scenario's own measurement (CEI, direct estimator) and pyramidal
+/// Lucas–Kanade + affine fit on raw intensities and on the IEI.
 #[test]
-fn paper_scenario_with_identity_and_iei_on_a_procedural_map() {
+fn paper_scenario_with_cei_identity_and_iei_on_a_procedural_map() {
     for (name, run) in [
-        ("identity", fly_paper(Identity).unwrap()),
-        ("iei", fly_paper(IeiConfig::paper()).unwrap()),
+        (
+            "cei, direct (the paper preset)",
+            fly_paper(small_paper().aligner.build().unwrap()).unwrap(),
+        ),
+        (
+            "identity, pyramid LK",
+            fly_paper(aligner(Identity)).unwrap(),
+        ),
+        (
+            "iei, pyramid LK",
+            fly_paper(aligner(IeiConfig::paper())).unwrap(),
+        ),
     ] {
         assert_eq!(run.status, RunStatus::Completed);
         let e = run.final_error;
