@@ -342,44 +342,6 @@ fn csv_of(rows: &[RunRow]) -> String {
     out
 }
 
-fn trajectory_csv(result: &RunResult) -> String {
-    let mut out = String::from(
-        "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,nis,status\n",
-    );
-    for r in &result.records {
-        let m = r.measurement;
-        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-        let status = match &r.status {
-            StepStatus::Ok => "ok",
-            StepStatus::EstimateFailed { .. } => "estimate_failed",
-            StepStatus::GatedOut { .. } => "gated_out",
-            StepStatus::Reset { .. } => "reset",
-        };
-        out.push_str(&format!(
-            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{}\n",
-            r.step,
-            r.truth.x_m,
-            r.truth.y_m,
-            r.truth.z_m,
-            r.planned.x_m,
-            r.planned.y_m,
-            r.planned.z_m,
-            r.true_offset.dx_m,
-            r.true_offset.dy_m,
-            r.true_offset.dz_m,
-            opt(m.map(|m| m.dx_m)),
-            opt(m.map(|m| m.dy_m)),
-            opt(m.map(|m| m.dz_m)),
-            r.estimate.dx_m,
-            r.estimate.dy_m,
-            r.estimate.dz_m,
-            opt(r.nis),
-            status
-        ));
-    }
-    out
-}
-
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.digits$}"))
 }
@@ -733,7 +695,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         if let Some(result) = run0.get(name) {
             out.write(
                 &format!("trajectory-{name}.csv"),
-                trajectory_csv(result).as_bytes(),
+                result.records_csv().as_bytes(),
             )?;
         }
     }

@@ -289,68 +289,13 @@ fn load_map(scenario: &Scenario) -> Result<Map, CliError> {
     }
 }
 
-fn status_name(status: &StepStatus) -> &'static str {
-    match status {
-        StepStatus::Ok => "ok",
-        StepStatus::EstimateFailed { .. } => "estimate_failed",
-        StepStatus::GatedOut { .. } => "gated_out",
-        StepStatus::Reset { .. } => "reset",
-    }
-}
-
 fn write_csv(result: &RunResult, path: &Path) -> Result<(), CliError> {
     write_atomically(path, |out| {
-        let io = |source| CliError::Write {
-            path: path.to_path_buf(),
-            source,
-        };
-        writeln!(
-            out,
-            "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nis,status,reason"
-        )
-        .map_err(io)?;
-        for r in &result.records {
-            let m = r.measurement;
-            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-            let n = (r.covariance.len() as f64).sqrt().round() as usize;
-            let sigma = |k: usize| {
-                r.covariance
-                    .get(k * n + k)
-                    .map_or(String::new(), |v| format!("{:.6}", v.max(0.0).sqrt()))
-            };
-            let reason = match &r.status {
-                StepStatus::EstimateFailed { reason } => reason.replace(['"', '\n'], "'"),
-                _ => String::new(),
-            };
-            writeln!(
-                out,
-                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{},{},{},{},\"{}\"",
-                r.step,
-                r.truth.x_m,
-                r.truth.y_m,
-                r.truth.z_m,
-                r.planned.x_m,
-                r.planned.y_m,
-                r.planned.z_m,
-                r.true_offset.dx_m,
-                r.true_offset.dy_m,
-                r.true_offset.dz_m,
-                opt(m.map(|m| m.dx_m)),
-                opt(m.map(|m| m.dy_m)),
-                opt(m.map(|m| m.dz_m)),
-                r.estimate.dx_m,
-                r.estimate.dy_m,
-                r.estimate.dz_m,
-                sigma(0),
-                sigma(1),
-                sigma(2),
-                opt(r.nis),
-                status_name(&r.status),
-                reason,
-            )
-            .map_err(io)?;
-        }
-        Ok(())
+        out.write_all(result.records_csv().as_bytes())
+            .map_err(|source| CliError::Write {
+                path: path.to_path_buf(),
+                source,
+            })
     })
 }
 

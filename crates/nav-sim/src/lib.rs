@@ -81,5 +81,7 @@ pub use measure::{
 pub use plan::{Plan, PlanSpec};
 pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use scene::{MapScene, Role, Scene};
-pub use sim::{LoopConfig, RunResult, RunStatus, StepRecord, StepStatus, navigate};
+pub use sim::{
+    LoopConfig, RECORDS_CSV_HEADER, RunResult, RunStatus, StepRecord, StepStatus, navigate,
+};
 pub use tracker::{OffsetTracker, TrackerConfig, TrackerUpdate, YawTracking};

@@ -270,3 +270,71 @@ fn planned_last(poses: &[Pose]) -> &Pose {
     };
     poses.last().unwrap_or(&ORIGIN)
 }
+
+impl StepStatus {
+    /// A short name: `ok`, `estimate_failed`, `gated_out` or `reset`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            StepStatus::Ok => "ok",
+            StepStatus::EstimateFailed { .. } => "estimate_failed",
+            StepStatus::GatedOut { .. } => "gated_out",
+            StepStatus::Reset { .. } => "reset",
+        }
+    }
+}
+
+/// Header of [`RunResult::records_csv`].
+pub const RECORDS_CSV_HEADER: &str = "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nis,status,reason";
+
+impl RunResult {
+    /// One CSV row per step under [`RECORDS_CSV_HEADER`]: true and planned
+    /// pose, true offset, measurement (empty when none), filtered estimate,
+    /// its standard deviations, NIS (empty when none), status and the reason
+    /// of a failed estimate (quoted). Metres, six decimals.
+    #[must_use]
+    pub fn records_csv(&self) -> String {
+        let mut out = String::from(RECORDS_CSV_HEADER);
+        out.push('\n');
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+        for r in &self.records {
+            let m = r.measurement;
+            let n = (r.covariance.len() as f64).sqrt().round() as usize;
+            let sigma = |k: usize| {
+                r.covariance
+                    .get(k * n + k)
+                    .map_or(String::new(), |v| format!("{:.6}", v.max(0.0).sqrt()))
+            };
+            let reason = match &r.status {
+                StepStatus::EstimateFailed { reason } => reason.replace(['"', '\n'], "'"),
+                _ => String::new(),
+            };
+            out.push_str(&format!(
+                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{},{},{},{},\"{}\"\n",
+                r.step,
+                r.truth.x_m,
+                r.truth.y_m,
+                r.truth.z_m,
+                r.planned.x_m,
+                r.planned.y_m,
+                r.planned.z_m,
+                r.true_offset.dx_m,
+                r.true_offset.dy_m,
+                r.true_offset.dz_m,
+                opt(m.map(|m| m.dx_m)),
+                opt(m.map(|m| m.dy_m)),
+                opt(m.map(|m| m.dz_m)),
+                r.estimate.dx_m,
+                r.estimate.dy_m,
+                r.estimate.dz_m,
+                sigma(0),
+                sigma(1),
+                sigma(2),
+                opt(r.nis),
+                r.status.name(),
+                reason,
+            ));
+        }
+        out
+    }
+}
