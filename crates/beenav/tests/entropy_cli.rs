@@ -3,22 +3,10 @@
 // A test crate: helpers may unwrap (clippy.toml allows it only inside #[test]).
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
+use common::{assert_clean_failure, beenav, files_in, temp_dir};
 
-/// A fresh, unique directory under the system temp dir.
-fn temp_dir(name: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "beenav-cli-{}-{}-{name}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::Path;
 
 /// A textured 8-bit test image.
 fn write_png(path: &Path, width: u32, height: u32) {
@@ -27,33 +15,6 @@ fn write_png(path: &Path, width: u32, height: u32) {
         image::Luma([v as u8])
     });
     image.save(path).unwrap();
-}
-
-fn beenav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_beenav"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// Exit non-zero with one line on stderr, no panic.
-fn assert_clean_failure(output: &Output) -> String {
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-    assert!(stderr.starts_with("beenav: "), "{stderr}");
-    assert_eq!(output.status.code(), Some(1), "{stderr}");
-    stderr
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 #[test]

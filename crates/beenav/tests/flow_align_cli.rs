@@ -3,22 +3,10 @@
 // A test crate: helpers may unwrap (clippy.toml allows it only inside #[test]).
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
+use common::{assert_clean_failure, beenav, files_in, s, temp_dir};
 
-/// A fresh, unique directory under the system temp dir.
-fn temp_dir(name: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "beenav-flow-align-{}-{}-{name}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::{Path, PathBuf};
 
 /// A smooth aperiodic texture in [0, 1] with detail at several scales and
 /// regions of different contrast (so that the CEI has structure too).
@@ -56,36 +44,6 @@ fn write_pair(dir: &Path, size: u32, scale: f64, dx: f64, dy: f64) -> (PathBuf, 
     render(1.0, 0.0, 0.0).save(&reference).unwrap();
     render(scale, dx, dy).save(&live).unwrap();
     (reference, live)
-}
-
-fn beenav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_beenav"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-/// Exit 1 with one line on stderr, no panic.
-fn assert_clean_failure(output: &Output) -> String {
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_eq!(output.status.code(), Some(1), "{stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-    assert!(stderr.starts_with("beenav: "), "{stderr}");
-    stderr
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 fn align_json(args: &[&str]) -> serde_json::Value {

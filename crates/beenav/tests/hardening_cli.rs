@@ -6,33 +6,12 @@
 // A test crate: helpers may unwrap (clippy.toml allows it only inside #[test]).
 #![allow(clippy::unwrap_used)]
 
+mod common;
+use common::{beenav, files_in, s, temp_dir};
+
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-fn temp_dir(name: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "beenav-hardening-{}-{}-{name}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn beenav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_beenav"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+use std::path::Path;
+use std::process::Output;
 
 /// A smooth texture the aligners lock onto.
 fn texture(x: f64, y: f64) -> f64 {
@@ -101,15 +80,6 @@ fn assert_one_line_failure(args: &[&str], output: &Output, code: i32, needles: &
         "{args:?}: printed {:?}",
         output.stdout
     );
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 #[test]
