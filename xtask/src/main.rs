@@ -65,6 +65,18 @@ impl Flags {
     }
 }
 
+/// The workspace's `target/` directory, wherever the task is run from
+/// (`CARGO_TARGET_DIR` if set).
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map_or_else(
+        || {
+            let xtask = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+            xtask.parent().unwrap_or(xtask).join("target")
+        },
+        PathBuf::from,
+    )
+}
+
 fn positive(name: &str, value: usize) -> Result<usize, String> {
     if value == 0 {
         Err(format!("{name} must be at least 1"))
@@ -93,7 +105,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 seed: flags.value("--seed")?.unwrap_or(2015),
                 out: flags
                     .value::<PathBuf>("--out")?
-                    .unwrap_or_else(|| PathBuf::from("target/align-eval")),
+                    .unwrap_or_else(|| target_dir().join("align-eval")),
             };
             flags.finish()?;
             align_eval::run(&options)
@@ -107,7 +119,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
             set_threads(flags.value("--threads")?)?;
             let out = flags
                 .value::<PathBuf>("--out")?
-                .unwrap_or_else(|| PathBuf::from("target/reproduce"));
+                .unwrap_or_else(|| target_dir().join("reproduce"));
             flags.finish()?;
             reproduce::run(&reproduce::Options { quick, runs, out })
         }
@@ -128,7 +140,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     flags.value("--iterations")?.unwrap_or(20_000),
                 )?,
                 seed: flags.value("--seed")?.unwrap_or(1),
-                out: PathBuf::from("target/fuzz"),
+                out: target_dir().join("fuzz"),
             };
             flags.finish()?;
             fuzz::run(&options)
