@@ -3,7 +3,7 @@
 use entropy_flow::FlowEstimator;
 use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform};
 
-use crate::direct::check_pair;
+use crate::direct::finite_estimate;
 use crate::{Affine, Aligner, DirectEstimator, MotionError, MotionEstimate, MotionFit};
 
 /// Estimates the global motion between two transformed planes (same
@@ -113,38 +113,8 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         check_images(reference, live)?;
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
-        check_pair(&r, &l)?;
-        finite_estimate(self.estimator.estimate(&r, &l, par)?, "direct")
-    }
-}
-
-/// `estimate` if every number in it is finite, else
-/// [`MotionError::NonFiniteEstimate`] naming the first bad part.
-fn finite_estimate(
-    estimate: MotionEstimate,
-    model: &'static str,
-) -> Result<MotionEstimate, MotionError> {
-    let bad = [
-        (
-            "affine",
-            estimate.affine.a.iter().copied().find(|v| !v.is_finite()),
-        ),
-        ("rms", Some(estimate.rms).filter(|v| !v.is_finite())),
-        (
-            "covariance",
-            estimate
-                .covariance
-                .iter()
-                .flatten()
-                .copied()
-                .find(|v| !v.is_finite()),
-        ),
-    ]
-    .into_iter()
-    .find_map(|(what, value)| value.map(|v| (what, v)));
-    match bad {
-        Some((what, value)) => Err(MotionError::NonFiniteEstimate { what, value, model }),
-        None => Ok(estimate),
+        // the estimator checks the pair and the finiteness of its result
+        self.estimator.estimate(&r, &l, par)
     }
 }
 

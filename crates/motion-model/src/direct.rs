@@ -718,14 +718,17 @@ impl DirectEstimator {
             }
         }
         let rms_intensity = (result.sse / result.count.max(1) as f64).sqrt();
-        Ok(MotionEstimate {
-            affine: result.affine,
-            covariance,
-            n_points,
-            n_inliers: result.count,
-            rms: rms_intensity / result.gradient_energy.sqrt(),
-            model: ModelKind::Affine,
-        })
+        finite_estimate(
+            MotionEstimate {
+                affine: result.affine,
+                covariance,
+                n_points,
+                n_inliers: result.count,
+                rms: rms_intensity / result.gradient_energy.sqrt(),
+                model: ModelKind::Affine,
+            },
+            "direct",
+        )
     }
 
     fn run_level(
@@ -902,6 +905,36 @@ struct Accepted {
 }
 
 /// Same size, same map, finite samples.
+/// `estimate` if every number in it is finite, else
+/// [`MotionError::NonFiniteEstimate`] naming the first bad part.
+pub(crate) fn finite_estimate(
+    estimate: MotionEstimate,
+    model: &'static str,
+) -> Result<MotionEstimate, MotionError> {
+    let bad = [
+        (
+            "affine",
+            estimate.affine.a.iter().copied().find(|v| !v.is_finite()),
+        ),
+        ("rms", Some(estimate.rms).filter(|v| !v.is_finite())),
+        (
+            "covariance",
+            estimate
+                .covariance
+                .iter()
+                .flatten()
+                .copied()
+                .find(|v| !v.is_finite()),
+        ),
+    ]
+    .into_iter()
+    .find_map(|(what, value)| value.map(|v| (what, v)));
+    match bad {
+        Some((what, value)) => Err(MotionError::NonFiniteEstimate { what, value, model }),
+        None => Ok(estimate),
+    }
+}
+
 pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), MotionError> {
     let (rw, rh) = reference.plane.dimensions();
     let (lw, lh) = live.plane.dimensions();
