@@ -80,7 +80,6 @@ mod config;
 mod error;
 mod field;
 mod lk;
-mod pyramid;
 
 pub use config::{Gradient, LkConfig, PointSelection};
 pub use entropy_image::{Mapped, Par};

@@ -2,9 +2,11 @@
 
 use rayon::prelude::*;
 
-use crate::pyramid::{Level, pyramid};
+use entropy_image::pyramid::{Level, binomial_pyramid};
+use entropy_image::sample::BilinearWeights;
+
 use crate::{
-    FlowError, FlowEstimator, FlowField, FlowPoint, InvalidReason, LkConfig, Mapped, Par,
+    FlowError, FlowEstimator, FlowField, FlowPoint, Gradient, InvalidReason, LkConfig, Mapped, Par,
     PointSelection, PointStatus,
 };
 
@@ -141,17 +143,11 @@ impl FlowEstimator for LucasKanade {
         );
         let pad = cfg.window_radius + 2;
         let build = || {
-            let base = Level::from_samples(reference.plane.as_raw(), w, h, pad);
-            let levels = pyramid(base, cfg.levels);
-            let grads = levels.iter().map(|l| l.gradients(cfg.gradient)).collect();
+            let levels = binomial_pyramid(Level::from_mapped(reference, pad), cfg.levels);
+            let grads = levels.iter().map(|l| gradients(l, cfg.gradient)).collect();
             (levels, grads)
         };
-        let build_live = || {
-            pyramid(
-                Level::from_samples(live.plane.as_raw(), w, h, pad),
-                cfg.levels,
-            )
-        };
+        let build_live = || binomial_pyramid(Level::from_mapped(live, pad), cfg.levels);
         let ((ref_levels, grads), live_levels): (ReferencePyramid, Vec<Level>) = match par {
             Par::Seq => (build(), build_live()),
             Par::Rayon(_) => rayon::join(build, build_live),
@@ -327,60 +323,11 @@ impl Scratch {
     }
 }
 
-/// Bilinear weights and integer corner of a sub-pixel position.
-#[derive(Clone, Copy)]
-struct Bilinear {
-    ix: isize,
-    iy: isize,
-    w00: f32,
-    w01: f32,
-    w10: f32,
-    w11: f32,
-}
-
-impl Bilinear {
-    fn at(x: f32, y: f32) -> Self {
-        let (fx0, fy0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - fx0, y - fy0);
-        Self {
-            ix: fx0 as isize,
-            iy: fy0 as isize,
-            w00: (1.0 - fx) * (1.0 - fy),
-            w01: fx * (1.0 - fy),
-            w10: (1.0 - fx) * fy,
-            w11: fx * fy,
-        }
-    }
-
-    fn is_integer(&self) -> bool {
-        self.w00 == 1.0
-    }
-
-    /// Copy the `n × n` window with top-left sample `(ix − r, iy − r)` of
-    /// `level` into `out`, interpolated at this position's fraction.
-    fn window(&self, level: &Level, r: usize, out: &mut [f32]) {
-        let n = 2 * r + 1;
-        let stride = level.stride;
-        let ri = r as isize;
-        let exact = self.is_integer();
-        for (row, dst) in out.chunks_exact_mut(n).enumerate() {
-            let base = level.index(self.ix - ri, self.iy - ri + row as isize);
-            if exact {
-                dst.copy_from_slice(&level.data[base..base + n]);
-                continue;
-            }
-            let (a0, a1) = (
-                &level.data[base..base + n],
-                &level.data[base + 1..base + n + 1],
-            );
-            let (b0, b1) = (
-                &level.data[base + stride..base + stride + n],
-                &level.data[base + stride + 1..base + stride + n + 1],
-            );
-            for k in 0..n {
-                dst[k] = self.w00 * a0[k] + self.w01 * a1[k] + self.w10 * b0[k] + self.w11 * b1[k];
-            }
-        }
+/// The spatial gradients `(∂x, ∂y)` of a level, per level pixel.
+fn gradients(level: &Level, kind: Gradient) -> (Level, Level) {
+    match kind {
+        Gradient::Central => level.central_gradients([0.5, 0.5]),
+        Gradient::Scharr => level.scharr_gradients(),
     }
 }
 
@@ -443,10 +390,13 @@ impl Tracker<'_> {
         );
 
         // Reference patch, its weighted gradients W²∇H and G = AᵀW²A (eq. 6–7).
-        let at = Bilinear::at(px, py);
-        at.window(reference, r, &mut scratch.intensity);
-        at.window(grad_x, r, &mut scratch.grad_x);
-        at.window(grad_y, r, &mut scratch.grad_y);
+        let at = BilinearWeights::at(px, py);
+        if !(at.window(reference, r, &mut scratch.intensity)
+            && at.window(grad_x, r, &mut scratch.grad_x)
+            && at.window(grad_y, r, &mut scratch.grad_y))
+        {
+            return LevelOutcome::Failed(InvalidReason::OutOfBounds);
+        }
         for (((wx, wy), (gx, gy)), w2) in scratch
             .weighted_gx
             .iter_mut()
@@ -475,11 +425,11 @@ impl Tracker<'_> {
         // Live window bounds: wholly inside the plane at the finest level;
         // at coarse levels inside the replicated padding (the window's samples
         // `⌊q⌋ − r ..= ⌊q⌋ + r + 1` stay within `−pad ..= len − 1 + pad`).
-        let (w, h, rf) = (live.width as f32, live.height as f32, r as f32);
+        let (w, h, rf) = (live.width() as f32, live.height() as f32, r as f32);
         let (lo_x, hi_x, lo_y, hi_y) = if finest {
             (rf, w - 1.0 - rf, rf, h - 1.0 - rf)
         } else {
-            let pad = live.pad as f32;
+            let pad = live.pad() as f32;
             (rf - pad, w - 2.0 + pad - rf, rf - pad, h - 2.0 + pad - rf)
         };
         let inside = |qx: f32, qy: f32| qx >= lo_x && qx <= hi_x && qy >= lo_y && qy <= hi_y;
@@ -496,7 +446,9 @@ impl Tracker<'_> {
                 };
             }
             // B = −H_t = H_ref − H_live at the current guess (eq. 7).
-            Bilinear::at(qx, qy).window(live, r, &mut scratch.error);
+            if !BilinearWeights::at(qx, qy).window(live, r, &mut scratch.error) {
+                return LevelOutcome::Failed(InvalidReason::OutOfBounds);
+            }
             for (e, i) in scratch.error.iter_mut().zip(&scratch.intensity) {
                 *e = i - *e;
             }

@@ -94,6 +94,8 @@ mod error;
 mod fastmath;
 mod images;
 mod plane;
+pub mod pyramid;
+pub mod sample;
 mod scan;
 mod sliding;
 mod transform;

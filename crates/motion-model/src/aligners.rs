@@ -1,6 +1,7 @@
 //! The three [`Aligner`]s: flow then fit, direct, and re-transforming.
 
 use entropy_flow::FlowEstimator;
+use entropy_image::sample::PlaneView;
 use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform};
 
 use crate::direct::finite_estimate;
@@ -261,26 +262,23 @@ fn crop(image: &Plane, rect: CropRect) -> Plane {
 /// samples outside `live` clamped to its border).
 #[must_use]
 pub fn warp_crop(live: &Plane, affine: &Affine, rect: CropRect) -> Plane {
-    let (width, height) = (live.width() as usize, live.height() as usize);
-    let (cx, cy) = ((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
-    let data = live.as_raw();
     let (w, h) = (rect.x1 - rect.x0 + 1, rect.y1 - rect.y0 + 1);
+    let Some(view) = PlaneView::of_plane(live) else {
+        return Plane::new(w, h);
+    };
+    let (cx, cy) = (
+        (view.width() as f64 - 1.0) / 2.0,
+        (view.height() as f64 - 1.0) / 2.0,
+    );
     let mut out = Vec::with_capacity(w as usize * h as usize);
     let (m, t) = affine.matrix();
-    let (xmax, ymax) = (width as f64 - 1.0, height as f64 - 1.0);
     for i in 0..h {
         let yc = f64::from(rect.y0 + i) - cy;
         for j in 0..w {
             let xc = f64::from(rect.x0 + j) - cx;
-            let x = (m[0][0] * xc + m[0][1] * yc + t[0] + cx).clamp(0.0, xmax);
-            let y = (m[1][0] * xc + m[1][1] * yc + t[1] + cy).clamp(0.0, ymax);
-            let x0 = (x as usize).min(width.saturating_sub(2));
-            let y0 = (y as usize).min(height.saturating_sub(2));
-            let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-            let k = y0 * width + x0;
-            let top = data[k] + fx * (data[k + 1] - data[k]);
-            let bottom = data[k + width] + fx * (data[k + width + 1] - data[k + width]);
-            out.push(top + fy * (bottom - top));
+            let x = m[0][0] * xc + m[0][1] * yc + t[0] + cx;
+            let y = m[1][0] * xc + m[1][1] * yc + t[1] + cy;
+            out.push(view.bilinear_clamped(x, y));
         }
     }
     Plane::from_raw(w, h, out).unwrap_or_else(|| Plane::new(w, h))

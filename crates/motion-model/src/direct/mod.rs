@@ -47,7 +47,7 @@ use entropy_image::{Mapped, Par};
 use crate::{Affine, ModelKind, MotionError, MotionEstimate};
 pub(crate) use check::{check_pair, finite_estimate};
 pub use config::DirectConfig;
-use pyramid::{Level, RefLevel};
+use pyramid::{RefLevel, pyramid};
 use residuals::trim_mask;
 use warp::{PlaneWarp, row_interval};
 
@@ -109,18 +109,8 @@ impl DirectEstimator {
                 what: "direct estimator",
             });
         }
-        let mut ref_levels = vec![Level::from_mapped(reference)];
-        let mut live_levels = vec![Level::from_mapped(live)];
-        while ref_levels.len() < self.config.levels {
-            let last = &ref_levels[ref_levels.len() - 1];
-            if (last.width / 2).min(last.height / 2) < min as usize {
-                break;
-            }
-            let next_ref = last.down();
-            let next_live = live_levels[live_levels.len() - 1].down();
-            ref_levels.push(next_ref);
-            live_levels.push(next_live);
-        }
+        let ref_levels = pyramid(reference, self.config.levels, min as usize);
+        let live_levels = pyramid(live, ref_levels.len(), min as usize);
         let centre = reference.map.source_centre();
         let mut affine = *initial;
         let mut gain = 1.0;
@@ -155,8 +145,8 @@ impl DirectEstimator {
         if let Some(k) = self.config.robust_k {
             for _ in 0..self.config.robust_rounds {
                 let warp =
-                    PlaneWarp::new(&result.affine, &rl.level.map, &live_levels[0].map, centre);
-                let intervals: Vec<_> = (0..rl.level.height)
+                    PlaneWarp::new(&result.affine, rl.level.map(), live_levels[0].map(), centre);
+                let intervals: Vec<_> = (0..rl.level.height())
                     .map(|i| row_interval(&rl, &live_levels[0], &warp, i))
                     .collect();
                 let mask = trim_mask(&rl, &live_levels[0], &warp, &intervals, k);

@@ -38,7 +38,7 @@ impl RowMoments {
         if b <= a {
             return;
         }
-        let w = rl.level.width;
+        let w = rl.level.width();
         let mut s = [0.0_f64; 9];
         let mut n = 0usize;
         for j in a..b {
@@ -48,7 +48,7 @@ impl RowMoments {
             {
                 continue;
             }
-            let (gx, gy) = (f64::from(rl.gx[k]), f64::from(rl.gy[k]));
+            let (gx, gy) = (f64::from(rl.gx.data()[k]), f64::from(rl.gy.data()[k]));
             let x = rl.cx[j];
             let x2 = x * x;
             for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {

@@ -2,9 +2,11 @@
 //! fixed-point walk), `ΣJᵀe` and `Σe²` per row, and the MAD trimming mask.
 
 use entropy_image::Par;
+use entropy_image::pyramid::Level;
+use entropy_image::sample::FixedPointWalk;
 use rayon::prelude::*;
 
-use super::pyramid::{Level, RefLevel, bilinear};
+use super::pyramid::RefLevel;
 use super::warp::PlaneWarp;
 use crate::fit::mad_threshold;
 
@@ -16,11 +18,6 @@ pub(super) struct RowSums {
     pub(super) count: usize,
 }
 
-/// One in 32.32 fixed point.
-const FIXED_ONE: f64 = 4_294_967_296.0;
-/// The weight of one fixed-point unit.
-const FIXED_STEP: f32 = 1.0 / 4_294_967_296.0;
-
 /// Sums of one reference row over columns `j0..j1`.
 #[inline(always)]
 pub(super) fn row_sums<const MASKED: bool>(
@@ -31,7 +28,7 @@ pub(super) fn row_sums<const MASKED: bool>(
     (j0, j1): (usize, usize),
     mask: &[bool],
 ) -> RowSums {
-    let w = rl.level.width;
+    let w = rl.level.width();
     let mut out = RowSums::default();
     if j1 <= j0 {
         return out;
@@ -39,9 +36,9 @@ pub(super) fn row_sums<const MASKED: bool>(
     let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
     let (sx, sy) = (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64);
     let base = i * w;
-    let reference = &rl.level.data[base + j0..base + j1];
-    let gxs = &rl.gx[base + j0..base + j1];
-    let gys = &rl.gy[base + j0..base + j1];
+    let reference = &rl.level.data()[base + j0..base + j1];
+    let gxs = &rl.gx.data()[base + j0..base + j1];
+    let gys = &rl.gy.data()[base + j0..base + j1];
     let cxs = &rl.cx32[j0..j1];
     let masks = if MASKED {
         &mask[base + j0..base + j1]
@@ -51,34 +48,19 @@ pub(super) fn row_sums<const MASKED: bool>(
     let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f32, 0.0_f32, 0.0_f32, 0.0_f32);
     let mut sse = 0.0_f32;
     let mut count = 0usize;
-    let (lw, lh) = (live.width, live.height);
-    // positions along the row in 32.32 fixed point: the integer part is
-    // the bilinear cell, the fraction its weight (2⁻³² px per step)
-    let fixed = |v: f64| (v * FIXED_ONE).round() as i64;
-    let (mut px, mut py) = (fixed(sx), fixed(sy));
-    let (qx, qy) = (fixed(warp.xx), fixed(warp.yx));
-    let (max_x, max_y) = (lw as i64 - 2, lh as i64 - 2);
-    let data = &live.data[..];
+    let view = live.view();
+    // positions along the row in 32.32 fixed point (see `FixedPointWalk`)
+    let mut walk = FixedPointWalk::new((sx, sy), (warp.xx, warp.yx));
     for (n, (((&r, &gx), &gy), &cx)) in reference.iter().zip(gxs).zip(gys).zip(cxs).enumerate() {
-        let (x, y) = (px, py);
-        px += qx;
-        py += qy;
+        let at = walk;
+        walk.advance();
         if MASKED && !masks[n] {
             continue;
         }
-        let x0 = (x >> 32).max(0).min(max_x);
-        let y0 = (y >> 32).max(0).min(max_y);
-        let fx = (x - (x0 << 32)) as f32 * FIXED_STEP;
-        let fy = (y - (y0 << 32)) as f32 * FIXED_STEP;
-        let i = y0 as usize * lw + x0 as usize;
-        let Some(q) = data.get(i..i + lw + 2) else {
+        let Some(sample) = at.sample(&view) else {
             continue;
         };
-        let (a, b) = (q[0], q[1]);
-        let (c, d) = (q[lw], q[lw + 1]);
-        let top = a + fx * (b - a);
-        let bottom = c + fx * (d - c);
-        let e = top + fy * (bottom - top) - r;
+        let e = sample - r;
         let (ex, ey) = (gx * e, gy * e);
         s_gx += ex;
         s_gxx += ex * cx;
@@ -122,7 +104,7 @@ pub(super) fn gradient_pass(
             Some(m) => row_sums::<true>(rl, live, warp, i, intervals[i], m),
         }
     };
-    let h = rl.level.height;
+    let h = rl.level.height();
     match par {
         Par::Seq => (0..h).map(row).collect(),
         Par::Rayon(_) => (0..h).into_par_iter().map(row).collect(),
@@ -138,17 +120,18 @@ pub(super) fn trim_mask(
     intervals: &[(usize, usize)],
     k: f64,
 ) -> Vec<bool> {
-    let w = rl.level.width;
+    let w = rl.level.width();
+    let view = live.view();
     let mut residuals = Vec::new();
-    let mut all = vec![f64::INFINITY; w * rl.level.height];
+    let mut all = vec![f64::INFINITY; w * rl.level.height()];
     for (i, &(j0, j1)) in intervals.iter().enumerate() {
         let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
         for j in j0..j1 {
             let x = ax + warp.xx * j as f64;
             let y = ay + warp.yx * j as f64;
             let k = i * w + j;
-            let e =
-                f64::from(bilinear(&live.data, live.width, live.height, x, y) - rl.level.data[k]);
+            // inside by construction of the intervals, where clamping is a no-op
+            let e = f64::from(view.bilinear_clamped(x, y) - rl.level.data()[k]);
             all[k] = e.abs();
             residuals.push(e.abs());
         }

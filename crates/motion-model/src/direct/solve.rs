@@ -5,7 +5,9 @@ use entropy_image::Par;
 
 use super::DirectEstimator;
 use super::moments::RowMoments;
-use super::pyramid::{Level, RefLevel};
+use entropy_image::pyramid::Level;
+
+use super::pyramid::RefLevel;
 use super::residuals::gradient_pass;
 use super::warp::{PlaneWarp, row_interval};
 use crate::linalg::SpdFactor;
@@ -39,24 +41,24 @@ impl DirectEstimator {
         let level_index_energy_floor = self.config.min_gradient_energy;
         let mut affine = start;
         let mut cached: Option<CachedSystem> = None;
-        let mut moments = RowMoments::new(rl.level.height);
+        let mut moments = RowMoments::new(rl.level.height());
         let mut last_sse = 0.0;
         let mut last_count = 0;
         // the last accepted point: estimate, mean squared residual, raw step
         let mut previous: Option<Accepted> = None;
         let mut gain = start_gain;
         let mut backtracks = 0;
-        let level_step = rl.level.map.step[0].max(rl.level.map.step[1]);
+        let level_step = rl.level.map().step[0].max(rl.level.map().step[1]);
         let tol = self.config.tolerance_px * level_step;
         let small = NOISE_FLOOR_STEP_PX * level_step;
         let mut last_step = f64::INFINITY;
         let (half_w, half_h) = (
-            f64::from(rl.level.map.source_size[0]) / 2.0,
-            f64::from(rl.level.map.source_size[1]) / 2.0,
+            f64::from(rl.level.map().source_size[0]) / 2.0,
+            f64::from(rl.level.map().source_size[1]) / 2.0,
         );
         for _ in 0..self.config.max_iterations {
-            let warp = PlaneWarp::new(&affine, &rl.level.map, &live.map, centre);
-            let intervals: Vec<_> = (0..rl.level.height)
+            let warp = PlaneWarp::new(&affine, rl.level.map(), live.map(), centre);
+            let intervals: Vec<_> = (0..rl.level.height())
                 .map(|i| row_interval(rl, live, &warp, i))
                 .collect();
             let reuse = matches!(&cached, Some((iv, ..)) if *iv == intervals);

@@ -3,7 +3,9 @@
 
 use entropy_image::PixelMap;
 
-use super::pyramid::{Level, RefLevel};
+use entropy_image::pyramid::Level;
+
+use super::pyramid::RefLevel;
 use crate::Affine;
 
 /// The interval of columns `[j0, j1)` of reference row `i` whose warp lands
@@ -14,15 +16,15 @@ pub(super) fn row_interval(
     warp: &PlaneWarp,
     i: usize,
 ) -> (usize, usize) {
-    let w = rl.level.width;
+    let w = rl.level.width();
     let mut lo = 1.0_f64;
     let mut hi = w as f64 - 2.0;
     // live plane x = ax + bx·j, y = ay + by·j
     let (ax, bx) = (warp.x0 + warp.xy * i as f64, warp.xx);
     let (ay, by) = (warp.y0 + warp.yy * i as f64, warp.yx);
     for (a, b, max) in [
-        (ax, bx, live.width as f64 - 1.0),
-        (ay, by, live.height as f64 - 1.0),
+        (ax, bx, live.width() as f64 - 1.0),
+        (ay, by, live.height() as f64 - 1.0),
     ] {
         // 0 ≤ a + b·j ≤ max
         if b.abs() < 1e-15 {

@@ -1,0 +1,411 @@
+//! Bilinear sampling of an `f32` plane: at `f64` coordinates with an inside
+//! test or clamped to the border ([`PlaneView`]), along a line in 32.32 fixed
+//! point ([`FixedPointWalk`]), and as `f32` weights over a window of a padded
+//! pyramid level ([`BilinearWeights`]).
+//!
+//! Pixel centres are at integer coordinates. With `(x₀, y₀)` the cell's
+//! top-left sample (`x₀ = min(⌊x⌋, w − 2)`) and `(f_x, f_y)` the fractions,
+//! the first two evaluate the same lerps, in this order, in `f32`:
+//!
+//! ```text
+//! top = a + f_x·(b − a),   bottom = c + f_x·(d − c),   value = top + f_y·(bottom − top)
+//! ```
+//!
+//! with `a, b` the samples at `(x₀, y₀)`, `(x₀+1, y₀)` and `c, d` the row
+//! below. [`BilinearWeights`] uses the weighted form
+//! `w₀₀·a + w₀₁·b + w₁₀·c + w₁₁·d` (`w₀₀ = (1 − f_x)(1 − f_y)`, …) with `f32`
+//! coordinates, which rounds differently: it is the one Lucas–Kanade's
+//! numbers were made with, so it stays a separate, named sampler.
+//!
+//! # Examples
+//!
+//! ```
+//! use entropy_image::sample::{FixedPointWalk, PlaneView};
+//!
+//! // A 3 × 2 plane: 0 1 2 / 10 11 12.
+//! let data = [0.0, 1.0, 2.0, 10.0, 11.0, 12.0];
+//! let view = PlaneView::new(&data, 3, 2).ok_or("short data")?;
+//! assert_eq!(view.bilinear(0.5, 0.5), Some(5.5));
+//! assert_eq!(view.bilinear(2.5, 0.0), None); // outside [0, w − 1]
+//! assert_eq!(view.bilinear_clamped(2.5, -1.0), 2.0);
+//!
+//! // The same samples along a row, in fixed point.
+//! let mut walk = FixedPointWalk::new((0.25, 0.5), (0.5, 0.0));
+//! let mut row = Vec::new();
+//! for _ in 0..4 {
+//!     row.push(walk.sample(&view).ok_or("outside")?);
+//!     walk.advance();
+//! }
+//! assert_eq!(row, [5.25, 5.75, 6.25, 6.75]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::Plane;
+use crate::pyramid::Level;
+
+/// One in 32.32 fixed point.
+const FIXED_ONE: f64 = 4_294_967_296.0;
+/// The weight of one fixed-point unit.
+const FIXED_STEP: f32 = 1.0 / 4_294_967_296.0;
+/// Bits of the fraction in 32.32 fixed point.
+const FIXED_BITS: u32 = 32;
+
+/// The bilinear lerps of one cell: `a, b` the top samples, `c, d` the bottom
+/// ones, `(fx, fy)` the fractions.
+#[inline(always)]
+fn lerp_cell(a: f32, b: f32, c: f32, d: f32, fx: f32, fy: f32) -> f32 {
+    let top = a + fx * (b - a);
+    let bottom = c + fx * (d - c);
+    top + fy * (bottom - top)
+}
+
+/// A borrowed `width × height` plane of `f32` samples, row `y` starting at
+/// `y·stride` of its slice (a [`Plane`], or the inside of a padded
+/// [`Level`]).
+#[derive(Clone, Copy, Debug)]
+pub struct PlaneView<'a> {
+    data: &'a [f32],
+    width: usize,
+    height: usize,
+    stride: usize,
+}
+
+impl<'a> PlaneView<'a> {
+    /// Row-major samples with rows `width` apart; `None` when `data` holds
+    /// fewer than `width·height` samples or a side is zero.
+    #[must_use]
+    pub fn new(data: &'a [f32], width: usize, height: usize) -> Option<Self> {
+        (width > 0 && height > 0 && data.len() >= width * height)
+            .then(|| Self::strided(data, width, height, width))
+    }
+
+    /// A plane's samples; `None` for an empty plane.
+    #[must_use]
+    pub fn of_plane(plane: &'a Plane) -> Option<Self> {
+        Self::new(
+            plane.as_raw(),
+            plane.width() as usize,
+            plane.height() as usize,
+        )
+    }
+
+    /// Rows `stride` apart (the caller guarantees the slice holds them).
+    pub(crate) fn strided(data: &'a [f32], width: usize, height: usize, stride: usize) -> Self {
+        Self {
+            data,
+            width,
+            height,
+            stride,
+        }
+    }
+
+    /// Samples per row.
+    #[inline]
+    #[must_use]
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Rows.
+    #[inline]
+    #[must_use]
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Sample `(x, y)`, `None` outside.
+    #[inline]
+    #[must_use]
+    pub fn get(&self, x: usize, y: usize) -> Option<f32> {
+        if x < self.width && y < self.height {
+            self.data.get(y * self.stride + x).copied()
+        } else {
+            None
+        }
+    }
+
+    /// `(x, y)` lies in `[0, w − 1] × [0, h − 1]`, where bilinear sampling
+    /// needs no border (false for NaN).
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        (0.0..=self.width as f64 - 1.0).contains(&x)
+            && (0.0..=self.height as f64 - 1.0).contains(&y)
+    }
+
+    /// The bilinear sample at `(x, y)`, `None` outside
+    /// [`PlaneView::contains`].
+    #[inline]
+    #[must_use]
+    pub fn bilinear(&self, x: f64, y: f64) -> Option<f32> {
+        self.contains(x, y).then(|| self.lerp(x, y))
+    }
+
+    /// The bilinear sample at `(x, y)` clamped into `[0, w − 1] × [0, h − 1]`
+    /// (the border extends outward; NaN gives NaN).
+    #[inline]
+    #[must_use]
+    pub fn bilinear_clamped(&self, x: f64, y: f64) -> f32 {
+        let x = x.clamp(0.0, self.width.saturating_sub(1) as f64);
+        let y = y.clamp(0.0, self.height.saturating_sub(1) as f64);
+        self.lerp(x, y)
+    }
+
+    /// The lerps of the cell of `(x, y)`, which the callers keep inside.
+    #[inline(always)]
+    fn lerp(&self, x: f64, y: f64) -> f32 {
+        let x0 = (x.floor() as usize).min(self.width.saturating_sub(2));
+        let y0 = (y.floor() as usize).min(self.height.saturating_sub(2));
+        let fx = (x - x0 as f64) as f32;
+        let fy = (y - y0 as f64) as f32;
+        let dx = usize::from(x0 + 1 < self.width);
+        let dy = if y0 + 1 < self.height { self.stride } else { 0 };
+        let i = y0 * self.stride + x0;
+        let at = |k: usize| self.data.get(k).copied().unwrap_or(f32::NAN);
+        lerp_cell(at(i), at(i + dx), at(i + dy), at(i + dy + dx), fx, fy)
+    }
+}
+
+/// Bilinear samples at equal steps along a line, the position kept in 32.32
+/// fixed point (the integer part is the cell, the fraction its weight, 2⁻³²
+/// px per unit), so that a row of samples costs two integer adds per step
+/// and no float-to-int conversion. The cell is clamped to the plane; the
+/// caller keeps the positions inside (see [`PlaneView::contains`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FixedPointWalk {
+    x: i64,
+    y: i64,
+    dx: i64,
+    dy: i64,
+}
+
+impl FixedPointWalk {
+    /// Start at `start = (x, y)`, move by `step = (dx, dy)` per
+    /// [`FixedPointWalk::advance`] (both rounded to 2⁻³² px).
+    #[must_use]
+    pub fn new(start: (f64, f64), step: (f64, f64)) -> Self {
+        let fixed = |v: f64| (v * FIXED_ONE).round() as i64;
+        Self {
+            x: fixed(start.0),
+            y: fixed(start.1),
+            dx: fixed(step.0),
+            dy: fixed(step.1),
+        }
+    }
+
+    /// Move one step.
+    #[inline(always)]
+    pub fn advance(&mut self) {
+        self.x += self.dx;
+        self.y += self.dy;
+    }
+
+    /// The bilinear sample of `view` at the current position; `None` when
+    /// its cell is not inside the view's slice.
+    #[inline(always)]
+    #[must_use]
+    pub fn sample(&self, view: &PlaneView<'_>) -> Option<f32> {
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        let x0 = (self.x >> FIXED_BITS).min(max_x).max(0);
+        let y0 = (self.y >> FIXED_BITS).min(max_y).max(0);
+        let fx = (self.x - (x0 << FIXED_BITS)) as f32 * FIXED_STEP;
+        let fy = (self.y - (y0 << FIXED_BITS)) as f32 * FIXED_STEP;
+        let stride = view.stride;
+        let i = y0 as usize * stride + x0 as usize;
+        let q = view.data.get(i..i + stride + 2)?;
+        Some(lerp_cell(q[0], q[1], q[stride], q[stride + 1], fx, fy))
+    }
+}
+
+/// The bilinear weights and integer corner of an `f32` position, applied to
+/// whole windows of a padded [`Level`] (Lucas–Kanade's sampler).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BilinearWeights {
+    ix: isize,
+    iy: isize,
+    w00: f32,
+    w01: f32,
+    w10: f32,
+    w11: f32,
+}
+
+impl BilinearWeights {
+    /// The weights at `(x, y)`: corner `(⌊x⌋, ⌊y⌋)`, `w₀₀ = (1 − f_x)(1 − f_y)`,
+    /// `w₀₁ = f_x(1 − f_y)`, `w₁₀ = (1 − f_x)f_y`, `w₁₁ = f_x·f_y`.
+    #[must_use]
+    pub fn at(x: f32, y: f32) -> Self {
+        let (fx0, fy0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - fx0, y - fy0);
+        Self {
+            ix: fx0 as isize,
+            iy: fy0 as isize,
+            w00: (1.0 - fx) * (1.0 - fy),
+            w01: fx * (1.0 - fy),
+            w10: (1.0 - fx) * fy,
+            w11: fx * fy,
+        }
+    }
+
+    /// The position is a sample (no interpolation needed).
+    #[must_use]
+    pub fn is_integer(&self) -> bool {
+        self.w00 == 1.0
+    }
+
+    /// Write the `n × n` window (`n = 2·radius + 1`, row-major) centred on
+    /// this position's corner of `level` into `out`, interpolated at its
+    /// fraction; the window may reach into the border. Returns `false` (and
+    /// leaves `out` as it was) when the window, or `out`, is too small.
+    #[must_use]
+    pub fn window(&self, level: &Level, radius: usize, out: &mut [f32]) -> bool {
+        let n = 2 * radius + 1;
+        let (pad, r) = (level.pad() as isize, radius as isize);
+        let fits =
+            |corner: isize, len: usize| corner - r >= -pad && corner + r + 1 < len as isize + pad;
+        if out.len() < n * n || !fits(self.ix, level.width()) || !fits(self.iy, level.height()) {
+            return false;
+        }
+        let stride = level.stride();
+        let data = level.data();
+        let exact = self.is_integer();
+        for (row, dst) in out.chunks_exact_mut(n).enumerate() {
+            let base = level.index(self.ix - r, self.iy - r + row as isize);
+            if exact {
+                dst.copy_from_slice(&data[base..base + n]);
+                continue;
+            }
+            let (a0, a1) = (&data[base..base + n], &data[base + 1..base + n + 1]);
+            let (b0, b1) = (
+                &data[base + stride..base + stride + n],
+                &data[base + stride + 1..base + stride + n + 1],
+            );
+            for k in 0..n {
+                dst[k] = self.w00 * a0[k] + self.w01 * a1[k] + self.w10 * b0[k] + self.w11 * b1[k];
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::{Mapped, PixelMap, plane_from_vec};
+
+    /// The textbook formula in f64.
+    fn naive(data: &[f32], width: usize, height: usize, x: f64, y: f64) -> f64 {
+        let at = |i: usize, j: usize| f64::from(data[j.min(height - 1) * width + i.min(width - 1)]);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        (1.0 - fx) * (1.0 - fy) * at(x0, y0)
+            + fx * (1.0 - fy) * at(x0 + 1, y0)
+            + (1.0 - fx) * fy * at(x0, y0 + 1)
+            + fx * fy * at(x0 + 1, y0 + 1)
+    }
+
+    fn plane_strategy() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
+        (1_usize..9, 1_usize..9).prop_flat_map(|(w, h)| {
+            (
+                Just(w),
+                Just(h),
+                proptest::collection::vec(-4.0_f32..4.0, w * h),
+            )
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn bilinear_matches_the_naive_formula(
+            (w, h, data) in plane_strategy(),
+            u in 0.0_f64..=1.0,
+            v in 0.0_f64..=1.0,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let (x, y) = (u * (w - 1) as f64, v * (h - 1) as f64);
+            let got = view.bilinear(x, y).unwrap();
+            let want = naive(&data, w, h, x, y);
+            prop_assert!((f64::from(got) - want).abs() <= 1e-5 * (1.0 + want.abs()), "{got} vs {want}");
+        }
+
+        #[test]
+        fn clamped_is_the_sample_at_the_clamped_point(
+            (w, h, data) in plane_strategy(),
+            x in -5.0_f64..15.0,
+            y in -5.0_f64..15.0,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let (cx, cy) = (x.clamp(0.0, (w - 1) as f64), y.clamp(0.0, (h - 1) as f64));
+            prop_assert_eq!(view.bilinear(x, y).is_some(), (cx, cy) == (x, y));
+            prop_assert_eq!(view.bilinear_clamped(x, y), view.bilinear(cx, cy).unwrap());
+        }
+
+        #[test]
+        fn fixed_point_walk_equals_bilinear_on_dyadic_positions(
+            (w, h, data) in plane_strategy(),
+            start in (0_u32..1 << 16, 0_u32..1 << 16),
+            step in (0_u32..1 << 14, 0_u32..1 << 14),
+        ) {
+            prop_assume!(w >= 2 && h >= 2);
+            let view = PlaneView::new(&data, w, h).unwrap();
+            // positions on a 2⁻¹⁶ grid are exact in both forms
+            let unit = f64::from(1_u32 << 16);
+            let (x, y) = (f64::from(start.0) / unit, f64::from(start.1) / unit);
+            let (dx, dy) = (f64::from(step.0) / unit, f64::from(step.1) / unit);
+            let mut walk = FixedPointWalk::new((x, y), (dx, dy));
+            for k in 0..8 {
+                let (px, py) = (x + dx * f64::from(k), y + dy * f64::from(k));
+                if let Some(want) = view.bilinear(px, py) {
+                    prop_assert_eq!(walk.sample(&view), Some(want));
+                }
+                walk.advance();
+            }
+        }
+
+        #[test]
+        fn window_weights_match_the_naive_formula(
+            (w, h, data) in plane_strategy(),
+            u in 0.0_f32..=1.0,
+            v in 0.0_f32..=1.0,
+        ) {
+            let plane = plane_from_vec(w as u32, h as u32, data.clone()).unwrap();
+            let mapped = Mapped { plane, map: PixelMap::identity(w as u32, h as u32) };
+            let radius = 1;
+            let level = Level::from_mapped(&mapped, radius + 2);
+            let (x, y) = (u * (w - 1) as f32, v * (h - 1) as f32);
+            let weights = BilinearWeights::at(x, y);
+            let mut out = [0.0_f32; 9];
+            prop_assert!(weights.window(&level, radius, &mut out));
+            // the centre of the window is the sample at (x, y), border replicated
+            let want = naive(&data, w, h, f64::from(x), f64::from(y));
+            prop_assert!((f64::from(out[4]) - want).abs() <= 1e-5 * (1.0 + want.abs()));
+        }
+    }
+
+    #[test]
+    fn window_refuses_to_leave_the_border() {
+        let plane = plane_from_vec(4, 4, vec![1.0; 16]).unwrap();
+        let level = Level::from_mapped(
+            &Mapped {
+                plane,
+                map: PixelMap::identity(4, 4),
+            },
+            1,
+        );
+        let mut out = [0.0_f32; 9];
+        assert!(BilinearWeights::at(0.0, 0.0).window(&level, 1, &mut out));
+        assert!(!BilinearWeights::at(-0.5, 0.0).window(&level, 1, &mut out));
+        assert!(!BilinearWeights::at(3.0, 3.0).window(&level, 1, &mut out));
+        assert!(!BilinearWeights::at(1.0, 1.0).window(&level, 1, &mut out[..8]));
+    }
+
+    #[test]
+    fn empty_views_are_refused() {
+        assert!(PlaneView::new(&[], 0, 3).is_none());
+        assert!(PlaneView::new(&[1.0; 5], 3, 2).is_none());
+        let view = PlaneView::new(&[2.0], 1, 1).unwrap();
+        assert_eq!(view.bilinear(0.0, 0.0), Some(2.0));
+        assert_eq!(view.bilinear_clamped(3.0, -1.0), 2.0);
+    }
+}
