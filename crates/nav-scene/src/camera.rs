@@ -3,60 +3,7 @@
 
 use entropy_image::Plane;
 
-use crate::{Map, SceneError};
-
-/// Where the camera is: ground position, altitude and heading.
-///
-/// `x_m` east (map columns), `y_m` along map rows (down the map image),
-/// `z_m` altitude above ground, all in metres; `yaw_rad` the rotation of the
-/// camera's axes against the map's (see [`Camera`] for the exact formula).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Pose {
-    /// East coordinate of the optical axis on the ground, metres.
-    pub x_m: f64,
-    /// Row-direction coordinate of the optical axis on the ground, metres.
-    pub y_m: f64,
-    /// Altitude above ground, metres (> 0).
-    pub z_m: f64,
-    /// Heading, radians (0 = camera axes along the map's axes).
-    pub yaw_rad: f64,
-}
-
-impl Pose {
-    /// A pose with zero yaw.
-    #[must_use]
-    pub fn new(x_m: f64, y_m: f64, z_m: f64) -> Self {
-        Self {
-            x_m,
-            y_m,
-            z_m,
-            yaw_rad: 0.0,
-        }
-    }
-
-    /// The same pose with heading `yaw_rad`.
-    #[must_use]
-    pub fn with_yaw(self, yaw_rad: f64) -> Self {
-        Self { yaw_rad, ..self }
-    }
-
-    fn validate(&self) -> Result<(), SceneError> {
-        let finite = self.x_m.is_finite()
-            && self.y_m.is_finite()
-            && self.z_m.is_finite()
-            && self.yaw_rad.is_finite();
-        if finite && self.z_m > 0.0 {
-            Ok(())
-        } else {
-            Err(SceneError::InvalidPose {
-                x_m: self.x_m,
-                y_m: self.y_m,
-                z_m: self.z_m,
-                yaw_rad: self.yaw_rad,
-            })
-        }
-    }
-}
+use crate::{Map, Pose, SceneError};
 
 /// Camera parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]

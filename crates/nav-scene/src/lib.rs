@@ -102,13 +102,15 @@ mod appearance;
 mod camera;
 mod error;
 mod map;
+mod pose;
 mod procedural;
 mod rig;
 
 pub use appearance::Appearance;
-pub use camera::{Camera, CameraConfig, Pose};
+pub use camera::{Camera, CameraConfig};
 pub use entropy_image::Plane;
 pub use error::SceneError;
 pub use map::Map;
+pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use procedural::{FlatPatch, MapConfig};
 pub use rig::{Imager, ReferenceRig, RigConfig};

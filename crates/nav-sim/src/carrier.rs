@@ -6,6 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+use crate::error::check_pose;
 use crate::{NavError, Pose, PoseDelta};
 
 /// How the carrier steers and how badly it flies.
@@ -91,7 +92,7 @@ impl Carrier {
     /// # Errors
     /// An invalid start or configuration.
     pub fn new(start: Pose, config: CarrierConfig, seed: u64) -> Result<Self, NavError> {
-        start.validate("start")?;
+        check_pose(&start, "start")?;
         config.validate()?;
         let sigmas = [
             config.motion_sigma_m[0],

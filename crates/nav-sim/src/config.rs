@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::check_pose;
 use crate::{
     AlignerSpec, CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta,
     TrackerConfig,
@@ -261,8 +262,8 @@ impl Scenario {
                 reason: "must be at least 1",
             });
         }
-        self.start.validate("start")?;
-        self.planned_start.validate("planned_start")?;
+        check_pose(&self.start, "start")?;
+        check_pose(&self.planned_start, "planned_start")?;
         self.carrier.validate()?;
         self.tracker.validate()?;
         self.camera()?;

@@ -1,5 +1,7 @@
 //! The crate's one error type.
 
+use crate::Pose;
+
 /// Everything that can go wrong in this crate.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -59,4 +61,19 @@ pub enum NavError {
     /// The scene could not render.
     #[error(transparent)]
     Scene(#[from] nav_scene::SceneError),
+}
+
+/// [`NavError::InvalidPose`] naming `what` unless [`Pose::is_valid`].
+pub(crate) fn check_pose(pose: &Pose, what: &'static str) -> Result<(), NavError> {
+    if pose.is_valid() {
+        Ok(())
+    } else {
+        Err(NavError::InvalidPose {
+            what,
+            x_m: pose.x_m,
+            y_m: pose.y_m,
+            z_m: pose.z_m,
+            yaw_rad: pose.yaw_rad,
+        })
+    }
 }

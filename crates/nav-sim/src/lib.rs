@@ -62,7 +62,6 @@ mod config;
 mod error;
 mod measure;
 mod plan;
-mod pose;
 mod scene;
 mod sim;
 mod tracker;
@@ -78,8 +77,8 @@ pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
     offset_from_affine,
 };
+pub use nav_scene::{Pose, PoseDelta, wrap_angle};
 pub use plan::{Plan, PlanSpec};
-pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use scene::{MapScene, Role, Scene};
 pub use sim::{
     LoopConfig, RECORDS_CSV_HEADER, RunResult, RunStatus, StepRecord, StepStatus, navigate,

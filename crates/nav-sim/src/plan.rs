@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::check_pose;
 use crate::{NavError, Pose, PoseDelta};
 
 /// The planned poses `P_0, P_1, …`; a run of `n` iterations needs `n + 1`.
@@ -23,7 +24,7 @@ impl Plan {
             });
         }
         for pose in &poses {
-            pose.validate("plan")?;
+            check_pose(pose, "plan")?;
         }
         Ok(Self { poses })
     }
@@ -98,9 +99,9 @@ impl Plan {
                 reason: "must be finite and positive",
             });
         }
-        start.validate("plan")?;
+        check_pose(&start, "plan")?;
         for pose in waypoints {
-            pose.validate("plan")?;
+            check_pose(pose, "plan")?;
         }
         let mut corners = vec![start];
         corners.extend_from_slice(waypoints);

@@ -49,7 +49,7 @@ pub struct MapScene {
 
 impl Scene for MapScene {
     fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
-        let pose = nav_scene::Pose::from(*pose);
+        let pose = *pose;
         match role {
             Role::Reference => Ok(self.reference.render(&self.map, pose)?),
             Role::Live => {
@@ -66,7 +66,7 @@ impl Scene for MapScene {
     }
 
     fn contains(&self, pose: &Pose, role: Role) -> bool {
-        let pose = nav_scene::Pose::from(*pose);
+        let pose = *pose;
         match role {
             Role::Reference => self.reference.contains(&self.map, pose),
             Role::Live => self.live.contains(&self.map, pose),

@@ -1,22 +1,40 @@
-//! Poses and pose differences in world metres.
+//! Poses and pose differences in world metres: where the camera is, and the
+//! arithmetic of moving it.
 
 use serde::{Deserialize, Serialize};
 
-use crate::NavError;
+use crate::SceneError;
 
-/// A carrier (camera) pose: X east along map columns, Y along map rows
-/// (down the map image), Z altitude, all metres; yaw in radians, positive
-/// from +X toward +Y (0 = camera axes on the map axes).
+/// Where the camera (the carrier) is: ground position, altitude and heading.
+///
+/// `x_m` east (map columns), `y_m` along map rows (down the map image),
+/// `z_m` altitude above ground, all in metres; `yaw_rad` the rotation of the
+/// camera's axes against the map's, radians, positive from +X toward +Y
+/// (0 = camera axes on the map axes; see [`Camera`](crate::Camera) for the
+/// exact formula).
+///
+/// # Examples
+///
+/// ```
+/// use nav_scene::{Pose, PoseDelta};
+///
+/// let a = Pose::new(100.0, 50.0, 2000.0).with_yaw(0.1);
+/// let b = a.moved_by(&PoseDelta::new(3.0, -4.0, 0.0));
+/// assert_eq!(b.offset_from(&a).horizontal_m(), 5.0);
+/// assert!(b.is_valid());
+/// assert!(!Pose::new(0.0, 0.0, 0.0).is_valid()); // z must be > 0
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Pose {
-    /// East, metres.
+    /// East coordinate of the optical axis on the ground, metres.
     pub x_m: f64,
-    /// Along map rows, metres.
+    /// Row-direction coordinate of the optical axis on the ground, metres.
     pub y_m: f64,
-    /// Altitude, metres.
+    /// Altitude above ground, metres (> 0).
     pub z_m: f64,
-    /// Heading, radians.
+    /// Heading, radians (0 = camera axes along the map's axes).
     #[serde(default)]
     pub yaw_rad: f64,
 }
@@ -104,24 +122,18 @@ impl Pose {
             && self.z_m > 0.0
     }
 
-    pub(crate) fn validate(&self, what: &'static str) -> Result<(), NavError> {
+    /// [`SceneError::InvalidPose`] unless [`Pose::is_valid`].
+    pub(crate) fn validate(&self) -> Result<(), SceneError> {
         if self.is_valid() {
             Ok(())
         } else {
-            Err(NavError::InvalidPose {
-                what,
+            Err(SceneError::InvalidPose {
                 x_m: self.x_m,
                 y_m: self.y_m,
                 z_m: self.z_m,
                 yaw_rad: self.yaw_rad,
             })
         }
-    }
-}
-
-impl From<Pose> for nav_scene::Pose {
-    fn from(pose: Pose) -> Self {
-        nav_scene::Pose::new(pose.x_m, pose.y_m, pose.z_m).with_yaw(pose.yaw_rad)
     }
 }
 
