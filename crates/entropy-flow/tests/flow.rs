@@ -1,14 +1,45 @@
 //! Lucas–Kanade on analytic textures with known motion.
 #![allow(clippy::expect_used, clippy::unwrap_used)] // test code: a failure is the test failing
 
-mod common;
-
-use common::{Motion, Texture, errors, pair, quantile};
 use entropy_flow::{
-    FlowError, FlowEstimator, Gradient, InvalidReason, LkConfig, LucasKanade, Par, PointSelection,
-    PointStatus,
+    FlowError, FlowEstimator, FlowField, Gradient, InvalidReason, LkConfig, LucasKanade, Par,
+    PointSelection, PointStatus,
 };
 use entropy_image::{Identity, Mapped, PixelMap, PlaneTransform, plane_from_vec};
+use test_kit::{Motion, Texture};
+
+/// Reference and live identity-mapped planes of a texture under a motion.
+fn pair(texture: &Texture, size: u32, motion: &Motion) -> (Mapped, Mapped) {
+    let reference = texture.render(size, size, |x, y| (x, y));
+    let live = texture.render(size, size, |x, y| motion.inverse(x, y));
+    let map = PixelMap::identity(size, size);
+    (
+        Mapped {
+            plane: reference,
+            map,
+        },
+        Mapped { plane: live, map },
+    )
+}
+
+/// Flow error `|(u, v) − truth|` of every valid point, sorted.
+fn errors(flow: &FlowField, motion: &Motion) -> Vec<f64> {
+    let mut out: Vec<f64> = flow
+        .valid_points()
+        .map(|p| {
+            let (tu, tv) = motion.displacement(f64::from(p.x), f64::from(p.y));
+            (f64::from(p.u) - tu).hypot(f64::from(p.v) - tv)
+        })
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out
+}
+
+/// The `q`-quantile (0..=1) of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    assert!(!sorted.is_empty(), "no values");
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
 
 fn run(config: LkConfig, reference: &Mapped, live: &Mapped) -> entropy_flow::FlowField {
     LucasKanade::new(config)
@@ -19,7 +50,7 @@ fn run(config: LkConfig, reference: &Mapped, live: &Mapped) -> entropy_flow::Flo
 
 /// Median and 95th-percentile error, and the valid fraction.
 fn summary(config: LkConfig, size: u32, motion: &Motion, seed: u64) -> (f64, f64, f64) {
-    let (reference, live) = pair(&Texture::standard(seed), size, motion);
+    let (reference, live) = pair(&Texture::smooth(seed), size, motion);
     let flow = run(config, &reference, &live);
     let e = errors(&flow, motion);
     let valid = e.len() as f64 / flow.points.len() as f64;
@@ -154,7 +185,7 @@ fn textureless_input_gives_only_small_eigenvalue_points() {
 #[test]
 fn sequential_and_parallel_results_are_identical() {
     let motion = Motion::similarity(1.02, 1.0, 4.0, 2.0, 128);
-    let (reference, live) = pair(&Texture::standard(8), 128, &motion);
+    let (reference, live) = pair(&Texture::smooth(8), 128, &motion);
     let lk = LucasKanade::default();
     let seq = lk.estimate(&reference, &live, Par::Seq).expect("seq");
     for tasks in [0, 2, 3, 7] {
@@ -169,7 +200,7 @@ fn sequential_and_parallel_results_are_identical() {
 fn flow_is_reported_in_source_pixels() {
     // A plane sampled every 2 source pixels from source pixel (3, 5): a
     // translation of (2.6, -1.8) source pixels is (1.3, -0.9) plane pixels.
-    let texture = Texture::new(9, 12, 16.0, 64.0);
+    let texture = Texture::chacha(9, 12, 16.0, 64.0);
     let motion = Motion::translation(2.6, -1.8, 200);
     let map = PixelMap {
         origin: [3.0, 5.0],
@@ -223,7 +254,7 @@ fn grid_is_centred_with_a_window_margin() {
 #[test]
 fn zero_reference_points_are_skipped_when_asked() {
     let motion = Motion::translation(1.2, 0.4, 128);
-    let (mut reference, live) = pair(&Texture::standard(10), 128, &motion);
+    let (mut reference, live) = pair(&Texture::smooth(10), 128, &motion);
     for (x, _, p) in reference.plane.enumerate_pixels_mut() {
         if x < 64 {
             p.0[0] = 0.0;
@@ -256,7 +287,7 @@ fn zero_reference_points_are_skipped_when_asked() {
 #[test]
 fn points_pushed_off_the_plane_are_out_of_bounds() {
     let motion = Motion::translation(12.0, 0.0, 128);
-    let (reference, live) = pair(&Texture::standard(11), 128, &motion);
+    let (reference, live) = pair(&Texture::smooth(11), 128, &motion);
     let flow = run(LkConfig::default(), &reference, &live);
     let r = LkConfig::default().window_radius as f32;
     let mut n_out = 0;
@@ -275,7 +306,7 @@ fn points_pushed_off_the_plane_are_out_of_bounds() {
 
 #[test]
 fn bad_input_is_a_typed_error() {
-    let texture = Texture::standard(12);
+    let texture = Texture::smooth(12);
     let a = Identity
         .apply(&texture.render(64, 64, |x, y| (x, y)), Par::Seq)
         .expect("a");
@@ -395,7 +426,7 @@ mod proptests {
             ty in -1.0f64..1.0,
         ) {
             let motion = Motion::translation(tx, ty, 96);
-            let (reference, live) = pair(&Texture::standard(seed), 96, &motion);
+            let (reference, live) = pair(&Texture::smooth(seed), 96, &motion);
             let flow = run(LkConfig::default(), &reference, &live);
             let e = errors(&flow, &motion);
             // Weakly textured patches are rightly invalid (small eigenvalue).

@@ -10,7 +10,8 @@ use motion_model::{
 };
 
 mod common;
-use common::{Texture, errors, photometric};
+use common::{AffineTexture, errors};
+use test_kit::{Texture, photometric};
 
 const N: u32 = 128;
 
@@ -23,9 +24,9 @@ fn direct() -> DirectEstimator {
 }
 
 fn check(truth: Affine, tol_px: f64, tol_scale: f64) {
-    let tex = Texture::standard(11);
+    let tex = Texture::detailed(11);
     let r = tex.reference(N);
-    let l = tex.render(N, &truth, 0.0, 1);
+    let l = tex.warped(N, &truth, 0.0, 1);
     let est = direct()
         .estimate(&mapped(&r), &mapped(&l), Par::Seq)
         .unwrap();
@@ -70,12 +71,12 @@ fn pyramid_converges_where_one_level_does_not() {
     // (with the adaptive step gain a single level converges from (14, −11)
     // on this smooth texture; (20, −16) is beyond it, and within the
     // pyramid's reach)
-    let tex = Texture::standard(5);
+    let tex = Texture::detailed(5);
     let truth = Affine {
         a: [0.0, 0.0, 20.0, 0.0, 0.0, -16.0],
     };
     let r = mapped(&tex.reference(N));
-    let l = mapped(&tex.render(N, &truth, 0.0, 1));
+    let l = mapped(&tex.warped(N, &truth, 0.0, 1));
     let pyramid = direct().estimate(&r, &l, Par::Seq).unwrap();
     assert!(errors(&pyramid.affine, &truth).0 < 0.02);
     let single = DirectEstimator::new(DirectConfig {
@@ -94,10 +95,10 @@ fn pyramid_converges_where_one_level_does_not() {
 
 #[test]
 fn sequential_and_parallel_paths_agree() {
-    let tex = Texture::standard(3);
+    let tex = Texture::detailed(3);
     let truth = Affine::from_similarity(1.03, 0.01, 2.0, -3.0);
     let r = mapped(&tex.reference(N));
-    let l = mapped(&tex.render(N, &truth, 0.01, 9));
+    let l = mapped(&tex.warped(N, &truth, 0.01, 9));
     let a = direct().estimate(&r, &l, Par::Seq).unwrap();
     let b = direct().estimate(&r, &l, Par::Rayon(2)).unwrap();
     assert_eq!(a, b);
@@ -178,10 +179,10 @@ impl PlaneTransform for Decimate {
 
 #[test]
 fn pixel_maps_are_honoured() {
-    let tex = Texture::new(21, 30, 10.0);
+    let tex = Texture::splitmix(21, 30, 10.0);
     let truth = Affine::from_similarity(1.04, 0.01, 5.5, -2.25);
     let r = tex.reference(N);
-    let l = tex.render(N, &truth, 0.0, 1);
+    let l = tex.warped(N, &truth, 0.0, 1);
     let est = DirectAligner {
         transform: Decimate,
         estimator: direct(),
@@ -194,11 +195,11 @@ fn pixel_maps_are_honoured() {
 
 #[test]
 fn direct_aligner_survives_noise_and_large_offsets() {
-    let tex = Texture::standard(8);
+    let tex = Texture::detailed(8);
     let n = 256;
     let truth = Affine::from_similarity(0.94, 0.0, -18.0, 17.0);
-    let r = tex.render(n, &Affine::identity(), 0.01, 2);
-    let l = tex.render(n, &truth, 0.01, 3);
+    let r = tex.warped(n, &Affine::identity(), 0.01, 2);
+    let l = tex.warped(n, &truth, 0.01, 3);
     let est = DirectAligner {
         transform: Identity,
         estimator: direct(),
@@ -211,10 +212,10 @@ fn direct_aligner_survives_noise_and_large_offsets() {
 
 #[test]
 fn retransform_aligner_with_identity_is_exact() {
-    let tex = Texture::standard(4);
+    let tex = Texture::detailed(4);
     let truth = Affine::from_similarity(1.07, 0.01, 9.0, -12.0);
     let r = tex.reference(N);
-    let l = tex.render(N, &truth, 0.0, 1);
+    let l = tex.warped(N, &truth, 0.0, 1);
     let aligner = RetransformAligner {
         transform: Identity,
         initial: direct(),
@@ -231,12 +232,12 @@ fn retransform_aligner_with_identity_is_exact() {
 
 #[test]
 fn identity_direct_estimate_stays_finite_under_a_gain_change() {
-    let tex = Texture::standard(6);
+    let tex = Texture::detailed(6);
     let truth = Affine {
         a: [0.0, 0.0, 20.0, 0.0, 0.0, -16.0],
     };
     let r = tex.reference(N);
-    let l = photometric(&tex.render(N, &truth, 0.0, 1), 1.3, 0.05, 1.0);
+    let l = photometric(&tex.warped(N, &truth, 0.0, 1), 1.3, 0.05, 1.0);
     let est = DirectAligner {
         transform: Identity,
         estimator: direct(),
@@ -264,10 +265,10 @@ fn images_of_different_sizes_are_an_error() {
 fn flow_fit_aligner_recovers_a_warp() {
     use entropy_flow::LucasKanade;
     use motion_model::{AffineFit, FlowFitAligner, SimilarityFit};
-    let tex = Texture::standard(12);
+    let tex = Texture::detailed(12);
     let truth = Affine::from_similarity(1.05, 0.01, -7.0, 9.5);
     let r = tex.reference(N);
-    let l = tex.render(N, &truth, 0.0, 1);
+    let l = tex.warped(N, &truth, 0.0, 1);
     let affine = FlowFitAligner {
         transform: Identity,
         flow: LucasKanade::default(),
@@ -289,11 +290,11 @@ fn flow_fit_aligner_recovers_a_warp() {
 #[test]
 fn cei_direct_aligner_survives_gain_offset_and_gamma() {
     use entropy_image::CeiConfig;
-    let tex = Texture::standard(13);
+    let tex = Texture::detailed(13);
     let truth = Affine::from_similarity(0.95, 0.0, 11.0, -6.0);
     let n = 192;
-    let r = tex.render(n, &Affine::identity(), 0.01, 4);
-    let l = photometric(&tex.render(n, &truth, 0.01, 5), 1.3, -0.1, 1.4);
+    let r = tex.warped(n, &Affine::identity(), 0.01, 4);
+    let l = photometric(&tex.warped(n, &truth, 0.01, 5), 1.3, -0.1, 1.4);
     let cei = DirectAligner {
         transform: CeiConfig::paper(),
         estimator: direct(),

@@ -6,8 +6,7 @@ use motion_model::{
 };
 use proptest::prelude::*;
 
-mod common;
-use common::Rng;
+use test_kit::SplitMix64;
 
 const N: u32 = 256;
 
@@ -86,7 +85,7 @@ proptest! {
     #[test]
     fn thirty_percent_gross_outliers_are_rejected(truth in dyadic_affine(), seed in any::<u64>()) {
         let mut flow = grid_flow(&truth, 8);
-        let mut rng = Rng(seed);
+        let mut rng = SplitMix64(seed);
         // small noise on every point, gross errors on 30 %
         let mut outliers = 0;
         for p in &mut flow.points {
@@ -134,7 +133,7 @@ fn covariance_matches_the_scatter_of_repeated_fits() {
     let truth = Affine {
         a: [0.02, -0.01, 4.0, 0.01, -0.03, -6.0],
     };
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64(7);
     let mut a3 = Vec::new();
     let mut reported = 0.0;
     for _ in 0..200 {
