@@ -10,6 +10,9 @@
 //! [−0.1, 0.1] and a gamma in [0.7, 1.5]. Truth: `a1 = a5 = s − 1`,
 //! `(a3, a6) = (dx, dy)`, `a2 = a4 = 0`.
 //!
+//! With `--source texture` the pairs are analytic textures instead, exact
+//! to the last bit (see `texture_pairs`); the table then says `texture`.
+//!
 //! Errors: translation error `|t̂ − t|` (px, Euclidean), scale error
 //! `|ŝ − s| / s` (%); a failed estimate is counted, not averaged in. Times
 //! are wall time of one `align` call on one thread (indicative: the criterion
@@ -17,9 +20,11 @@
 
 use std::time::Instant;
 
+use entropy_flow::LucasKanade;
 use entropy_image::{CeiConfig, Identity, IeiConfig, Par, Plane, PlaneTransform};
 use motion_model::{
-    Affine, Aligner, DirectAligner, DirectEstimator, RetransformAligner, RetransformConfig,
+    Affine, Aligner, DirectAligner, DirectEstimator, FlowFitAligner, RetransformAligner,
+    RetransformConfig, SimilarityFit,
 };
 use nav_scene::{Appearance, Camera, Map, MapConfig, Pose};
 use rand::{Rng, SeedableRng};
@@ -28,11 +33,32 @@ use rand_chacha::ChaCha8Rng;
 use crate::output::OutDir;
 use crate::stats::{Summary, quantile, summarise};
 
-/// One rendered pair with its truth.
-struct Pair {
-    reference: Plane,
-    live: Plane,
-    truth: Affine,
+/// One pair with its truth.
+pub struct Pair {
+    pub reference: Plane,
+    pub live: Plane,
+    pub truth: Affine,
+}
+
+/// Where the pairs come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PairSource {
+    /// Nadir images of procedural maps (the default).
+    Rendered,
+    /// Analytic textures sampled at exactly warped coordinates.
+    Texture,
+}
+
+impl std::str::FromStr for PairSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rendered" => Ok(Self::Rendered),
+            "texture" => Ok(Self::Texture),
+            other => Err(format!("unknown pair source `{other}` (rendered, texture)")),
+        }
+    }
 }
 
 /// Options of the task.
@@ -40,6 +66,7 @@ pub struct Options {
     pub pairs_per_map: usize,
     pub maps: usize,
     pub seed: u64,
+    pub source: PairSource,
     pub out: std::path::PathBuf,
 }
 
@@ -133,6 +160,15 @@ fn methods<T: PlaneTransform + Clone + 'static>(transform: T) -> Vec<(String, Bo
             }),
         ),
     ];
+    // The similarity fit (scale, rotation, shift: 4 parameters, not 6).
+    out.push((
+        format!("{name} / pyramid LK + similarity fit"),
+        Box::new(FlowFitAligner {
+            transform: transform.clone(),
+            flow: LucasKanade::default(),
+            fit: SimilarityFit::paper_defaults(),
+        }),
+    ));
     out.extend(crate::flow_methods::methods(transform));
     out
 }
@@ -141,6 +177,7 @@ fn methods<T: PlaneTransform + Clone + 'static>(transform: T) -> Vec<(String, Bo
 #[derive(serde::Serialize)]
 pub struct Row {
     pub method: String,
+    pub source: PairSource,
     pub photometric: bool,
     pub n_pairs: usize,
     pub n_failed: usize,
@@ -149,7 +186,13 @@ pub struct Row {
     pub median_time_ms: Option<f64>,
 }
 
-fn evaluate(name: &str, aligner: &dyn Aligner, pairs: &[Pair], photometric: bool) -> Row {
+fn evaluate(
+    name: &str,
+    aligner: &dyn Aligner,
+    pairs: &[Pair],
+    source: PairSource,
+    photometric: bool,
+) -> Row {
     let mut translation = Vec::new();
     let mut scale = Vec::new();
     let mut times = Vec::new();
@@ -171,6 +214,7 @@ fn evaluate(name: &str, aligner: &dyn Aligner, pairs: &[Pair], photometric: bool
     }
     Row {
         method: name.to_string(),
+        source,
         photometric,
         n_pairs: pairs.len(),
         n_failed: failed,
@@ -187,12 +231,16 @@ fn fmt(value: Option<f64>, digits: usize) -> String {
 /// The markdown table of `rows`.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| transform / estimator | photometric | pairs | failed | trans. median px | trans. p95 px | scale median % | scale p95 % | time ms |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| transform / estimator | pairs from | photometric | pairs | failed | trans. median px | trans. p95 px | scale median % | scale p95 % | time ms |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.method,
+            match r.source {
+                PairSource::Rendered => "rendered",
+                PairSource::Texture => "texture",
+            },
             if r.photometric { "yes" } else { "no" },
             r.n_pairs,
             r.n_failed,
@@ -211,13 +259,26 @@ pub fn run(options: &Options) -> Result<(), String> {
     let out = OutDir::claim(&options.out)?;
     let mut rows = Vec::new();
     for photometric in [false, true] {
-        let pairs = make_pairs(options, photometric)?;
+        let pairs = match options.source {
+            PairSource::Rendered => make_pairs(options, photometric)?,
+            PairSource::Texture => crate::texture_pairs::make_pairs(
+                options.pairs_per_map * options.maps,
+                photometric,
+                options.seed.wrapping_add(u64::from(photometric)),
+            ),
+        };
         let mut all = methods(Identity);
         all.extend(methods(IeiConfig::paper()));
         all.extend(methods(CeiConfig::paper()));
         for (name, aligner) in &all {
             eprintln!("align-eval: {name} (photometric: {photometric})");
-            rows.push(evaluate(name, aligner.as_ref(), &pairs, photometric));
+            rows.push(evaluate(
+                name,
+                aligner.as_ref(),
+                &pairs,
+                options.source,
+                photometric,
+            ));
         }
     }
     let table = table(&rows);

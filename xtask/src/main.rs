@@ -2,8 +2,9 @@
 //!
 //! - `reproduce [--quick] [--runs N] [--threads N] [--out DIR]` — the paper's
 //!   Table 1 and figures with Monte-Carlo statistics, into `target/reproduce/`;
-//! - `align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]` — accuracy and
-//!   speed of every transform × estimator on rendered pairs, into
+//! - `align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture]
+//!   [--out DIR]` — accuracy and speed of every transform × estimator on
+//!   rendered pairs (or on exact analytic-texture pairs), into
 //!   `target/align-eval/`;
 //! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse;
 //! - `fuzz [--iterations N] [--seed S]` — mutation fuzzing of `beenav`'s
@@ -17,13 +18,14 @@ mod output;
 mod plot;
 mod reproduce;
 mod stats;
+mod texture_pairs;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
-  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]
+  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--out DIR]
   cargo xtask check-reproduce DIR
   cargo xtask fuzz [--iterations N] [--seed S]";
 
@@ -103,6 +105,9 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 pairs_per_map: positive("--pairs", flags.value("--pairs")?.unwrap_or(25))?,
                 maps: positive("--maps", flags.value("--maps")?.unwrap_or(2))?,
                 seed: flags.value("--seed")?.unwrap_or(2015),
+                source: flags
+                    .value("--source")?
+                    .unwrap_or(align_eval::PairSource::Rendered),
                 out: flags
                     .value::<PathBuf>("--out")?
                     .unwrap_or_else(|| target_dir().join("align-eval")),
