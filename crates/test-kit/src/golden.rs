@@ -17,7 +17,9 @@ pub const REGENERATE_VAR: &str = "REGENERATE";
 
 /// The workspace's `fixtures/` directory.
 pub fn fixtures_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
+    let kit = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // crates/test-kit → the workspace root
+    kit.ancestors().nth(2).unwrap_or(kit).join("fixtures")
 }
 
 /// Whether this run rewrites goldens (`REGENERATE=1`).
@@ -53,7 +55,18 @@ pub fn check(
     tolerance: f32,
     regenerate_with: &str,
 ) -> Result<Outcome, String> {
-    if regenerating() {
+    check_or_write(path, actual, tolerance, regenerate_with, regenerating())
+}
+
+/// [`check`] with the switch given.
+fn check_or_write(
+    path: &Path,
+    actual: &Plane,
+    tolerance: f32,
+    regenerate_with: &str,
+    regenerate: bool,
+) -> Result<Outcome, String> {
+    if regenerate {
         write_npy(path, actual)?;
         return Ok(Outcome::Written);
     }
@@ -158,8 +171,29 @@ pub fn write_npy(path: &Path, plane: &Plane) -> Result<(), String> {
 
 #[cfg(test)]
 mod tests {
-    use super::{read_npy, write_npy};
+    use super::{Outcome, check_or_write, read_npy, write_npy};
     use crate::Plane;
+
+    #[test]
+    fn a_golden_is_written_only_on_purpose_and_then_held() {
+        let dir = std::env::temp_dir().join(format!("test-kit-check-{}", std::process::id()));
+        let path = dir.join("g.npy");
+        let plane = Plane::from_fn(4, 4, |x, y| image::Luma([(x + 4 * y) as f32]));
+        let missing = check_or_write(&path, &plane, 1e-6, "REGEN CMD", false).unwrap_err();
+        assert!(missing.contains("missing") && missing.contains("REGEN CMD"), "{missing}");
+        assert!(!path.exists());
+        let written = check_or_write(&path, &plane, 1e-6, "REGEN CMD", true).unwrap();
+        assert_eq!(written, Outcome::Written);
+        let held = check_or_write(&path, &plane, 1e-6, "REGEN CMD", false).unwrap();
+        assert_eq!(held, Outcome::Matched { max_abs_difference: 0.0 });
+        let mut moved = plane.clone();
+        moved.get_pixel_mut(2, 3).0[0] += 0.5;
+        let differs = check_or_write(&path, &moved, 1e-6, "REGEN CMD", false).unwrap_err();
+        assert!(differs.contains("1 samples") && differs.contains("(2, 3)"), "{differs}");
+        moved.get_pixel_mut(2, 3).0[0] = f32::NAN;
+        assert!(check_or_write(&path, &moved, 1e-6, "REGEN CMD", false).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn npy_round_trips_exactly() {
