@@ -180,16 +180,27 @@ mod tests {
         let path = dir.join("g.npy");
         let plane = Plane::from_fn(4, 4, |x, y| image::Luma([(x + 4 * y) as f32]));
         let missing = check_or_write(&path, &plane, 1e-6, "REGEN CMD", false).unwrap_err();
-        assert!(missing.contains("missing") && missing.contains("REGEN CMD"), "{missing}");
+        assert!(
+            missing.contains("missing") && missing.contains("REGEN CMD"),
+            "{missing}"
+        );
         assert!(!path.exists());
         let written = check_or_write(&path, &plane, 1e-6, "REGEN CMD", true).unwrap();
         assert_eq!(written, Outcome::Written);
         let held = check_or_write(&path, &plane, 1e-6, "REGEN CMD", false).unwrap();
-        assert_eq!(held, Outcome::Matched { max_abs_difference: 0.0 });
+        assert_eq!(
+            held,
+            Outcome::Matched {
+                max_abs_difference: 0.0
+            }
+        );
         let mut moved = plane.clone();
         moved.get_pixel_mut(2, 3).0[0] += 0.5;
         let differs = check_or_write(&path, &moved, 1e-6, "REGEN CMD", false).unwrap_err();
-        assert!(differs.contains("1 samples") && differs.contains("(2, 3)"), "{differs}");
+        assert!(
+            differs.contains("1 samples") && differs.contains("(2, 3)"),
+            "{differs}"
+        );
         moved.get_pixel_mut(2, 3).0[0] = f32::NAN;
         assert!(check_or_write(&path, &moved, 1e-6, "REGEN CMD", false).is_err());
         let _ = std::fs::remove_dir_all(&dir);
