@@ -19,7 +19,7 @@ fn figure1(map: &Map) -> Result<ImageRow, String> {
     let scenario = Scenario::paper();
     let camera = scenario.camera().map_err(|e| e.to_string())?;
     let image = camera
-        .render(map, nav_scene::Pose::from(scenario.planned_start))
+        .render(map, scenario.planned_start)
         .map_err(|e| e.to_string())?;
     let iei = IeiConfig::paper()
         .apply(&image, Par::Seq)
