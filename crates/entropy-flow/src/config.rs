@@ -5,6 +5,11 @@ use crate::FlowError;
 /// Which finite-difference kernel gives the reference plane's spatial
 /// gradients `∂H/∂x`, `∂H/∂y`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 #[non_exhaustive]
 pub enum Gradient {
     /// Central differences, `(H(x+1) − H(x−1)) / 2`.
@@ -19,6 +24,11 @@ pub enum Gradient {
 
 /// Where flow points are placed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 #[non_exhaustive]
 pub enum PointSelection {
     /// Every grid point.
@@ -27,6 +37,7 @@ pub enum PointSelection {
     /// Only grid points where the reference plane is non-zero; the others are
     /// reported as [`InvalidReason::ZeroPlane`](crate::InvalidReason::ZeroPlane)
     /// without any work. Meant for sparse planes such as a thresholded CEI.
+    #[cfg_attr(feature = "serde", serde(alias = "nonzero"))]
     NonZeroReference,
 }
 
@@ -36,6 +47,11 @@ pub enum PointSelection {
 /// [`LkConfig::paper`] the paper's single-step estimate (one level, one
 /// iteration).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct LkConfig {
     /// Radius `r` of the square window Ω, `(2r+1)²` pixels. Default 4.
     pub window_radius: usize,

@@ -10,6 +10,11 @@ use crate::{EntropyError, PixelMap};
 /// maps back to source pixel `((w − 1)/2 + sx·j, (h − 1)/2 + sy·i)`
 /// ([`Block::map`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Block {
     /// Block size `[columns, rows]`.
     pub size: [usize; 2],

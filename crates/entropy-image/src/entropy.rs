@@ -10,6 +10,9 @@ use crate::{Block, EntropyError, Mapped, Par, Plane};
 pub const MIN_BINS: usize = 2;
 /// Most histogram bins (each task holds `width × bins` column counts).
 pub const MAX_BINS: usize = 1024;
+/// Bins of the histogram model when none are given (the navigation
+/// scenarios' and `cargo xtask reproduce`'s value since the model was added).
+pub const DEFAULT_HISTOGRAM_BINS: usize = 32;
 /// A block whose mass `S` is at most `EMPTY_BLOCK_REL · n · max(1, max f)`
 /// is empty and has entropy 0 (the design's `S ≤ 1e-12·n`, scaled by the
 /// plane's largest value when that exceeds 1 so the rule is gain-invariant).
@@ -17,6 +20,11 @@ pub const EMPTY_BLOCK_REL: f64 = 1e-12;
 
 /// How a block's values become a probability distribution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum EntropyModel {
     /// `p = f / Σ_B f` (equations 1–2): the values are masses; they must be
     /// non-negative.

@@ -73,9 +73,27 @@ fn normalize_in_range(values: &mut [f32], threshold: f32, range: Range) {
     }
 }
 
+/// A block of a single pixel has no entropy (0/0) and no contrast (always
+/// 0): both images need at least two pixels per block.
+fn check_two_pixels(block: Block, what: &'static str) -> Result<(), EntropyError> {
+    if block.pixels() < 2 {
+        return Err(EntropyError::SinglePixelBlock {
+            what,
+            block_w: block.size[0],
+            block_h: block.size[1],
+        });
+    }
+    Ok(())
+}
+
 /// The intensity entropy image: block entropy of the intensity plane,
 /// normalised to [0, 1] and thresholded. The config is the transform.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct IeiConfig {
     /// Entropy block and stride.
     pub block: Block,
@@ -103,6 +121,7 @@ impl IeiConfig {
     /// Invalid block, model or threshold.
     pub fn validate(&self) -> Result<(), EntropyError> {
         self.block.validate("entropy block")?;
+        check_two_pixels(self.block, "entropy block")?;
         self.model.validate()?;
         check_threshold(self.threshold)
     }
@@ -162,6 +181,11 @@ impl PlaneTransform for IeiConfig {
 /// (equation 3), normalised to [0, 1] and thresholded. The config is the
 /// transform.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct CeiConfig {
     /// Contrast block and stride.
     pub contrast: Block,
@@ -213,7 +237,9 @@ impl CeiConfig {
     /// Invalid blocks, model, threshold or contrast floor.
     pub fn validate(&self) -> Result<(), EntropyError> {
         self.contrast.validate(crate::contrast::WHAT)?;
+        check_two_pixels(self.contrast, crate::contrast::WHAT)?;
         self.entropy.validate("entropy block")?;
+        check_two_pixels(self.entropy, "entropy block")?;
         self.model.validate()?;
         if !(0.0..=1.0).contains(&self.contrast_floor) {
             return Err(EntropyError::ContrastFloorOutOfRange {

@@ -54,6 +54,32 @@ impl<F: FlowEstimator, M: MotionFit> PlaneMotion for FlowThenFit<F, M> {
     }
 }
 
+/// The transform of one image, naming it (`"reference"` or `"live"`) on
+/// failure.
+fn transform_one<T: PlaneTransform + ?Sized>(
+    transform: &T,
+    image: &Plane,
+    which: &'static str,
+    par: Par,
+) -> Result<Mapped, MotionError> {
+    transform
+        .apply(image, par)
+        .map_err(|source| MotionError::Transform { which, source })
+}
+
+/// The transforms of both images.
+fn transform_pair<T: PlaneTransform + ?Sized>(
+    transform: &T,
+    reference: &Plane,
+    live: &Plane,
+    par: Par,
+) -> Result<(Mapped, Mapped), MotionError> {
+    Ok((
+        transform_one(transform, reference, "reference", par)?,
+        transform_one(transform, live, "live", par)?,
+    ))
+}
+
 fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
     if reference.dimensions() != live.dimensions() {
         return Err(MotionError::SizeMismatch {
@@ -87,8 +113,7 @@ impl<T: PlaneTransform, F: FlowEstimator, M: MotionFit> Aligner for FlowFitAlign
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
-        let r = self.transform.apply(reference, par)?;
-        let l = self.transform.apply(live, par)?;
+        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         let field = self.flow.estimate(&r, &l, par)?;
         self.fit.fit(&field)
     }
@@ -111,15 +136,15 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
-        let r = self.transform.apply(reference, par)?;
-        let l = self.transform.apply(live, par)?;
+        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         // the estimator checks the pair and the finiteness of its result
         self.estimator.estimate(&r, &l, par)
     }
 }
 
 /// Settings of [`RetransformAligner`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RetransformConfig {
     /// Re-transform rounds at most after the initial estimate.
     pub max_rounds: usize,
@@ -140,6 +165,18 @@ impl RetransformConfig {
             tolerance_px: 0.01,
             crop_margin_px: 2,
         }
+    }
+
+    /// Check the fields on their own.
+    pub(crate) fn validate(&self) -> Result<(), MotionError> {
+        if !(self.tolerance_px.is_finite() && self.tolerance_px >= 0.0) {
+            return Err(MotionError::InvalidParameter {
+                name: "tolerance_px",
+                value: self.tolerance_px,
+                why: "must be finite and non-negative",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -292,9 +329,10 @@ fn transform_crop<T: PlaneTransform>(
     image: &Plane,
     rect: CropRect,
     full: [u32; 2],
+    which: &'static str,
     par: Par,
 ) -> Result<Mapped, MotionError> {
-    let mut m = transform.apply(image, par)?;
+    let mut m = transform_one(transform, image, which, par)?;
     let offset = PixelMap {
         origin: [f64::from(rect.x0), f64::from(rect.y0)],
         step: [1.0, 1.0],
@@ -312,8 +350,7 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
-        let r = self.transform.apply(reference, par)?;
-        let l = self.transform.apply(live, par)?;
+        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         let mut estimate = self.initial.estimate_planes(&r, &l, par)?;
         if self.config.max_rounds == 0 {
             return finite_estimate(estimate, "retransform");
@@ -322,11 +359,18 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
         let Some(rect) = valid_crop(&estimate.affine, w, h, self.config.crop_margin_px) else {
             return finite_estimate(estimate, "retransform");
         };
-        let r_crop = transform_crop(&self.transform, &crop(reference, rect), rect, [w, h], par)?;
+        let r_crop = transform_crop(
+            &self.transform,
+            &crop(reference, rect),
+            rect,
+            [w, h],
+            "reference",
+            par,
+        )?;
         let (half_w, half_h) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
         for _ in 0..self.config.max_rounds {
             let warped = warp_crop(live, &estimate.affine, rect);
-            let l_crop = transform_crop(&self.transform, &warped, rect, [w, h], par)?;
+            let l_crop = transform_crop(&self.transform, &warped, rect, [w, h], "live", par)?;
             let residual = self.residual.estimate_planes(&r_crop, &l_crop, par)?;
             let step = residual.affine;
             estimate = MotionEstimate {

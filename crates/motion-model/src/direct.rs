@@ -34,8 +34,13 @@ use crate::fit::mad_threshold;
 use crate::linalg::SpdFactor;
 use crate::{Affine, ModelKind, MotionError, MotionEstimate};
 
+/// Most pyramid levels of [`DirectConfig`] (a 2¹⁵ reduction is beyond any
+/// image; the same bound as Lucas–Kanade's).
+const MAX_LEVELS: usize = 16;
+
 /// Settings of [`DirectEstimator`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DirectConfig {
     /// Pyramid levels at most (1 = full resolution only). Each level halves
     /// the plane by 2×2 averaging; a displacement of `d` source pixels is
@@ -55,6 +60,7 @@ pub struct DirectConfig {
     /// Optional trimming at the finest level: after convergence, pixels with
     /// `|e| > median + k·1.4826·MAD` are dropped and the level re-run,
     /// `robust_rounds` times. `None` is plain least squares.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub robust_k: Option<f64>,
     /// Trimming rounds when `robust_k` is set.
     pub robust_rounds: usize,
@@ -79,12 +85,20 @@ impl DirectConfig {
         }
     }
 
-    fn validate(&self) -> Result<(), MotionError> {
-        if self.levels == 0 {
+    /// Check every field's domain.
+    pub(crate) fn validate(&self) -> Result<(), MotionError> {
+        if !(1..=MAX_LEVELS).contains(&self.levels) {
             return Err(MotionError::InvalidParameter {
                 name: "levels",
-                value: 0.0,
-                why: "need at least one level",
+                value: self.levels as f64,
+                why: "must be in 1..=16",
+            });
+        }
+        if self.min_level_size < 2 {
+            return Err(MotionError::InvalidParameter {
+                name: "min_level_size",
+                value: f64::from(self.min_level_size),
+                why: "must be at least 2 pixels",
             });
         }
         if self.max_iterations == 0 {
@@ -98,6 +112,13 @@ impl DirectConfig {
             return Err(MotionError::InvalidParameter {
                 name: "tolerance_px",
                 value: self.tolerance_px,
+                why: "must be finite and non-negative",
+            });
+        }
+        if !(self.min_gradient_energy.is_finite() && self.min_gradient_energy >= 0.0) {
+            return Err(MotionError::InvalidParameter {
+                name: "min_gradient_energy",
+                value: self.min_gradient_energy,
                 why: "must be finite and non-negative",
             });
         }

@@ -120,9 +120,24 @@ pub enum MotionError {
         /// The allowed range.
         why: &'static str,
     },
-    /// The transform failed.
-    #[error(transparent)]
-    Transform(#[from] entropy_image::EntropyError),
+    /// The transform of one of the two images failed.
+    #[error("{which} image: {source}")]
+    Transform {
+        /// `"reference"` or `"live"`.
+        which: &'static str,
+        /// What the transform reported.
+        source: entropy_image::EntropyError,
+    },
+    /// An [`AlignerSpec`](crate::AlignerSpec) field out of range.
+    #[error("invalid aligner {field} = {value}: {why}")]
+    InvalidSpec {
+        /// The field, as a dotted path in the spec (`direct.max_iterations`).
+        field: String,
+        /// The value given, as text.
+        value: String,
+        /// The allowed range.
+        why: String,
+    },
     /// The flow estimator failed.
     #[error(transparent)]
     Flow(#[from] entropy_flow::FlowError),

@@ -19,7 +19,8 @@ pub const MAD_TO_SIGMA: f64 = 1.4826;
 /// refit, and repeat until the inlier set stops changing or `max_rounds`
 /// rejections have been made. Residuals, median and MAD are taken over **all**
 /// valid points each round, so a point rejected early may come back.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct AffineFitConfig {
     /// `k` of `median + k·1.4826·MAD`.
     pub mad_k: f64,
@@ -44,7 +45,7 @@ impl AffineFitConfig {
         }
     }
 
-    fn validate(&self) -> Result<(), MotionError> {
+    pub(crate) fn validate(&self) -> Result<(), MotionError> {
         if !(self.mad_k.is_finite() && self.mad_k > 0.0) {
             return Err(MotionError::InvalidParameter {
                 name: "mad_k",

@@ -79,6 +79,7 @@ mod error;
 mod fit;
 mod linalg;
 pub mod pose;
+mod spec;
 
 pub use affine::Affine;
 pub use aligners::{
@@ -92,12 +93,16 @@ pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use linalg::MAX_CONDITION;
 pub use pose::{GroundSampling, PoseOffset, affine_from_pose, pose_offset};
+pub use spec::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 
-/// Which motion model produced an estimate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which motion model produced an estimate (or, in an [`AlignerSpec`], is
+/// fitted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum ModelKind {
     /// Six-parameter affine.
+    #[default]
     Affine,
     /// Four-parameter similarity (scale, rotation, translation).
     Similarity,

@@ -181,7 +181,7 @@ fn documented_flow(error: &FlowError) -> bool {
 
 fn documented_motion(error: &MotionError) -> bool {
     match error {
-        MotionError::Transform(e) => documented_entropy(e),
+        MotionError::Transform { source, .. } => documented_entropy(source),
         MotionError::Flow(e) => documented_flow(e),
         MotionError::TooFewPoints { .. }
         | MotionError::Singular { .. }

@@ -1,0 +1,461 @@
+//! [`AlignerSpec`]: every method choice of a measurement and every parameter
+//! of the chosen methods, in one serde-able value — the one place where a
+//! transform, an estimator and a fit are chosen by name. The navigation
+//! scenarios deserialize it (`[aligner]` of a scenario TOML), the command
+//! line maps its flags onto it, `cargo xtask` builds its methods from it.
+//!
+//! # Layout
+//!
+//! The choices are top-level names, the parameters of each method are the
+//! library's own configuration types, so each default is written once, in
+//! the type that uses it:
+//!
+//! | key | meaning | default |
+//! |---|---|---|
+//! | `transform` | `identity`, `iei`, `cei` | `cei` |
+//! | `entropy_model` (alias `model`) | `proportional`, `histogram` | `proportional` |
+//! | `histogram_bins` | bins of the histogram model | [`DEFAULT_HISTOGRAM_BINS`] (32) |
+//! | `threshold` | normalised entropy values below it become 0 | [`DEFAULT_THRESHOLD`] |
+//! | `contrast_floor` | CEI contrast floor | [`DEFAULT_CONTRAST_FLOOR`] |
+//! | `entropy_block`, `contrast_block` | [`Block`]s (`{ size = [9, 9], stride = [1, 1] }`) | the paper's 9² and 5² |
+//! | `estimator` | `paper_lk`, `pyramid_lk`, `direct`, `retransform` | `direct` |
+//! | `inner_estimator` | the estimator inside `retransform` | `direct` |
+//! | `motion_model` | `affine`, `similarity` (the Lucas–Kanade estimators only) | `affine` |
+//! | `[lk]` | [`LkConfig`] | [`LkConfig::default`] |
+//! | `[fit]` | [`AffineFitConfig`] | [`AffineFitConfig::paper_defaults`] |
+//! | `[direct]` | [`DirectConfig`] | [`DirectConfig::defaults`] |
+//! | `[retransform]` | [`RetransformConfig`] | [`RetransformConfig::defaults`] |
+//!
+//! Every key may be left out (its default is used); unknown keys are errors.
+//! Names are `snake_case` here and the same words in `kebab-case` on the
+//! command line (`paper_lk` = `--estimator paper-lk`).
+//!
+//! **Histogram bins**: the command line used 16 and the scenarios 32; the one
+//! default is now 32, the value every measured result of the histogram model
+//! (`cargo xtask reproduce`, its figure 1 and Monte-Carlo) was made with.
+//!
+//! A later estimator is a new [`EstimatorKind`] with its parameters in a new
+//! sub-table; a later stage (a global initialisation, a prior pose) a new
+//! sub-table with its own default: nothing here moves.
+//!
+//! # Examples
+//!
+//! ```
+//! use motion_model::{AlignerSpec, EstimatorKind, TransformKind};
+//!
+//! // A scenario gives only what differs from the defaults.
+//! let spec: AlignerSpec = toml::from_str(
+//!     "transform = \"iei\"\nestimator = \"retransform\"\n[direct]\nmax_iterations = 10\n",
+//! )?;
+//! assert_eq!(spec.transform, TransformKind::Iei);
+//! assert_eq!(spec.estimator, EstimatorKind::Retransform);
+//! assert_eq!(spec.direct.max_iterations, 10);
+//! assert_eq!(spec.lk, AlignerSpec::default().lk);
+//! let _aligner = spec.build()?;
+//!
+//! // validate() names the bad field.
+//! let bad = AlignerSpec { threshold: 1.5, ..AlignerSpec::default() };
+//! assert!(bad.validate().unwrap_err().to_string().contains("threshold"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use entropy_flow::{FlowError, LkConfig, LucasKanade};
+use entropy_image::{
+    Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_HISTOGRAM_BINS, DEFAULT_THRESHOLD,
+    EntropyError, EntropyModel, Identity, IeiConfig, PlaneTransform,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator,
+    FlowFitAligner, FlowThenFit, ModelKind, MotionError, RetransformAligner, RetransformConfig,
+    SimilarityFit,
+};
+
+/// The plane the motion is estimated on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum TransformKind {
+    /// The raw intensities.
+    Identity,
+    /// Intensity entropy image.
+    Iei,
+    /// Contrast entropy image.
+    #[default]
+    Cei,
+}
+
+/// The probability model of the entropy stage (ignored by `identity`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum EntropyModelKind {
+    /// `p = f / Σf` (paper eq. 1–2).
+    #[default]
+    Proportional,
+    /// Frequencies of quantised values (`histogram_bins` bins).
+    Histogram,
+}
+
+/// How the global motion between the two planes is estimated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum EstimatorKind {
+    /// The paper's closed-form Lucas–Kanade step (eq. 5–7: `lk` with one
+    /// level and one iteration, whatever `lk.levels` and `lk.iterations`
+    /// say), then the fit of `motion_model`.
+    #[serde(alias = "paper-lk")]
+    PaperLk,
+    /// Lucas–Kanade as `lk` says (pyramidal, iterated), then the fit.
+    #[serde(alias = "pyramid-lk")]
+    PyramidLk,
+    /// The direct six-parameter Gauss–Newton estimator, coarse to fine.
+    #[default]
+    Direct,
+    /// `inner_estimator` inside the re-transforming loop (the live raw image
+    /// is warped by the estimate and re-transformed each round).
+    Retransform,
+}
+
+/// Every method choice of a measurement and its parameters (see the module
+/// docs for the keys and their defaults).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AlignerSpec {
+    /// IEI, CEI or the raw intensities.
+    pub transform: TransformKind,
+    /// The entropy probability model.
+    #[serde(alias = "model")]
+    pub entropy_model: EntropyModelKind,
+    /// Bins of the histogram model (checked whichever model is chosen).
+    pub histogram_bins: usize,
+    /// Normalised entropy values below this become 0; in [0, 1].
+    pub threshold: f32,
+    /// CEI, proportional model: the contrast floor, a fraction of the image's
+    /// half-range (`entropy_image::CeiConfig::contrast_floor`; 0 is the
+    /// paper's CEI).
+    pub contrast_floor: f32,
+    /// Entropy block and stride (IEI, and CEI over the contrast image).
+    pub entropy_block: Block,
+    /// Contrast block and stride (CEI).
+    pub contrast_block: Block,
+    /// The estimator.
+    pub estimator: EstimatorKind,
+    /// The estimator inside the loop when `estimator` is `retransform`:
+    /// `direct`, `pyramid_lk` or `paper_lk`.
+    pub inner_estimator: EstimatorKind,
+    /// The motion model fitted to the flow (`similarity` needs a
+    /// Lucas–Kanade estimator; the direct estimator is affine).
+    pub motion_model: ModelKind,
+    /// Lucas–Kanade parameters (`paper_lk`, `pyramid_lk`).
+    pub lk: LkConfig,
+    /// The flow fit's outlier threshold (`paper_lk`, `pyramid_lk`).
+    pub fit: AffineFitConfig,
+    /// The direct estimator (`direct`, `retransform`).
+    pub direct: DirectConfig,
+    /// The re-transforming loop (`retransform`).
+    pub retransform: RetransformConfig,
+}
+
+impl Default for AlignerSpec {
+    /// CEI, proportional model, the direct estimator (the most accurate on
+    /// rendered pairs with the paper's offsets, `cargo xtask align-eval`),
+    /// and each library type's own defaults.
+    fn default() -> Self {
+        let cei = CeiConfig::paper();
+        Self {
+            transform: TransformKind::default(),
+            entropy_model: EntropyModelKind::default(),
+            histogram_bins: DEFAULT_HISTOGRAM_BINS,
+            threshold: DEFAULT_THRESHOLD,
+            contrast_floor: DEFAULT_CONTRAST_FLOOR,
+            entropy_block: cei.entropy,
+            contrast_block: cei.contrast,
+            estimator: EstimatorKind::default(),
+            inner_estimator: EstimatorKind::Direct,
+            motion_model: ModelKind::default(),
+            lk: LkConfig::default(),
+            fit: AffineFitConfig::paper_defaults(),
+            direct: DirectConfig::defaults(),
+            retransform: RetransformConfig::defaults(),
+        }
+    }
+}
+
+/// `[w, h]` as `w` when square, `wxh` otherwise.
+fn pair(value: [usize; 2]) -> String {
+    if value[0] == value[1] {
+        value[0].to_string()
+    } else {
+        format!("{}x{}", value[0], value[1])
+    }
+}
+
+/// The shortest text of a value that may have been an `f32`.
+fn shortest(value: f64) -> String {
+    let narrow = value as f32;
+    if f64::from(narrow) == value {
+        narrow.to_string()
+    } else {
+        value.to_string()
+    }
+}
+
+fn invalid(field: impl Into<String>, value: String, why: impl Into<String>) -> MotionError {
+    MotionError::InvalidSpec {
+        field: field.into(),
+        value,
+        why: why.into(),
+    }
+}
+
+impl AlignerSpec {
+    /// The entropy model this spec names.
+    #[must_use]
+    pub fn entropy_model(&self) -> EntropyModel {
+        match self.entropy_model {
+            EntropyModelKind::Proportional => EntropyModel::Proportional,
+            EntropyModelKind::Histogram => EntropyModel::Histogram {
+                bins: self.histogram_bins,
+            },
+        }
+    }
+
+    /// The CEI configuration of these fields (IEI uses its entropy block,
+    /// model and threshold).
+    fn cei(&self, model: EntropyModel) -> CeiConfig {
+        CeiConfig {
+            contrast: self.contrast_block,
+            entropy: self.entropy_block,
+            model,
+            threshold: self.threshold,
+            contrast_floor: self.contrast_floor,
+        }
+    }
+
+    /// The estimator that compares the two planes: `inner_estimator` inside
+    /// `retransform`, else `estimator`.
+    fn plane_estimator(&self) -> EstimatorKind {
+        match self.estimator {
+            EstimatorKind::Retransform => self.inner_estimator,
+            other => other,
+        }
+    }
+
+    /// Checks every field, used by the chosen methods or not.
+    ///
+    /// # Errors
+    /// [`MotionError::InvalidSpec`] naming the first bad field by its dotted
+    /// path (`histogram_bins`, `entropy_block.stride`, `lk.window_sigma`,
+    /// `direct.max_iterations`, `motion_model`, …).
+    pub fn validate(&self) -> Result<(), MotionError> {
+        // The bins are checked even for the proportional model.
+        let model = EntropyModel::Histogram {
+            bins: self.histogram_bins,
+        };
+        self.cei(model)
+            .validate()
+            .map_err(|e| self.transform_error(&e))?;
+        self.lk.validate().map_err(|e| match e {
+            FlowError::InvalidParameter {
+                name,
+                value,
+                expected,
+            } => invalid(
+                format!("lk.{name}"),
+                shortest(value),
+                format!("must be {expected}"),
+            ),
+            other => invalid("lk", String::new(), other.to_string()),
+        })?;
+        let section = |name: &'static str| {
+            move |e: MotionError| match e {
+                MotionError::InvalidParameter {
+                    name: field,
+                    value,
+                    why,
+                } => invalid(format!("{name}.{field}"), shortest(value), why),
+                other => other,
+            }
+        };
+        self.fit.validate().map_err(section("fit"))?;
+        self.direct.validate().map_err(section("direct"))?;
+        self.retransform.validate().map_err(section("retransform"))?;
+        if self.inner_estimator == EstimatorKind::Retransform {
+            return Err(invalid(
+                "inner_estimator",
+                "retransform".into(),
+                "must be direct, pyramid_lk or paper_lk",
+            ));
+        }
+        if self.motion_model != ModelKind::Affine
+            && !matches!(
+                self.plane_estimator(),
+                EstimatorKind::PaperLk | EstimatorKind::PyramidLk
+            )
+        {
+            return Err(invalid(
+                "motion_model",
+                "similarity".into(),
+                "needs a Lucas–Kanade estimator (paper_lk or pyramid_lk): the direct estimator fits the affine model only",
+            ));
+        }
+        Ok(())
+    }
+
+    /// An entropy-image error as the spec field it concerns.
+    fn transform_error(&self, error: &EntropyError) -> MotionError {
+        let block = |what: &str| {
+            if what.starts_with("contrast") {
+                ("contrast_block", self.contrast_block)
+            } else {
+                ("entropy_block", self.entropy_block)
+            }
+        };
+        match error {
+            EntropyError::ZeroBlock { what, .. } | EntropyError::SinglePixelBlock { what, .. } => {
+                let (name, b) = block(what);
+                invalid(
+                    format!("{name}.size"),
+                    pair(b.size),
+                    "a block must hold at least 2 pixels",
+                )
+            }
+            EntropyError::InvalidStride { what, .. } => {
+                let (name, b) = block(what);
+                invalid(
+                    format!("{name}.stride"),
+                    pair(b.stride),
+                    "must be in 1..=the block's side",
+                )
+            }
+            EntropyError::ThresholdOutOfRange { threshold } => {
+                invalid("threshold", threshold.to_string(), "must be in [0, 1]")
+            }
+            EntropyError::ContrastFloorOutOfRange { floor } => invalid(
+                "contrast_floor",
+                floor.to_string(),
+                "must be in [0, 1] (a fraction of the image's half-range)",
+            ),
+            EntropyError::BinsOutOfRange { bins, min, max } => invalid(
+                "histogram_bins",
+                bins.to_string(),
+                format!("must be in {min}..={max}"),
+            ),
+            other => invalid("transform", String::new(), other.to_string()),
+        }
+    }
+
+    /// The transform this spec names.
+    ///
+    /// # Errors
+    /// As [`AlignerSpec::validate`].
+    pub fn transform(&self) -> Result<Box<dyn PlaneTransform>, MotionError> {
+        self.validate()?;
+        let cei = self.cei(self.entropy_model());
+        Ok(match self.transform {
+            TransformKind::Identity => Box::new(Identity),
+            TransformKind::Iei => Box::new(IeiConfig {
+                block: cei.entropy,
+                model: cei.model,
+                threshold: cei.threshold,
+            }),
+            TransformKind::Cei => Box::new(cei),
+        })
+    }
+
+    /// The Lucas–Kanade configuration of `kind` (the paper's single step
+    /// for `paper_lk`).
+    fn lk_config(&self, kind: EstimatorKind) -> LkConfig {
+        if kind == EstimatorKind::PaperLk {
+            let paper = LkConfig::paper();
+            LkConfig {
+                levels: paper.levels,
+                iterations: paper.iterations,
+                ..self.lk
+            }
+        } else {
+            self.lk
+        }
+    }
+
+    /// The flow estimator of the plane estimator (`estimator`, or
+    /// `inner_estimator` inside `retransform`): `lk`, with one level and one
+    /// iteration for `paper_lk`. For computing a flow field alone (`beenav
+    /// flow`).
+    ///
+    /// # Errors
+    /// As [`AlignerSpec::validate`].
+    pub fn flow(&self) -> Result<LucasKanade, MotionError> {
+        self.validate()?;
+        Ok(LucasKanade::new(self.lk_config(self.plane_estimator()))?)
+    }
+
+    /// The aligner this spec names.
+    ///
+    /// # Errors
+    /// As [`AlignerSpec::validate`].
+    pub fn build(&self) -> Result<Box<dyn Aligner>, MotionError> {
+        let transform = self.transform()?;
+        let direct = DirectEstimator {
+            config: self.direct,
+        };
+        let kind = self.plane_estimator();
+        let flow = LucasKanade::new(self.lk_config(kind))?;
+        let (affine, similarity) = (
+            AffineFit { config: self.fit },
+            SimilarityFit { config: self.fit },
+        );
+        let similar = self.motion_model == ModelKind::Similarity;
+        if self.estimator != EstimatorKind::Retransform {
+            return Ok(match (kind, similar) {
+                (EstimatorKind::Direct, _) => Box::new(DirectAligner {
+                    transform,
+                    estimator: direct,
+                }),
+                (_, false) => Box::new(FlowFitAligner {
+                    transform,
+                    flow,
+                    fit: affine,
+                }),
+                (_, true) => Box::new(FlowFitAligner {
+                    transform,
+                    flow,
+                    fit: similarity,
+                }),
+            });
+        }
+        let config = self.retransform;
+        Ok(match (kind, similar) {
+            (EstimatorKind::Direct, _) => Box::new(RetransformAligner {
+                transform,
+                initial: direct,
+                residual: direct,
+                config,
+            }),
+            (_, false) => {
+                let inner = FlowThenFit { flow, fit: affine };
+                Box::new(RetransformAligner {
+                    transform,
+                    initial: inner.clone(),
+                    residual: inner,
+                    config,
+                })
+            }
+            (_, true) => {
+                let inner = FlowThenFit {
+                    flow,
+                    fit: similarity,
+                };
+                Box::new(RetransformAligner {
+                    transform,
+                    initial: inner.clone(),
+                    residual: inner,
+                    config,
+                })
+            }
+        })
+    }
+}
