@@ -1,18 +1,16 @@
 //! `beenav align`: the global affine motion from a reference to a live image
 //! and the live camera's pose offset, as text or one JSON object.
 
-use crate::cmd_flow::transform_image;
 use crate::error::CliError;
 use crate::flags::{
-    DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags, check_real,
+    self, DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags,
+    check_real,
 };
 use crate::io::load_pair;
 use clap::{Args, ValueEnum};
-use entropy_flow::LucasKanade;
-use entropy_image::{Par, Plane, PlaneTransform};
 use motion_model::{
-    AffineFit, Aligner, DirectAligner, DirectEstimator, FlowFitAligner, GroundSampling,
-    MotionError, MotionEstimate, PoseOffset, RetransformAligner, SimilarityFit, pose_offset,
+    AlignerSpec, EstimatorKind, GroundSampling, ModelKind, MotionError, MotionEstimate,
+    PoseOffset, pose_offset,
 };
 use std::path::PathBuf;
 
@@ -49,6 +47,15 @@ pub enum ModelArg {
     Similarity,
 }
 
+impl From<ModelArg> for ModelKind {
+    fn from(model: ModelArg) -> Self {
+        match model {
+            ModelArg::Affine => ModelKind::Affine,
+            ModelArg::Similarity => ModelKind::Similarity,
+        }
+    }
+}
+
 impl ModelArg {
     fn name(self) -> &'static str {
         match self {
@@ -75,9 +82,9 @@ pub struct AlignArgs {
     /// Motion estimator.
     #[arg(long, value_enum, default_value_t = Estimator::Direct)]
     pub estimator: Estimator,
-    /// Motion model.
-    #[arg(long, value_enum, default_value_t = ModelArg::Affine)]
-    pub model: ModelArg,
+    /// Motion model fitted (the hidden alias `model` is its old spelling).
+    #[arg(long, value_enum, alias = "model", default_value_t = ModelArg::Affine)]
+    pub motion_model: ModelArg,
     /// Print one JSON object: {"a": [a1..a6], "scale", "rotation_deg",
     /// "translation_px": [tx, ty], "n_points", "n_inliers", "rms", "transform",
     /// "estimator", "model", "pose": {"dx_m", "dy_m", "z_live_m", "yaw_deg",
@@ -112,60 +119,35 @@ pub struct AlignArgs {
 }
 
 impl AlignArgs {
-    /// The aligner these arguments describe.
-    fn aligner(&self, transform: Box<dyn PlaneTransform>) -> Result<Box<dyn Aligner>, CliError> {
-        let direct = DirectEstimator::new(self.direct.config());
-        match (self.estimator, self.model) {
-            (Estimator::FlowFit, model) => {
-                let flow = LucasKanade::new(self.lk.config()).map_err(|source| {
-                    CliError::InvalidFlowParameter {
-                        source: Box::new(source),
-                    }
-                })?;
-                let config = self.fit.config();
-                Ok(match model {
-                    ModelArg::Affine => Box::new(FlowFitAligner {
-                        transform,
-                        flow,
-                        fit: AffineFit { config },
-                    }),
-                    ModelArg::Similarity => Box::new(FlowFitAligner {
-                        transform,
-                        flow,
-                        fit: SimilarityFit { config },
-                    }),
-                })
-            }
-            (_, ModelArg::Similarity) => Err(CliError::Incompatible {
-                what: "--model similarity needs --estimator flow-fit: the direct and retransform estimators fit the affine model only",
-            }),
-            (Estimator::Direct, ModelArg::Affine) => Ok(Box::new(DirectAligner {
-                transform,
-                estimator: direct,
-            })),
-            (Estimator::Retransform, ModelArg::Affine) => Ok(Box::new(RetransformAligner {
-                transform,
-                initial: direct,
-                residual: direct,
-                config: self.retransform.config(),
-            })),
-        }
+    /// The spec these arguments describe.
+    fn spec(&self) -> AlignerSpec {
+        let mut spec = AlignerSpec {
+            transform: self.transform.into(),
+            estimator: match self.estimator {
+                Estimator::FlowFit => self.lk.estimator(),
+                Estimator::Direct => EstimatorKind::Direct,
+                Estimator::Retransform => EstimatorKind::Retransform,
+            },
+            motion_model: self.motion_model.into(),
+            ..AlignerSpec::default()
+        };
+        self.entropy.apply(&mut spec);
+        self.lk.apply(&mut spec);
+        self.fit.apply(&mut spec);
+        self.direct.apply(&mut spec);
+        self.retransform.apply(&mut spec);
+        spec
     }
 
-    /// Check the flags of the chosen estimator (and the pose flags) before
-    /// any file is read.
-    fn validate(&self) -> Result<(), CliError> {
-        self.entropy.validate()?;
-        match self.estimator {
-            Estimator::FlowFit => {
-                self.lk.validate()?;
-                self.fit.validate()?;
+    /// Check the spec and the pose flags before any file is read.
+    fn validate(&self, spec: &AlignerSpec) -> Result<(), CliError> {
+        match spec.validate() {
+            Err(MotionError::InvalidSpec { field, .. }) if field == "motion_model" => {
+                return Err(CliError::Incompatible {
+                    what: "--motion-model similarity needs --estimator flow-fit: the direct and retransform estimators fit the affine model only",
+                });
             }
-            Estimator::Direct => self.direct.validate()?,
-            Estimator::Retransform => {
-                self.direct.validate()?;
-                self.retransform.validate()?;
-            }
+            result => result.map_err(flags::spec_error)?,
         }
         check_real(
             "--ref-altitude",
@@ -198,13 +180,15 @@ impl AlignArgs {
 /// unreadable, mismatched or constant inputs, transform, estimation and pose
 /// failures, a non-finite result.
 pub fn run(args: &AlignArgs) -> Result<(), CliError> {
-    args.validate()?;
-    let aligner = args.aligner(args.entropy.transform(args.transform))?;
+    let spec = args.spec();
+    args.validate(&spec)?;
+    let aligner = spec.build().map_err(flags::spec_error)?;
+    let transform = spec.transform().map_err(flags::spec_error)?.name();
     let par = crate::parallelism(args.threads.threads)?;
     let (reference, live) = load_pair(&args.reference, &args.live)?;
     let estimate = aligner
         .align(&reference, &live, par)
-        .map_err(|source| attribute(args, &reference, &live, par, source))?;
+        .map_err(|source| attribute(args, transform, source))?;
     let pose =
         pose_offset(&estimate.affine, args.ref_altitude, &args.sampling()).map_err(|source| {
             CliError::Pose {
@@ -213,7 +197,7 @@ pub fn run(args: &AlignArgs) -> Result<(), CliError> {
                 source: Box::new(source),
             }
         })?;
-    let report = Report::new(&estimate, &pose);
+    let report = Report::new(&estimate, &pose, transform);
     report.check_finite(args)?;
     if args.json {
         println!("{}", report.json(args));
@@ -223,32 +207,30 @@ pub fn run(args: &AlignArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// An alignment error wrapped with the files; a transform failure is traced
-/// to the image that causes it (by transforming each again — error path only).
-fn attribute(
-    args: &AlignArgs,
-    reference: &Plane,
-    live: &Plane,
-    par: Par,
-    source: MotionError,
-) -> CliError {
-    if matches!(source, MotionError::Transform(_)) {
-        let transform = args.entropy.transform(args.transform);
-        for (image, path) in [(reference, &args.reference), (live, &args.live)] {
-            if let Err(error) = transform_image(transform.as_ref(), image, path, par) {
-                return error;
-            }
-        }
-    }
-    CliError::Align {
-        reference: args.reference.clone(),
-        live: args.live.clone(),
-        source: Box::new(source),
+/// An alignment error wrapped with the files; a transform failure names the
+/// image the aligner says caused it.
+fn attribute(args: &AlignArgs, transform: &'static str, source: MotionError) -> CliError {
+    match source {
+        MotionError::Transform { which, source } => CliError::Entropy {
+            kind: transform,
+            path: if which == "live" {
+                args.live.clone()
+            } else {
+                args.reference.clone()
+            },
+            source,
+        },
+        source => CliError::Align {
+            reference: args.reference.clone(),
+            live: args.live.clone(),
+            source: Box::new(source),
+        },
     }
 }
 
 /// Everything printed.
 struct Report {
+    transform: &'static str,
     a: [f64; 6],
     scale: f64,
     rotation_deg: f64,
@@ -260,10 +242,11 @@ struct Report {
 }
 
 impl Report {
-    fn new(estimate: &MotionEstimate, pose: &PoseOffset) -> Self {
+    fn new(estimate: &MotionEstimate, pose: &PoseOffset, transform: &'static str) -> Self {
         let affine = &estimate.affine;
         let (tx, ty) = affine.translation();
         Self {
+            transform,
             a: affine.a,
             scale: affine.similarity_scale(),
             rotation_deg: affine.rotation_rad().to_degrees(),
@@ -309,9 +292,9 @@ impl Report {
             "n_points": self.n_points,
             "n_inliers": self.n_inliers,
             "rms": self.rms,
-            "transform": args.entropy.transform(args.transform).name(),
+            "transform": self.transform,
             "estimator": args.estimator.name(),
-            "model": args.model.name(),
+            "model": args.motion_model.name(),
             "pose": {
                 "dx_m": self.pose.dx_m,
                 "dy_m": self.pose.dy_m,
@@ -338,9 +321,9 @@ impl Report {
              points {n_points}, inliers {n_inliers}, rms {rms:.4} {rms_unit}\n\
              pose offset of the live camera (reference at {z_ref} m, {gsd} m/px at {law} m):\n\
              \x20 dx {dx:.3} m, dy {dy:.3} m, altitude {z:.2} m, yaw {yaw:.4}°\n",
-            transform = args.entropy.transform(args.transform).name(),
+            transform = self.transform,
             estimator = args.estimator.name(),
-            model = args.model.name(),
+            model = args.motion_model.name(),
             reference = args.reference.display(),
             live = args.live.display(),
             a1 = a[0],

@@ -1,9 +1,10 @@
 //! `beenav entropy`: an image's IEI, CEI or identity plane, to PNG or NPY.
 
 use crate::error::CliError;
-use crate::flags::{EntropyFlags, Kind, Model, ThreadFlags};
+use crate::flags::{self, EntropyFlags, Kind, Model, ThreadFlags};
 use crate::io::{OutputFormat, load_luma, save_plane};
 use clap::Args;
+use motion_model::AlignerSpec;
 use std::path::PathBuf;
 
 /// Arguments of `beenav entropy`.
@@ -23,19 +24,28 @@ pub struct EntropyArgs {
     /// Entropy-image parameters.
     #[command(flatten, next_help_heading = "Entropy image")]
     pub entropy: EntropyFlags,
-    /// Probability model of the block entropy: the same as --entropy-model
-    /// (which `flow` and `align` use, where --model names the motion model)
-    /// [default: proportional].
-    #[arg(
-        long,
-        value_enum,
-        conflicts_with = "entropy_model",
-        help_heading = "Entropy image"
-    )]
+    /// The old spelling of --entropy-model (hidden; `align --model` is the
+    /// motion model's old spelling).
+    #[arg(long, value_enum, conflicts_with = "entropy_model", hide = true)]
     pub model: Option<Model>,
     /// Threads.
     #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
+}
+
+impl EntropyArgs {
+    /// The spec of these flags (only its transform is used).
+    fn spec(&self) -> AlignerSpec {
+        let mut spec = AlignerSpec {
+            transform: self.kind.into(),
+            ..AlignerSpec::default()
+        };
+        self.entropy.apply(&mut spec);
+        if let Some(model) = self.model {
+            spec.entropy_model = model.into();
+        }
+        spec
+    }
 }
 
 /// Run `beenav entropy`.
@@ -46,15 +56,7 @@ pub struct EntropyArgs {
 pub fn run(args: &EntropyArgs) -> Result<(), CliError> {
     // Fail on the output name before doing any work.
     OutputFormat::from_path(&args.output)?;
-    args.entropy.validate()?;
-    let transform = match args.model {
-        Some(model) => EntropyFlags {
-            entropy_model: model,
-            ..args.entropy.clone()
-        }
-        .transform(args.kind),
-        None => args.entropy.transform(args.kind),
-    };
+    let transform = args.spec().transform().map_err(flags::spec_error)?;
     let par = crate::parallelism(args.threads.threads)?;
     let plane = load_luma(&args.input)?;
     let mapped = transform

@@ -2,11 +2,12 @@
 //! image, as CSV or as a PNG of arrows over the dimmed reference.
 
 use crate::error::CliError;
-use crate::flags::{EntropyFlags, Kind, LkFlags, ThreadFlags};
+use crate::flags::{self, EntropyFlags, Kind, LkFlags, ThreadFlags};
 use crate::io::{load_pair, write_atomically};
 use clap::Args;
-use entropy_flow::{FlowEstimator, FlowField, FlowPoint, InvalidReason, LucasKanade, PointStatus};
+use entropy_flow::{FlowEstimator, FlowField, FlowPoint, InvalidReason, PointStatus};
 use entropy_image::{Par, Plane, PlaneTransform};
+use motion_model::AlignerSpec;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -39,6 +40,20 @@ pub struct FlowArgs {
     /// Threads.
     #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
+}
+
+impl FlowArgs {
+    /// The spec of these flags (its transform and flow estimator are used).
+    fn spec(&self) -> AlignerSpec {
+        let mut spec = AlignerSpec {
+            transform: self.transform.into(),
+            estimator: self.lk.estimator(),
+            ..AlignerSpec::default()
+        };
+        self.entropy.apply(&mut spec);
+        self.lk.apply(&mut spec);
+        spec
+    }
 }
 
 /// Output formats of `beenav flow`, chosen by the extension.
@@ -89,13 +104,9 @@ pub(crate) fn transform_image(
 /// write failures.
 pub fn run(args: &FlowArgs) -> Result<(), CliError> {
     let format = FlowFormat::from_path(&args.output)?;
-    args.entropy.validate()?;
-    args.lk.validate()?;
-    let lk =
-        LucasKanade::new(args.lk.config()).map_err(|source| CliError::InvalidFlowParameter {
-            source: Box::new(source),
-        })?;
-    let transform = args.entropy.transform(args.transform);
+    let spec = args.spec();
+    let transform = spec.transform().map_err(flags::spec_error)?;
+    let lk = spec.flow().map_err(flags::spec_error)?;
     let par = crate::parallelism(args.threads.threads)?;
     let (reference, live) = load_pair(&args.reference, &args.live)?;
     let r = transform_image(transform.as_ref(), &reference, &args.reference, par)?;

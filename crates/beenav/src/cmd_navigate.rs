@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use nav_scene::Map;
 use nav_sim::{
-    EstimatorKind, ImageMeasure, MapSpec, ModelKind, RunResult, Scenario, StepStatus,
+    EntropyModelKind, EstimatorKind, ImageMeasure, MapSpec, RunResult, Scenario, StepStatus,
     TransformKind, navigate,
 };
 
@@ -99,7 +99,11 @@ pub struct NavigateArgs {
 }
 
 fn invalid(flag: &'static str, value: String, why: &'static str) -> CliError {
-    CliError::InvalidArgument { flag, value, why }
+    CliError::InvalidArgument {
+        flag,
+        value,
+        why: why.into(),
+    }
 }
 
 /// A scenario error with the line it concerns: the TOML parser's span, or
@@ -124,14 +128,17 @@ fn scenario_error(path: &Path, text: &str, source: nav_sim::NavError) -> CliErro
             }
             None
         }
-        nav_sim::NavError::InvalidConfig { field, .. } => Some(*field),
+        nav_sim::NavError::InvalidConfig { field, .. } => Some((*field).to_string()),
         nav_sim::NavError::Scene(nav_scene::SceneError::InvalidParameter { name, .. }) => {
-            Some(*name)
+            Some((*name).to_string())
         }
-        nav_sim::NavError::InvalidPose { what, .. } => Some(*what),
+        nav_sim::NavError::InvalidPose { what, .. } => Some((*what).to_string()),
+        nav_sim::NavError::Motion(motion_model::MotionError::InvalidSpec { field, .. }) => {
+            Some(format!("aligner.{field}"))
+        }
         _ => None,
     };
-    match key.and_then(|key| key_line(text, key)) {
+    match key.and_then(|key| key_line(text, &key)) {
         Some(line) => at(line, source.to_string()),
         None => CliError::Scenario {
             path: path.to_path_buf(),
@@ -203,14 +210,16 @@ fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
         };
     }
     if let Some(m) = args.entropy_model {
-        scenario.aligner.model = match m {
-            EntropyModelArg::Proportional => ModelKind::Proportional,
-            EntropyModelArg::Histogram => ModelKind::Histogram,
+        scenario.aligner.entropy_model = match m {
+            EntropyModelArg::Proportional => EntropyModelKind::Proportional,
+            EntropyModelArg::Histogram => EntropyModelKind::Histogram,
         };
     }
     if let Some(floor) = args.contrast_floor {
         scenario.aligner.contrast_floor = floor;
     }
+    // The scenario itself was valid: a bad aligner now comes from a flag.
+    crate::flags::validate(&scenario.aligner)?;
     if let Some(seed) = args.seed {
         scenario.seed = seed;
     }
@@ -315,7 +324,7 @@ pub fn run(args: &NavigateArgs) -> Result<(), CliError> {
     let plan = scenario.plan().map_err(nav("plan"))?;
     let mut measure = ImageMeasure {
         scene: scenario.scene(map).map_err(nav("scene"))?,
-        aligner: scenario.aligner.build().map_err(nav("aligner"))?,
+        aligner: scenario.aligner.build().map_err(crate::flags::spec_error)?,
         sampling: scenario.sampling(),
         par: entropy_image::Par::Seq,
     };

@@ -124,11 +124,12 @@ pub enum CliError {
         /// Its one value, in [0, 1] for 8- and 16-bit images.
         value: f32,
     },
-    /// A Lucas–Kanade parameter outside its domain.
+    /// A method parameter outside its domain that no flag of this command
+    /// sets (a flag's is [`CliError::InvalidArgument`]).
     #[error("{source}")]
-    InvalidFlowParameter {
-        /// Which parameter, and what is allowed.
-        source: Box<entropy_flow::FlowError>,
+    Spec {
+        /// Which field of the aligner spec, and what is allowed.
+        source: Box<motion_model::MotionError>,
     },
     /// The flow estimator failed on a pair.
     #[error("flow from {reference} to {live}: {source}")]
@@ -186,7 +187,7 @@ pub enum CliError {
         /// The value given.
         value: String,
         /// What is allowed.
-        why: &'static str,
+        why: String,
     },
     /// A scenario file that does not parse or validate.
     #[error("scenario {path}: {source}")]

@@ -2,35 +2,24 @@
 //! `align` spell the same parameter the same way with the same default:
 //! entropy-image parameters, Lucas–Kanade, the flow fit, the direct estimator,
 //! the re-transforming estimator and the thread count.
+//!
+//! The flags only *name* values (ripgrep's low-level arguments): each group
+//! writes its values into a [`motion_model::AlignerSpec`] (`apply`), the
+//! spec's `validate()` is the one check of the library parameters, and
+//! [`spec_error`] turns the spec field it names back into the flag. Every
+//! default is the spec's (that is, the library's), read from
+//! `AlignerSpec::default()`; only command-line things (paths, threads, the
+//! camera law of `align`) are checked here.
 
 use clap::{Args, ValueEnum};
 use entropy_flow::{Gradient, LkConfig, PointSelection};
-use entropy_image::{
-    Block, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_CONTRAST_FLOOR, DEFAULT_ENTROPY_BLOCK,
-    DEFAULT_THRESHOLD, EntropyModel, Identity, IeiConfig, PlaneTransform,
+use entropy_image::Block;
+use motion_model::{
+    AffineFitConfig, AlignerSpec, DirectConfig, EntropyModelKind, EstimatorKind, MotionError,
+    RetransformConfig, TransformKind,
 };
-use motion_model::{AffineFitConfig, DirectConfig, RetransformConfig};
 
 use crate::error::CliError;
-
-/// An integer flag in `min..=max`.
-pub(crate) fn check_range(
-    flag: &'static str,
-    value: usize,
-    min: usize,
-    max: usize,
-    why: &'static str,
-) -> Result<(), CliError> {
-    if (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(CliError::InvalidArgument {
-            flag,
-            value: value.to_string(),
-            why,
-        })
-    }
-}
 
 /// A real flag that must be finite and `> min` (`strict`) or `>= min`.
 pub(crate) fn check_real(
@@ -47,24 +36,72 @@ pub(crate) fn check_real(
         Err(CliError::InvalidArgument {
             flag,
             value: value.to_string(),
-            why,
+            why: why.into(),
         })
     }
 }
 
-/// [`check_real`] for an `f32` flag, printed as given.
-fn check_real32(
-    flag: &'static str,
-    value: f32,
-    min: f64,
-    strict: bool,
-    why: &'static str,
-) -> Result<(), CliError> {
-    check_real(flag, f64::from(value), min, strict, why).map_err(|_| CliError::InvalidArgument {
-        flag,
-        value: value.to_string(),
-        why,
+/// The flag that sets a field of the spec (its dotted path).
+fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "transform" => "--transform",
+        "entropy_model" => "--entropy-model",
+        "histogram_bins" => "--bins",
+        "threshold" => "--threshold",
+        "contrast_floor" => "--contrast-floor",
+        "entropy_block.size" => "--block",
+        "entropy_block.stride" => "--stride",
+        "contrast_block.size" => "--contrast-block",
+        "contrast_block.stride" => "--contrast-stride",
+        "estimator" => "--estimator",
+        "motion_model" => "--motion-model",
+        "lk.window_radius" => "--window-radius",
+        "lk.window_sigma" => "--window-sigma",
+        "lk.grid_spacing" => "--grid-spacing",
+        "lk.levels" => "--lk-levels",
+        "lk.iterations" => "--lk-iterations",
+        "lk.epsilon" => "--lk-epsilon",
+        "lk.min_eigenvalue" => "--min-eigenvalue",
+        "fit.mad_k" => "--fit-k",
+        "fit.max_rounds" => "--fit-rounds",
+        "fit.min_threshold_px" => "--fit-min-threshold",
+        "direct.levels" => "--direct-levels",
+        "direct.min_level_size" => "--direct-min-level-size",
+        "direct.max_iterations" => "--direct-iterations",
+        "direct.tolerance_px" => "--direct-tolerance",
+        "direct.min_gradient_energy" => "--direct-min-gradient-energy",
+        "direct.robust_k" => "--direct-robust-k",
+        "direct.robust_rounds" => "--direct-robust-rounds",
+        "retransform.max_rounds" => "--retransform-rounds",
+        "retransform.tolerance_px" => "--retransform-tolerance",
+        "retransform.crop_margin_px" => "--retransform-margin",
+        _ => return None,
     })
+}
+
+/// A spec error as the flag that set the bad field
+/// (`invalid --direct-iterations 0: need at least one iteration`).
+pub(crate) fn spec_error(error: MotionError) -> CliError {
+    match error {
+        MotionError::InvalidSpec { field, value, why } => match flag_of(&field) {
+            Some(flag) => CliError::InvalidArgument {
+                flag,
+                value,
+                why: why.into(),
+            },
+            None => CliError::Spec {
+                source: Box::new(MotionError::InvalidSpec { field, value, why }),
+            },
+        },
+        other => CliError::Spec {
+            source: Box::new(other),
+        },
+    }
+}
+
+/// [`AlignerSpec::validate`] with the error naming the flag.
+pub(crate) fn validate(spec: &AlignerSpec) -> Result<(), CliError> {
+    spec.validate().map_err(spec_error)
 }
 
 /// Which plane to compute.
@@ -78,6 +115,16 @@ pub enum Kind {
     Identity,
 }
 
+impl From<Kind> for TransformKind {
+    fn from(kind: Kind) -> Self {
+        match kind {
+            Kind::Iei => TransformKind::Iei,
+            Kind::Cei => TransformKind::Cei,
+            Kind::Identity => TransformKind::Identity,
+        }
+    }
+}
+
 /// Probability model of the block entropy.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Model {
@@ -87,129 +134,61 @@ pub enum Model {
     Histogram,
 }
 
-/// Default number of histogram bins.
-pub const DEFAULT_BINS: usize = 16;
+impl From<Model> for EntropyModelKind {
+    fn from(model: Model) -> Self {
+        match model {
+            Model::Proportional => EntropyModelKind::Proportional,
+            Model::Histogram => EntropyModelKind::Histogram,
+        }
+    }
+}
+
+/// The spec's defaults, which are the flags' defaults.
+fn defaults() -> AlignerSpec {
+    AlignerSpec::default()
+}
 
 /// Parameters of the entropy images (IEI, CEI); ignored by `identity`.
 #[derive(Clone, Debug, Args)]
 pub struct EntropyFlags {
-    /// Entropy block side in pixels (for iei and cei).
-    #[arg(long, default_value_t = DEFAULT_ENTROPY_BLOCK)]
+    /// Entropy block side in pixels (for iei and cei), >= 2.
+    #[arg(long, default_value_t = defaults().entropy_block.size[0])]
     pub block: usize,
     /// Entropy block stride in pixels, 1..=block (1 is dense).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = defaults().entropy_block.stride[0])]
     pub stride: usize,
-    /// Contrast block side in pixels (cei only).
-    #[arg(long, default_value_t = DEFAULT_CONTRAST_BLOCK)]
+    /// Contrast block side in pixels (cei only), >= 2.
+    #[arg(long, default_value_t = defaults().contrast_block.size[0])]
     pub contrast_block: usize,
     /// Contrast block stride in pixels, 1..=contrast-block (cei only).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = defaults().contrast_block.stride[0])]
     pub contrast_stride: usize,
     /// Normalised values below this become 0; in [0, 1].
-    #[arg(long, default_value_t = DEFAULT_THRESHOLD)]
+    #[arg(long, default_value_t = defaults().threshold)]
     pub threshold: f32,
     /// CEI, proportional model: constant added to every contrast value before
     /// the entropy stage, as a fraction of the image's half-range, in [0, 1]
     /// (0 = the paper's CEI; keeps sensor noise on flat ground from deciding
     /// the entropy there).
-    #[arg(long, default_value_t = DEFAULT_CONTRAST_FLOOR)]
+    #[arg(long, default_value_t = defaults().contrast_floor)]
     pub contrast_floor: f32,
     /// Probability model of the block entropy.
     #[arg(long, value_enum, default_value_t = Model::Proportional)]
     pub entropy_model: Model,
     /// Number of histogram bins (histogram entropy model only), 2..=1024.
-    #[arg(long, default_value_t = DEFAULT_BINS)]
+    #[arg(long, default_value_t = defaults().histogram_bins)]
     pub bins: usize,
 }
 
 impl EntropyFlags {
-    /// The flags' defaults (the paper's: `DEFAULT_ENTROPY_BLOCK`, dense,
-    /// `DEFAULT_CONTRAST_BLOCK`, `DEFAULT_THRESHOLD`, proportional model).
-    pub fn defaults() -> Self {
-        Self {
-            block: DEFAULT_ENTROPY_BLOCK,
-            stride: 1,
-            contrast_block: DEFAULT_CONTRAST_BLOCK,
-            contrast_stride: 1,
-            threshold: DEFAULT_THRESHOLD,
-            contrast_floor: DEFAULT_CONTRAST_FLOOR,
-            entropy_model: Model::Proportional,
-            bins: DEFAULT_BINS,
-        }
-    }
-
-    /// Check every flag's domain (before any file is read), naming the flag.
-    ///
-    /// # Errors
-    /// [`CliError::InvalidArgument`] for the first value out of range.
-    pub fn validate(&self) -> Result<(), CliError> {
-        check_range(
-            "--block",
-            self.block,
-            2,
-            usize::MAX,
-            "must be at least 2 pixels (an entropy needs two samples)",
-        )?;
-        check_range(
-            "--stride",
-            self.stride,
-            1,
-            self.block,
-            "must be in 1..=--block",
-        )?;
-        check_range(
-            "--contrast-block",
-            self.contrast_block,
-            2,
-            usize::MAX,
-            "must be at least 2 pixels",
-        )?;
-        check_range(
-            "--contrast-stride",
-            self.contrast_stride,
-            1,
-            self.contrast_block,
-            "must be in 1..=--contrast-block",
-        )?;
-        if !(0.0..=1.0).contains(&self.threshold) {
-            return Err(CliError::InvalidArgument {
-                flag: "--threshold",
-                value: self.threshold.to_string(),
-                why: "must be in [0, 1]",
-            });
-        }
-        if !(0.0..=1.0).contains(&self.contrast_floor) {
-            return Err(CliError::InvalidArgument {
-                flag: "--contrast-floor",
-                value: self.contrast_floor.to_string(),
-                why: "must be in [0, 1]",
-            });
-        }
-        check_range("--bins", self.bins, 2, 1024, "must be in 2..=1024")
-    }
-
-    /// The transform of `kind` with these parameters.
-    pub fn transform(&self, kind: Kind) -> Box<dyn PlaneTransform> {
-        let model = match self.entropy_model {
-            Model::Proportional => EntropyModel::Proportional,
-            Model::Histogram => EntropyModel::Histogram { bins: self.bins },
-        };
-        let entropy = Block::square_strided(self.block, self.stride);
-        match kind {
-            Kind::Identity => Box::new(Identity),
-            Kind::Iei => Box::new(IeiConfig {
-                block: entropy,
-                model,
-                threshold: self.threshold,
-            }),
-            Kind::Cei => Box::new(CeiConfig {
-                contrast: Block::square_strided(self.contrast_block, self.contrast_stride),
-                entropy,
-                model,
-                threshold: self.threshold,
-                contrast_floor: self.contrast_floor,
-            }),
-        }
+    /// Write these flags into `spec`.
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.entropy_block = Block::square_strided(self.block, self.stride);
+        spec.contrast_block = Block::square_strided(self.contrast_block, self.contrast_stride);
+        spec.threshold = self.threshold;
+        spec.contrast_floor = self.contrast_floor;
+        spec.entropy_model = self.entropy_model.into();
+        spec.histogram_bins = self.bins;
     }
 }
 
@@ -241,19 +220,18 @@ pub enum GradientKind {
     Central,
 }
 
-// The defaults below are `LkConfig::default()`; a test checks they agree.
 /// Parameters of the Lucas–Kanade flow (defaults: `LkConfig::default()`, the
 /// pyramidal iterative estimator).
 #[derive(Debug, Args)]
 pub struct LkFlags {
     /// Radius r of the square Lucas–Kanade window, (2r+1)² pixels, 1..=64.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = defaults().lk.window_radius)]
     pub window_radius: usize,
     /// Standard deviation of the Gaussian window, plane pixels, > 0.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = defaults().lk.window_sigma)]
     pub window_sigma: f32,
     /// Spacing of the flow-point grid, plane pixels, >= 1.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = defaults().lk.grid_spacing)]
     pub grid_spacing: usize,
     /// Which grid points are examined.
     #[arg(long, value_enum, default_value_t = Points::Grid)]
@@ -262,86 +240,30 @@ pub struct LkFlags {
     #[arg(long, value_enum, default_value_t = GradientKind::Scharr)]
     pub gradient: GradientKind,
     /// Lucas–Kanade pyramid levels, 1 = no pyramid, 1..=16.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = defaults().lk.levels)]
     pub lk_levels: usize,
     /// Lucas–Kanade refinement iterations per level at most, >= 1.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = defaults().lk.iterations)]
     pub lk_iterations: usize,
     /// Stop refining a level once the update is shorter than this (that
     /// level's pixels), >= 0.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = defaults().lk.epsilon)]
     pub lk_epsilon: f32,
     /// Smallest accepted minimum eigenvalue of a point's structure matrix
     /// (window normalised to ΣW² = 1); points under it are invalid, >= 0.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = defaults().lk.min_eigenvalue)]
     pub min_eigenvalue: f32,
-    /// The paper's single-step estimate (LkConfig::paper): one level, one
-    /// iteration; the other flow flags still apply.
+    /// The paper's single-step estimate (the paper-lk estimator): one level,
+    /// one iteration; the other flow flags still apply.
     #[arg(long, conflicts_with_all = ["lk_levels", "lk_iterations"])]
     pub paper_lk: bool,
 }
 
 impl LkFlags {
-    /// Check every flag's domain (the ranges of `LkConfig`), naming the flag.
-    ///
-    /// # Errors
-    /// [`CliError::InvalidArgument`] for the first value out of range.
-    pub fn validate(&self) -> Result<(), CliError> {
-        check_range(
-            "--window-radius",
-            self.window_radius,
-            1,
-            64,
-            "must be in 1..=64",
-        )?;
-        check_real32(
-            "--window-sigma",
-            self.window_sigma,
-            0.0,
-            true,
-            "must be finite and > 0",
-        )?;
-        check_range(
-            "--grid-spacing",
-            self.grid_spacing,
-            1,
-            usize::MAX,
-            "must be at least 1",
-        )?;
-        check_range("--lk-levels", self.lk_levels, 1, 16, "must be in 1..=16")?;
-        check_range(
-            "--lk-iterations",
-            self.lk_iterations,
-            1,
-            usize::MAX,
-            "must be at least 1",
-        )?;
-        check_real32(
-            "--lk-epsilon",
-            self.lk_epsilon,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )?;
-        check_real32(
-            "--min-eigenvalue",
-            self.min_eigenvalue,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )
-    }
-
-    /// The Lucas–Kanade configuration these flags describe (checked later by
-    /// `LucasKanade::new`).
-    pub fn config(&self) -> LkConfig {
-        let (levels, iterations) = if self.paper_lk {
-            let paper = LkConfig::paper();
-            (paper.levels, paper.iterations)
-        } else {
-            (self.lk_levels, self.lk_iterations)
-        };
-        LkConfig {
+    /// Write these flags into `spec` (the Lucas–Kanade parameters; the
+    /// estimator is [`LkFlags::estimator`]).
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.lk = LkConfig {
             window_radius: self.window_radius,
             window_sigma: self.window_sigma,
             grid_spacing: self.grid_spacing,
@@ -353,10 +275,20 @@ impl LkFlags {
                 GradientKind::Scharr => Gradient::Scharr,
                 GradientKind::Central => Gradient::Central,
             },
-            levels,
-            iterations,
+            levels: self.lk_levels,
+            iterations: self.lk_iterations,
             epsilon: self.lk_epsilon,
             min_eigenvalue: self.min_eigenvalue,
+        };
+    }
+
+    /// The Lucas–Kanade estimator these flags name: `paper-lk` with
+    /// `--paper-lk`, else `pyramid-lk`.
+    pub fn estimator(&self) -> EstimatorKind {
+        if self.paper_lk {
+            EstimatorKind::PaperLk
+        } else {
+            EstimatorKind::PyramidLk
         }
     }
 }
@@ -366,121 +298,60 @@ impl LkFlags {
 #[derive(Debug, Args)]
 pub struct FitFlags {
     /// k of the outlier threshold median + k·1.4826·MAD of the residuals, > 0.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = defaults().fit.mad_k)]
     pub fit_k: f64,
     /// Most outlier-rejection rounds of the fit (0 = plain least squares).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = defaults().fit.max_rounds)]
     pub fit_rounds: usize,
     /// Floor of the outlier threshold, source pixels, >= 0.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = defaults().fit.min_threshold_px)]
     pub fit_min_threshold: f64,
 }
 
 impl FitFlags {
-    /// Check every flag's domain, naming the flag.
-    ///
-    /// # Errors
-    /// [`CliError::InvalidArgument`] for the first value out of range.
-    pub fn validate(&self) -> Result<(), CliError> {
-        check_real("--fit-k", self.fit_k, 0.0, true, "must be finite and > 0")?;
-        check_real(
-            "--fit-min-threshold",
-            self.fit_min_threshold,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )
-    }
-
-    /// The fit configuration.
-    pub fn config(&self) -> AffineFitConfig {
-        AffineFitConfig {
+    /// Write these flags into `spec`.
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.fit = AffineFitConfig {
             mad_k: self.fit_k,
             max_rounds: self.fit_rounds,
             min_threshold_px: self.fit_min_threshold,
-        }
+        };
     }
 }
 
 /// Parameters of the direct estimator (defaults: `DirectConfig::defaults()`).
 #[derive(Debug, Args)]
 pub struct DirectFlags {
-    /// Pyramid levels of the direct estimator at most, >= 1.
-    #[arg(long, default_value_t = DirectConfig::defaults().levels)]
+    /// Pyramid levels of the direct estimator at most, 1..=16.
+    #[arg(long, default_value_t = defaults().direct.levels)]
     pub direct_levels: usize,
-    /// Smallest side of a direct-estimator pyramid level, pixels.
-    #[arg(long, default_value_t = DirectConfig::defaults().min_level_size)]
+    /// Smallest side of a direct-estimator pyramid level, pixels, >= 2.
+    #[arg(long, default_value_t = defaults().direct.min_level_size)]
     pub direct_min_level_size: u32,
     /// Gauss–Newton iterations per level at most, >= 1.
-    #[arg(long, default_value_t = DirectConfig::defaults().max_iterations)]
+    #[arg(long, default_value_t = defaults().direct.max_iterations)]
     pub direct_iterations: usize,
     /// Stop a level when an update moves no image corner by more than this,
     /// source pixels, >= 0.
-    #[arg(long, default_value_t = DirectConfig::defaults().tolerance_px)]
+    #[arg(long, default_value_t = defaults().direct.tolerance_px)]
     pub direct_tolerance: f64,
     /// Smallest mean squared gradient per source pixel² of the finest level;
     /// below it the planes are textureless.
-    #[arg(long, default_value_t = DirectConfig::defaults().min_gradient_energy)]
+    #[arg(long, default_value_t = defaults().direct.min_gradient_energy)]
     pub direct_min_gradient_energy: f64,
     /// Trim pixels with |residual| > median + k·1.4826·MAD at the finest
     /// level and re-run. Default: no trimming.
     #[arg(long)]
     pub direct_robust_k: Option<f64>,
     /// Trimming rounds when --direct-robust-k is given.
-    #[arg(long, default_value_t = DirectConfig::defaults().robust_rounds)]
+    #[arg(long, default_value_t = defaults().direct.robust_rounds)]
     pub direct_robust_rounds: usize,
 }
 
 impl DirectFlags {
-    /// Check every flag's domain, naming the flag.
-    ///
-    /// # Errors
-    /// [`CliError::InvalidArgument`] for the first value out of range.
-    pub fn validate(&self) -> Result<(), CliError> {
-        check_range(
-            "--direct-levels",
-            self.direct_levels,
-            1,
-            16,
-            "must be in 1..=16",
-        )?;
-        check_range(
-            "--direct-min-level-size",
-            self.direct_min_level_size as usize,
-            2,
-            usize::MAX,
-            "must be at least 2 pixels",
-        )?;
-        check_range(
-            "--direct-iterations",
-            self.direct_iterations,
-            1,
-            usize::MAX,
-            "must be at least 1",
-        )?;
-        check_real(
-            "--direct-tolerance",
-            self.direct_tolerance,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )?;
-        check_real(
-            "--direct-min-gradient-energy",
-            self.direct_min_gradient_energy,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )?;
-        if let Some(k) = self.direct_robust_k {
-            check_real("--direct-robust-k", k, 0.0, true, "must be finite and > 0")?;
-        }
-        Ok(())
-    }
-
-    /// The direct-estimator configuration.
-    pub fn config(&self) -> DirectConfig {
-        DirectConfig {
+    /// Write these flags into `spec`.
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.direct = DirectConfig {
             levels: self.direct_levels,
             min_level_size: self.direct_min_level_size,
             max_iterations: self.direct_iterations,
@@ -488,7 +359,7 @@ impl DirectFlags {
             min_gradient_energy: self.direct_min_gradient_energy,
             robust_k: self.direct_robust_k,
             robust_rounds: self.direct_robust_rounds,
-        }
+        };
     }
 }
 
@@ -497,39 +368,25 @@ impl DirectFlags {
 #[derive(Debug, Args)]
 pub struct RetransformFlags {
     /// Re-transform rounds at most after the initial estimate.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = defaults().retransform.max_rounds)]
     pub retransform_rounds: usize,
     /// Stop re-transforming when a round's residual motion moves no image
     /// corner by more than this, source pixels.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = defaults().retransform.tolerance_px)]
     pub retransform_tolerance: f64,
     /// Pixels shaved off each side of the valid crop, source pixels.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = defaults().retransform.crop_margin_px)]
     pub retransform_margin: u32,
 }
 
 impl RetransformFlags {
-    /// Check every flag's domain, naming the flag.
-    ///
-    /// # Errors
-    /// [`CliError::InvalidArgument`] for the first value out of range.
-    pub fn validate(&self) -> Result<(), CliError> {
-        check_real(
-            "--retransform-tolerance",
-            self.retransform_tolerance,
-            0.0,
-            false,
-            "must be finite and >= 0",
-        )
-    }
-
-    /// The re-transforming configuration.
-    pub fn config(&self) -> RetransformConfig {
-        RetransformConfig {
+    /// Write these flags into `spec`.
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.retransform = RetransformConfig {
             max_rounds: self.retransform_rounds,
             tolerance_px: self.retransform_tolerance,
             crop_margin_px: self.retransform_margin,
-        }
+        };
     }
 }
 
@@ -539,21 +396,9 @@ mod tests {
     use clap::Parser;
 
     #[derive(Debug, Parser)]
-    struct Entropy {
+    struct All {
         #[command(flatten)]
         entropy: EntropyFlags,
-    }
-
-    #[test]
-    fn entropy_defaults_are_the_flag_defaults() {
-        let parsed = Entropy::parse_from(["x"]).entropy;
-        let defaults = EntropyFlags::defaults();
-        assert_eq!(format!("{parsed:?}"), format!("{defaults:?}"));
-        defaults.validate().unwrap();
-    }
-
-    #[derive(Debug, Parser)]
-    struct All {
         #[command(flatten)]
         lk: LkFlags,
         #[command(flatten)]
@@ -564,18 +409,59 @@ mod tests {
         retransform: RetransformFlags,
     }
 
+    fn spec_of(args: &[&str]) -> AlignerSpec {
+        let all = All::parse_from(args);
+        let mut spec = AlignerSpec::default();
+        all.entropy.apply(&mut spec);
+        all.lk.apply(&mut spec);
+        all.fit.apply(&mut spec);
+        all.direct.apply(&mut spec);
+        all.retransform.apply(&mut spec);
+        spec
+    }
+
     #[test]
     fn flag_defaults_are_the_library_defaults() {
-        let all = All::parse_from(["x"]);
-        assert_eq!(all.lk.config(), LkConfig::default());
-        assert_eq!(all.fit.config(), AffineFitConfig::paper_defaults());
-        assert_eq!(all.direct.config(), DirectConfig::defaults());
-        assert_eq!(all.retransform.config(), RetransformConfig::defaults());
-        all.lk.validate().unwrap();
-        all.fit.validate().unwrap();
-        all.direct.validate().unwrap();
-        all.retransform.validate().unwrap();
+        let spec = spec_of(&["x"]);
+        assert_eq!(spec, AlignerSpec::default());
+        assert_eq!(spec.lk, LkConfig::default());
+        assert_eq!(spec.fit, AffineFitConfig::paper_defaults());
+        assert_eq!(spec.direct, DirectConfig::defaults());
+        assert_eq!(spec.retransform, RetransformConfig::defaults());
+        spec.validate().unwrap();
         let paper = All::parse_from(["x", "--paper-lk"]);
-        assert_eq!(paper.lk.config(), LkConfig::paper());
+        assert_eq!(paper.lk.estimator(), EstimatorKind::PaperLk);
+        let spec = AlignerSpec {
+            estimator: paper.lk.estimator(),
+            ..spec
+        };
+        assert_eq!(*spec.flow().unwrap().config(), LkConfig::paper());
+    }
+
+    #[test]
+    fn every_spec_field_a_flag_sets_maps_back_to_that_flag() {
+        for (args, flag, value) in [
+            (&["x", "--bins", "1"][..], "--bins", "1"),
+            (&["x", "--stride", "10"], "--stride", "10"),
+            (&["x", "--contrast-block", "1"], "--contrast-block", "1"),
+            (&["x", "--threshold=-0.1"], "--threshold", "-0.1"),
+            (&["x", "--window-sigma=-1"], "--window-sigma", "-1"),
+            (&["x", "--min-eigenvalue=-0.001"], "--min-eigenvalue", "-0.001"),
+            (&["x", "--fit-k", "0"], "--fit-k", "0"),
+            (&["x", "--direct-iterations", "0"], "--direct-iterations", "0"),
+            (&["x", "--direct-levels", "40"], "--direct-levels", "40"),
+            (
+                &["x", "--retransform-tolerance", "inf"],
+                "--retransform-tolerance",
+                "inf",
+            ),
+        ] {
+            match validate(&spec_of(args)) {
+                Err(CliError::InvalidArgument {
+                    flag: f, value: v, ..
+                }) => assert_eq!((f, v.as_str()), (flag, value), "{args:?}"),
+                other => panic!("{args:?}: {other:?}"),
+            }
+        }
     }
 }

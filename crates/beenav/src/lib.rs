@@ -97,11 +97,16 @@ pub(crate) fn parallelism(threads: Option<u16>) -> Result<entropy_image::Par, Cl
 ///
 /// # Errors
 /// [`CliError::Decode`] for bytes that are not a (complete) image,
-/// [`CliError::Entropy`] when the transform rejects the decoded image.
+/// [`CliError::Entropy`] when the transform rejects the decoded image
+/// (never [`CliError::Spec`]: the defaults are valid).
 pub fn decode_and_transform(bytes: &[u8], kind: Kind) -> Result<entropy_image::Plane, CliError> {
     let name = std::path::Path::new("<memory>");
     let plane = io::decode_luma(bytes, name, io::FUZZ_LIMITS)?;
-    let transform = flags::EntropyFlags::defaults().transform(kind);
+    let spec = motion_model::AlignerSpec {
+        transform: kind.into(),
+        ..motion_model::AlignerSpec::default()
+    };
+    let transform = spec.transform().map_err(flags::spec_error)?;
     let mapped =
         cmd_flow::transform_image(transform.as_ref(), &plane, name, entropy_image::Par::Seq)?;
     Ok(mapped.plane)

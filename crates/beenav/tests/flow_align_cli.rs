@@ -99,7 +99,7 @@ fn align_recovers_a_known_shift_and_zoom() {
                 "identity",
                 "--estimator",
                 "flow-fit",
-                "--model",
+                "--motion-model",
                 "similarity",
             ],
             0.05,
@@ -460,7 +460,7 @@ fn usage_errors_exit_with_two_and_help_lists_every_flag() {
     ];
     let align_only = [
         "--estimator",
-        "--model",
+        "--motion-model",
         "--json",
         "--ref-altitude",
         "--gsd-at-ref",
@@ -510,4 +510,54 @@ fn usage_errors_exit_with_two_and_help_lists_every_flag() {
             assert!(text.contains(default), "{default} missing:\n{text}");
         }
     }
+}
+
+/// `--model` was the entropy model in `entropy` and the motion model in
+/// `align`; both old spellings still work (hidden), exactly as the new ones.
+#[test]
+fn the_old_model_flags_are_hidden_aliases() {
+    let dir = temp_dir("aliases");
+    let (reference, live) = write_pair(&dir, 96, 1.0, 2.5, -1.5);
+    let (r, l) = (s(&reference), s(&live));
+    let similarity = |flag: &str| {
+        align_json(&[
+            "align",
+            r,
+            l,
+            "--json",
+            "--threads",
+            "1",
+            "--estimator",
+            "flow-fit",
+            flag,
+            "similarity",
+        ])
+    };
+    let new = similarity("--motion-model");
+    assert_eq!(new["model"], "similarity");
+    assert_eq!(similarity("--model"), new);
+    let entropy = |flag: &str, out: &str| {
+        let path = dir.join(out);
+        let output = beenav(&[
+            "entropy", r, "-o", s(&path), "--kind", "cei", flag, "histogram",
+        ]);
+        assert!(output.status.success(), "{flag}: {output:?}");
+        std::fs::read(&path).unwrap()
+    };
+    assert_eq!(
+        entropy("--model", "old.npy"),
+        entropy("--entropy-model", "new.npy")
+    );
+    let proportional = dir.join("p.npy");
+    assert!(
+        beenav(&["entropy", r, "-o", s(&proportional), "--kind", "cei"])
+            .status
+            .success()
+    );
+    assert_ne!(std::fs::read(&proportional).unwrap(), entropy("--model", "old2.npy"));
+    for command in ["entropy", "align"] {
+        let help = String::from_utf8(beenav(&[command, "--help"]).stdout).unwrap();
+        assert!(!help.contains("--model "), "{command} --help shows --model:\n{help}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -121,7 +121,7 @@ impl LkConfig {
             })
         };
         if self.window_radius == 0 || self.window_radius > 64 {
-            return bad("window_radius", self.window_radius as f64, "1 ..= 64");
+            return bad("window_radius", self.window_radius as f64, "1..=64");
         }
         if !(self.window_sigma.is_finite() && self.window_sigma > 0.0) {
             return bad(
@@ -134,7 +134,7 @@ impl LkConfig {
             return bad("grid_spacing", 0.0, ">= 1");
         }
         if self.levels == 0 || self.levels > 16 {
-            return bad("levels", self.levels as f64, "1 ..= 16");
+            return bad("levels", self.levels as f64, "1..=16");
         }
         if self.iterations == 0 {
             return bad("iterations", 0.0, ">= 1");

@@ -1,6 +1,6 @@
 //! The scenario: every constant of a run, as TOML, with the paper preset.
 
-use motion_model::GroundSampling;
+use motion_model::{AlignerSpec, GroundSampling};
 use nav_scene::{
     Appearance, Camera, CameraConfig, Imager, Map, MapConfig, ReferenceRig, RigConfig,
 };
@@ -9,26 +9,12 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    AlignerSpec, CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta,
+    CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta,
     TrackerConfig,
 };
 
 /// Metres per map pixel in the paper's figures and start coordinates.
 pub const PAPER_METRES_PER_MAP_PX: f64 = 2.8;
-
-/// Which plane transform the aligner applies before the flow (the CLI and
-/// xtask turn this into an aligner; nav-sim itself speaks only
-/// [`motion_model::Aligner`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TransformKind {
-    /// The raw intensities.
-    Identity,
-    /// Intensity entropy image.
-    Iei,
-    /// Contrast entropy image.
-    Cei,
-}
 
 /// How reference images are made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -109,7 +95,7 @@ pub enum MapSpec {
 }
 
 /// A whole navigation scenario. Unknown fields are errors; every field is
-/// required except the yaw ones (`yaw_rad`, `dyaw_rad`, `carrier.yaw_gain`,
+/// required except the keys of `aligner` and the yaw ones (`yaw_rad`, `dyaw_rad`, `carrier.yaw_gain`,
 /// `carrier.yaw_sigma_rad`, `tracker.yaw`: default 0 / none) and
 /// `tracker.reset_after_gated` (default none). Start from
 /// [`Scenario::paper`] (`scenarios/paper.toml` in this crate is its TOML).
@@ -135,7 +121,9 @@ pub struct Scenario {
     pub tracker: TrackerConfig,
     /// The camera.
     pub camera: CameraSpec,
-    /// The measurement: transform, entropy model, estimator.
+    /// The measurement: transform, entropy model, estimator and their
+    /// parameters (`motion_model::AlignerSpec`; every key optional, the
+    /// library defaults for the others).
     pub aligner: AlignerSpec,
     /// Live-versus-reference appearance.
     pub appearance: AppearanceSpec,
@@ -292,7 +280,7 @@ impl Scenario {
                 reason: "must be finite and positive",
             });
         }
-        self.aligner.transform()?;
+        self.aligner.validate()?;
         self.plan()?;
         Ok(())
     }

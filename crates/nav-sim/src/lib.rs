@@ -56,7 +56,6 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-mod aligner;
 mod carrier;
 mod config;
 mod error;
@@ -67,12 +66,12 @@ mod scene;
 mod sim;
 mod tracker;
 
-pub use aligner::{AlignerSpec, DEFAULT_HISTOGRAM_BINS, EstimatorKind, ModelKind};
 pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
-    TransformKind,
 };
+/// The scenario's `aligner` and its choices, from `motion-model`.
+pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use error::NavError;
 pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,

@@ -253,3 +253,42 @@ fn committed_paper_scenario_file_matches_the_preset() {
         Scenario::paper()
     );
 }
+
+#[test]
+fn the_aligner_table_takes_old_keys_and_partial_parameter_tables() {
+    let text = Scenario::paper().to_toml_string().unwrap();
+    let start = text.find("[aligner]").unwrap();
+    let end = start + text[start..].find("\n[appearance]").unwrap();
+    let with = |aligner: &str| format!("{}{aligner}{}", &text[..start], &text[end..]);
+    // the keys of the first scenario files
+    let old = with(
+        "[aligner]\ntransform = \"iei\"\nmodel = \"histogram\"\nhistogram_bins = 32\n\
+         contrast_floor = 0.15\nestimator = \"paper_lk\"\n",
+    );
+    let s = Scenario::from_toml_str(&old).unwrap();
+    assert_eq!(s.aligner.transform, TransformKind::Iei);
+    assert_eq!(s.aligner.entropy_model, nav_sim::EntropyModelKind::Histogram);
+    // one parameter of one estimator, the rest the library defaults
+    let partial = with("[aligner]\n[aligner.direct]\nmax_iterations = 7\n");
+    let s = Scenario::from_toml_str(&partial).unwrap();
+    assert_eq!(s.aligner.direct.max_iterations, 7);
+    assert_eq!(
+        s.aligner,
+        nav_sim::AlignerSpec {
+            direct: motion_model::DirectConfig {
+                max_iterations: 7,
+                ..motion_model::DirectConfig::defaults()
+            },
+            ..nav_sim::AlignerSpec::default()
+        }
+    );
+    // a bad value is named by its path
+    let bad = with("[aligner]\n[aligner.direct]\nmax_iterations = 0\n");
+    let err = Scenario::from_toml_str(&bad).unwrap_err();
+    assert!(err.to_string().contains("direct.max_iterations"), "{err}");
+    let unknown = with("[aligner]\nestimatorr = \"direct\"\n");
+    assert!(matches!(
+        Scenario::from_toml_str(&unknown),
+        Err(NavError::Toml(_))
+    ));
+}
