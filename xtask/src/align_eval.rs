@@ -17,10 +17,8 @@
 
 use std::time::Instant;
 
-use entropy_image::{CeiConfig, Identity, IeiConfig, Par, Plane, PlaneTransform};
-use motion_model::{
-    Affine, Aligner, DirectAligner, DirectEstimator, RetransformAligner, RetransformConfig,
-};
+use entropy_image::{Par, Plane};
+use motion_model::{Affine, Aligner, TransformKind};
 use nav_scene::{Appearance, Camera, Map, MapConfig, Pose};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -111,32 +109,6 @@ fn make_pairs(options: &Options, photometric: bool) -> Result<Vec<Pair>, String>
     Ok(pairs)
 }
 
-/// The estimators compared, for one transform.
-fn methods<T: PlaneTransform + Clone + 'static>(transform: T) -> Vec<(String, Box<dyn Aligner>)> {
-    let name = transform.name();
-    let direct = DirectEstimator::default();
-    let mut out: Vec<(String, Box<dyn Aligner>)> = vec![
-        (
-            format!("{name} / direct"),
-            Box::new(DirectAligner {
-                transform: transform.clone(),
-                estimator: direct,
-            }),
-        ),
-        (
-            format!("{name} / retransform(direct)"),
-            Box::new(RetransformAligner {
-                transform: transform.clone(),
-                initial: direct,
-                residual: direct,
-                config: RetransformConfig::defaults(),
-            }),
-        ),
-    ];
-    out.extend(crate::flow_methods::methods(transform));
-    out
-}
-
 /// One row of the table.
 #[derive(serde::Serialize)]
 pub struct Row {
@@ -212,9 +184,14 @@ pub fn run(options: &Options) -> Result<(), String> {
     let mut rows = Vec::new();
     for photometric in [false, true] {
         let pairs = make_pairs(options, photometric)?;
-        let mut all = methods(Identity);
-        all.extend(methods(IeiConfig::paper()));
-        all.extend(methods(CeiConfig::paper()));
+        let mut all = Vec::new();
+        for transform in [
+            TransformKind::Identity,
+            TransformKind::Iei,
+            TransformKind::Cei,
+        ] {
+            all.extend(crate::flow_methods::methods(transform)?);
+        }
         for (name, aligner) in &all {
             eprintln!("align-eval: {name} (photometric: {photometric})");
             rows.push(evaluate(name, aligner.as_ref(), &pairs, photometric));

@@ -1,46 +1,38 @@
-//! Flow-based estimators for the evaluation: pyramidal Lucas–Kanade (and the
-//! paper's single step), then the affine fit with the automatic threshold.
+//! The estimators of the evaluation, for one transform: the direct
+//! estimator, the flow-based ones (the paper's single Lucas–Kanade step and
+//! the pyramid, then the affine fit with the automatic threshold) and the
+//! re-transforming loop around the direct estimator and around the pyramid,
+//! each an `AlignerSpec` with the library defaults.
 
-use entropy_flow::LucasKanade;
-use entropy_image::PlaneTransform;
-use motion_model::{
-    AffineFit, Aligner, FlowFitAligner, FlowThenFit, RetransformAligner, RetransformConfig,
-};
+use motion_model::{Aligner, AlignerSpec, EstimatorKind, TransformKind};
 
-/// Flow-then-fit aligners for `transform`.
-pub fn methods<T: PlaneTransform + Clone + 'static>(
-    transform: T,
-) -> Vec<(String, Box<dyn Aligner>)> {
-    let name = transform.name();
-    let pyramid = FlowThenFit {
-        flow: LucasKanade::default(),
-        fit: AffineFit::paper_defaults(),
+/// A method's name and its aligner.
+pub type Method = (String, Box<dyn Aligner>);
+
+/// Every estimator on `transform`.
+pub fn methods(transform: TransformKind) -> Result<Vec<Method>, String> {
+    let name = format!("{transform:?}").to_lowercase();
+    let spec = |estimator, inner_estimator| AlignerSpec {
+        transform,
+        estimator,
+        inner_estimator,
+        ..AlignerSpec::default()
     };
-    vec![
+    use EstimatorKind::{Direct, PaperLk, PyramidLk, Retransform};
+    [
+        ("direct", spec(Direct, Direct)),
+        ("retransform(direct)", spec(Retransform, Direct)),
+        ("paper LK + fit", spec(PaperLk, Direct)),
+        ("pyramid LK + fit", spec(PyramidLk, Direct)),
         (
-            format!("{name} / paper LK + fit"),
-            Box::new(FlowFitAligner {
-                transform: transform.clone(),
-                flow: LucasKanade::paper(),
-                fit: AffineFit::paper_defaults(),
-            }),
-        ),
-        (
-            format!("{name} / pyramid LK + fit"),
-            Box::new(FlowFitAligner {
-                transform: transform.clone(),
-                flow: LucasKanade::default(),
-                fit: AffineFit::paper_defaults(),
-            }),
-        ),
-        (
-            format!("{name} / retransform(pyramid LK + fit)"),
-            Box::new(RetransformAligner {
-                transform,
-                initial: pyramid.clone(),
-                residual: pyramid,
-                config: RetransformConfig::defaults(),
-            }),
+            "retransform(pyramid LK + fit)",
+            spec(Retransform, PyramidLk),
         ),
     ]
+    .into_iter()
+    .map(|(method, spec)| {
+        let aligner = spec.build().map_err(|e| e.to_string())?;
+        Ok((format!("{name} / {method}"), aligner))
+    })
+    .collect()
 }

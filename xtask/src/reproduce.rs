@@ -15,7 +15,7 @@ use std::time::Instant;
 use entropy_image::{CeiConfig, IeiConfig, Par, PlaneTransform};
 use nav_scene::Map;
 use nav_sim::{
-    AlignerSpec, EstimatorKind, ImageMeasure, ModelKind, RunResult, RunStatus, Scenario,
+    AlignerSpec, EntropyModelKind, EstimatorKind, ImageMeasure, RunResult, RunStatus, Scenario,
     StepStatus, TransformKind, navigate,
 };
 use plotters::style::RGBColor;
@@ -76,14 +76,14 @@ fn variant(
 /// Every variant, main ones first.
 pub fn variants() -> Vec<Variant> {
     let best = AlignerSpec::default();
-    let with = |transform, estimator, model| AlignerSpec {
+    let with = |transform, estimator, entropy_model| AlignerSpec {
         transform,
         estimator,
-        model,
+        entropy_model,
         ..best
     };
-    let histogram = ModelKind::Histogram;
-    let proportional = ModelKind::Proportional;
+    let histogram = EntropyModelKind::Histogram;
+    let proportional = EntropyModelKind::Proportional;
     use EstimatorKind::*;
     use TransformKind::*;
     vec![
@@ -412,7 +412,7 @@ fn figure1(map: &Map) -> Result<ImageRow, String> {
         .map_err(|e| e.to_string())?;
     let cei_histogram = CeiConfig {
         model: entropy_image::EntropyModel::Histogram {
-            bins: nav_sim::DEFAULT_HISTOGRAM_BINS,
+            bins: entropy_image::DEFAULT_HISTOGRAM_BINS,
         },
         ..CeiConfig::paper()
     }

@@ -9,8 +9,8 @@ use crate::flags::{
 use crate::io::load_pair;
 use clap::{Args, ValueEnum};
 use motion_model::{
-    AlignerSpec, EstimatorKind, GroundSampling, ModelKind, MotionError, MotionEstimate,
-    PoseOffset, pose_offset,
+    AlignerSpec, EstimatorKind, GroundSampling, ModelKind, MotionError, MotionEstimate, PoseOffset,
+    pose_offset,
 };
 use std::path::PathBuf;
 

@@ -84,11 +84,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
 pub(crate) fn spec_error(error: MotionError) -> CliError {
     match error {
         MotionError::InvalidSpec { field, value, why } => match flag_of(&field) {
-            Some(flag) => CliError::InvalidArgument {
-                flag,
-                value,
-                why: why.into(),
-            },
+            Some(flag) => CliError::InvalidArgument { flag, value, why },
             None => CliError::Spec {
                 source: Box::new(MotionError::InvalidSpec { field, value, why }),
             },
@@ -446,9 +442,17 @@ mod tests {
             (&["x", "--contrast-block", "1"], "--contrast-block", "1"),
             (&["x", "--threshold=-0.1"], "--threshold", "-0.1"),
             (&["x", "--window-sigma=-1"], "--window-sigma", "-1"),
-            (&["x", "--min-eigenvalue=-0.001"], "--min-eigenvalue", "-0.001"),
+            (
+                &["x", "--min-eigenvalue=-0.001"],
+                "--min-eigenvalue",
+                "-0.001",
+            ),
             (&["x", "--fit-k", "0"], "--fit-k", "0"),
-            (&["x", "--direct-iterations", "0"], "--direct-iterations", "0"),
+            (
+                &["x", "--direct-iterations", "0"],
+                "--direct-iterations",
+                "0",
+            ),
             (&["x", "--direct-levels", "40"], "--direct-levels", "40"),
             (
                 &["x", "--retransform-tolerance", "inf"],

@@ -539,7 +539,14 @@ fn the_old_model_flags_are_hidden_aliases() {
     let entropy = |flag: &str, out: &str| {
         let path = dir.join(out);
         let output = beenav(&[
-            "entropy", r, "-o", s(&path), "--kind", "cei", flag, "histogram",
+            "entropy",
+            r,
+            "-o",
+            s(&path),
+            "--kind",
+            "cei",
+            flag,
+            "histogram",
         ]);
         assert!(output.status.success(), "{flag}: {output:?}");
         std::fs::read(&path).unwrap()
@@ -554,10 +561,16 @@ fn the_old_model_flags_are_hidden_aliases() {
             .status
             .success()
     );
-    assert_ne!(std::fs::read(&proportional).unwrap(), entropy("--model", "old2.npy"));
+    assert_ne!(
+        std::fs::read(&proportional).unwrap(),
+        entropy("--model", "old2.npy")
+    );
     for command in ["entropy", "align"] {
         let help = String::from_utf8(beenav(&[command, "--help"]).stdout).unwrap();
-        assert!(!help.contains("--model "), "{command} --help shows --model:\n{help}");
+        assert!(
+            !help.contains("--model "),
+            "{command} --help shows --model:\n{help}"
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -101,7 +101,8 @@ mod transform;
 pub use block::Block;
 pub use contrast::{VARIANCE_FLOOR_REL, contrast_image, contrast_plane};
 pub use entropy::{
-    DEFAULT_HISTOGRAM_BINS, EMPTY_BLOCK_REL, EntropyModel, MAX_BINS, MIN_BINS, block_entropy, block_entropy_plane,
+    DEFAULT_HISTOGRAM_BINS, EMPTY_BLOCK_REL, EntropyModel, MAX_BINS, MIN_BINS, block_entropy,
+    block_entropy_plane,
 };
 pub use error::EntropyError;
 pub use images::{

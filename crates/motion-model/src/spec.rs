@@ -282,7 +282,9 @@ impl AlignerSpec {
         };
         self.fit.validate().map_err(section("fit"))?;
         self.direct.validate().map_err(section("direct"))?;
-        self.retransform.validate().map_err(section("retransform"))?;
+        self.retransform
+            .validate()
+            .map_err(section("retransform"))?;
         if self.inner_estimator == EstimatorKind::Retransform {
             return Err(invalid(
                 "inner_estimator",

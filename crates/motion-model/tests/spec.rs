@@ -89,7 +89,10 @@ fn the_old_scenario_keys_still_parse() {
     let spec: AlignerSpec =
         toml::from_str("estimator = \"pyramid-lk\"\n[lk]\npoints = \"nonzero\"\n").unwrap();
     assert_eq!(spec.estimator, EstimatorKind::PyramidLk);
-    assert_eq!(spec.lk.points, entropy_flow::PointSelection::NonZeroReference);
+    assert_eq!(
+        spec.lk.points,
+        entropy_flow::PointSelection::NonZeroReference
+    );
 }
 
 #[test]
@@ -101,7 +104,10 @@ fn unknown_keys_are_errors() {
         "entropy_block = { size = [9, 9], stride = [1, 1], overlap = 2 }\n",
     ] {
         let error = toml::from_str::<AlignerSpec>(text).unwrap_err();
-        assert!(error.to_string().contains("unknown field"), "{text}: {error}");
+        assert!(
+            error.to_string().contains("unknown field"),
+            "{text}: {error}"
+        );
     }
 }
 
@@ -231,7 +237,11 @@ fn validate_names_the_bad_field() {
     ];
     for (spec, field, value) in cases {
         assert_eq!(field_of(&spec), (field.to_string(), value.to_string()));
-        let message = spec.build().err().map(|e| e.to_string()).unwrap_or_default();
+        let message = spec
+            .build()
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(message.contains(field), "{message}");
     }
 }

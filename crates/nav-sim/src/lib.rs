@@ -70,13 +70,13 @@ pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
 };
-/// The scenario's `aligner` and its choices, from `motion-model`.
-pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use error::NavError;
 pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
     offset_from_affine,
 };
+/// The scenario's `aligner` and its choices, from `motion-model`.
+pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use plan::{Plan, PlanSpec};
 pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use scene::{MapScene, Role, Scene};

@@ -267,7 +267,10 @@ fn the_aligner_table_takes_old_keys_and_partial_parameter_tables() {
     );
     let s = Scenario::from_toml_str(&old).unwrap();
     assert_eq!(s.aligner.transform, TransformKind::Iei);
-    assert_eq!(s.aligner.entropy_model, nav_sim::EntropyModelKind::Histogram);
+    assert_eq!(
+        s.aligner.entropy_model,
+        nav_sim::EntropyModelKind::Histogram
+    );
     // one parameter of one estimator, the rest the library defaults
     let partial = with("[aligner]\n[aligner.direct]\nmax_iterations = 7\n");
     let s = Scenario::from_toml_str(&partial).unwrap();
