@@ -56,7 +56,6 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-mod aligner;
 mod carrier;
 mod config;
 mod error;
@@ -66,17 +65,17 @@ mod scene;
 mod sim;
 mod tracker;
 
-pub use aligner::{AlignerSpec, DEFAULT_HISTOGRAM_BINS, EstimatorKind, ModelKind};
 pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
-    TransformKind,
 };
 pub use error::NavError;
 pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
     offset_from_affine,
 };
+/// The scenario's `aligner` and its choices, from `motion-model`.
+pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use nav_scene::{Pose, PoseDelta, wrap_angle};
 pub use plan::{Plan, PlanSpec};
 pub use scene::{MapScene, Role, Scene};

@@ -29,7 +29,7 @@ fn figure1(map: &Map) -> Result<ImageRow, String> {
         .map_err(|e| e.to_string())?;
     let cei_histogram = CeiConfig {
         model: entropy_image::EntropyModel::Histogram {
-            bins: nav_sim::DEFAULT_HISTOGRAM_BINS,
+            bins: entropy_image::DEFAULT_HISTOGRAM_BINS,
         },
         ..CeiConfig::paper()
     }

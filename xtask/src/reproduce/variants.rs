@@ -5,7 +5,7 @@
 //! noise seed `2015 + r` over the procedural map of seed `1 + r`; run 0 is
 //! therefore the paper scenario on its default seeds.
 
-use nav_sim::{AlignerSpec, EstimatorKind, ModelKind, Scenario, TransformKind};
+use nav_sim::{AlignerSpec, EntropyModelKind, EstimatorKind, Scenario, TransformKind};
 use serde::Serialize;
 
 /// Seeds of run `r`.
@@ -46,14 +46,14 @@ fn variant(
 /// Every variant, main ones first.
 pub fn variants() -> Vec<Variant> {
     let best = AlignerSpec::default();
-    let with = |transform, estimator, model| AlignerSpec {
+    let with = |transform, estimator, entropy_model| AlignerSpec {
         transform,
         estimator,
-        model,
+        entropy_model,
         ..best
     };
-    let histogram = ModelKind::Histogram;
-    let proportional = ModelKind::Proportional;
+    let histogram = EntropyModelKind::Histogram;
+    let proportional = EntropyModelKind::Proportional;
     use EstimatorKind::*;
     use TransformKind::*;
     vec![
