@@ -3,6 +3,7 @@
 use entropy_flow::FlowEstimator;
 use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform};
 
+use crate::assess::{AssessConfig, assess_estimate};
 use crate::direct::finite_estimate;
 use crate::{Affine, Aligner, DirectEstimator, MotionError, MotionEstimate, MotionFit};
 
@@ -54,7 +55,7 @@ impl<F: FlowEstimator, M: MotionFit> PlaneMotion for FlowThenFit<F, M> {
     }
 }
 
-fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
+pub(crate) fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
     if reference.dimensions() != live.dimensions() {
         return Err(MotionError::SizeMismatch {
             reference_w: reference.width(),
@@ -90,7 +91,9 @@ impl<T: PlaneTransform, F: FlowEstimator, M: MotionFit> Aligner for FlowFitAlign
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
         let field = self.flow.estimate(&r, &l, par)?;
-        self.fit.fit(&field)
+        let estimate = self.fit.fit(&field)?;
+        // the shared assessment, default thresholds
+        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
     }
 }
 
@@ -114,7 +117,8 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
         // the estimator checks the pair and the finiteness of its result
-        self.estimator.estimate(&r, &l, par)
+        let estimate = self.estimator.estimate(&r, &l, par)?;
+        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
     }
 }
 
@@ -314,13 +318,17 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
         check_images(reference, live)?;
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
+        let assess = |e: MotionEstimate| {
+            finite_estimate(e, "retransform")
+                .map(|e| assess_estimate(e, &r, &l, &AssessConfig::defaults()))
+        };
         let mut estimate = self.initial.estimate_planes(&r, &l, par)?;
         if self.config.max_rounds == 0 {
-            return finite_estimate(estimate, "retransform");
+            return assess(estimate);
         }
         let (w, h) = reference.dimensions();
         let Some(rect) = valid_crop(&estimate.affine, w, h, self.config.crop_margin_px) else {
-            return finite_estimate(estimate, "retransform");
+            return assess(estimate);
         };
         let r_crop = transform_crop(&self.transform, &crop(reference, rect), rect, [w, h], par)?;
         let (half_w, half_h) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
@@ -337,6 +345,6 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
                 break;
             }
         }
-        finite_estimate(estimate, "retransform")
+        assess(estimate)
     }
 }

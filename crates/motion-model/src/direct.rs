@@ -726,6 +726,8 @@ impl DirectEstimator {
                 n_inliers: result.count,
                 rms: rms_intensity / result.gradient_energy.sqrt(),
                 model: ModelKind::Affine,
+                status: crate::Status::Ok,
+                confidence: 0.0,
             },
             "direct",
         )

@@ -359,6 +359,8 @@ fn robust_fit(
         n_inliers: inlier.iter().filter(|k| **k).count(),
         rms: fitted.rms,
         model,
+        status: crate::Status::Ok,
+        confidence: 0.0,
     })
 }
 

@@ -74,7 +74,9 @@
 
 mod affine;
 mod aligners;
+pub mod assess;
 mod direct;
+mod ecc;
 mod error;
 mod fit;
 mod linalg;
@@ -85,13 +87,17 @@ pub use aligners::{
     CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner,
     RetransformConfig, valid_crop, warp_crop,
 };
+pub use assess::{AssessConfig, Assessment, Status, Unreliable, assess_estimate, assess_planes};
 pub use direct::{DirectConfig, DirectEstimator};
+pub use ecc::{EccAligner, EccConfig, EccEstimator, EccModel};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use linalg::MAX_CONDITION;
-pub use pose::{GroundSampling, PoseOffset, affine_from_pose, pose_offset};
+pub use pose::{
+    GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset, pose_offset_with_covariance,
+};
 
 /// Which motion model produced an estimate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -101,6 +107,8 @@ pub enum ModelKind {
     Affine,
     /// Four-parameter similarity (scale, rotation, translation).
     Similarity,
+    /// Two-parameter translation.
+    Translation,
 }
 
 /// A fitted global motion.
@@ -120,6 +128,14 @@ pub struct MotionEstimate {
     pub rms: f64,
     /// The model fitted.
     pub model: ModelKind,
+    /// Whether the estimate can be trusted; set by the estimator (e.g. not
+    /// converged) and by the shared assessment every [`Aligner`] runs
+    /// ([`assess_estimate`]). An estimator used on its own reports
+    /// [`Status::Ok`] unless it found a problem itself.
+    pub status: Status,
+    /// `|ρ|` of the reference against the warped live plane over the
+    /// overlap, in `[0, 1]` (see [`assess`]); 0 when not assessed.
+    pub confidence: f64,
 }
 
 /// Fits a global motion to a flow field.

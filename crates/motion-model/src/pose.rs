@@ -159,3 +159,79 @@ pub fn affine_from_pose(
     let ty = -sin * px + cos * py;
     Ok(Affine::from_similarity(scale, -offset.yaw_rad, tx, ty))
 }
+
+/// Covariance of `(dx_m, dy_m, z_live_m, yaw_rad)` (4×4, row-major, in
+/// metres and radians).
+pub type PoseCovariance = [[f64; 4]; 4];
+
+/// [`pose_offset`] and its covariance `J·C·Jᵀ`, with `C` the 6×6 covariance of
+/// the affine parameters (e.g. [`MotionEstimate::covariance`](crate::MotionEstimate))
+/// and `J = ∂(dx, dy, z, ψ)/∂(a1 … a6)` in closed form (first-order
+/// propagation): with `c = (2 + a1 + a5)/2`, `σ = (a4 − a2)/2`,
+/// `s = |(c, σ)|`, `θ = atan2(σ, c)`,
+/// `∂s = (c·∂c + σ·∂σ)/s`, `∂θ = (c·∂σ − σ·∂c)/s²`, `∂z = −z·∂s/s`,
+/// `∂ψ = −∂θ`, `∂g = g·∂z/z`, `∂dx = dx·∂g/g − dy·∂ψ − g·(cos ψ·∂a3 − sin ψ·∂a6)`,
+/// `∂dy = dy·∂g/g + dx·∂ψ − g·(sin ψ·∂a3 + cos ψ·∂a6)`.
+///
+/// # Errors
+/// As [`pose_offset`]; a non-finite covariance.
+pub fn pose_offset_with_covariance(
+    affine: &Affine,
+    covariance: &[[f64; 6]; 6],
+    z_ref_m: f64,
+    sampling: &GroundSampling,
+) -> Result<(PoseOffset, PoseCovariance), MotionError> {
+    let offset = pose_offset(affine, z_ref_m, sampling)?;
+    if let Some(value) = covariance.iter().flatten().find(|v| !v.is_finite()) {
+        return Err(MotionError::InvalidParameter {
+            name: "covariance",
+            value: *value,
+            why: "must be finite",
+        });
+    }
+    let jacobian = pose_jacobian(affine, &offset, sampling);
+    let mut out = [[0.0; 4]; 4];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (c, value) in row.iter_mut().enumerate() {
+            let mut s = 0.0;
+            for p in 0..6 {
+                for q in 0..6 {
+                    s += jacobian[r][p] * covariance[p][q] * jacobian[c][q];
+                }
+            }
+            *value = s;
+        }
+    }
+    Ok((offset, out))
+}
+
+/// `∂(dx, dy, z, ψ)/∂(a1 … a6)` at `affine` (whose pose is `offset`).
+fn pose_jacobian(affine: &Affine, offset: &PoseOffset, sampling: &GroundSampling) -> [[f64; 6]; 4] {
+    let a = &affine.a;
+    let c = (2.0 + a[0] + a[4]) / 2.0;
+    let sigma = (a[3] - a[1]) / 2.0;
+    let s = c.hypot(sigma);
+    let z = offset.z_live_m;
+    let g = sampling.gsd(z);
+    let (sin, cos) = offset.yaw_rad.sin_cos();
+    // ∂c and ∂σ per parameter
+    let dc = [0.5, 0.0, 0.0, 0.0, 0.5, 0.0];
+    let dsigma = [0.0, -0.5, 0.0, 0.5, 0.0, 0.0];
+    let mut jacobian = [[0.0; 6]; 4];
+    for p in 0..6 {
+        let ds = (c * dc[p] + sigma * dsigma[p]) / s;
+        let dtheta = (c * dsigma[p] - sigma * dc[p]) / (s * s);
+        let dz = -z * ds / s;
+        let dyaw = -dtheta;
+        let dg = g * dz / z;
+        let (dtx, dty) = (
+            f64::from(u8::from(p == 2)),
+            f64::from(u8::from(p == 5)),
+        );
+        jacobian[0][p] = offset.dx_m * dg / g - offset.dy_m * dyaw - g * (cos * dtx - sin * dty);
+        jacobian[1][p] = offset.dy_m * dg / g + offset.dx_m * dyaw - g * (sin * dtx + cos * dty);
+        jacobian[2][p] = dz;
+        jacobian[3][p] = dyaw;
+    }
+    jacobian
+}

@@ -1,0 +1,339 @@
+//! Honest output: the one assessment every aligner runs after estimating,
+//! which sets [`MotionEstimate::status`] and [`MotionEstimate::confidence`].
+//!
+//! Measured on the pair of planes the aligner estimated from (reference `R`,
+//! live `L`, both through their [`PixelMap`](entropy_image::PixelMap)s):
+//!
+//! - **correlation**: the zero-mean normalised cross-correlation
+//!   `ρ = Σ(R − R̄)(L∘A − L̄) / sqrt(Σ(R − R̄)² · Σ(L∘A − L̄)²)` over the
+//!   reference pixels whose warp lands inside the live plane; `|ρ|` is the
+//!   confidence (a contrast inversion gives `ρ ≈ −1` and is as good as `+1`);
+//! - **overlap**: the fraction of reference pixels whose warp lands inside;
+//! - **corner standard deviation**: the largest over the four image corners of
+//!   `sqrt(φᵀC_u φ + φᵀC_v φ)`, `φ = (x, y, 1)`, with `C_u`, `C_v` the 3×3
+//!   blocks of the estimate's covariance: how far the estimate could be off
+//!   by its own Gauss–Newton system (ill-conditioning, or a flat criterion);
+//! - **plausibility**: the similarity scale and the anisotropy (ratio of the
+//!   singular values of `M = I + [[a1, a2], [a4, a5]]`).
+//!
+//! The thresholds are named fields of [`AssessConfig`]; their defaults are
+//! calibrated on the real-imagery cases of `cargo xtask align-real` (every
+//! estimate off by more than 2 px flagged, at most 5 % of the good ones).
+
+use entropy_image::Mapped;
+
+use crate::ecc::level::{PlaneWarp, bilinear};
+use crate::{Affine, MotionEstimate};
+
+/// Whether an estimate can be used.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Status {
+    /// Passed every check.
+    Ok,
+    /// Failed a check; the estimate is still reported, not to be trusted.
+    Unreliable(Unreliable),
+}
+
+impl Status {
+    /// `true` for [`Status::Ok`].
+    #[must_use]
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Status::Ok)
+    }
+}
+
+/// Why an estimate is unreliable.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Unreliable {
+    /// The iteration stopped at its limit with a step still above tolerance.
+    NotConverged {
+        /// Iterations run at the finest level.
+        iterations: usize,
+        /// The last step, source pixels at the image corners.
+        last_step_px: f64,
+    },
+    /// The planes do not correlate at the estimate.
+    LowCorrelation {
+        /// `ρ` at the estimate.
+        zncc: f64,
+        /// Smallest `|ρ|` accepted (or `ρ` when inversion is not allowed).
+        min: f64,
+    },
+    /// The estimate's own uncertainty is too large.
+    IllConditioned {
+        /// Largest corner standard deviation, source pixels.
+        corner_std_px: f64,
+        /// Largest accepted.
+        max: f64,
+    },
+    /// Too few reference pixels land inside the live image.
+    TooLittleOverlap {
+        /// Fraction of reference pixels inside.
+        fraction: f64,
+        /// Smallest accepted.
+        min: f64,
+    },
+    /// A scale or shear no camera motion produces.
+    ImplausibleWarp {
+        /// `"scale"` or `"anisotropy"`.
+        what: &'static str,
+        /// The value found.
+        value: f64,
+    },
+}
+
+impl std::fmt::Display for Unreliable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotConverged {
+                iterations,
+                last_step_px,
+            } => write!(
+                f,
+                "not converged: last step {last_step_px:.3} px after {iterations} iterations"
+            ),
+            Self::LowCorrelation { zncc, min } => {
+                write!(f, "low correlation: zncc {zncc:.3}, need |zncc| >= {min}")
+            }
+            Self::IllConditioned { corner_std_px, max } => write!(
+                f,
+                "ill-conditioned: corner standard deviation {corner_std_px:.3} px exceeds {max} px"
+            ),
+            Self::TooLittleOverlap { fraction, min } => write!(
+                f,
+                "left the image: overlap {fraction:.3} of the reference, need {min}"
+            ),
+            Self::ImplausibleWarp { what, value } => {
+                write!(f, "implausible warp: {what} {value:.4}")
+            }
+        }
+    }
+}
+
+/// The measurements of an estimate (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Assessment {
+    /// `ρ` over the overlap (NaN when the overlap is empty or flat).
+    pub zncc: f64,
+    /// Fraction of reference plane pixels whose warp lands inside the live plane.
+    pub overlap: f64,
+    /// Largest corner standard deviation from the covariance, source pixels.
+    pub corner_std_px: f64,
+    /// Similarity scale `|((2 + a1 + a5)/2, (a4 − a2)/2)|`.
+    pub scale: f64,
+    /// Ratio of the larger to the smaller singular value of `M`.
+    pub anisotropy: f64,
+}
+
+/// Thresholds of the assessment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AssessConfig {
+    /// Smallest `|ρ|` accepted.
+    pub min_abs_zncc: f64,
+    /// Smallest overlap fraction accepted.
+    pub min_overlap: f64,
+    /// Largest corner standard deviation accepted, source pixels.
+    pub max_corner_std_px: f64,
+    /// Accepted similarity scale range (a camera's altitude change between
+    /// map and view).
+    pub scale_range: (f64, f64),
+    /// Largest singular-value ratio of `M` accepted (a nadir camera sees a
+    /// similarity; a little shear from terrain and lens is tolerated).
+    pub max_anisotropy: f64,
+}
+
+/// Default [`AssessConfig::min_abs_zncc`].
+pub const DEFAULT_MIN_ABS_ZNCC: f64 = 0.3;
+/// Default [`AssessConfig::min_overlap`].
+pub const DEFAULT_MIN_OVERLAP: f64 = 0.5;
+/// Default [`AssessConfig::max_corner_std_px`].
+pub const DEFAULT_MAX_CORNER_STD_PX: f64 = 0.5;
+/// Default [`AssessConfig::scale_range`].
+pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
+/// Default [`AssessConfig::max_anisotropy`].
+pub const DEFAULT_MAX_ANISOTROPY: f64 = 1.15;
+
+impl AssessConfig {
+    /// The defaults ([`DEFAULT_MIN_ABS_ZNCC`] …), calibrated as the module
+    /// docs say.
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            min_abs_zncc: DEFAULT_MIN_ABS_ZNCC,
+            min_overlap: DEFAULT_MIN_OVERLAP,
+            max_corner_std_px: DEFAULT_MAX_CORNER_STD_PX,
+            scale_range: DEFAULT_SCALE_RANGE,
+            max_anisotropy: DEFAULT_MAX_ANISOTROPY,
+        }
+    }
+
+    /// The first check `assessment` fails, in the order overlap,
+    /// plausibility, correlation, conditioning; [`Status::Ok`] if none.
+    #[must_use]
+    pub fn judge(&self, a: &Assessment) -> Status {
+        let bad = if a.overlap.is_nan() || a.overlap < self.min_overlap {
+            Some(Unreliable::TooLittleOverlap {
+                fraction: a.overlap,
+                min: self.min_overlap,
+            })
+        } else if a.scale.is_nan() || !(self.scale_range.0..=self.scale_range.1).contains(&a.scale)
+        {
+            Some(Unreliable::ImplausibleWarp {
+                what: "scale",
+                value: a.scale,
+            })
+        } else if a.anisotropy.is_nan() || a.anisotropy > self.max_anisotropy {
+            Some(Unreliable::ImplausibleWarp {
+                what: "anisotropy",
+                value: a.anisotropy,
+            })
+        } else if a.zncc.is_nan() || a.zncc.abs() < self.min_abs_zncc {
+            Some(Unreliable::LowCorrelation {
+                zncc: a.zncc,
+                min: self.min_abs_zncc,
+            })
+        } else if a.corner_std_px.is_nan() || a.corner_std_px > self.max_corner_std_px {
+            Some(Unreliable::IllConditioned {
+                corner_std_px: a.corner_std_px,
+                max: self.max_corner_std_px,
+            })
+        } else {
+            None
+        };
+        bad.map_or(Status::Ok, Status::Unreliable)
+    }
+}
+
+impl Default for AssessConfig {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
+/// Measure `estimate` on the planes it came from (same size and map; see the
+/// module docs). Costs one bilinear pass over the reference plane.
+#[must_use]
+pub fn assess_planes(reference: &Mapped, live: &Mapped, estimate: &MotionEstimate) -> Assessment {
+    let (zncc, overlap) = zncc_overlap(reference, live, &estimate.affine);
+    let [w, h] = reference.map.source_size;
+    let (half_w, half_h) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
+    Assessment {
+        zncc,
+        overlap,
+        corner_std_px: corner_std(&estimate.covariance, half_w, half_h),
+        scale: estimate.affine.similarity_scale(),
+        anisotropy: anisotropy(&estimate.affine),
+    }
+}
+
+/// Run the assessment and write its verdict into the estimate: the status
+/// becomes the first failed check (an `Unreliable` status the estimator set
+/// itself is kept), the confidence `|ρ|` (0 when undefined).
+#[must_use]
+pub fn assess_estimate(
+    mut estimate: MotionEstimate,
+    reference: &Mapped,
+    live: &Mapped,
+    config: &AssessConfig,
+) -> MotionEstimate {
+    let assessment = assess_planes(reference, live, &estimate);
+    if estimate.status.is_ok() {
+        estimate.status = config.judge(&assessment);
+    }
+    estimate.confidence = if assessment.zncc.is_finite() {
+        assessment.zncc.abs().min(1.0)
+    } else {
+        0.0
+    };
+    estimate
+}
+
+/// `ρ` and the overlap fraction of `reference` against `live` warped by `affine`.
+pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -> (f64, f64) {
+    let (w, h) = (
+        reference.plane.width() as usize,
+        reference.plane.height() as usize,
+    );
+    let (lw, lh) = (live.plane.width() as usize, live.plane.height() as usize);
+    if w == 0 || h == 0 || lw < 2 || lh < 2 {
+        return (f64::NAN, 0.0);
+    }
+    let centre = reference.map.source_centre();
+    let warp = PlaneWarp::new(affine, &reference.map, &live.map, centre);
+    let (r, l) = (reference.plane.as_raw(), live.plane.as_raw());
+    let mut s = [0.0_f64; 5];
+    let mut n = 0usize;
+    for i in 0..h {
+        let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
+        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+        for j in j0..j1 {
+            let x = ax + warp.xx * j as f64;
+            let y = ay + warp.yx * j as f64;
+            let lv = f64::from(bilinear(l, lw, lh, x, y));
+            let rv = f64::from(r[i * w + j]);
+            s[0] += rv;
+            s[1] += rv * rv;
+            s[2] += lv;
+            s[3] += lv * lv;
+            s[4] += rv * lv;
+        }
+        n += j1.saturating_sub(j0);
+    }
+    (zncc_from_sums(&s, n), n as f64 / (w * h) as f64)
+}
+
+/// `ρ` from `[ΣR, ΣR², ΣL, ΣL², ΣRL]` over `n` pixels.
+pub(crate) fn zncc_from_sums(s: &[f64; 5], n: usize) -> f64 {
+    if n < 2 {
+        return f64::NAN;
+    }
+    let nf = n as f64;
+    let var_r = s[1] - s[0] * s[0] / nf;
+    let var_l = s[3] - s[2] * s[2] / nf;
+    let cov = s[4] - s[0] * s[2] / nf;
+    let denominator = (var_r * var_l).sqrt();
+    if denominator > 0.0 {
+        (cov / denominator).clamp(-1.0, 1.0)
+    } else {
+        f64::NAN
+    }
+}
+
+/// Largest corner standard deviation of the flow under `covariance`.
+pub(crate) fn corner_std(covariance: &[[f64; 6]; 6], half_w: f64, half_h: f64) -> f64 {
+    let mut worst = 0.0_f64;
+    for (x, y) in [
+        (-half_w, -half_h),
+        (half_w, -half_h),
+        (-half_w, half_h),
+        (half_w, half_h),
+    ] {
+        let phi = [x, y, 1.0];
+        let mut var = 0.0;
+        for base in [0, 3] {
+            for (p, fp) in phi.iter().enumerate() {
+                for (q, fq) in phi.iter().enumerate() {
+                    var += fp * fq * covariance[base + p][base + q];
+                }
+            }
+        }
+        worst = worst.max(var.max(0.0).sqrt());
+    }
+    worst
+}
+
+/// Ratio of the singular values of `M`.
+fn anisotropy(affine: &Affine) -> f64 {
+    let (m, _) = affine.matrix();
+    // singular values of a 2×2 from the similarity and anti-similarity parts
+    let e = (m[0][0] + m[1][1]) / 2.0;
+    let f = (m[0][0] - m[1][1]) / 2.0;
+    let g = (m[1][0] + m[0][1]) / 2.0;
+    let hh = (m[1][0] - m[0][1]) / 2.0;
+    let q = e.hypot(hh);
+    let r = f.hypot(g);
+    let (s1, s2) = (q + r, (q - r).abs());
+    if s2 > 0.0 { s1 / s2 } else { f64::INFINITY }
+}

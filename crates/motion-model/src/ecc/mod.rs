@@ -1,0 +1,1024 @@
+//! The enhanced-correlation-coefficient (ECC) estimator: the warp that
+//! maximises the zero-mean normalised correlation of the reference and the
+//! warped live plane, after Evangelidis & Psarakis (2008), coarse to fine
+//! over a 2× pyramid, in the inverse-compositional form of Baker & Matthews
+//! (2004) with a per-window gain and bias.
+//!
+//! # Criterion
+//!
+//! With `R` the reference plane and `L_A(c) = L(A(c))` the live plane warped
+//! by the current affine `A` (centred **source** coordinates, reference →
+//! live, exactly as [`DirectEstimator`](crate::DirectEstimator)), each
+//! Gauss–Newton step solves the linear least-squares problem
+//!
+//! ```text
+//! min over (q, g, b)   Σ_c [ L_A(c) − g·R(c) − b − J(c)·q ]²,
+//! J(c) = ∇R(c)·∂W/∂p = [Rx·x, Rx·y, Rx, Ry·x, Ry·y, Ry]·P
+//! ```
+//!
+//! (`P` the 6×k basis of the model: affine, similarity or translation), the
+//! linearisation of `L_A ≈ g·R∘W(Δp) + b` with `q = g·Δp`. It is linear in
+//! `(q, g, b)`, and its normal matrix `Σ [J R 1]ᵀ[J R 1]` depends on the
+//! reference and the overlap only; then `Δp = q / g` and `A ← A ∘ W(Δp)⁻¹`.
+//! At the optimum over `(g, b)` the residual is `Σ(L_A − L̄_A)²·(1 − ρ²)`, so
+//! the iteration maximises `ρ²`: the ECC criterion (Evangelidis & Psarakis
+//! 2008, eq. 3) made **sign-invariant** — a contrast inversion (`ρ = −1`) is
+//! found as a negative gain `g` and is as good a match as `ρ = +1`
+//! ([`EccConfig::sign_invariant`]; when it is off, a negative `ρ` is
+//! reported unreliable).
+//!
+//! A step that lowers `ρ²` is undone and retried at half length (twice at
+//! most; a step below 0.1 level pixels that does not pay is the noise floor
+//! and ends the level). Steps are clamped to [`EccConfig::max_step_px`].
+//!
+//! # Cost
+//!
+//! Per level, the reference side (smoothing, gradients, and per row the 20
+//! moments `Σ Rx²·(1, x, x²)`, …, `Σ R`, `n` from which the normal matrix of
+//! any column interval is assembled) is computed once. Per iteration: one
+//! bilinear pass over the overlap with seven sums per pixel, the normal
+//! matrix from the row moments (only columns that left the overlap are
+//! re-summed), and a Cholesky solve of at most 8×8 on the stack — no
+//! allocation. [`Par::Rayon`] splits the pass into fixed chunks of rows
+//! whose sums are added in order, so it equals [`Par::Seq`] bit for bit.
+//!
+//! # Covariance
+//!
+//! From the final system: `Cov(q, g, b) = σ²·N⁻¹` with
+//! `σ² = SSE/(n − k − 2)`, and `Cov(Δp) = Cov(q)/g²` (the gain and bias
+//! marginalised), mapped to the six affine parameters by `P·Cov·Pᵀ`.
+
+pub(crate) mod level;
+
+use entropy_image::{Mapped, Par, PlaneTransform};
+use rayon::prelude::*;
+
+use crate::assess::{AssessConfig, Status, Unreliable, assess_estimate};
+use crate::direct::{check_pair, finite_estimate};
+use crate::linalg::SpdFactor;
+use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion};
+use level::{Level, PlaneWarp, bilinear};
+
+/// The motion model the ECC estimator fits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EccModel {
+    /// `(a3, a6)` only.
+    Translation,
+    /// `a1 = a5`, `a4 = −a2`, `(a3, a6)`: scale, rotation, translation.
+    Similarity,
+    /// All six parameters.
+    Affine,
+}
+
+impl EccModel {
+    /// Parameters of the model.
+    #[must_use]
+    pub fn dof(self) -> usize {
+        match self {
+            Self::Translation => 2,
+            Self::Similarity => 4,
+            Self::Affine => 6,
+        }
+    }
+
+    /// The affine increment of each unit parameter (the columns of `P`).
+    fn basis(self) -> &'static [[f64; 6]] {
+        const TRANSLATION: [[f64; 6]; 2] = [[0., 0., 1., 0., 0., 0.], [0., 0., 0., 0., 0., 1.]];
+        const SIMILARITY: [[f64; 6]; 4] = [
+            [1., 0., 0., 0., 1., 0.],
+            [0., -1., 0., 1., 0., 0.],
+            [0., 0., 1., 0., 0., 0.],
+            [0., 0., 0., 0., 0., 1.],
+        ];
+        const AFFINE: [[f64; 6]; 6] = [
+            [1., 0., 0., 0., 0., 0.],
+            [0., 1., 0., 0., 0., 0.],
+            [0., 0., 1., 0., 0., 0.],
+            [0., 0., 0., 1., 0., 0.],
+            [0., 0., 0., 0., 1., 0.],
+            [0., 0., 0., 0., 0., 1.],
+        ];
+        match self {
+            Self::Translation => &TRANSLATION,
+            Self::Similarity => &SIMILARITY,
+            Self::Affine => &AFFINE,
+        }
+    }
+
+    fn kind(self) -> ModelKind {
+        match self {
+            Self::Translation => ModelKind::Translation,
+            Self::Similarity => ModelKind::Similarity,
+            Self::Affine => ModelKind::Affine,
+        }
+    }
+}
+
+/// Settings of [`EccEstimator`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EccConfig {
+    /// The motion model.
+    pub model: EccModel,
+    /// Pyramid levels at most (1 = full resolution only).
+    pub levels: usize,
+    /// A level is built only while its smaller side stays at least this.
+    pub min_level_size: u32,
+    /// Gauss–Newton iterations per level at most.
+    pub max_iterations: usize,
+    /// A level ends when a step moves no image corner by more than this,
+    /// source pixels times the level's step.
+    pub tolerance_px: f64,
+    /// Largest step per iteration, level pixels at the image corners (a
+    /// longer one is shortened): keeps an early step, taken when `ρ` is still
+    /// small and `q / g` unreliable, from throwing the estimate away.
+    pub max_step_px: f64,
+    /// Gaussian pre-smoothing of both planes, standard deviation in plane
+    /// pixels of the finest level; `None` for none.
+    pub smoothing_sigma_px: Option<f64>,
+    /// Maximise `ρ²` (a contrast inversion is a match, with a negative gain)
+    /// rather than `ρ`.
+    pub sign_invariant: bool,
+}
+
+impl EccConfig {
+    /// Defaults, measured on the real-imagery cases of `cargo xtask
+    /// align-real`: the affine model (a nadir view of flat ground is a
+    /// similarity, but two sensors' grids and a lens add a little shear);
+    /// 4 levels (±8 px at the full level is ±1 px at the top, the capture
+    /// range of a local method; a global stage or a prior brings the start
+    /// that close); levels no smaller than 16 px (a smaller one has too few
+    /// pixels for eight unknowns to be stable); 30 iterations per level and a
+    /// 0.01 px tolerance (below the accuracy on real pairs, ≈ 0.05 px; the
+    /// usual count is 3–6); steps at most 2 level pixels; a Gaussian of
+    /// σ = 1 px (sensor noise and aliasing of a second sensor's grid hurt the
+    /// gradients more than the blur costs); sign-invariant.
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            model: EccModel::Affine,
+            levels: 4,
+            min_level_size: 16,
+            max_iterations: 30,
+            tolerance_px: 1e-2,
+            max_step_px: 2.0,
+            smoothing_sigma_px: Some(1.0),
+            sign_invariant: true,
+        }
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// [`MotionError::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), MotionError> {
+        let bad = |name: &'static str, value: f64, why: &'static str| {
+            Err(MotionError::InvalidParameter { name, value, why })
+        };
+        if self.levels == 0 {
+            return bad("levels", 0.0, "need at least one level");
+        }
+        if self.min_level_size < 4 {
+            return bad(
+                "min_level_size",
+                f64::from(self.min_level_size),
+                "must be at least 4",
+            );
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "need at least one iteration");
+        }
+        if !(self.tolerance_px.is_finite() && self.tolerance_px >= 0.0) {
+            return bad(
+                "tolerance_px",
+                self.tolerance_px,
+                "must be finite and non-negative",
+            );
+        }
+        if !(self.max_step_px.is_finite() && self.max_step_px > 0.0) {
+            return bad("max_step_px", self.max_step_px, "must be finite and positive");
+        }
+        if let Some(sigma) = self.smoothing_sigma_px
+            && !(sigma.is_finite() && sigma > 0.0 && sigma <= MAX_SMOOTHING_SIGMA_PX)
+        {
+            return bad(
+                "smoothing_sigma_px",
+                sigma,
+                "must be finite, positive and at most 16",
+            );
+        }
+        Ok(())
+    }
+}
+
+impl Default for EccConfig {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
+/// Largest pre-smoothing accepted, plane pixels.
+const MAX_SMOOTHING_SIGMA_PX: f64 = 16.0;
+/// Rows per chunk of the parallel pass (fixed, so the sums do not depend on
+/// the thread count).
+const CHUNK_ROWS: usize = 16;
+/// Backtracking halvings of a step that lowered the criterion, at most.
+const MAX_BACKTRACKS: usize = 2;
+/// A step below this (level pixels at the corners) that did not pay is the
+/// noise floor: the level ends there, converged.
+const NOISE_FLOOR_STEP_PX: f64 = 0.1;
+/// A gain `|g|` below this relative to `σ_L/σ_R` means the planes do not
+/// correlate and `q / g` is meaningless.
+const MIN_RELATIVE_GAIN: f64 = 1e-6;
+
+/// Estimates the warp between two planes by ECC; see the module docs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EccEstimator {
+    /// Settings.
+    pub config: EccConfig,
+}
+
+/// Number of per-row moments of the reference.
+const N_MOMENTS: usize = 20;
+/// Moment indices: `Σ g_ab·x^p` at `3·ab + p` (ab = xx, xy, yy), then
+/// `Σ Rx·R·(1, x)`, `Σ Ry·R·(1, x)`, `Σ Rx·(1, x)`, `Σ Ry·(1, x)`, `Σ R²`,
+/// `Σ R`, `n`.
+const M_GXR: usize = 9;
+const M_GYR: usize = 11;
+const M_GX: usize = 13;
+const M_GY: usize = 15;
+const M_RR: usize = 17;
+const M_R: usize = 18;
+const M_N: usize = 19;
+
+/// The reference side of one level.
+struct RefSide {
+    level: Level,
+    /// Gradient per **source** pixel (central differences / step).
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    /// Centred source coordinate of each column and row.
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    /// Moments of each row over the usable columns `[1, w − 1)`.
+    full: Vec<[f64; N_MOMENTS]>,
+    /// Which moment and power of `y` gives each entry of the 8×8 matrix.
+    table: [[(usize, usize); 8]; 8],
+    index: usize,
+}
+
+/// The moment index and power of `y` of entry `(c1, c2)` of `Σ [J_aff R 1]ᵀ[J_aff R 1]`.
+fn entry_table() -> [[(usize, usize); 8]; 8] {
+    // column c < 6: gradient c / 3 (0 = Rx, 1 = Ry) times φ = (x, y, 1)[c % 3]
+    let x_pow = |c: usize| usize::from(c % 3 == 0);
+    let y_pow = |c: usize| usize::from(c % 3 == 1);
+    let mut table = [[(0, 0); 8]; 8];
+    for (c1, row) in table.iter_mut().enumerate() {
+        for (c2, entry) in row.iter_mut().enumerate() {
+            *entry = match (c1.min(c2), c1.max(c2)) {
+                (a, b) if b < 6 => {
+                    let ab = (a / 3) + (b / 3); // 0 xx, 1 xy, 2 yy
+                    (3 * ab + x_pow(a) + x_pow(b), y_pow(a) + y_pow(b))
+                }
+                (a, 6) if a < 6 => (
+                    if a < 3 { M_GXR } else { M_GYR } + x_pow(a),
+                    y_pow(a),
+                ),
+                (a, 7) if a < 6 => (if a < 3 { M_GX } else { M_GY } + x_pow(a), y_pow(a)),
+                (6, 6) => (M_RR, 0),
+                (6, 7) => (M_R, 0),
+                _ => (M_N, 0),
+            };
+        }
+    }
+    table
+}
+
+impl RefSide {
+    fn new(level: Level, centre: (f64, f64), index: usize) -> Self {
+        let (w, h) = (level.width, level.height);
+        let mut gx = vec![0.0; w * h];
+        let mut gy = vec![0.0; w * h];
+        let sx = (0.5 / level.map.step[0]) as f32;
+        let sy = (0.5 / level.map.step[1]) as f32;
+        let d = &level.data;
+        for i in 1..h.saturating_sub(1) {
+            for j in 1..w.saturating_sub(1) {
+                let k = i * w + j;
+                gx[k] = sx * (d[k + 1] - d[k - 1]);
+                gy[k] = sy * (d[k + w] - d[k - w]);
+            }
+        }
+        let cx = (0..w)
+            .map(|j| level.map.to_source(j as f64, 0.0).0 - centre.0)
+            .collect();
+        let cy = (0..h)
+            .map(|i| level.map.to_source(0.0, i as f64).1 - centre.1)
+            .collect();
+        let mut side = Self {
+            level,
+            gx,
+            gy,
+            cx,
+            cy,
+            full: Vec::new(),
+            table: entry_table(),
+            index,
+        };
+        side.full = (0..h)
+            .map(|i| {
+                if i == 0 || i + 1 >= h {
+                    [0.0; N_MOMENTS]
+                } else {
+                    side.columns(i, 1, w - 1)
+                }
+            })
+            .collect();
+        side
+    }
+
+    /// Moments of columns `a..b` of row `i`.
+    fn columns(&self, i: usize, a: usize, b: usize) -> [f64; N_MOMENTS] {
+        let mut m = [0.0_f64; N_MOMENTS];
+        let w = self.level.width;
+        for j in a..b {
+            let k = i * w + j;
+            let (gx, gy) = (f64::from(self.gx[k]), f64::from(self.gy[k]));
+            let r = f64::from(self.level.data[k]);
+            let x = self.cx[j];
+            for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
+                m[3 * q] += p;
+                m[3 * q + 1] += p * x;
+                m[3 * q + 2] += p * x * x;
+            }
+            m[M_GXR] += gx * r;
+            m[M_GXR + 1] += gx * r * x;
+            m[M_GYR] += gy * r;
+            m[M_GYR + 1] += gy * r * x;
+            m[M_GX] += gx;
+            m[M_GX + 1] += gx * x;
+            m[M_GY] += gy;
+            m[M_GY + 1] += gy * x;
+            m[M_RR] += r * r;
+            m[M_R] += r;
+            m[M_N] += 1.0;
+        }
+        m
+    }
+
+    /// Moments of row `i` over the interval `[j0, j1)`: the full row minus
+    /// the columns left out, or the interval itself when it is the smaller.
+    fn interval(&self, i: usize, (j0, j1): (usize, usize)) -> [f64; N_MOMENTS] {
+        let w = self.level.width;
+        if j1 <= j0 {
+            return [0.0; N_MOMENTS];
+        }
+        let inside = j1 - j0;
+        let outside = (w - 2) - inside;
+        if inside <= outside {
+            return self.columns(i, j0, j1);
+        }
+        let mut m = self.full[i];
+        for (a, b) in [(1, j0), (j1, w - 1)] {
+            if b > a {
+                let out = self.columns(i, a, b);
+                for (v, o) in m.iter_mut().zip(out) {
+                    *v -= o;
+                }
+            }
+        }
+        m
+    }
+}
+
+/// Per-chunk sums of the pass: `Σ L·[Rx·x, Rx, Ry·x, Ry]` kept per row
+/// with `y`, as the 8 augmented right-hand sides, and `Σ L²`.
+#[derive(Clone, Copy, Default)]
+struct ChunkSums {
+    b: [f64; 8],
+    ll: f64,
+}
+
+/// The system at one estimate.
+struct Evaluation {
+    /// Reduced normal matrix `(k + 2)²`, row-major in an 8×8 array.
+    normal: [f64; 64],
+    /// Reduced right-hand side.
+    rhs: [f64; 8],
+    /// `Σ L²` over the overlap.
+    ll: f64,
+    /// `ρ` over the overlap.
+    rho: f64,
+    /// Pixels in the overlap.
+    n: usize,
+    /// Mean `|∇R|²` over the overlap.
+    gradient_energy: f64,
+    /// `(Σ(R − R̄)², Σ(L − L̄)²)`.
+    variances: (f64, f64),
+}
+
+/// Work buffers of one level (allocated once per level).
+struct Work {
+    intervals: Vec<(usize, usize)>,
+    chunks: Vec<ChunkSums>,
+}
+
+/// What one level returns.
+struct LevelResult {
+    affine: Affine,
+    converged: bool,
+    iterations: usize,
+    last_step_px: f64,
+}
+
+impl EccEstimator {
+    /// With the given settings.
+    #[must_use]
+    pub fn new(config: EccConfig) -> Self {
+        Self { config }
+    }
+
+    /// Estimate the warp from `reference` to `live` (planes of the same
+    /// transform, same size and pixel map), starting from the identity.
+    ///
+    /// # Errors
+    /// As [`EccEstimator::estimate_from`].
+    pub fn estimate(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.estimate_from(reference, live, &Affine::identity(), par)
+    }
+
+    /// Estimate starting from `initial` (a global stage's or the
+    /// navigation prior's estimate). The status is
+    /// [`Unreliable::NotConverged`] when the finest level ran out of
+    /// iterations, [`Unreliable::LowCorrelation`] for a negative `ρ` when
+    /// not [`EccConfig::sign_invariant`]; the confidence is `|ρ|` on the
+    /// (smoothed) finest level. Run [`assess_estimate`] for the other checks
+    /// ([`EccAligner`] does).
+    ///
+    /// # Errors
+    /// An invalid config, planes of different sizes or maps, non-finite
+    /// samples or `initial`, a plane too small, too little overlap or a
+    /// singular system at the finest level.
+    pub fn estimate_from(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let config = &self.config;
+        config.validate()?;
+        check_pair(reference, live)?;
+        if !initial.is_finite() {
+            return Err(MotionError::BadAffine {
+                a: initial.a,
+                why: "initial estimate is not finite",
+            });
+        }
+        if reference.plane.width() < 4 || reference.plane.height() < 4 {
+            return Err(MotionError::PlaneTooSmall {
+                width: reference.plane.width(),
+                height: reference.plane.height(),
+                min: 4,
+                what: "ECC estimator",
+            });
+        }
+        let mut ref_levels = vec![Level::from_mapped(reference)];
+        let mut live_levels = vec![Level::from_mapped(live)];
+        if let Some(sigma) = config.smoothing_sigma_px {
+            ref_levels[0].smooth(sigma);
+            live_levels[0].smooth(sigma);
+        }
+        let min = config.min_level_size as usize;
+        while ref_levels.len() < config.levels {
+            let last = &ref_levels[ref_levels.len() - 1];
+            if (last.width / 2).min(last.height / 2) < min {
+                break;
+            }
+            let next_ref = last.down();
+            let next_live = live_levels[live_levels.len() - 1].down();
+            ref_levels.push(next_ref);
+            live_levels.push(next_live);
+        }
+        let centre = reference.map.source_centre();
+        let mut affine = *initial;
+        let mut finest = None;
+        for index in (0..ref_levels.len()).rev() {
+            let Some(level) = ref_levels.pop() else {
+                break;
+            };
+            let side = RefSide::new(level, centre, index);
+            let live_level = &live_levels[index];
+            match self.run_level(&side, live_level, affine, par) {
+                Ok(result) => {
+                    affine = result.affine;
+                    if index == 0 {
+                        finest = Some((result, side));
+                    }
+                }
+                // a coarse level without enough overlap or structure is skipped
+                Err(_) if index > 0 => {}
+                Err(e) => return Err(e),
+            }
+        }
+        let Some((result, side)) = finest else {
+            return Err(MotionError::BadAffine {
+                a: affine.a,
+                why: "finest level produced no estimate",
+            });
+        };
+        self.finish(&side, &live_levels[0], &result, par)
+    }
+
+    /// The estimate, covariance and status at the end of the finest level.
+    fn finish(
+        &self,
+        side: &RefSide,
+        live: &Level,
+        result: &LevelResult,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let model = self.config.model;
+        let k = model.dof();
+        let mut work = Work::new(side.level.height);
+        let eval = evaluate(side, live, &result.affine, model, &mut work, par);
+        let size = k + 2;
+        let needed = 4 * size;
+        if eval.n < needed {
+            return Err(MotionError::TooFewPoints {
+                found: eval.n,
+                needed,
+                model: "ecc",
+            });
+        }
+        let normal: Vec<f64> = (0..size * size)
+            .map(|e| eval.normal[(e / size) * 8 + e % size])
+            .collect();
+        let factor = SpdFactor::new(size, &normal, "ecc")?;
+        let theta = factor.solve(&eval.rhs[..size]);
+        let gain = theta[k];
+        let fitted: f64 = theta.iter().zip(&eval.rhs).map(|(t, b)| t * b).sum();
+        let sse = (eval.ll - fitted).max(0.0);
+        let variance = sse / (eval.n as f64 - size as f64).max(1.0);
+        let inverse = factor.inverse();
+        let basis = model.basis();
+        let scale = if gain.abs() > 0.0 {
+            variance / (gain * gain)
+        } else {
+            f64::INFINITY
+        };
+        let mut covariance = [[0.0; 6]; 6];
+        for (r, row) in covariance.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                let mut s = 0.0;
+                for p in 0..k {
+                    for q in 0..k {
+                        s += basis[p][r] * inverse[p * size + q] * basis[q][c];
+                    }
+                }
+                *value = scale * s;
+            }
+        }
+        let rms = (sse / eval.n as f64).sqrt() / (gain.abs() * eval.gradient_energy.sqrt());
+        let status = if !result.converged {
+            Status::Unreliable(Unreliable::NotConverged {
+                iterations: result.iterations,
+                last_step_px: result.last_step_px,
+            })
+        } else if !self.config.sign_invariant && !(eval.rho > 0.0) {
+            Status::Unreliable(Unreliable::LowCorrelation {
+                zncc: eval.rho,
+                min: 0.0,
+            })
+        } else {
+            Status::Ok
+        };
+        finite_estimate(
+            MotionEstimate {
+                affine: result.affine,
+                covariance,
+                n_points: side.level.width * side.level.height,
+                n_inliers: eval.n,
+                rms,
+                model: model.kind(),
+                status,
+                confidence: if eval.rho.is_finite() {
+                    eval.rho.abs()
+                } else {
+                    0.0
+                },
+            },
+            "ecc",
+        )
+    }
+
+    fn run_level(
+        &self,
+        side: &RefSide,
+        live: &Level,
+        start: Affine,
+        par: Par,
+    ) -> Result<LevelResult, MotionError> {
+        let config = &self.config;
+        let model = config.model;
+        let k = model.dof();
+        let size = k + 2;
+        let needed = 4 * size;
+        let basis = model.basis();
+        let level_step = side.level.map.step[0].max(side.level.map.step[1]);
+        let tolerance = config.tolerance_px * level_step;
+        let noise_floor = NOISE_FLOOR_STEP_PX * level_step;
+        let max_step = config.max_step_px * level_step;
+        let [sw, sh] = side.level.map.source_size;
+        let (half_w, half_h) = (f64::from(sw) / 2.0, f64::from(sh) / 2.0);
+        let mut work = Work::new(side.level.height);
+        let mut affine = start;
+        // the last accepted point: estimate, criterion, its step, its length
+        let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
+        let mut fraction = 1.0;
+        let mut backtracks = 0;
+        let mut converged = false;
+        let mut iterations = 0;
+        let mut last_step_px = f64::INFINITY;
+        for iteration in 0..config.max_iterations {
+            iterations = iteration + 1;
+            let eval = evaluate(side, live, &affine, model, &mut work, par);
+            if eval.n < needed {
+                return Err(MotionError::TooFewPoints {
+                    found: eval.n,
+                    needed,
+                    model: "ecc",
+                });
+            }
+            let criterion = if config.sign_invariant {
+                eval.rho * eval.rho
+            } else {
+                eval.rho
+            };
+            if !criterion.is_finite() {
+                return Err(MotionError::Textureless {
+                    level: side.index,
+                    gradient_energy: eval.gradient_energy,
+                    n_pixels: eval.n,
+                    min_energy: 0.0,
+                });
+            }
+            if let Some((at, best, step, length)) = previous
+                && criterion < best
+            {
+                // undo, and retry at half length unless it is the noise floor
+                backtracks += 1;
+                if backtracks > MAX_BACKTRACKS || length * fraction < noise_floor {
+                    affine = at;
+                    converged = true;
+                    break;
+                }
+                fraction *= 0.5;
+                let half = Affine {
+                    a: step.map(|v| v * fraction),
+                };
+                affine = compose_inverse(&at, &half)?;
+                last_step_px = length * fraction;
+                continue;
+            }
+            let Some(theta) = solve_small(&eval.normal, &eval.rhs, size) else {
+                return Err(MotionError::Singular {
+                    model: "ecc",
+                    condition: f64::INFINITY,
+                    max_condition: crate::MAX_CONDITION,
+                });
+            };
+            let gain = theta[k];
+            let typical_gain = (eval.variances.1 / eval.variances.0.max(f64::MIN_POSITIVE)).sqrt();
+            if !(gain.abs() > MIN_RELATIVE_GAIN * typical_gain) {
+                break;
+            }
+            let mut delta = [0.0; 6];
+            for (p, column) in basis.iter().enumerate() {
+                for (d, c) in delta.iter_mut().zip(column) {
+                    *d += c * theta[p] / gain;
+                }
+            }
+            let mut length = Affine { a: delta }.max_corner_flow(half_w, half_h);
+            if length > max_step {
+                let shrink = max_step / length;
+                delta = delta.map(|v| v * shrink);
+                length = max_step;
+            }
+            previous = Some((affine, criterion, delta, length));
+            fraction = 1.0;
+            affine = compose_inverse(&affine, &Affine { a: delta })?;
+            last_step_px = length;
+            if length < tolerance {
+                converged = true;
+                break;
+            }
+        }
+        Ok(LevelResult {
+            affine,
+            converged,
+            iterations,
+            last_step_px,
+        })
+    }
+}
+
+/// `outer ∘ step⁻¹`, refusing a non-invertible step or a non-finite result.
+fn compose_inverse(outer: &Affine, step: &Affine) -> Result<Affine, MotionError> {
+    let Some(inverse) = step.inverse() else {
+        return Err(MotionError::BadAffine {
+            a: step.a,
+            why: "ECC update is not invertible",
+        });
+    };
+    let next = outer.compose(&inverse);
+    if !next.is_finite() {
+        return Err(MotionError::BadAffine {
+            a: next.a,
+            why: "ECC diverged",
+        });
+    }
+    Ok(next)
+}
+
+impl Work {
+    fn new(height: usize) -> Self {
+        Self {
+            intervals: vec![(0, 0); height],
+            chunks: vec![ChunkSums::default(); height.div_ceil(CHUNK_ROWS)],
+        }
+    }
+}
+
+/// The reduced system, `ρ` and the overlap at `affine`.
+fn evaluate(
+    side: &RefSide,
+    live: &Level,
+    affine: &Affine,
+    model: EccModel,
+    work: &mut Work,
+    par: Par,
+) -> Evaluation {
+    let (w, h) = (side.level.width, side.level.height);
+    let centre = side.level.map.source_centre();
+    let warp = PlaneWarp::new(affine, &side.level.map, &live.map, centre);
+    for (i, interval) in work.intervals.iter_mut().enumerate() {
+        *interval = if i == 0 || i + 1 >= h || w < 3 {
+            (0, 0)
+        } else {
+            warp.row_interval(i, (1, w - 2), (live.width, live.height))
+        };
+    }
+    // the augmented 8×8 matrix from the row moments
+    let mut full = [0.0_f64; 64];
+    let mut moment_total = [0.0_f64; N_MOMENTS];
+    for (i, &interval) in work.intervals.iter().enumerate() {
+        if interval.1 <= interval.0 {
+            continue;
+        }
+        let m = side.interval(i, interval);
+        let y = side.cy[i];
+        let y_pows = [1.0, y, y * y];
+        for c1 in 0..8 {
+            for c2 in c1..8 {
+                let (index, power) = side.table[c1][c2];
+                full[c1 * 8 + c2] += y_pows[power] * m[index];
+            }
+        }
+        for (t, v) in moment_total.iter_mut().zip(m) {
+            *t += v;
+        }
+    }
+    for c1 in 0..8 {
+        for c2 in 0..c1 {
+            full[c1 * 8 + c2] = full[c2 * 8 + c1];
+        }
+    }
+    pass(side, live, &warp, work, par);
+    let mut b8 = [0.0_f64; 8];
+    let mut ll = 0.0;
+    for chunk in &work.chunks {
+        for (t, v) in b8.iter_mut().zip(chunk.b) {
+            *t += v;
+        }
+        ll += chunk.ll;
+    }
+    // reduce by the augmented basis: columns k of the model, then R and 1
+    let basis = model.basis();
+    let k = basis.len();
+    let column = |p: usize, c: usize| -> f64 {
+        if p < k {
+            if c < 6 { basis[p][c] } else { 0.0 }
+        } else {
+            f64::from(u8::from(c == p + 6 - k))
+        }
+    };
+    let size = k + 2;
+    let mut normal = [0.0_f64; 64];
+    let mut rhs = [0.0_f64; 8];
+    for p in 0..size {
+        for c in 0..8 {
+            let f = column(p, c);
+            if f != 0.0 {
+                rhs[p] += f * b8[c];
+            }
+        }
+        for q in 0..size {
+            let mut s = 0.0;
+            for c1 in 0..8 {
+                let f1 = column(p, c1);
+                if f1 == 0.0 {
+                    continue;
+                }
+                for c2 in 0..8 {
+                    let f2 = column(q, c2);
+                    if f2 != 0.0 {
+                        s += f1 * full[c1 * 8 + c2] * f2;
+                    }
+                }
+            }
+            normal[p * 8 + q] = s;
+        }
+    }
+    let n = moment_total[M_N] as usize;
+    let nf = (n as f64).max(1.0);
+    let sums = [moment_total[M_R], moment_total[M_RR], b8[7], ll, b8[6]];
+    let rho = crate::assess::zncc_from_sums(&sums, n);
+    let variances = (
+        sums[1] - sums[0] * sums[0] / nf,
+        sums[3] - sums[2] * sums[2] / nf,
+    );
+    Evaluation {
+        normal,
+        rhs,
+        ll,
+        rho,
+        n,
+        gradient_energy: (moment_total[0] + moment_total[6]) / nf,
+        variances,
+    }
+}
+
+/// The bilinear pass: per chunk of rows, `Σ L·[J_aff R 1]` and `Σ L²`.
+fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Par) {
+    let intervals = &work.intervals;
+    let h = side.level.height;
+    let run = |(c, out): (usize, &mut ChunkSums)| {
+        let mut sums = ChunkSums::default();
+        for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
+            let (j0, j1) = intervals[i];
+            if j1 <= j0 {
+                continue;
+            }
+            let row = i * side.level.width;
+            let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+            let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+            let (mut s_r, mut s_l, mut s_ll) = (0.0_f64, 0.0_f64, 0.0_f64);
+            for j in j0..j1 {
+                let x = ax + warp.xx * j as f64;
+                let y = ay + warp.yx * j as f64;
+                let l = f64::from(bilinear(&live.data, live.width, live.height, x, y));
+                let k = row + j;
+                let (gx, gy) = (f64::from(side.gx[k]) * l, f64::from(side.gy[k]) * l);
+                let cx = side.cx[j];
+                s_gx += gx;
+                s_gxx += gx * cx;
+                s_gy += gy;
+                s_gyx += gy * cx;
+                s_r += f64::from(side.level.data[k]) * l;
+                s_l += l;
+                s_ll += l * l;
+            }
+            let y = side.cy[i];
+            let b = &mut sums.b;
+            b[0] += s_gxx;
+            b[1] += y * s_gx;
+            b[2] += s_gx;
+            b[3] += s_gyx;
+            b[4] += y * s_gy;
+            b[5] += s_gy;
+            b[6] += s_r;
+            b[7] += s_l;
+            sums.ll += s_ll;
+        }
+        *out = sums;
+    };
+    match par {
+        Par::Seq => work.chunks.iter_mut().enumerate().for_each(run),
+        Par::Rayon(_) => work.chunks.par_iter_mut().enumerate().for_each(run),
+    }
+}
+
+/// Solve the `n × n` (n ≤ 8) symmetric positive definite system stored in
+/// the top-left of an 8×8 array, by a Jacobi-scaled Cholesky on the stack.
+fn solve_small(normal: &[f64; 64], rhs: &[f64; 8], n: usize) -> Option<[f64; 8]> {
+    let mut d = [0.0_f64; 8];
+    for i in 0..n {
+        let v = normal[i * 8 + i];
+        if !(v > 0.0 && v.is_finite()) {
+            return None;
+        }
+        d[i] = 1.0 / v.sqrt();
+    }
+    let mut l = [0.0_f64; 64];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = normal[i * 8 + j] * d[i] * d[j];
+            for p in 0..j {
+                s -= l[i * 8 + p] * l[j * 8 + p];
+            }
+            if i == j {
+                if !(s > SMALL_PIVOT) {
+                    return None;
+                }
+                l[i * 8 + i] = s.sqrt();
+            } else {
+                l[i * 8 + j] = s / l[j * 8 + j];
+            }
+        }
+    }
+    let mut z = [0.0_f64; 8];
+    for i in 0..n {
+        let mut s = rhs[i] * d[i];
+        for p in 0..i {
+            s -= l[i * 8 + p] * z[p];
+        }
+        z[i] = s / l[i * 8 + i];
+    }
+    let mut x = [0.0_f64; 8];
+    for i in (0..n).rev() {
+        let mut s = z[i];
+        for p in i + 1..n {
+            s -= l[p * 8 + i] * x[p];
+        }
+        x[i] = s / l[i * 8 + i];
+    }
+    for i in 0..n {
+        x[i] *= d[i];
+    }
+    Some(x)
+}
+
+/// Smallest pivot of the scaled Cholesky (the scaled matrix has a unit
+/// diagonal, so this is a condition bound of about 1e12).
+const SMALL_PIVOT: f64 = 1e-12;
+
+impl PlaneMotion for EccEstimator {
+    fn estimate_planes(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.estimate(reference, live, par)
+    }
+}
+
+/// Transform both images, estimate by ECC, assess: the aligner to put
+/// behind `Box<dyn Aligner>`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EccAligner<T> {
+    /// Identity, IEI, CEI or any plane transform.
+    pub transform: T,
+    /// The estimator.
+    pub estimator: EccEstimator,
+    /// Thresholds of the status.
+    pub assess: AssessConfig,
+}
+
+impl<T: PlaneTransform> EccAligner<T> {
+    /// As [`Aligner::align`], starting from `initial` (the global stage's or
+    /// the navigation prior's estimate).
+    ///
+    /// # Errors
+    /// Any error of the transform or the estimator.
+    pub fn align_from(
+        &self,
+        reference: &entropy_image::Plane,
+        live: &entropy_image::Plane,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        crate::aligners::check_images(reference, live)?;
+        let r = self.transform.apply(reference, par)?;
+        let l = self.transform.apply(live, par)?;
+        let estimate = self.estimator.estimate_from(&r, &l, initial, par)?;
+        Ok(assess_estimate(estimate, &r, &l, &self.assess))
+    }
+}
+
+impl<T: PlaneTransform> Aligner for EccAligner<T> {
+    fn align(
+        &self,
+        reference: &entropy_image::Plane,
+        live: &entropy_image::Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.align_from(reference, live, &Affine::identity(), par)
+    }
+}

@@ -1,0 +1,232 @@
+//! The ECC estimator and the honest output: known warps on analytic
+//! textures (plain, inverted, gain and bias), covariance behaviour, flagged
+//! divergence, pose covariance against finite differences, config validation.
+
+mod common;
+
+use common::{Texture, photometric};
+use entropy_image::{Identity, Mapped, Par, Plane};
+use motion_model::{
+    Affine, Aligner, EccAligner, EccConfig, EccEstimator, EccModel, GroundSampling, MotionError,
+    Status, Unreliable, pose_offset, pose_offset_with_covariance,
+};
+
+fn mapped(plane: &Plane) -> Mapped {
+    Mapped {
+        plane: plane.clone(),
+        map: entropy_image::PixelMap::identity(plane.width(), plane.height()),
+    }
+}
+
+/// Max corner displacement error of `estimate` against `truth`, half-size `half`.
+fn corner_error(estimate: &Affine, truth: &Affine, half: f64) -> f64 {
+    let d = Affine {
+        a: std::array::from_fn(|k| estimate.a[k] - truth.a[k]),
+    };
+    d.max_corner_flow(half, half)
+}
+
+fn truth() -> Affine {
+    Affine::from_similarity(1.02, 3f64.to_radians(), 2.3, -1.6)
+}
+
+fn aligner() -> EccAligner<Identity> {
+    EccAligner {
+        transform: Identity,
+        ..EccAligner::default()
+    }
+}
+
+#[test]
+fn recovers_a_known_warp() -> Result<(), MotionError> {
+    let texture = Texture::standard(7);
+    let n = 128;
+    let truth = truth();
+    let (reference, live) = (texture.reference(n), texture.render(n, &truth, 0.01, 1));
+    for model in [EccModel::Affine, EccModel::Similarity] {
+        let mut a = aligner();
+        a.estimator.config.model = model;
+        let estimate = a.align(&reference, &live, Par::Seq)?;
+        let error = corner_error(&estimate.affine, &truth, 64.0);
+        assert!(error < 0.1, "{model:?}: corner error {error}");
+        assert_eq!(estimate.status, Status::Ok, "{model:?}");
+        assert!(estimate.confidence > 0.95, "{}", estimate.confidence);
+    }
+    Ok(())
+}
+
+#[test]
+fn recovers_under_inversion_and_gain_bias() -> Result<(), MotionError> {
+    let texture = Texture::standard(11);
+    let n = 128;
+    let truth = truth();
+    let reference = texture.reference(n);
+    let live = texture.render(n, &truth, 0.01, 2);
+    for (gain, offset, gamma) in [(-1.0, 1.0, 1.0), (0.4, 0.3, 1.0), (-2.0, 0.5, 1.0), (1.0, 0.0, 0.6)] {
+        let changed = photometric(&live, gain, offset, gamma);
+        let estimate = aligner().align(&reference, &changed, Par::Seq)?;
+        let error = corner_error(&estimate.affine, &truth, 64.0);
+        assert!(error < 0.15, "gain {gain} gamma {gamma}: corner error {error}");
+        assert_eq!(estimate.status, Status::Ok);
+    }
+    Ok(())
+}
+
+#[test]
+fn sign_sensitive_flags_an_inversion() -> Result<(), MotionError> {
+    let texture = Texture::standard(11);
+    let n = 96;
+    let reference = texture.reference(n);
+    let live = photometric(&texture.render(n, &truth(), 0.0, 2), -1.0, 1.0, 1.0);
+    let mut a = aligner();
+    a.estimator.config.sign_invariant = false;
+    let estimate = a.align(&reference, &live, Par::Seq)?;
+    assert!(
+        matches!(estimate.status, Status::Unreliable(Unreliable::LowCorrelation { .. })),
+        "{:?}",
+        estimate.status
+    );
+    Ok(())
+}
+
+#[test]
+fn parallel_equals_sequential() -> Result<(), MotionError> {
+    let texture = Texture::standard(3);
+    let n = 128;
+    let (reference, live) = (texture.reference(n), texture.render(n, &truth(), 0.02, 4));
+    let seq = aligner().align(&reference, &live, Par::Seq)?;
+    let par = aligner().align(&reference, &live, Par::Rayon(3))?;
+    assert_eq!(seq, par);
+    Ok(())
+}
+
+#[test]
+fn covariance_shrinks_with_less_noise_and_more_pixels() -> Result<(), MotionError> {
+    let texture = Texture::standard(5);
+    let estimator = EccEstimator::default();
+    let spread = |n: u32, sigma: f64| -> Result<f64, MotionError> {
+        let (r, l) = (texture.reference(n), texture.render(n, &truth(), sigma, 9));
+        let e = estimator.estimate(&mapped(&r), &mapped(&l), Par::Seq)?;
+        // the translation's standard deviation, which does not grow with the side
+        Ok((e.covariance[2][2] + e.covariance[5][5]).sqrt())
+    };
+    let (noisy, clean) = (spread(96, 0.08)?, spread(96, 0.02)?);
+    assert!(clean < 0.5 * noisy, "noise: {clean} vs {noisy}");
+    let (small, large) = (spread(64, 0.05)?, spread(160, 0.05)?);
+    assert!(large < 0.7 * small, "pixels: {large} vs {small}");
+    Ok(())
+}
+
+#[test]
+fn unrelated_images_are_flagged() -> Result<(), MotionError> {
+    let n = 96;
+    let (a, b) = (Texture::standard(1).reference(n), Texture::standard(2).reference(n));
+    match aligner().align(&a, &b, Par::Seq) {
+        Ok(e) => assert!(
+            matches!(
+                e.status,
+                Status::Unreliable(
+                    Unreliable::LowCorrelation { .. }
+                        | Unreliable::NotConverged { .. }
+                        | Unreliable::TooLittleOverlap { .. }
+                        | Unreliable::ImplausibleWarp { .. }
+                )
+            ),
+            "unrelated pair reported {:?}",
+            e.status
+        ),
+        // an error is a flagged failure too
+        Err(_) => {}
+    }
+    Ok(())
+}
+
+#[test]
+fn a_start_far_away_is_flagged() -> Result<(), MotionError> {
+    let texture = Texture::standard(8);
+    let n = 96;
+    let (reference, live) = (texture.reference(n), texture.render(n, &truth(), 0.01, 3));
+    let far = Affine::from_similarity(1.0, 0.0, 60.0, 0.0);
+    let result = aligner().align_from(&reference, &live, &far, Par::Seq);
+    if let Ok(e) = result {
+        let error = corner_error(&e.affine, &truth(), 48.0);
+        assert!(
+            error <= 2.0 || !e.status.is_ok(),
+            "off by {error} px with status ok"
+        );
+        assert!(!e.status.is_ok(), "{:?}", e.status);
+    }
+    Ok(())
+}
+
+#[test]
+fn config_validation_names_the_field() {
+    let texture = Texture::standard(8);
+    let plane = mapped(&texture.reference(32));
+    let cases: [(&str, fn(&mut EccConfig)); 5] = [
+        ("levels", |c| c.levels = 0),
+        ("max_iterations", |c| c.max_iterations = 0),
+        ("tolerance_px", |c| c.tolerance_px = f64::NAN),
+        ("max_step_px", |c| c.max_step_px = 0.0),
+        ("smoothing_sigma_px", |c| c.smoothing_sigma_px = Some(-1.0)),
+    ];
+    for (name, spoil) in cases {
+        let mut config = EccConfig::defaults();
+        spoil(&mut config);
+        assert!(
+            matches!(config.validate(), Err(MotionError::InvalidParameter { name: n, .. }) if n == name),
+            "{name}"
+        );
+        let result = EccEstimator::new(config).estimate(&plane, &plane, Par::Seq);
+        assert!(
+            matches!(result, Err(MotionError::InvalidParameter { name: n, .. }) if n == name),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn pose_covariance_matches_finite_differences() -> Result<(), MotionError> {
+    let sampling = GroundSampling::paper();
+    let z_ref = 1800.0;
+    let affine = Affine {
+        a: [0.03, -0.12, 4.0, 0.1, 0.01, -7.5],
+    };
+    // a covariance with correlations: C = B·Bᵀ
+    let b: [[f64; 6]; 6] =
+        std::array::from_fn(|i| std::array::from_fn(|j| 1e-3 * ((i * 7 + j * 3) % 5) as f64 + if i == j { 1e-3 } else { 0.0 }));
+    let c: [[f64; 6]; 6] =
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..6).map(|k| b[i][k] * b[j][k]).sum()));
+    let (_, analytic) = pose_offset_with_covariance(&affine, &c, z_ref, &sampling)?;
+    // numerical Jacobian by central differences
+    let pose = |a: &Affine| -> Result<[f64; 4], MotionError> {
+        let p = pose_offset(a, z_ref, &sampling)?;
+        Ok([p.dx_m, p.dy_m, p.z_live_m, p.yaw_rad])
+    };
+    let mut jacobian = [[0.0; 6]; 4];
+    let h = 1e-6;
+    for p in 0..6 {
+        let (mut plus, mut minus) = (affine, affine);
+        plus.a[p] += h;
+        minus.a[p] -= h;
+        let (fp, fm) = (pose(&plus)?, pose(&minus)?);
+        for r in 0..4 {
+            jacobian[r][p] = (fp[r] - fm[r]) / (2.0 * h);
+        }
+    }
+    for r in 0..4 {
+        for s in 0..4 {
+            let numeric: f64 = (0..6)
+                .flat_map(|p| (0..6).map(move |q| (p, q)))
+                .map(|(p, q)| jacobian[r][p] * c[p][q] * jacobian[s][q])
+                .sum();
+            let scale = analytic[r][r].abs().sqrt() * analytic[s][s].abs().sqrt();
+            assert!(
+                (numeric - analytic[r][s]).abs() <= 1e-6 * scale.max(1e-12),
+                "({r}, {s}): {numeric} vs {}",
+                analytic[r][s]
+            );
+        }
+    }
+    Ok(())
+}
