@@ -5,11 +5,15 @@
 //! - `align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]` — accuracy and
 //!   speed of every transform × estimator on rendered pairs, into
 //!   `target/align-eval/`;
+//! - `align-real [--cases N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]` —
+//!   the aligners on real imagery beside the repository (`../shared/data`),
+//!   into `target/align-real/`;
 //! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse;
 //! - `fuzz [--iterations N] [--seed S]` — mutation fuzzing of `beenav`'s
 //!   decode-and-transform path; panicking inputs go to `target/fuzz/`.
 
 mod align_eval;
+mod align_real;
 mod check;
 mod flow_methods;
 mod fuzz;
@@ -24,6 +28,7 @@ use std::process::ExitCode;
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--out DIR]
+  cargo xtask align-real [--cases N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]
   cargo xtask check-reproduce DIR
   cargo xtask fuzz [--iterations N] [--seed S]";
 
@@ -109,6 +114,23 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
             };
             flags.finish()?;
             align_eval::run(&options)
+        }
+        "align-real" => {
+            let root = target_dir();
+            let default_data = root
+                .parent()
+                .map_or_else(|| PathBuf::from("../shared/data"), |p| p.join("../shared/data"));
+            let options = align_real::Options {
+                cases: positive("--cases", flags.value("--cases")?.unwrap_or(24))?,
+                seed: flags.value("--seed")?.unwrap_or(2026),
+                data: flags.value::<PathBuf>("--data")?.unwrap_or(default_data),
+                out: flags
+                    .value::<PathBuf>("--out")?
+                    .unwrap_or_else(|| root.join("align-real")),
+                dump_pairs: flags.value("--dump-pairs")?.unwrap_or(0),
+            };
+            flags.finish()?;
+            align_real::run(&options)
         }
         "reproduce" => {
             let quick = flags.switch("--quick");

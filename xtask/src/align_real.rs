@@ -1,0 +1,646 @@
+//! `cargo xtask align-real`: the aligners on **real imagery** — windows of
+//! Landsat tiles (cross-band, cross-sensor, cross-year; exact common grids)
+//! and of a real aerial photo (Brighton Beach) under a known small warp and
+//! a photometric change — into `target/align-real/table.md` (and
+//! `cases.csv`, one line per case and method, for calibrating the status
+//! thresholds).
+//!
+//! The data is **not** in the repository: it lives beside it, in
+//! `../shared/data` (`--data DIR` to point elsewhere); the task says so and
+//! exits non-zero when it is absent. Front ends do IO: the TIFFs (multi-band
+//! uint8, int16) are read here with the `tiff` crate, the PNGs with `image`.
+//!
+//! A case is a reference window `R` cropped from one image and a live window
+//! `L(p) = I_live(o + c + T⁻¹(p − c))` resampled (bilinear, clamped) from
+//! the other image under the truth `T` (reference → live, centred window
+//! pixels; shift ≤ 3 px, rotation ≤ 5°, zoom 0.95–1.05: a local method's
+//! range). Error = the largest displacement error over the window's corners.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use entropy_image::{
+    CeiConfig, EntropyError, Identity, IeiConfig, Mapped, Par, PixelMap, Plane, PlaneTransform,
+};
+use motion_model::{
+    Affine, Aligner, AssessConfig, DirectAligner, DirectEstimator, EccAligner, EccConfig,
+    EccEstimator, EccModel, Status, assess_planes,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Settings of the task.
+pub struct Options {
+    /// Cases per column.
+    pub cases: usize,
+    /// Seed of the windows and warps.
+    pub seed: u64,
+    /// The shared data folder (holding `landsat/` and `brighton-beach/`).
+    pub data: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Also write the first N pairs of every column as 16-bit PNGs with
+    /// their truth, for the OpenCV peers.
+    pub dump_pairs: usize,
+}
+
+/// A failure is an error above this, source pixels (max corner error).
+const FAILURE_PX: f64 = 2.0;
+
+/// The table's columns (the case families).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Column {
+    CrossBand,
+    CrossSensor,
+    Inverted,
+    Same,
+    GainGamma,
+}
+
+impl Column {
+    const ALL: [Column; 5] = [
+        Column::CrossBand,
+        Column::CrossSensor,
+        Column::Inverted,
+        Column::Same,
+        Column::GainGamma,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Column::CrossBand => "cross-band",
+            Column::CrossSensor => "cross-sensor/year",
+            Column::Inverted => "inverted",
+            Column::Same => "same sensor",
+            Column::GainGamma => "gain-gamma",
+        }
+    }
+}
+
+/// One registration case.
+struct Case {
+    column: Column,
+    what: String,
+    reference: Plane,
+    live: Plane,
+    truth: Affine,
+}
+
+/// A grey image as f32 samples (any range).
+struct Gray {
+    width: usize,
+    height: usize,
+    data: Vec<f32>,
+}
+
+impl Gray {
+    /// Scaled to [0, 1] by its own min and max.
+    fn normalised(mut self) -> Self {
+        let (lo, hi) = self
+            .data
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let span = (hi - lo).max(1e-6);
+        for v in &mut self.data {
+            *v = (*v - lo) / span;
+        }
+        self
+    }
+
+    fn at(&self, x: f64, y: f64) -> f32 {
+        let x = x.clamp(0.0, self.width as f64 - 1.0);
+        let y = y.clamp(0.0, self.height as f64 - 1.0);
+        let x0 = (x as usize).min(self.width - 2);
+        let y0 = (y as usize).min(self.height - 2);
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let k = y0 * self.width + x0;
+        let d = &self.data;
+        let top = d[k] + fx * (d[k + 1] - d[k]);
+        let bottom = d[k + self.width] + fx * (d[k + self.width + 1] - d[k + self.width]);
+        top + fy * (bottom - top)
+    }
+
+    /// The `size²` window at `(x0, y0)`, resampled under `truth` (identity
+    /// for the reference).
+    fn window(&self, x0: usize, y0: usize, size: usize, truth: &Affine) -> Result<Plane, String> {
+        let inverse = truth.inverse().ok_or("singular truth")?;
+        let c = (size as f64 - 1.0) / 2.0;
+        let mut data = Vec::with_capacity(size * size);
+        for i in 0..size {
+            for j in 0..size {
+                let (x, y) = inverse.map_point(j as f64 - c, i as f64 - c);
+                data.push(self.at(x0 as f64 + c + x, y0 as f64 + c + y));
+            }
+        }
+        Plane::from_raw(size as u32, size as u32, data).ok_or_else(|| "window size".to_string())
+    }
+}
+
+/// Every band of a TIFF (uint8, uint16 or int16 samples, chunky or planar).
+fn read_tiff_bands(path: &Path) -> Result<Vec<Gray>, String> {
+    use tiff::decoder::{Decoder, DecodingResult};
+    use tiff::tags::Tag;
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let err = |e: tiff::TiffError| format!("{}: {e}", path.display());
+    let mut decoder = Decoder::new(std::io::BufReader::new(file)).map_err(err)?;
+    let (w, h) = decoder.dimensions().map_err(err)?;
+    let samples = usize::from(decoder.colortype().map_err(err)?.num_samples());
+    let planar = decoder
+        .get_tag_u32(Tag::PlanarConfiguration)
+        .unwrap_or(1)
+        == 2;
+    let mut result = DecodingResult::U8(Vec::new());
+    decoder.read_image_to_buffer(&mut result).map_err(err)?;
+    let values: Vec<f32> = match result {
+        DecodingResult::U8(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::U16(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::I16(v) => v.into_iter().map(f32::from).collect(),
+        DecodingResult::I8(v) => v.into_iter().map(f32::from).collect(),
+        _ => return Err(format!("{}: unsupported sample type", path.display())),
+    };
+    let (w, h) = (w as usize, h as usize);
+    let n = w * h;
+    if values.len() < n * samples {
+        return Err(format!(
+            "{}: {} samples, expected {w}x{h}x{samples}",
+            path.display(),
+            values.len()
+        ));
+    }
+    Ok((0..samples)
+        .map(|b| Gray {
+            width: w,
+            height: h,
+            data: if planar {
+                values[b * n..(b + 1) * n].to_vec()
+            } else {
+                values.iter().skip(b).step_by(samples).take(n).copied().collect()
+            },
+        })
+        .collect())
+}
+
+fn read_tiff(path: &Path) -> Result<Gray, String> {
+    read_tiff_bands(path)?
+        .into_iter()
+        .next()
+        .ok_or_else(|| format!("{}: no band", path.display()))
+}
+
+fn read_png(path: &Path) -> Result<Gray, String> {
+    let image = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let luma = image.to_luma32f();
+    Ok(Gray {
+        width: luma.width() as usize,
+        height: luma.height() as usize,
+        data: luma.into_raw(),
+    })
+}
+
+/// A random small warp (a local method's range).
+fn small_warp(rng: &mut ChaCha8Rng) -> Affine {
+    Affine::from_similarity(
+        rng.random_range(0.95..1.05),
+        rng.random_range(-5.0f64..5.0).to_radians(),
+        rng.random_range(-3.0..3.0),
+        rng.random_range(-3.0..3.0),
+    )
+}
+
+/// A case from two co-registered images: a window of `size` (the whole
+/// image when it is that small) at a random place.
+fn pair_case(
+    column: Column,
+    what: String,
+    reference: &Gray,
+    live: &Gray,
+    size: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Case, String> {
+    let size = size.min(reference.width).min(reference.height);
+    let x0 = rng.random_range(0..=reference.width - size);
+    let y0 = rng.random_range(0..=reference.height - size);
+    let truth = small_warp(rng);
+    Ok(Case {
+        column,
+        what,
+        reference: reference.window(x0, y0, size, &Affine::identity())?,
+        live: live.window(x0, y0, size, &truth)?,
+        truth,
+    })
+}
+
+fn photometric(plane: &Plane, f: impl Fn(f32) -> f32) -> Plane {
+    let data = plane.as_raw().iter().map(|&v| f(v)).collect();
+    Plane::from_raw(plane.width(), plane.height(), data).unwrap_or_else(|| plane.clone())
+}
+
+/// Every case, seeded.
+fn cases(options: &Options) -> Result<Vec<Case>, String> {
+    let landsat = options.data.join("landsat");
+    let brighton = options.data.join("brighton-beach/small");
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut out = Vec::new();
+    let n = options.cases;
+    // cross-band: Olinda ETM+ bands 1–5, 7 (index 0–5)
+    let olinda: Vec<Gray> = read_tiff_bands(&landsat.join("olinda-l7-etm/L7_ETMs.tif"))?
+        .into_iter()
+        .map(Gray::normalised)
+        .collect();
+    let band_pairs = [(3, 2, "4 vs 3"), (2, 1, "3 vs 2"), (4, 5, "5 vs 7"), (3, 4, "4 vs 5")];
+    for k in 0..n {
+        let (a, b, what) = band_pairs[k % band_pairs.len()];
+        out.push(pair_case(
+            Column::CrossBand,
+            format!("olinda band {what}"),
+            &olinda[a],
+            &olinda[b],
+            128,
+            &mut rng,
+        )?);
+    }
+    // cross-sensor / cross-year: L7 2001 vs L8 2013 (same band meaning),
+    // L5 2000 vs 2010
+    let l78 = landsat.join("l7-2001-l8-2013");
+    let l7 = |b: &str| read_tiff(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")));
+    let l8 = |b: &str| read_tiff(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")));
+    let l5 = landsat.join("l5-2000-2010");
+    let l5a = |b: &str| read_tiff(&l5.join(format!("LT05_L1TP_167055_20000309_20161214_01_T1_B{b}.TIF")));
+    let l5b = |b: &str| read_tiff(&l5.join(format!("LT51670552010352MLK00_B{b}.tif")));
+    let mut sensor_pairs = Vec::new();
+    for (b7, b8) in [("8", "8"), ("3", "4"), ("4", "5"), ("5", "6"), ("2", "3"), ("7", "7")] {
+        sensor_pairs.push((
+            format!("L7 B{b7} 2001 vs L8 B{b8} 2013"),
+            l7(b7)?.normalised(),
+            l8(b8)?.normalised(),
+            82,
+        ));
+    }
+    for b in ["1", "2", "3", "4", "5", "7"] {
+        sensor_pairs.push((
+            format!("L5 B{b} 2000 vs 2010"),
+            l5a(b)?.normalised(),
+            l5b(b)?.normalised(),
+            64,
+        ));
+    }
+    for k in 0..n {
+        let (what, a, b, size) = &sensor_pairs[k % sensor_pairs.len()];
+        out.push(pair_case(Column::CrossSensor, what.clone(), a, b, *size, &mut rng)?);
+    }
+    // aerial photo windows: same / inverted / gain-gamma
+    let mut frames = Vec::new();
+    for id in 18..=35 {
+        frames.push(read_png(&brighton.join(format!("DJI_{id:04}.png")))?);
+    }
+    for column in [Column::Same, Column::Inverted, Column::GainGamma] {
+        for k in 0..n {
+            let frame = &frames[(k * 7 + column as usize) % frames.len()];
+            let mut case = pair_case(column, String::new(), frame, frame, 256, &mut rng)?;
+            case.what = format!("brighton frame {}", (k * 7 + column as usize) % frames.len() + 18);
+            match column {
+                Column::Inverted => case.live = photometric(&case.live, |v| 1.0 - v),
+                Column::GainGamma => {
+                    case.live = photometric(&case.live, |v| 0.6 * v.max(0.0).powf(0.6) + 0.15);
+                }
+                _ => {}
+            }
+            out.push(case);
+        }
+    }
+    // Olinda inverted too (another sensor's kind of scene)
+    Ok(out)
+}
+
+/// A plane normalised to zero local mean and unit local standard deviation
+/// over a `(2r + 1)²` box (prototype of a cross-sensor plane).
+#[derive(Clone, Copy)]
+struct LocalNorm {
+    radius: usize,
+}
+
+/// Box sums of a `w × h` array by an integral image; the box is clipped.
+fn box_mean(data: &[f64], w: usize, h: usize, r: usize) -> Vec<f64> {
+    let mut integral = vec![0.0; (w + 1) * (h + 1)];
+    for i in 0..h {
+        let mut row = 0.0;
+        for j in 0..w {
+            row += data[i * w + j];
+            integral[(i + 1) * (w + 1) + j + 1] = integral[i * (w + 1) + j + 1] + row;
+        }
+    }
+    let mut out = vec![0.0; w * h];
+    for i in 0..h {
+        let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
+        for j in 0..w {
+            let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
+            let s = integral[i1 * (w + 1) + j1] - integral[i0 * (w + 1) + j1]
+                - integral[i1 * (w + 1) + j0]
+                + integral[i0 * (w + 1) + j0];
+            out[i * w + j] = s / ((i1 - i0) * (j1 - j0)) as f64;
+        }
+    }
+    out
+}
+
+impl PlaneTransform for LocalNorm {
+    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+        let (w, h) = (src.width() as usize, src.height() as usize);
+        let data: Vec<f64> = src.as_raw().iter().map(|&v| f64::from(v)).collect();
+        let squares: Vec<f64> = data.iter().map(|v| v * v).collect();
+        let mean = box_mean(&data, w, h, self.radius);
+        let mean_sq = box_mean(&squares, w, h, self.radius);
+        let floor = 1e-4;
+        let out = (0..w * h)
+            .map(|k| {
+                let var = (mean_sq[k] - mean[k] * mean[k]).max(0.0);
+                ((data[k] - mean[k]) / (var + floor).sqrt()) as f32
+            })
+            .collect();
+        Ok(Mapped {
+            plane: Plane::from_raw(src.width(), src.height(), out).unwrap_or_else(|| src.clone()),
+            map: PixelMap::identity(src.width(), src.height()),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "local-norm"
+    }
+}
+
+/// Gradient magnitude over its local RMS: invariant to local gain, bias
+/// and sign (prototype of a cross-band plane).
+#[derive(Clone, Copy)]
+struct GradientMagnitude {
+    radius: usize,
+}
+
+impl PlaneTransform for GradientMagnitude {
+    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+        let (w, h) = (src.width() as usize, src.height() as usize);
+        let d = src.as_raw();
+        let mut magnitude = vec![0.0_f64; w * h];
+        for i in 0..h {
+            for j in 0..w {
+                let (jl, jr) = (j.saturating_sub(1), (j + 1).min(w - 1));
+                let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
+                let gx = f64::from(d[i * w + jr] - d[i * w + jl]);
+                let gy = f64::from(d[id * w + j] - d[iu * w + j]);
+                magnitude[i * w + j] = gx.hypot(gy);
+            }
+        }
+        let squares: Vec<f64> = magnitude.iter().map(|v| v * v).collect();
+        let mean_sq = box_mean(&squares, w, h, self.radius);
+        let out = (0..w * h)
+            .map(|k| (magnitude[k] / (mean_sq[k] + 1e-6).sqrt()) as f32)
+            .collect();
+        Ok(Mapped {
+            plane: Plane::from_raw(src.width(), src.height(), out).unwrap_or_else(|| src.clone()),
+            map: PixelMap::identity(src.width(), src.height()),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "grad-mag"
+    }
+}
+
+/// A method: its name, the aligner, the transform (for the assessment numbers).
+struct Method {
+    name: String,
+    aligner: Box<dyn Aligner>,
+    transform: Arc<dyn PlaneTransform>,
+}
+
+fn methods() -> Vec<Method> {
+    let transforms: Vec<Arc<dyn PlaneTransform>> = vec![
+        Arc::new(Identity),
+        Arc::new(IeiConfig::paper()),
+        Arc::new(CeiConfig::paper()),
+        Arc::new(LocalNorm { radius: 7 }),
+        Arc::new(GradientMagnitude { radius: 7 }),
+    ];
+    let mut out = Vec::new();
+    for t in transforms {
+        let name = t.name();
+        let similarity = EccEstimator::new(EccConfig {
+            model: EccModel::Similarity,
+            ..EccConfig::defaults()
+        });
+        let no_smoothing = EccEstimator::new(EccConfig {
+            smoothing_sigma_px: None,
+            ..EccConfig::defaults()
+        });
+        for (label, estimator) in [
+            ("ecc affine", EccEstimator::default()),
+            ("ecc similarity", similarity),
+            ("ecc affine, no smoothing", no_smoothing),
+        ] {
+            out.push(Method {
+                name: format!("{name} / {label}"),
+                aligner: Box::new(EccAligner {
+                    transform: t.clone(),
+                    estimator,
+                    assess: AssessConfig::defaults(),
+                }),
+                transform: t.clone(),
+            });
+        }
+        out.push(Method {
+            name: format!("{name} / direct (SSD)"),
+            aligner: Box::new(DirectAligner {
+                transform: t.clone(),
+                estimator: DirectEstimator::default(),
+            }),
+            transform: t.clone(),
+        });
+    }
+    out
+}
+
+/// What one method did on one case.
+struct Outcome {
+    error_px: f64,
+    flagged: bool,
+    line: String,
+    time_ms: f64,
+}
+
+fn corner_error(estimate: &Affine, truth: &Affine, half: f64) -> f64 {
+    let d = Affine {
+        a: std::array::from_fn(|k| estimate.a[k] - truth.a[k]),
+    };
+    d.max_corner_flow(half, half)
+}
+
+fn run_case(method: &Method, case: &Case) -> Outcome {
+    let half = f64::from(case.reference.width()) / 2.0;
+    let start = Instant::now();
+    let result = method.aligner.align(&case.reference, &case.live, Par::Seq);
+    let time_ms = start.elapsed().as_secs_f64() * 1e3;
+    match result {
+        Ok(estimate) => {
+            let error_px = corner_error(&estimate.affine, &case.truth, half);
+            let assessment = match (
+                method.transform.apply(&case.reference, Par::Seq),
+                method.transform.apply(&case.live, Par::Seq),
+            ) {
+                (Ok(r), Ok(l)) => Some(assess_planes(&r, &l, &estimate)),
+                _ => None,
+            };
+            let reason = match estimate.status {
+                Status::Ok => "ok".to_string(),
+                Status::Unreliable(u) => format!("{u}").replace(',', ";"),
+                _ => "other".to_string(),
+            };
+            let numbers = assessment.map_or_else(String::new, |a| {
+                format!(
+                    "{:.4},{:.4},{:.4},{:.5},{:.5}",
+                    a.zncc, a.overlap, a.corner_std_px, a.scale, a.anisotropy
+                )
+            });
+            Outcome {
+                error_px,
+                flagged: !estimate.status.is_ok(),
+                line: format!("{error_px:.4},{reason},{numbers}"),
+                time_ms,
+            }
+        }
+        Err(e) => Outcome {
+            error_px: f64::INFINITY,
+            flagged: true,
+            line: format!("inf,error: {},,,,,", format!("{e}").replace(',', ";")),
+            time_ms,
+        },
+    }
+}
+
+/// Median of finite values (failures count as +∞, so they push the median up).
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+/// Write the first `n` cases of each column as 16-bit PNGs and a truth table.
+fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut truth = String::from("id\tcolumn\ta1\ta2\ta3\ta4\ta5\ta6\n");
+    for column in Column::ALL {
+        for (k, case) in cases.iter().filter(|c| c.column == column).take(n).enumerate() {
+            let id = format!("{}-{k}", column.name().replace('/', "-").replace(' ', "-"));
+            for (plane, suffix) in [(&case.reference, "ref"), (&case.live, "live")] {
+                let (w, h) = plane.dimensions();
+                let data: Vec<u16> = plane
+                    .as_raw()
+                    .iter()
+                    .map(|v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16)
+                    .collect();
+                let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, data)
+                    .ok_or("png buffer")?;
+                let path = dir.join(format!("{id}_{suffix}.png"));
+                image.save(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+            let a = case.truth.a;
+            let _ = writeln!(
+                truth,
+                "{id}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
+                column.name(),
+                a[0],
+                a[1],
+                a[2],
+                a[3],
+                a[4],
+                a[5]
+            );
+        }
+    }
+    std::fs::write(dir.join("truth.tsv"), truth).map_err(|e| e.to_string())
+}
+
+pub fn run(options: &Options) -> Result<(), String> {
+    if !options.data.join("landsat").is_dir() || !options.data.join("brighton-beach").is_dir() {
+        return Err(format!(
+            "align-real needs the real imagery beside the repository, in {} (landsat/ and \
+             brighton-beach/; see their READMEs); it is not part of the repository — pass \
+             --data DIR if it lives elsewhere",
+            options.data.display()
+        ));
+    }
+    let cases = cases(options)?;
+    std::fs::create_dir_all(&options.out).map_err(|e| format!("{}: {e}", options.out.display()))?;
+    if options.dump_pairs > 0 {
+        dump_pairs(&cases, options.dump_pairs, &options.out.join("pairs"))?;
+    }
+    let methods = methods();
+    let mut csv = String::from(
+        "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy\n",
+    );
+    let mut table = String::new();
+    let _ = writeln!(
+        table,
+        "# Real imagery: {} cases per column, seed {}\n\nData: {} (Landsat: USGS, public domain; \
+         Brighton Beach aerial frames). Cell: median max-corner error px / failures (> {FAILURE_PX} px \
+         or error) / failures flagged / false alarms (good but flagged). Any yaw, far offset and \
+         consecutive drone frames: the global stage's columns (not measured here).\n",
+        options.cases,
+        options.seed,
+        options.data.display()
+    );
+    let _ = write!(table, "| method |");
+    for column in Column::ALL {
+        let _ = write!(table, " {} |", column.name());
+    }
+    let _ = writeln!(table, " median ms |\n|---|{}---|", "---|".repeat(Column::ALL.len()));
+    for method in &methods {
+        let _ = write!(table, "| {} |", method.name);
+        let mut times = Vec::new();
+        for column in Column::ALL {
+            let mut errors = Vec::new();
+            let (mut failures, mut flagged_failures, mut false_alarms, mut good) = (0, 0, 0, 0);
+            for case in cases.iter().filter(|c| c.column == column) {
+                let outcome = run_case(method, case);
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{}",
+                    method.name,
+                    column.name(),
+                    case.what,
+                    outcome.line
+                );
+                times.push(outcome.time_ms);
+                errors.push(outcome.error_px);
+                if outcome.error_px > FAILURE_PX {
+                    failures += 1;
+                    flagged_failures += usize::from(outcome.flagged);
+                } else {
+                    good += 1;
+                    false_alarms += usize::from(outcome.flagged);
+                }
+            }
+            let _ = write!(
+                table,
+                " {:.3} / {failures} / {flagged_failures} / {false_alarms} of {good} |",
+                median(&mut errors)
+            );
+        }
+        let _ = writeln!(table, " {:.2} |", median(&mut times));
+        eprintln!("{}", method.name);
+    }
+    std::fs::write(options.out.join("table.md"), &table).map_err(|e| e.to_string())?;
+    std::fs::write(options.out.join("cases.csv"), csv).map_err(|e| e.to_string())?;
+    print!("{table}");
+    eprintln!("wrote {}", options.out.join("table.md").display());
+    Ok(())
+}
