@@ -21,12 +21,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use entropy_flow::LucasKanade;
 use entropy_image::{
-    CeiConfig, EntropyError, Identity, IeiConfig, Mapped, Par, PixelMap, Plane, PlaneTransform,
+    CeiConfig, EntropyError, GradientMagnitude, Identity, IeiConfig, Mapped, Par, PixelMap, Plane,
+    PlaneTransform,
 };
 use motion_model::{
-    Affine, Aligner, AssessConfig, DirectAligner, DirectEstimator, EccAligner, EccConfig,
-    EccEstimator, EccModel, Status, assess_planes,
+    Affine, AffineFit, Aligner, AssessConfig, DirectAligner, DirectEstimator, EccAligner,
+    EccConfig, EccEstimator, EccModel, FlowFitAligner, Status, assess_planes,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -149,10 +151,7 @@ fn read_tiff_bands(path: &Path) -> Result<Vec<Gray>, String> {
     let mut decoder = Decoder::new(std::io::BufReader::new(file)).map_err(err)?;
     let (w, h) = decoder.dimensions().map_err(err)?;
     let samples = usize::from(decoder.colortype().map_err(err)?.num_samples());
-    let planar = decoder
-        .get_tag_u32(Tag::PlanarConfiguration)
-        .unwrap_or(1)
-        == 2;
+    let planar = decoder.get_tag_u32(Tag::PlanarConfiguration).unwrap_or(1) == 2;
     let mut result = DecodingResult::U8(Vec::new());
     decoder.read_image_to_buffer(&mut result).map_err(err)?;
     let values: Vec<f32> = match result {
@@ -178,7 +177,13 @@ fn read_tiff_bands(path: &Path) -> Result<Vec<Gray>, String> {
             data: if planar {
                 values[b * n..(b + 1) * n].to_vec()
             } else {
-                values.iter().skip(b).step_by(samples).take(n).copied().collect()
+                values
+                    .iter()
+                    .skip(b)
+                    .step_by(samples)
+                    .take(n)
+                    .copied()
+                    .collect()
             },
         })
         .collect())
@@ -251,7 +256,12 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
         .into_iter()
         .map(Gray::normalised)
         .collect();
-    let band_pairs = [(3, 2, "4 vs 3"), (2, 1, "3 vs 2"), (4, 5, "5 vs 7"), (3, 4, "4 vs 5")];
+    let band_pairs = [
+        (3, 2, "4 vs 3"),
+        (2, 1, "3 vs 2"),
+        (4, 5, "5 vs 7"),
+        (3, 4, "4 vs 5"),
+    ];
     for k in 0..n {
         let (a, b, what) = band_pairs[k % band_pairs.len()];
         out.push(pair_case(
@@ -266,13 +276,25 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
     // cross-sensor / cross-year: L7 2001 vs L8 2013 (same band meaning),
     // L5 2000 vs 2010
     let l78 = landsat.join("l7-2001-l8-2013");
-    let l7 = |b: &str| read_tiff(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")));
-    let l8 = |b: &str| read_tiff(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")));
+    let l7 = |b: &str| {
+        read_tiff(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")))
+    };
+    let l8 = |b: &str| {
+        read_tiff(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")))
+    };
     let l5 = landsat.join("l5-2000-2010");
-    let l5a = |b: &str| read_tiff(&l5.join(format!("LT05_L1TP_167055_20000309_20161214_01_T1_B{b}.TIF")));
+    let l5a =
+        |b: &str| read_tiff(&l5.join(format!("LT05_L1TP_167055_20000309_20161214_01_T1_B{b}.TIF")));
     let l5b = |b: &str| read_tiff(&l5.join(format!("LT51670552010352MLK00_B{b}.tif")));
     let mut sensor_pairs = Vec::new();
-    for (b7, b8) in [("8", "8"), ("3", "4"), ("4", "5"), ("5", "6"), ("2", "3"), ("7", "7")] {
+    for (b7, b8) in [
+        ("8", "8"),
+        ("3", "4"),
+        ("4", "5"),
+        ("5", "6"),
+        ("2", "3"),
+        ("7", "7"),
+    ] {
         sensor_pairs.push((
             format!("L7 B{b7} 2001 vs L8 B{b8} 2013"),
             l7(b7)?.normalised(),
@@ -290,7 +312,14 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
     }
     for k in 0..n {
         let (what, a, b, size) = &sensor_pairs[k % sensor_pairs.len()];
-        out.push(pair_case(Column::CrossSensor, what.clone(), a, b, *size, &mut rng)?);
+        out.push(pair_case(
+            Column::CrossSensor,
+            what.clone(),
+            a,
+            b,
+            *size,
+            &mut rng,
+        )?);
     }
     // aerial photo windows: same / inverted / gain-gamma
     let mut frames = Vec::new();
@@ -301,7 +330,10 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
         for k in 0..n {
             let frame = &frames[(k * 7 + column as usize) % frames.len()];
             let mut case = pair_case(column, String::new(), frame, frame, 256, &mut rng)?;
-            case.what = format!("brighton frame {}", (k * 7 + column as usize) % frames.len() + 18);
+            case.what = format!(
+                "brighton frame {}",
+                (k * 7 + column as usize) % frames.len() + 18
+            );
             match column {
                 Column::Inverted => case.live = photometric(&case.live, |v| 1.0 - v),
                 Column::GainGamma => {
@@ -338,7 +370,8 @@ fn box_mean(data: &[f64], w: usize, h: usize, r: usize) -> Vec<f64> {
         let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
         for j in 0..w {
             let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
-            let s = integral[i1 * (w + 1) + j1] - integral[i0 * (w + 1) + j1]
+            let s = integral[i1 * (w + 1) + j1]
+                - integral[i0 * (w + 1) + j1]
                 - integral[i1 * (w + 1) + j0]
                 + integral[i0 * (w + 1) + j0];
             out[i * w + j] = s / ((i1 - i0) * (j1 - j0)) as f64;
@@ -372,43 +405,6 @@ impl PlaneTransform for LocalNorm {
     }
 }
 
-/// Gradient magnitude over its local RMS: invariant to local gain, bias
-/// and sign (prototype of a cross-band plane).
-#[derive(Clone, Copy)]
-struct GradientMagnitude {
-    radius: usize,
-}
-
-impl PlaneTransform for GradientMagnitude {
-    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
-        let (w, h) = (src.width() as usize, src.height() as usize);
-        let d = src.as_raw();
-        let mut magnitude = vec![0.0_f64; w * h];
-        for i in 0..h {
-            for j in 0..w {
-                let (jl, jr) = (j.saturating_sub(1), (j + 1).min(w - 1));
-                let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
-                let gx = f64::from(d[i * w + jr] - d[i * w + jl]);
-                let gy = f64::from(d[id * w + j] - d[iu * w + j]);
-                magnitude[i * w + j] = gx.hypot(gy);
-            }
-        }
-        let squares: Vec<f64> = magnitude.iter().map(|v| v * v).collect();
-        let mean_sq = box_mean(&squares, w, h, self.radius);
-        let out = (0..w * h)
-            .map(|k| (magnitude[k] / (mean_sq[k] + 1e-6).sqrt()) as f32)
-            .collect();
-        Ok(Mapped {
-            plane: Plane::from_raw(src.width(), src.height(), out).unwrap_or_else(|| src.clone()),
-            map: PixelMap::identity(src.width(), src.height()),
-        })
-    }
-
-    fn name(&self) -> &'static str {
-        "grad-mag"
-    }
-}
-
 /// A method: its name, the aligner, the transform (for the assessment numbers).
 struct Method {
     name: String,
@@ -422,7 +418,7 @@ fn methods() -> Vec<Method> {
         Arc::new(IeiConfig::paper()),
         Arc::new(CeiConfig::paper()),
         Arc::new(LocalNorm { radius: 7 }),
-        Arc::new(GradientMagnitude { radius: 7 }),
+        Arc::new(GradientMagnitude::defaults()),
     ];
     let mut out = Vec::new();
     for t in transforms {
@@ -431,14 +427,9 @@ fn methods() -> Vec<Method> {
             model: EccModel::Similarity,
             ..EccConfig::defaults()
         });
-        let no_smoothing = EccEstimator::new(EccConfig {
-            smoothing_sigma_px: None,
-            ..EccConfig::defaults()
-        });
         for (label, estimator) in [
             ("ecc affine", EccEstimator::default()),
             ("ecc similarity", similarity),
-            ("ecc affine, no smoothing", no_smoothing),
         ] {
             out.push(Method {
                 name: format!("{name} / {label}"),
@@ -458,6 +449,17 @@ fn methods() -> Vec<Method> {
             }),
             transform: t.clone(),
         });
+        if matches!(name, "identity" | "grad-mag") {
+            out.push(Method {
+                name: format!("{name} / pyramid LK + fit"),
+                aligner: Box::new(FlowFitAligner {
+                    transform: t.clone(),
+                    flow: LucasKanade::default(),
+                    fit: AffineFit::paper_defaults(),
+                }),
+                transform: t.clone(),
+            });
+        }
     }
     out
 }
@@ -538,7 +540,12 @@ fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut truth = String::from("id\tcolumn\ta1\ta2\ta3\ta4\ta5\ta6\n");
     for column in Column::ALL {
-        for (k, case) in cases.iter().filter(|c| c.column == column).take(n).enumerate() {
+        for (k, case) in cases
+            .iter()
+            .filter(|c| c.column == column)
+            .take(n)
+            .enumerate()
+        {
             let id = format!("{}-{k}", column.name().replace('/', "-").replace(' ', "-"));
             for (plane, suffix) in [(&case.reference, "ref"), (&case.live, "live")] {
                 let (w, h) = plane.dimensions();
@@ -550,7 +557,9 @@ fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
                 let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, data)
                     .ok_or("png buffer")?;
                 let path = dir.join(format!("{id}_{suffix}.png"));
-                image.save(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+                image
+                    .save(&path)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
             }
             let a = case.truth.a;
             let _ = writeln!(
@@ -602,7 +611,11 @@ pub fn run(options: &Options) -> Result<(), String> {
     for column in Column::ALL {
         let _ = write!(table, " {} |", column.name());
     }
-    let _ = writeln!(table, " median ms |\n|---|{}---|", "---|".repeat(Column::ALL.len()));
+    let _ = writeln!(
+        table,
+        " median ms |\n|---|{}---|",
+        "---|".repeat(Column::ALL.len())
+    );
     for method in &methods {
         let _ = write!(table, "| {} |", method.name);
         let mut times = Vec::new();

@@ -117,9 +117,10 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
         }
         "align-real" => {
             let root = target_dir();
-            let default_data = root
-                .parent()
-                .map_or_else(|| PathBuf::from("../shared/data"), |p| p.join("../shared/data"));
+            let default_data = root.parent().map_or_else(
+                || PathBuf::from("../shared/data"),
+                |p| p.join("../shared/data"),
+            );
             let options = align_real::Options {
                 cases: positive("--cases", flags.value("--cases")?.unwrap_or(24))?,
                 seed: flags.value("--seed")?.unwrap_or(2026),

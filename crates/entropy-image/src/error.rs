@@ -113,4 +113,10 @@ pub enum EntropyError {
         /// The sample.
         value: f32,
     },
+    /// A gradient-magnitude normalisation radius of zero.
+    #[error("gradient normalisation radius must be at least 1, got {radius}")]
+    ZeroRadius {
+        /// The radius given.
+        radius: usize,
+    },
 }

@@ -92,6 +92,7 @@ mod contrast;
 mod entropy;
 mod error;
 mod fastmath;
+mod gradient;
 mod images;
 mod plane;
 mod scan;
@@ -104,6 +105,7 @@ pub use entropy::{
     EMPTY_BLOCK_REL, EntropyModel, MAX_BINS, MIN_BINS, block_entropy, block_entropy_plane,
 };
 pub use error::EntropyError;
+pub use gradient::{DEFAULT_GRADIENT_RADIUS, GRADIENT_FLOOR_REL, GradientMagnitude};
 pub use images::{
     CONSTANT_RANGE, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_CONTRAST_FLOOR,
     DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD, IeiConfig, normalize_threshold,

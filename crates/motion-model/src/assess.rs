@@ -250,6 +250,37 @@ pub fn assess_estimate(
     estimate
 }
 
+/// [`assess_estimate`] with the correlation and overlap already measured
+/// (by an estimator whose last pass was over the same planes).
+pub(crate) fn assess_measured(
+    mut estimate: MotionEstimate,
+    zncc: f64,
+    overlap: f64,
+    source_size: [u32; 2],
+    config: &AssessConfig,
+) -> MotionEstimate {
+    let (half_w, half_h) = (
+        f64::from(source_size[0]) / 2.0,
+        f64::from(source_size[1]) / 2.0,
+    );
+    let assessment = Assessment {
+        zncc,
+        overlap,
+        corner_std_px: corner_std(&estimate.covariance, half_w, half_h),
+        scale: estimate.affine.similarity_scale(),
+        anisotropy: anisotropy(&estimate.affine),
+    };
+    if estimate.status.is_ok() {
+        estimate.status = config.judge(&assessment);
+    }
+    estimate.confidence = if zncc.is_finite() {
+        zncc.abs().min(1.0)
+    } else {
+        0.0
+    };
+    estimate
+}
+
 /// `ρ` and the overlap fraction of `reference` against `live` warped by `affine`.
 pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -> (f64, f64) {
     let (w, h) = (

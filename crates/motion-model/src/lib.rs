@@ -96,7 +96,8 @@ pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use linalg::MAX_CONDITION;
 pub use pose::{
-    GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset, pose_offset_with_covariance,
+    GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
+    pose_offset_with_covariance,
 };
 
 /// Which motion model produced an estimate.

@@ -224,10 +224,7 @@ fn pose_jacobian(affine: &Affine, offset: &PoseOffset, sampling: &GroundSampling
         let dz = -z * ds / s;
         let dyaw = -dtheta;
         let dg = g * dz / z;
-        let (dtx, dty) = (
-            f64::from(u8::from(p == 2)),
-            f64::from(u8::from(p == 5)),
-        );
+        let (dtx, dty) = (f64::from(u8::from(p == 2)), f64::from(u8::from(p == 5)));
         jacobian[0][p] = offset.dx_m * dg / g - offset.dy_m * dyaw - g * (cos * dtx - sin * dty);
         jacobian[1][p] = offset.dy_m * dg / g + offset.dx_m * dyaw - g * (sin * dtx + cos * dty);
         jacobian[2][p] = dz;

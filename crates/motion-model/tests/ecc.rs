@@ -62,11 +62,19 @@ fn recovers_under_inversion_and_gain_bias() -> Result<(), MotionError> {
     let truth = truth();
     let reference = texture.reference(n);
     let live = texture.render(n, &truth, 0.01, 2);
-    for (gain, offset, gamma) in [(-1.0, 1.0, 1.0), (0.4, 0.3, 1.0), (-2.0, 0.5, 1.0), (1.0, 0.0, 0.6)] {
+    for (gain, offset, gamma) in [
+        (-1.0, 1.0, 1.0),
+        (0.4, 0.3, 1.0),
+        (-2.0, 0.5, 1.0),
+        (1.0, 0.0, 0.6),
+    ] {
         let changed = photometric(&live, gain, offset, gamma);
         let estimate = aligner().align(&reference, &changed, Par::Seq)?;
         let error = corner_error(&estimate.affine, &truth, 64.0);
-        assert!(error < 0.15, "gain {gain} gamma {gamma}: corner error {error}");
+        assert!(
+            error < 0.15,
+            "gain {gain} gamma {gamma}: corner error {error}"
+        );
         assert_eq!(estimate.status, Status::Ok);
     }
     Ok(())
@@ -82,7 +90,10 @@ fn sign_sensitive_flags_an_inversion() -> Result<(), MotionError> {
     a.estimator.config.sign_invariant = false;
     let estimate = a.align(&reference, &live, Par::Seq)?;
     assert!(
-        matches!(estimate.status, Status::Unreliable(Unreliable::LowCorrelation { .. })),
+        matches!(
+            estimate.status,
+            Status::Unreliable(Unreliable::LowCorrelation { .. })
+        ),
         "{:?}",
         estimate.status
     );
@@ -120,9 +131,13 @@ fn covariance_shrinks_with_less_noise_and_more_pixels() -> Result<(), MotionErro
 #[test]
 fn unrelated_images_are_flagged() -> Result<(), MotionError> {
     let n = 96;
-    let (a, b) = (Texture::standard(1).reference(n), Texture::standard(2).reference(n));
-    match aligner().align(&a, &b, Par::Seq) {
-        Ok(e) => assert!(
+    let (a, b) = (
+        Texture::standard(1).reference(n),
+        Texture::standard(2).reference(n),
+    );
+    // an error is a flagged failure too
+    if let Ok(e) = aligner().align(&a, &b, Par::Seq) {
+        assert!(
             matches!(
                 e.status,
                 Status::Unreliable(
@@ -134,9 +149,7 @@ fn unrelated_images_are_flagged() -> Result<(), MotionError> {
             ),
             "unrelated pair reported {:?}",
             e.status
-        ),
-        // an error is a flagged failure too
-        Err(_) => {}
+        );
     }
     Ok(())
 }
@@ -163,7 +176,8 @@ fn a_start_far_away_is_flagged() -> Result<(), MotionError> {
 fn config_validation_names_the_field() {
     let texture = Texture::standard(8);
     let plane = mapped(&texture.reference(32));
-    let cases: [(&str, fn(&mut EccConfig)); 5] = [
+    type Spoil = fn(&mut EccConfig);
+    let cases: [(&str, Spoil); 5] = [
         ("levels", |c| c.levels = 0),
         ("max_iterations", |c| c.max_iterations = 0),
         ("tolerance_px", |c| c.tolerance_px = f64::NAN),
@@ -186,6 +200,7 @@ fn config_validation_names_the_field() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // matrix index arithmetic
 fn pose_covariance_matches_finite_differences() -> Result<(), MotionError> {
     let sampling = GroundSampling::paper();
     let z_ref = 1800.0;
@@ -193,8 +208,11 @@ fn pose_covariance_matches_finite_differences() -> Result<(), MotionError> {
         a: [0.03, -0.12, 4.0, 0.1, 0.01, -7.5],
     };
     // a covariance with correlations: C = B·Bᵀ
-    let b: [[f64; 6]; 6] =
-        std::array::from_fn(|i| std::array::from_fn(|j| 1e-3 * ((i * 7 + j * 3) % 5) as f64 + if i == j { 1e-3 } else { 0.0 }));
+    let b: [[f64; 6]; 6] = std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            1e-3 * ((i * 7 + j * 3) % 5) as f64 + if i == j { 1e-3 } else { 0.0 }
+        })
+    });
     let c: [[f64; 6]; 6] =
         std::array::from_fn(|i| std::array::from_fn(|j| (0..6).map(|k| b[i][k] * b[j][k]).sum()));
     let (_, analytic) = pose_offset_with_covariance(&affine, &c, z_ref, &sampling)?;

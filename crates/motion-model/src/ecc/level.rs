@@ -159,10 +159,7 @@ impl PlaneWarp {
         let mut hi = last as f64;
         let (ax, bx) = (self.x0 + self.xy * i as f64, self.xx);
         let (ay, by) = (self.y0 + self.yy * i as f64, self.yx);
-        for (a, b, max) in [
-            (ax, bx, live_w as f64 - 1.0),
-            (ay, by, live_h as f64 - 1.0),
-        ] {
+        for (a, b, max) in [(ax, bx, live_w as f64 - 1.0), (ay, by, live_h as f64 - 1.0)] {
             // 0 ≤ a + b·j ≤ max
             if b.abs() < 1e-15 {
                 if !(0.0..=max).contains(&a) {

@@ -53,7 +53,7 @@ pub(crate) mod level;
 use entropy_image::{Mapped, Par, PlaneTransform};
 use rayon::prelude::*;
 
-use crate::assess::{AssessConfig, Status, Unreliable, assess_estimate};
+use crate::assess::{AssessConfig, Status, Unreliable, assess_estimate, assess_measured};
 use crate::direct::{check_pair, finite_estimate};
 use crate::linalg::SpdFactor;
 use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion};
@@ -162,7 +162,7 @@ impl EccConfig {
             max_iterations: 30,
             tolerance_px: 1e-2,
             max_step_px: 2.0,
-            smoothing_sigma_px: Some(1.0),
+            smoothing_sigma_px: None,
             sign_invariant: true,
         }
     }
@@ -196,7 +196,11 @@ impl EccConfig {
             );
         }
         if !(self.max_step_px.is_finite() && self.max_step_px > 0.0) {
-            return bad("max_step_px", self.max_step_px, "must be finite and positive");
+            return bad(
+                "max_step_px",
+                self.max_step_px,
+                "must be finite and positive",
+            );
         }
         if let Some(sigma) = self.smoothing_sigma_px
             && !(sigma.is_finite() && sigma > 0.0 && sigma <= MAX_SMOOTHING_SIGMA_PX)
@@ -257,8 +261,9 @@ struct RefSide {
     /// Gradient per **source** pixel (central differences / step).
     gx: Vec<f32>,
     gy: Vec<f32>,
-    /// Centred source coordinate of each column and row.
-    cx: Vec<f64>,
+    /// Centred source coordinate of each column (f32, for the per-pixel
+    /// sums) and row.
+    cx32: Vec<f32>,
     cy: Vec<f64>,
     /// Moments of each row over the usable columns `[1, w − 1)`.
     full: Vec<[f64; N_MOMENTS]>,
@@ -270,7 +275,7 @@ struct RefSide {
 /// The moment index and power of `y` of entry `(c1, c2)` of `Σ [J_aff R 1]ᵀ[J_aff R 1]`.
 fn entry_table() -> [[(usize, usize); 8]; 8] {
     // column c < 6: gradient c / 3 (0 = Rx, 1 = Ry) times φ = (x, y, 1)[c % 3]
-    let x_pow = |c: usize| usize::from(c % 3 == 0);
+    let x_pow = |c: usize| usize::from(c.is_multiple_of(3));
     let y_pow = |c: usize| usize::from(c % 3 == 1);
     let mut table = [[(0, 0); 8]; 8];
     for (c1, row) in table.iter_mut().enumerate() {
@@ -280,10 +285,7 @@ fn entry_table() -> [[(usize, usize); 8]; 8] {
                     let ab = (a / 3) + (b / 3); // 0 xx, 1 xy, 2 yy
                     (3 * ab + x_pow(a) + x_pow(b), y_pow(a) + y_pow(b))
                 }
-                (a, 6) if a < 6 => (
-                    if a < 3 { M_GXR } else { M_GYR } + x_pow(a),
-                    y_pow(a),
-                ),
+                (a, 6) if a < 6 => (if a < 3 { M_GXR } else { M_GYR } + x_pow(a), y_pow(a)),
                 (a, 7) if a < 6 => (if a < 3 { M_GX } else { M_GY } + x_pow(a), y_pow(a)),
                 (6, 6) => (M_RR, 0),
                 (6, 7) => (M_R, 0),
@@ -309,8 +311,8 @@ impl RefSide {
                 gy[k] = sy * (d[k + w] - d[k - w]);
             }
         }
-        let cx = (0..w)
-            .map(|j| level.map.to_source(j as f64, 0.0).0 - centre.0)
+        let cx32 = (0..w)
+            .map(|j| (level.map.to_source(j as f64, 0.0).0 - centre.0) as f32)
             .collect();
         let cy = (0..h)
             .map(|i| level.map.to_source(0.0, i as f64).1 - centre.1)
@@ -319,7 +321,7 @@ impl RefSide {
             level,
             gx,
             gy,
-            cx,
+            cx32,
             cy,
             full: Vec::new(),
             table: entry_table(),
@@ -337,15 +339,14 @@ impl RefSide {
         side
     }
 
-    /// Moments of columns `a..b` of row `i`.
+    /// Moments of columns `a..b` of row `i` (f32 within the row, f64 out).
     fn columns(&self, i: usize, a: usize, b: usize) -> [f64; N_MOMENTS] {
-        let mut m = [0.0_f64; N_MOMENTS];
+        let mut m = [0.0_f32; N_MOMENTS];
         let w = self.level.width;
+        let (gx_row, gy_row) = (&self.gx[i * w..(i + 1) * w], &self.gy[i * w..(i + 1) * w]);
+        let r_row = &self.level.data[i * w..(i + 1) * w];
         for j in a..b {
-            let k = i * w + j;
-            let (gx, gy) = (f64::from(self.gx[k]), f64::from(self.gy[k]));
-            let r = f64::from(self.level.data[k]);
-            let x = self.cx[j];
+            let (gx, gy, r, x) = (gx_row[j], gy_row[j], r_row[j], self.cx32[j]);
             for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
                 m[3 * q] += p;
                 m[3 * q + 1] += p * x;
@@ -361,9 +362,10 @@ impl RefSide {
             m[M_GY + 1] += gy * x;
             m[M_RR] += r * r;
             m[M_R] += r;
-            m[M_N] += 1.0;
         }
-        m
+        let mut out = m.map(f64::from);
+        out[M_N] = b.saturating_sub(a) as f64;
+        out
     }
 
     /// Moments of row `i` over the interval `[j0, j1)`: the full row minus
@@ -400,6 +402,7 @@ struct ChunkSums {
 }
 
 /// The system at one estimate.
+#[derive(Clone, Copy)]
 struct Evaluation {
     /// Reduced normal matrix `(k + 2)²`, row-major in an 8×8 array.
     normal: [f64; 64],
@@ -426,6 +429,9 @@ struct Work {
 /// What one level returns.
 struct LevelResult {
     affine: Affine,
+    /// The system at the last accepted point (within the tolerance of
+    /// `affine` when converged), which gives the covariance.
+    last: Option<Evaluation>,
     converged: bool,
     iterations: usize,
     last_step_px: f64,
@@ -545,8 +551,17 @@ impl EccEstimator {
     ) -> Result<MotionEstimate, MotionError> {
         let model = self.config.model;
         let k = model.dof();
-        let mut work = Work::new(side.level.height);
-        let eval = evaluate(side, live, &result.affine, model, &mut work, par);
+        let eval = match result.last {
+            Some(eval) if result.converged => eval,
+            _ => evaluate(
+                side,
+                live,
+                &result.affine,
+                model,
+                &mut Work::new(side.level.height),
+                par,
+            ),
+        };
         let size = k + 2;
         let needed = 4 * size;
         if eval.n < needed {
@@ -590,7 +605,7 @@ impl EccEstimator {
                 iterations: result.iterations,
                 last_step_px: result.last_step_px,
             })
-        } else if !self.config.sign_invariant && !(eval.rho > 0.0) {
+        } else if !self.config.sign_invariant && (eval.rho.is_nan() || eval.rho <= 0.0) {
             Status::Unreliable(Unreliable::LowCorrelation {
                 zncc: eval.rho,
                 min: 0.0,
@@ -640,6 +655,7 @@ impl EccEstimator {
         let mut affine = start;
         // the last accepted point: estimate, criterion, its step, its length
         let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
+        let mut last: Option<Evaluation> = None;
         let mut fraction = 1.0;
         let mut backtracks = 0;
         let mut converged = false;
@@ -695,7 +711,7 @@ impl EccEstimator {
             };
             let gain = theta[k];
             let typical_gain = (eval.variances.1 / eval.variances.0.max(f64::MIN_POSITIVE)).sqrt();
-            if !(gain.abs() > MIN_RELATIVE_GAIN * typical_gain) {
+            if gain.is_nan() || gain.abs() <= MIN_RELATIVE_GAIN * typical_gain {
                 break;
             }
             let mut delta = [0.0; 6];
@@ -711,6 +727,7 @@ impl EccEstimator {
                 length = max_step;
             }
             previous = Some((affine, criterion, delta, length));
+            last = Some(eval);
             fraction = 1.0;
             affine = compose_inverse(&affine, &Affine { a: delta })?;
             last_step_px = length;
@@ -721,6 +738,7 @@ impl EccEstimator {
         }
         Ok(LevelResult {
             affine,
+            last,
             converged,
             iterations,
             last_step_px,
@@ -756,6 +774,7 @@ impl Work {
 }
 
 /// The reduced system, `ρ` and the overlap at `affine`.
+#[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
 fn evaluate(
     side: &RefSide,
     live: &Level,
@@ -865,6 +884,7 @@ fn evaluate(
 }
 
 /// The bilinear pass: per chunk of rows, `Σ L·[J_aff R 1]` and `Σ L²`.
+#[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Par) {
     let intervals = &work.intervals;
     let h = side.level.height;
@@ -877,34 +897,40 @@ fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Pa
             }
             let row = i * side.level.width;
             let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-            let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
-            let (mut s_r, mut s_l, mut s_ll) = (0.0_f64, 0.0_f64, 0.0_f64);
+            // f32 within a row (at most a few thousand terms), f64 across rows
+            let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f32, 0.0_f32, 0.0_f32, 0.0_f32);
+            let (mut s_r, mut s_l, mut s_ll) = (0.0_f32, 0.0_f32, 0.0_f32);
+            let (gx_row, gy_row) = (
+                &side.gx[row..row + side.level.width],
+                &side.gy[row..row + side.level.width],
+            );
+            let r_row = &side.level.data[row..row + side.level.width];
             for j in j0..j1 {
                 let x = ax + warp.xx * j as f64;
                 let y = ay + warp.yx * j as f64;
-                let l = f64::from(bilinear(&live.data, live.width, live.height, x, y));
-                let k = row + j;
-                let (gx, gy) = (f64::from(side.gx[k]) * l, f64::from(side.gy[k]) * l);
-                let cx = side.cx[j];
+                let l = bilinear(&live.data, live.width, live.height, x, y);
+                let (gx, gy) = (gx_row[j] * l, gy_row[j] * l);
+                let cx = side.cx32[j];
                 s_gx += gx;
                 s_gxx += gx * cx;
                 s_gy += gy;
                 s_gyx += gy * cx;
-                s_r += f64::from(side.level.data[k]) * l;
+                s_r += r_row[j] * l;
                 s_l += l;
                 s_ll += l * l;
             }
             let y = side.cy[i];
+            let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
             let b = &mut sums.b;
-            b[0] += s_gxx;
+            b[0] += f64::from(s_gxx);
             b[1] += y * s_gx;
             b[2] += s_gx;
-            b[3] += s_gyx;
+            b[3] += f64::from(s_gyx);
             b[4] += y * s_gy;
             b[5] += s_gy;
-            b[6] += s_r;
-            b[7] += s_l;
-            sums.ll += s_ll;
+            b[6] += f64::from(s_r);
+            b[7] += f64::from(s_l);
+            sums.ll += f64::from(s_ll);
         }
         *out = sums;
     };
@@ -916,6 +942,7 @@ fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Pa
 
 /// Solve the `n × n` (n ≤ 8) symmetric positive definite system stored in
 /// the top-left of an 8×8 array, by a Jacobi-scaled Cholesky on the stack.
+#[allow(clippy::needless_range_loop)] // triangular index arithmetic
 fn solve_small(normal: &[f64; 64], rhs: &[f64; 8], n: usize) -> Option<[f64; 8]> {
     let mut d = [0.0_f64; 8];
     for i in 0..n {
@@ -933,7 +960,7 @@ fn solve_small(normal: &[f64; 64], rhs: &[f64; 8], n: usize) -> Option<[f64; 8]>
                 s -= l[i * 8 + p] * l[j * 8 + p];
             }
             if i == j {
-                if !(s > SMALL_PIVOT) {
+                if s.is_nan() || s <= SMALL_PIVOT {
                     return None;
                 }
                 l[i * 8 + i] = s.sqrt();
@@ -1008,7 +1035,22 @@ impl<T: PlaneTransform> EccAligner<T> {
         let r = self.transform.apply(reference, par)?;
         let l = self.transform.apply(live, par)?;
         let estimate = self.estimator.estimate_from(&r, &l, initial, par)?;
-        Ok(assess_estimate(estimate, &r, &l, &self.assess))
+        if self.estimator.config.smoothing_sigma_px.is_some() {
+            return Ok(assess_estimate(estimate, &r, &l, &self.assess));
+        }
+        // the estimator's last pass measured ρ and the overlap on these very
+        // planes (interior pixels): no second pass
+        let (w, h) = (r.plane.width() as usize, r.plane.height() as usize);
+        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
+        let overlap = estimate.n_inliers as f64 / interior as f64;
+        let zncc = estimate.confidence;
+        Ok(assess_measured(
+            estimate,
+            zncc,
+            overlap,
+            r.map.source_size,
+            &self.assess,
+        ))
     }
 }
 

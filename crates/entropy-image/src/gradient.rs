@@ -1,0 +1,165 @@
+//! The normalised gradient-magnitude plane: a plane for registering images
+//! of **different sensors or bands**, where intensities are related by an
+//! unknown, locally varying and even locally inverted mapping.
+//!
+//! `G(p) = |∇I(p)| / sqrt(mean_B(p)(|∇I|²) + ε)`, with `∇I` by central
+//! differences (one-sided on the border), `B(p)` the `(2r + 1)²` box around
+//! `p` clipped to the image, and `ε = GRADIENT_FLOOR_REL · mean(|∇I|²)` over
+//! the whole image (so flat areas stay near 0 instead of amplifying noise).
+//!
+//! Why it works across sensors: an edge in one band is usually an edge in
+//! the other, whatever its sign (near-infrared vs red over vegetation), so
+//! `|∇I|` keeps the geometry and drops the sign; the division by the local
+//! RMS removes a locally varying gain. It is a single plane with the source's
+//! pixel grid ([`PixelMap::identity`]), so every direct estimator takes it.
+//!
+//! # Examples
+//!
+//! ```
+//! use entropy_image::{GradientMagnitude, Par, PlaneTransform, plane_from_vec};
+//! let (w, h) = (32u32, 24u32);
+//! let ramp = plane_from_vec(w, h, (0..w * h).map(|k| ((k % w) as f32 * 0.3).sin()).collect())?;
+//! let inverted = plane_from_vec(w, h, ramp.as_raw().iter().map(|v| 2.0 - 3.0 * v).collect())?;
+//! let plane = GradientMagnitude::defaults();
+//! let (a, b) = (plane.apply(&ramp, Par::Seq)?, plane.apply(&inverted, Par::Seq)?);
+//! // a gain of −3 and an offset change nothing
+//! for (x, y) in a.plane.as_raw().iter().zip(b.plane.as_raw()) {
+//!     assert!((x - y).abs() < 1e-3);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::{EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform, check_finite};
+
+/// Default [`GradientMagnitude::radius`]: measured best of 3, 7, 15 and
+/// global on the real cross-band and cross-sensor cases of `cargo xtask
+/// align-real` (7 and 15 tie on cross-band; 15 has no false alarms across
+/// sensors).
+pub const DEFAULT_GRADIENT_RADIUS: usize = 15;
+
+/// `ε` of the normalisation relative to the image's mean `|∇I|²`.
+pub const GRADIENT_FLOOR_REL: f64 = 1e-3;
+
+/// The normalised gradient-magnitude plane (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GradientMagnitude {
+    /// Half-side of the normalisation box, pixels.
+    pub radius: usize,
+}
+
+impl GradientMagnitude {
+    /// Radius [`DEFAULT_GRADIENT_RADIUS`].
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            radius: DEFAULT_GRADIENT_RADIUS,
+        }
+    }
+}
+
+impl Default for GradientMagnitude {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
+impl PlaneTransform for GradientMagnitude {
+    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+        let (w, h) = (src.width() as usize, src.height() as usize);
+        if w == 0 || h == 0 {
+            return Err(EntropyError::EmptyImage {
+                width: src.width(),
+                height: src.height(),
+            });
+        }
+        if self.radius == 0 {
+            return Err(EntropyError::ZeroRadius {
+                radius: self.radius,
+            });
+        }
+        check_finite(src)?;
+        let d = src.as_raw();
+        let mut squared = vec![0.0_f64; w * h];
+        for i in 0..h {
+            let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
+            let sy = if id > iu { 1.0 / (id - iu) as f32 } else { 0.0 };
+            for j in 0..w {
+                let (jl, jr) = (j.saturating_sub(1), (j + 1).min(w - 1));
+                let sx = if jr > jl { 1.0 / (jr - jl) as f32 } else { 0.0 };
+                let gx = sx * (d[i * w + jr] - d[i * w + jl]);
+                let gy = sy * (d[id * w + j] - d[iu * w + j]);
+                squared[i * w + j] = f64::from(gx * gx + gy * gy);
+            }
+        }
+        let floor = GRADIENT_FLOOR_REL * squared.iter().sum::<f64>() / (w * h) as f64;
+        // box means by an integral image
+        let mut integral = vec![0.0_f64; (w + 1) * (h + 1)];
+        for i in 0..h {
+            let mut row = 0.0;
+            for j in 0..w {
+                row += squared[i * w + j];
+                integral[(i + 1) * (w + 1) + j + 1] = integral[i * (w + 1) + j + 1] + row;
+            }
+        }
+        let r = self.radius;
+        let mut out = Vec::with_capacity(w * h);
+        for i in 0..h {
+            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
+            for j in 0..w {
+                let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
+                let sum = integral[i1 * (w + 1) + j1]
+                    - integral[i0 * (w + 1) + j1]
+                    - integral[i1 * (w + 1) + j0]
+                    + integral[i0 * (w + 1) + j0];
+                let mean = sum / ((i1 - i0) * (j1 - j0)) as f64;
+                let value = squared[i * w + j].sqrt() / (mean.max(0.0) + floor).sqrt();
+                out.push(if value.is_finite() { value as f32 } else { 0.0 });
+            }
+        }
+        let plane =
+            Plane::from_raw(src.width(), src.height(), out).ok_or(EntropyError::SizeMismatch {
+                expected: w * h,
+                actual: 0,
+            })?;
+        Ok(Mapped {
+            plane,
+            map: PixelMap::identity(src.width(), src.height()),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "grad-mag"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_radius_and_empty_image_are_errors() {
+        let plane = Plane::new(4, 4);
+        assert!(matches!(
+            GradientMagnitude { radius: 0 }.apply(&plane, Par::Seq),
+            Err(EntropyError::ZeroRadius { radius: 0 })
+        ));
+        assert!(matches!(
+            GradientMagnitude::defaults().apply(&Plane::new(0, 3), Par::Seq),
+            Err(EntropyError::EmptyImage { .. })
+        ));
+    }
+
+    #[test]
+    fn flat_image_gives_zeros_and_a_step_a_ridge() -> Result<(), EntropyError> {
+        let flat = GradientMagnitude::defaults().apply(&Plane::new(8, 8), Par::Seq)?;
+        assert!(flat.plane.as_raw().iter().all(|v| *v == 0.0));
+        let step = Plane::from_fn(16, 8, |x, _| [if x < 8 { 0.0 } else { 1.0 }].into());
+        let g = GradientMagnitude { radius: 2 }.apply(&step, Par::Seq)?;
+        let row: Vec<f32> = (0..16).map(|x| g.plane.get_pixel(x, 4).0[0]).collect();
+        assert!(
+            row[7] > 1.0 && row[8] > 1.0 && row[2] == 0.0 && row[13] == 0.0,
+            "{row:?}"
+        );
+        Ok(())
+    }
+}
