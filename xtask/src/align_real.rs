@@ -546,7 +546,7 @@ fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
             .take(n)
             .enumerate()
         {
-            let id = format!("{}-{k}", column.name().replace('/', "-").replace(' ', "-"));
+            let id = format!("{}-{k}", column.name().replace(['/', ' '], "-"));
             for (plane, suffix) in [(&case.reference, "ref"), (&case.live, "live")] {
                 let (w, h) = plane.dimensions();
                 let data: Vec<u16> = plane
