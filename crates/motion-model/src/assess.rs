@@ -16,9 +16,15 @@
 //! - **plausibility**: the similarity scale and the anisotropy (ratio of the
 //!   singular values of `M = I + [[a1, a2], [a4, a5]]`).
 //!
-//! The thresholds are named fields of [`AssessConfig`]; their defaults are
-//! calibrated on the real-imagery cases of `cargo xtask align-real` (every
-//! estimate off by more than 2 px flagged, at most 5 % of the good ones).
+//! The thresholds are named fields of [`AssessConfig`]; their defaults were
+//! chosen on the real-imagery cases of `cargo xtask align-real` (24 per
+//! column): `|ρ| ≥ 0.3` flags every failure of identity/ECC that a lower
+//! bound would miss (0.25 lets 3 through) at the cost of 5 false alarms in
+//! 20 good cross-band cases on the gradient-magnitude plane; the corner
+//! standard deviation bound 0.5 px is above every good ECC estimate there.
+//! **Known gap**: on smooth planes (IEI, CEI) wrong local optima keep a high
+//! `ρ` and a small covariance (the residuals are spatially correlated, so
+//! `σ²·N⁻¹` is optimistic) and pass; see `target/align-real/cases.csv`.
 
 use entropy_image::Mapped;
 
