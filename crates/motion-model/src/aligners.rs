@@ -4,6 +4,7 @@ use entropy_flow::FlowEstimator;
 use entropy_image::sample::PlaneView;
 use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform};
 
+use crate::assess::{AssessConfig, assess_estimate};
 use crate::direct::finite_estimate;
 use crate::{Affine, Aligner, DirectEstimator, MotionError, MotionEstimate, MotionFit};
 
@@ -69,7 +70,7 @@ fn transform_one<T: PlaneTransform + ?Sized>(
 }
 
 /// The transforms of both images.
-fn transform_pair<T: PlaneTransform + ?Sized>(
+pub(crate) fn transform_pair<T: PlaneTransform + ?Sized>(
     transform: &T,
     reference: &Plane,
     live: &Plane,
@@ -81,7 +82,7 @@ fn transform_pair<T: PlaneTransform + ?Sized>(
     ))
 }
 
-fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
+pub(crate) fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
     if reference.dimensions() != live.dimensions() {
         return Err(MotionError::SizeMismatch {
             reference_w: reference.width(),
@@ -116,7 +117,9 @@ impl<T: PlaneTransform, F: FlowEstimator, M: MotionFit> Aligner for FlowFitAlign
         check_images(reference, live)?;
         let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         let field = self.flow.estimate(&r, &l, par)?;
-        self.fit.fit(&field)
+        let estimate = self.fit.fit(&field)?;
+        // the shared assessment, default thresholds
+        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
     }
 }
 
@@ -139,7 +142,8 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         check_images(reference, live)?;
         let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         // the estimator checks the pair and the finiteness of its result
-        self.estimator.estimate(&r, &l, par)
+        let estimate = self.estimator.estimate(&r, &l, par)?;
+        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
     }
 }
 
@@ -349,13 +353,17 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
         let (r, l) = transform_pair(&self.transform, reference, live, par)?;
+        let assess = |e: MotionEstimate| {
+            finite_estimate(e, "retransform")
+                .map(|e| assess_estimate(e, &r, &l, &AssessConfig::defaults()))
+        };
         let mut estimate = self.initial.estimate_planes(&r, &l, par)?;
         if self.config.max_rounds == 0 {
-            return finite_estimate(estimate, "retransform");
+            return assess(estimate);
         }
         let (w, h) = reference.dimensions();
         let Some(rect) = valid_crop(&estimate.affine, w, h, self.config.crop_margin_px) else {
-            return finite_estimate(estimate, "retransform");
+            return assess(estimate);
         };
         let r_crop = transform_crop(
             &self.transform,
@@ -379,6 +387,6 @@ impl<T: PlaneTransform, E: PlaneMotion> Aligner for RetransformAligner<T, E> {
                 break;
             }
         }
-        finite_estimate(estimate, "retransform")
+        assess(estimate)
     }
 }
