@@ -1,0 +1,499 @@
+//! The planned aligner: configuration, results and the two estimators.
+
+use entropy_image::Plane;
+use realfft::num_complex::Complex32;
+
+use crate::correlate::{Confidence, Peak, cross_power, find_peak, peak_weights};
+use crate::fft2::{Fft2, Planners, fast_len};
+use crate::logpolar::LogPolar;
+use crate::prepare::{downsample, tukey, warp, windowed};
+use crate::GlobalError;
+
+/// Smallest accepted side of an input image and of its working copy, pixels.
+pub const MIN_SIDE: u32 = 16;
+
+/// Peak-to-sidelobe ratio below which an estimate should be called
+/// unreliable (see [`Confidence::psr`]; measured on real photographs:
+/// unrelated pairs stay below it, real matches clear it by far).
+pub const MIN_RELIABLE_PSR: f64 = 8.0;
+
+/// Settings of the global stage. [`GlobalConfig::default`] is the tuned
+/// default: 128-pixel working copies, Tukey window with 50 % taper, 256
+/// angles × 128 log radii, scale 0.5–2×.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlobalConfig {
+    /// Images whose longer side exceeds this are box-downsampled by the
+    /// smallest integer factor that brings them within it.
+    pub max_side: u32,
+    /// Tukey window taper fraction in `[0, 1]` (`1` = Hann, `0` = none).
+    pub window_taper: f64,
+    /// Width (standard deviation, pixels) of the Gaussian the correlation
+    /// peak is smoothed to (`0` = pure phase correlation).
+    pub peak_sigma: f64,
+    /// Angular samples of the log-polar grid over 180° (a fast FFT length
+    /// is best: 2ᵃ3ᵇ5ᶜ).
+    pub polar_angles: usize,
+    /// Log-radial samples of the log-polar grid.
+    pub polar_radii: usize,
+    /// Smallest scale (live / reference) searched.
+    pub min_scale: f64,
+    /// Largest scale searched.
+    pub max_scale: f64,
+}
+
+impl Default for GlobalConfig {
+    fn default() -> Self {
+        Self {
+            max_side: 128,
+            window_taper: 0.5,
+            peak_sigma: 0.7,
+            polar_angles: 256,
+            polar_radii: 128,
+            min_scale: 0.5,
+            max_scale: 2.0,
+        }
+    }
+}
+
+impl GlobalConfig {
+    fn validate(&self) -> Result<(), GlobalError> {
+        let checks: [(&'static str, f64, bool, &'static str); 7] = [
+            ("max_side", f64::from(self.max_side), self.max_side >= MIN_SIDE, "at least 16"),
+            ("window_taper", self.window_taper, (0.0..=1.0).contains(&self.window_taper), "0 to 1"),
+            ("peak_sigma", self.peak_sigma, (0.0..=8.0).contains(&self.peak_sigma), "0 to 8"),
+            ("polar_angles", self.polar_angles as f64, (16..=4096).contains(&self.polar_angles), "16 to 4096"),
+            ("polar_radii", self.polar_radii as f64, (16..=4096).contains(&self.polar_radii), "16 to 4096"),
+            ("min_scale", self.min_scale, self.min_scale > 0.0 && self.min_scale <= 1.0, "in (0, 1]"),
+            ("max_scale", self.max_scale, self.max_scale >= 1.0 && self.max_scale.is_finite(), "at least 1"),
+        ];
+        for (field, value, ok, expected) in checks {
+            if !ok {
+                return Err(GlobalError::InvalidConfig { field, value, expected });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A similarity `x' = s·R(θ)·x + t` in centred source pixels: the reference
+/// point `x` (relative to the centre `((w − 1)/2, (h − 1)/2)`) lies at `x'`
+/// in the live image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Similarity {
+    /// `s`, live size over reference size.
+    pub scale: f64,
+    /// `θ`, radians, positive from +x toward +y, in `(−π, π]`.
+    pub rotation_rad: f64,
+    /// `t = (tx, ty)`, source pixels: where the reference centre lands,
+    /// relative to the live centre.
+    pub translation: [f64; 2],
+}
+
+impl Similarity {
+    /// No motion.
+    #[must_use]
+    pub fn identity() -> Self {
+        Self {
+            scale: 1.0,
+            rotation_rad: 0.0,
+            translation: [0.0, 0.0],
+        }
+    }
+
+    /// The six-parameter affine flow `[a1, …, a6]` with
+    /// `u = a1·x + a2·y + a3`, `v = a4·x + a5·y + a6` (reference → live,
+    /// centred source pixels): `a1 = a5 = s·cos θ − 1`, `a4 = −a2 = s·sin θ`,
+    /// `(a3, a6) = t`.
+    #[must_use]
+    pub fn affine(&self) -> [f64; 6] {
+        let (sin, cos) = self.rotation_rad.sin_cos();
+        let (s, t) = (self.scale, self.translation);
+        [s * cos - 1.0, -s * sin, t[0], s * sin, s * cos - 1.0, t[1]]
+    }
+
+    /// Where the reference point `(x, y)` (centred) lands in the live image.
+    #[must_use]
+    pub fn map_point(&self, x: f64, y: f64) -> (f64, f64) {
+        let a = self.affine();
+        (x + a[0] * x + a[1] * y + a[2], y + a[3] * x + a[4] * y + a[5])
+    }
+}
+
+/// The result of [`GlobalAligner::translation`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TranslationEstimate {
+    /// `(tx, ty)`, source pixels: the reference point `x` lies at `x + t` in
+    /// the live image.
+    pub translation: [f64; 2],
+    /// The correlation peak is negative: the live image has inverted
+    /// contrast.
+    pub inverted: bool,
+    /// Strength of the peak.
+    pub confidence: Confidence,
+}
+
+impl TranslationEstimate {
+    /// `confidence.psr ≥` [`MIN_RELIABLE_PSR`].
+    #[must_use]
+    pub fn is_reliable(&self) -> bool {
+        self.confidence.psr >= MIN_RELIABLE_PSR
+    }
+}
+
+/// The result of [`GlobalAligner::similarity`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimilarityEstimate {
+    /// The similarity found.
+    pub similarity: Similarity,
+    /// The same as six affine parameters (see [`Similarity::affine`]).
+    pub affine: [f64; 6],
+    /// The final correlation peak is negative: inverted contrast.
+    pub inverted: bool,
+    /// Strength of the final translation peak, after de-rotation: the figure
+    /// that says whether the whole estimate holds.
+    pub confidence: Confidence,
+    /// Strength of the log-polar (rotation and scale) peak.
+    pub rotation_confidence: Confidence,
+    /// Strength of the translation peak of the rejected 180° twin: close to
+    /// `confidence` when the 180° ambiguity was not resolved clearly.
+    pub twin_confidence: Confidence,
+}
+
+impl SimilarityEstimate {
+    /// `confidence.psr ≥` [`MIN_RELIABLE_PSR`].
+    #[must_use]
+    pub fn is_reliable(&self) -> bool {
+        self.confidence.psr >= MIN_RELIABLE_PSR
+    }
+}
+
+/// Everything sized by one input size: plans, tables and buffers.
+struct Workspace {
+    width: usize,
+    height: usize,
+    factor: usize,
+    /// Working (downsampled) size.
+    ww: usize,
+    wh: usize,
+    fft: Fft2,
+    polar_fft: Fft2,
+    polar: LogPolar,
+    window_x: Vec<f32>,
+    window_y: Vec<f32>,
+    window_rho: Vec<f32>,
+    ones_theta: Vec<f32>,
+    weights: Vec<f32>,
+    polar_weights: Vec<f32>,
+    reference: Vec<f32>,
+    live: Vec<f32>,
+    warped: Vec<f32>,
+    padded: Vec<f32>,
+    surface: Vec<f32>,
+    magnitude: Vec<f32>,
+    spec_reference: Vec<Complex32>,
+    spec_live: Vec<Complex32>,
+    spec_cross: Vec<Complex32>,
+    polar_reference: Vec<f32>,
+    polar_live: Vec<f32>,
+    polar_padded: Vec<f32>,
+    polar_surface: Vec<f32>,
+    polar_spec_reference: Vec<Complex32>,
+    polar_spec_live: Vec<Complex32>,
+    polar_spec_cross: Vec<Complex32>,
+}
+
+impl Workspace {
+    fn new(config: &GlobalConfig, planners: &mut Planners, width: usize, height: usize) -> Self {
+        let max_side = config.max_side as usize;
+        let factor = width.max(height).div_ceil(max_side).max(1);
+        let (ww, wh) = (width / factor, height / factor);
+        let (nx, ny) = (fast_len(ww), fast_len(wh));
+        let fft = Fft2::new(planners, nx, ny);
+        let (n_rho, n_theta) = (config.polar_radii, config.polar_angles);
+        let polar_fft = Fft2::new(planners, n_rho, n_theta);
+        let polar = LogPolar::new(nx, ny, n_rho, n_theta);
+        let zero = Complex32::new(0.0, 0.0);
+        Self {
+            width,
+            height,
+            factor,
+            ww,
+            wh,
+            window_x: tukey(ww, config.window_taper),
+            window_y: tukey(wh, config.window_taper),
+            window_rho: tukey(n_rho, 1.0),
+            ones_theta: vec![1.0; n_theta],
+            weights: peak_weights(nx, ny, config.peak_sigma),
+            polar_weights: peak_weights(n_rho, n_theta, config.peak_sigma),
+            reference: vec![0.0; ww * wh],
+            live: vec![0.0; ww * wh],
+            warped: vec![0.0; ww * wh],
+            padded: vec![0.0; nx * ny],
+            surface: vec![0.0; nx * ny],
+            magnitude: vec![0.0; fft.spectrum_len()],
+            spec_reference: vec![zero; fft.spectrum_len()],
+            spec_live: vec![zero; fft.spectrum_len()],
+            spec_cross: vec![zero; fft.spectrum_len()],
+            polar_reference: vec![0.0; n_rho * n_theta],
+            polar_live: vec![0.0; n_rho * n_theta],
+            polar_padded: vec![0.0; n_rho * n_theta],
+            polar_surface: vec![0.0; n_rho * n_theta],
+            polar_spec_reference: vec![zero; polar_fft.spectrum_len()],
+            polar_spec_live: vec![zero; polar_fft.spectrum_len()],
+            polar_spec_cross: vec![zero; polar_fft.spectrum_len()],
+            fft,
+            polar_fft,
+            polar,
+        }
+    }
+
+    /// Windowed FFT of a working-size image into `out`.
+    fn spectrum(&mut self, which: Which, out: Which) -> Result<(), GlobalError> {
+        let nx = self.fft.nx();
+        let image = match which {
+            Which::Reference => &self.reference,
+            Which::Live => &self.live,
+            Which::Warped => &self.warped,
+        };
+        windowed(image, self.ww, self.wh, &self.window_x, &self.window_y, nx, &mut self.padded);
+        let target = match out {
+            Which::Reference => &mut self.spec_reference,
+            Which::Live | Which::Warped => &mut self.spec_live,
+        };
+        self.fft.forward(&self.padded, self.wh, target)
+    }
+
+    /// Log-polar spectrum of `spec_reference` or `spec_live`, transformed.
+    fn polar_spectrum(&mut self, which: Which) -> Result<(), GlobalError> {
+        let (spec, lp, out) = match which {
+            Which::Reference => (&self.spec_reference, &mut self.polar_reference, &mut self.polar_spec_reference),
+            Which::Live | Which::Warped => (&self.spec_live, &mut self.polar_live, &mut self.polar_spec_live),
+        };
+        self.polar.sample(spec, &mut self.magnitude, lp);
+        let (n_rho, n_theta) = (self.polar.n_rho, self.polar.n_theta);
+        windowed(lp, n_rho, n_theta, &self.window_rho, &self.ones_theta, n_rho, &mut self.polar_padded);
+        self.polar_fft.forward(&self.polar_padded, n_theta, out)
+    }
+
+    /// Phase correlation of `spec_reference` against `spec_live`.
+    fn correlate(&mut self) -> Result<Peak, GlobalError> {
+        cross_power(&self.spec_reference, &self.spec_live, &self.weights, &mut self.spec_cross);
+        self.fft.inverse(&mut self.spec_cross, &mut self.surface)?;
+        let (nx, ny) = (self.fft.nx(), self.fft.ny());
+        Ok(find_peak(&self.surface, nx, ny, nx / 2, ny / 2))
+    }
+
+    /// Source-pixel translation (about the true centre) of the similarity
+    /// `m` (2×2, scale included) with working-pixel translation `t_work`
+    /// about the working grid's centre.
+    fn to_source(&self, m: [[f64; 2]; 2], t_work: [f64; 2]) -> [f64; 2] {
+        let f = self.factor as f64;
+        let t = [f * t_work[0], f * t_work[1]];
+        // The working grid covers source pixels 0..f·ww, centred at
+        // (f·ww − 1)/2 instead of (w − 1)/2: t_c = t_c2 − (M − I)(c2 − c).
+        let d = [
+            (f * self.ww as f64 - self.width as f64) / 2.0,
+            (f * self.wh as f64 - self.height as f64) / 2.0,
+        ];
+        [
+            t[0] - ((m[0][0] - 1.0) * d[0] + m[0][1] * d[1]),
+            t[1] - (m[1][0] * d[0] + (m[1][1] - 1.0) * d[1]),
+        ]
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Which {
+    Reference,
+    Live,
+    Warped,
+}
+
+/// The global aligner: holds FFT plans, tables and scratch for the last
+/// image size seen, so repeated calls at one size allocate nothing.
+pub struct GlobalAligner {
+    config: GlobalConfig,
+    planners: Planners,
+    workspace: Option<Workspace>,
+}
+
+impl std::fmt::Debug for GlobalAligner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GlobalAligner").field("config", &self.config).finish_non_exhaustive()
+    }
+}
+
+impl GlobalAligner {
+    /// An aligner with `config`.
+    ///
+    /// # Errors
+    /// [`GlobalError::InvalidConfig`] for a field out of range.
+    pub fn new(config: GlobalConfig) -> Result<Self, GlobalError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            planners: Planners::new(),
+            workspace: None,
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &GlobalConfig {
+        &self.config
+    }
+
+    /// Check the pair, downsample it into the workspace (planned for this
+    /// size on first use) and return the workspace.
+    fn load(&mut self, reference: &Plane, live: &Plane) -> Result<&mut Workspace, GlobalError> {
+        check_pair(reference, live)?;
+        let (width, height) = (reference.width() as usize, reference.height() as usize);
+        let factor = width.max(height).div_ceil(self.config.max_side as usize).max(1);
+        let (ww, wh) = (width / factor, height / factor);
+        if ww < MIN_SIDE as usize || wh < MIN_SIDE as usize {
+            return Err(GlobalError::TooSmall {
+                width: ww as u32,
+                height: wh as u32,
+                min_side: MIN_SIDE,
+            });
+        }
+        let stale = self.workspace.as_ref().is_none_or(|w| w.width != width || w.height != height);
+        if stale {
+            self.workspace = Some(Workspace::new(&self.config, &mut self.planners, width, height));
+        }
+        let ws = self.workspace.as_mut().ok_or(GlobalError::Fft {
+            len: 0,
+            detail: "workspace missing".to_owned(),
+        })?;
+        downsample(reference.as_raw(), width, factor, &mut ws.reference, ww, wh);
+        downsample(live.as_raw(), width, factor, &mut ws.live, ww, wh);
+        Ok(ws)
+    }
+
+    /// Pure translation by phase correlation: any shift up to half the
+    /// image side, contrast inversion detected and reported.
+    ///
+    /// # Errors
+    /// [`GlobalError`] for an empty, too small or non-finite image, or a
+    /// size mismatch.
+    pub fn translation(&mut self, reference: &Plane, live: &Plane) -> Result<TranslationEstimate, GlobalError> {
+        let ws = self.load(reference, live)?;
+        ws.spectrum(Which::Reference, Which::Reference)?;
+        ws.spectrum(Which::Live, Which::Live)?;
+        let peak = ws.correlate()?;
+        let identity = [[1.0, 0.0], [0.0, 1.0]];
+        Ok(TranslationEstimate {
+            translation: ws.to_source(identity, peak.shift),
+            inverted: peak.confidence.peak < 0.0,
+            confidence: peak.confidence,
+        })
+    }
+
+    /// Similarity (any rotation, scale within the configured range, shift up
+    /// to half the side) by the log-polar Fourier–Mellin method, the 180°
+    /// twin resolved by a translation correlation of each.
+    ///
+    /// # Errors
+    /// [`GlobalError`] for an empty, too small or non-finite image, or a
+    /// size mismatch.
+    pub fn similarity(&mut self, reference: &Plane, live: &Plane) -> Result<SimilarityEstimate, GlobalError> {
+        let (min_scale, max_scale) = (self.config.min_scale, self.config.max_scale);
+        let ws = self.load(reference, live)?;
+        ws.spectrum(Which::Reference, Which::Reference)?;
+        ws.spectrum(Which::Live, Which::Live)?;
+        ws.polar_spectrum(Which::Reference)?;
+        ws.polar_spectrum(Which::Live)?;
+
+        cross_power(&ws.polar_spec_reference, &ws.polar_spec_live, &ws.polar_weights, &mut ws.polar_spec_cross);
+        ws.polar_fft.inverse(&mut ws.polar_spec_cross, &mut ws.polar_surface)?;
+        let (n_rho, n_theta) = (ws.polar.n_rho, ws.polar.n_theta);
+        let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
+        let rho_limit = ((log_range / ws.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
+        let polar_peak = find_peak(&ws.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
+        // |F_live|(ln ρ, θ) = |F_ref|(ln ρ + ln s, θ − α): the log-polar
+        // image moves by (−ln s, α).
+        let scale = (-polar_peak.shift[0] * ws.polar.log_step).exp().clamp(min_scale, max_scale);
+        let alpha = polar_peak.shift[1] * std::f64::consts::PI / n_theta as f64;
+
+        let live_mean = mean(&ws.live);
+        let mut best: Option<(f64, [[f64; 2]; 2], Peak)> = None;
+        let mut twin: Option<Peak> = None;
+        for angle in [alpha, alpha + std::f64::consts::PI] {
+            let (sin, cos) = angle.sin_cos();
+            let m = [[scale * cos, -scale * sin], [scale * sin, scale * cos]];
+            warp(&ws.live, ws.ww, ws.wh, m, live_mean, &mut ws.warped);
+            ws.spectrum(Which::Warped, Which::Warped)?;
+            let peak = ws.correlate()?;
+            match best {
+                Some((_, _, ref b)) if b.confidence.peak.abs() >= peak.confidence.peak.abs() => twin = Some(peak),
+                _ => {
+                    twin = best.map(|(_, _, b)| b);
+                    best = Some((angle, m, peak));
+                }
+            }
+        }
+        let (angle, m, peak) = best.ok_or(GlobalError::Fft {
+            len: 0,
+            detail: "no candidate".to_owned(),
+        })?;
+        // live(c + M·x) = ref(x − M⁻¹t): the de-rotated live image is
+        // shifted by d = M⁻¹t, so t = M·d.
+        let d = peak.shift;
+        let t_work = [m[0][0] * d[0] + m[0][1] * d[1], m[1][0] * d[0] + m[1][1] * d[1]];
+        let similarity = Similarity {
+            scale,
+            rotation_rad: wrap_angle(angle),
+            translation: ws.to_source(m, t_work),
+        };
+        Ok(SimilarityEstimate {
+            similarity,
+            affine: similarity.affine(),
+            inverted: peak.confidence.peak < 0.0,
+            confidence: peak.confidence,
+            rotation_confidence: polar_peak.confidence,
+            twin_confidence: twin.map_or(peak.confidence, |p| p.confidence),
+        })
+    }
+}
+
+fn mean(values: &[f32]) -> f32 {
+    (values.iter().map(|v| f64::from(*v)).sum::<f64>() / values.len().max(1) as f64) as f32
+}
+
+/// An angle in `(−π, π]`.
+fn wrap_angle(angle: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let a = angle.rem_euclid(tau);
+    if a > std::f64::consts::PI { a - tau } else { a }
+}
+
+fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
+    for (image, plane) in [("reference", reference), ("live", live)] {
+        let (width, height) = plane.dimensions();
+        if width == 0 || height == 0 {
+            return Err(GlobalError::EmptyImage { image, width, height });
+        }
+    }
+    if reference.dimensions() != live.dimensions() {
+        return Err(GlobalError::SizeMismatch {
+            ref_width: reference.width(),
+            ref_height: reference.height(),
+            live_width: live.width(),
+            live_height: live.height(),
+        });
+    }
+    let (width, height) = reference.dimensions();
+    if width < MIN_SIDE || height < MIN_SIDE {
+        return Err(GlobalError::TooSmall { width, height, min_side: MIN_SIDE });
+    }
+    for (image, plane) in [("reference", reference), ("live", live)] {
+        if let Some(index) = plane.as_raw().iter().position(|v| !v.is_finite()) {
+            return Err(GlobalError::NonFinite {
+                image,
+                x: (index % width as usize) as u32,
+                y: (index / width as usize) as u32,
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! Whitened cross-power spectrum, its correlation surface, and the signed
+//! sub-pixel peak with its confidence figures.
+
+use realfft::num_complex::Complex32;
+
+/// Half-width of the box around the main peak that the second peak and the
+/// side-lobe statistics exclude (bins).
+pub const PEAK_EXCLUSION_RADIUS: usize = 3;
+
+/// Relative floor of the cross-power normalisation: bins whose product
+/// magnitude is below this fraction of the mean are damped, not amplified.
+const WHITENING_FLOOR_REL: f32 = 1e-3;
+
+/// How strong a correlation peak is: the figures a caller uses to decide
+/// whether to trust an estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Confidence {
+    /// Signed peak of the whitened correlation, in `[−1, 1]`: 1 for identical
+    /// images, −1 for exactly inverted contrast, ≈ 0 for unrelated ones
+    /// (whose peak is ≈ 4 / √(pixels)). It reads as the fraction of the
+    /// (weighted) spectrum that moves coherently.
+    pub peak: f64,
+    /// `|peak| / |second peak|`, the second peak taken outside a box of
+    /// ±[`PEAK_EXCLUSION_RADIUS`] bins around the first: ≈ 1 when the peak is
+    /// not unique.
+    pub peak_ratio: f64,
+    /// Peak-to-sidelobe ratio `(|peak| − μ)/σ` of the sign-corrected surface
+    /// outside the exclusion box: the peak's height in noise standard
+    /// deviations.
+    pub psr: f64,
+}
+
+/// A located correlation peak.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Peak {
+    /// Sub-pixel shift `(dx, dy)` in bins, signed (circular wrap undone).
+    pub shift: [f64; 2],
+    /// Confidence figures.
+    pub confidence: Confidence,
+}
+
+/// `out = w · conj(a)·b / |conj(a)·b|` (whitened cross-power): its inverse
+/// transform peaks at `d` when `b(x) = a(x − d)`.
+pub(crate) fn cross_power(a: &[Complex32], b: &[Complex32], weight: &[f32], out: &mut [Complex32]) {
+    let mut sum = 0.0f64;
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        let q = x.conj() * y;
+        sum += f64::from(q.norm());
+        *o = q;
+    }
+    let floor = (sum / out.len().max(1) as f64) as f32 * WHITENING_FLOOR_REL + f32::MIN_POSITIVE;
+    for (o, w) in out.iter_mut().zip(weight) {
+        let m = o.norm();
+        *o *= w / (m + floor);
+    }
+}
+
+/// Signed circular index → shift: `i` for `i ≤ n/2`, `i − n` above.
+fn signed(i: usize, n: usize) -> i64 {
+    if i > n / 2 { i as i64 - n as i64 } else { i as i64 }
+}
+
+/// Circular distance between two indices.
+fn circular_distance(a: usize, b: usize, n: usize) -> usize {
+    let d = a.abs_diff(b);
+    d.min(n - d)
+}
+
+/// Three-point parabola vertex offset in `[−0.5, 0.5]` (0 when not a maximum).
+fn parabola(left: f64, centre: f64, right: f64) -> f64 {
+    let curvature = left - 2.0 * centre + right;
+    if curvature < 0.0 {
+        (0.5 * (left - right) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// The extreme of `|r|` over shifts with `|dx| ≤ limit_x`, `|dy| ≤ limit_y`
+/// (`r` row-major `nx × ny`), refined by a parabola per axis, with its
+/// confidence.
+pub(crate) fn find_peak(r: &[f32], nx: usize, ny: usize, limit_x: usize, limit_y: usize) -> Peak {
+    let allowed = |x: usize, y: usize| {
+        signed(x, nx).unsigned_abs() as usize <= limit_x
+            && signed(y, ny).unsigned_abs() as usize <= limit_y
+    };
+    let (mut best, mut best_x, mut best_y) = (-1.0f32, 0usize, 0usize);
+    for y in 0..ny {
+        let row = &r[y * nx..(y + 1) * nx];
+        for (x, value) in row.iter().enumerate() {
+            if value.abs() > best && allowed(x, y) {
+                best = value.abs();
+                best_x = x;
+                best_y = y;
+            }
+        }
+    }
+    let centre = f64::from(r[best_y * nx + best_x]);
+    let sign = if centre < 0.0 { -1.0 } else { 1.0 };
+    let at = |x: usize, y: usize| sign * f64::from(r[y * nx + x]);
+    let (left, right) = ((best_x + nx - 1) % nx, (best_x + 1) % nx);
+    let (up, down) = ((best_y + ny - 1) % ny, (best_y + 1) % ny);
+    let peak_value = sign * centre;
+    let fx = parabola(at(left, best_y), peak_value, at(right, best_y));
+    let fy = parabola(at(best_x, up), peak_value, at(best_x, down));
+
+    let (mut second, mut sum, mut sum_sq, mut count) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    for y in 0..ny {
+        let near_y = circular_distance(y, best_y, ny) <= PEAK_EXCLUSION_RADIUS;
+        for x in 0..nx {
+            if !allowed(x, y) || (near_y && circular_distance(x, best_x, nx) <= PEAK_EXCLUSION_RADIUS)
+            {
+                continue;
+            }
+            let value = at(x, y);
+            second = second.max(value.abs());
+            sum += value;
+            sum_sq += value * value;
+            count += 1;
+        }
+    }
+    let (peak_ratio, psr) = if count > 1 {
+        let mean = sum / count as f64;
+        let std = (sum_sq / count as f64 - mean * mean).max(0.0).sqrt();
+        (
+            peak_value / second.max(f64::MIN_POSITIVE),
+            (peak_value - mean) / std.max(f64::MIN_POSITIVE),
+        )
+    } else {
+        (1.0, 0.0)
+    };
+    Peak {
+        shift: [
+            signed(best_x, nx) as f64 + fx,
+            signed(best_y, ny) as f64 + fy,
+        ],
+        confidence: Confidence {
+            peak: centre,
+            peak_ratio: peak_ratio.min(MAX_FIGURE),
+            psr: psr.min(MAX_FIGURE),
+        },
+    }
+}
+
+/// Cap of the ratio figures (a flawless synthetic match has no side lobes).
+const MAX_FIGURE: f64 = 1e6;
+
+/// The weight of each half-spectrum bin: a Gaussian low-pass that makes the
+/// correlation peak a Gaussian of `sigma` bins (0 = no smoothing), scaled so
+/// that identical images give a peak of exactly 1.
+pub(crate) fn peak_weights(nx: usize, ny: usize, sigma: f64) -> Vec<f32> {
+    let hx = nx / 2 + 1;
+    let mut weight = vec![0.0f32; hx * ny];
+    let mut total = 0.0f64;
+    let c = 2.0 * std::f64::consts::PI * std::f64::consts::PI * sigma * sigma;
+    for kx in 0..hx {
+        let fx = kx as f64 / nx as f64;
+        // Bins kx = 0 (and nx/2 for even nx) stand for themselves, the others
+        // for their conjugate twin too.
+        let multiplicity = if kx == 0 || (nx % 2 == 0 && kx == nx / 2) { 1.0 } else { 2.0 };
+        for ky in 0..ny {
+            let fy = signed(ky, ny) as f64 / ny as f64;
+            let w = (-c * (fx * fx + fy * fy)).exp();
+            weight[kx * ny + ky] = w as f32;
+            total += multiplicity * w;
+        }
+    }
+    // The mean-free images have no DC: drop the bin rather than whiten noise.
+    total -= f64::from(weight[0]);
+    weight[0] = 0.0;
+    let mean = total / (nx * ny) as f64;
+    for w in &mut weight {
+        *w = (f64::from(*w) / mean) as f32;
+    }
+    weight
+}
