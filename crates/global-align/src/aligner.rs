@@ -18,8 +18,9 @@ pub const MIN_SIDE: u32 = 16;
 pub const MIN_RELIABLE_PSR: f64 = 8.0;
 
 /// Settings of the global stage. [`GlobalConfig::default`] is the tuned
-/// default: 128-pixel working copies, Tukey window with 50 % taper, 256
-/// angles × 128 log radii, scale 0.5–2×.
+/// default (on the Brighton Beach photographs): 128-pixel working copies,
+/// Tukey window with 50 % taper, peak smoothed to σ = 1 px, 256 angles ×
+/// 128 log radii, scale 0.5–2×.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GlobalConfig {
     /// Images whose longer side exceeds this are box-downsampled by the
@@ -46,7 +47,7 @@ impl Default for GlobalConfig {
         Self {
             max_side: 128,
             window_taper: 0.5,
-            peak_sigma: 0.7,
+            peak_sigma: 1.0,
             polar_angles: 256,
             polar_radii: 128,
             min_scale: 0.5,
@@ -200,6 +201,19 @@ struct Workspace {
     polar_spec_reference: Vec<Complex32>,
     polar_spec_live: Vec<Complex32>,
     polar_spec_cross: Vec<Complex32>,
+    /// `e^{−2πi kx (ww − 1)/nx}` and `e^{−2πi ky (wh − 1)/ny}`.
+    ramp_x: Vec<Complex32>,
+    ramp_y: Vec<Complex32>,
+}
+
+/// `e^{−2πi k p / n}` for `k ∈ 0..len`.
+fn phase_ramp(len: usize, p: usize, n: usize) -> Vec<Complex32> {
+    (0..len)
+        .map(|k| {
+            let phase = -std::f64::consts::TAU * ((k * p) % n) as f64 / n as f64;
+            Complex32::new(phase.cos() as f32, phase.sin() as f32)
+        })
+        .collect()
 }
 
 impl Workspace {
@@ -241,6 +255,8 @@ impl Workspace {
             polar_spec_reference: vec![zero; polar_fft.spectrum_len()],
             polar_spec_live: vec![zero; polar_fft.spectrum_len()],
             polar_spec_cross: vec![zero; polar_fft.spectrum_len()],
+            ramp_x: phase_ramp(nx / 2 + 1, ww - 1, nx),
+            ramp_y: phase_ramp(ny, wh - 1, ny),
             fft,
             polar_fft,
             polar,
@@ -273,6 +289,18 @@ impl Workspace {
         let (n_rho, n_theta) = (self.polar.n_rho, self.polar.n_theta);
         windowed(lp, n_rho, n_theta, &self.window_rho, &self.ones_theta, n_rho, &mut self.polar_padded);
         self.polar_fft.forward(&self.polar_padded, n_theta, out)
+    }
+
+    /// Replace `spec_live` (of the windowed image `g`) by the spectrum of
+    /// its point reflection about the image centre, `g(p − x)`.
+    fn reflect_live_spectrum(&mut self) {
+        let ny = self.fft.ny();
+        for (kx, column) in self.spec_live.chunks_exact_mut(ny).enumerate() {
+            let rx = self.ramp_x[kx];
+            for (value, ry) in column.iter_mut().zip(&self.ramp_y) {
+                *value = value.conj() * rx * ry;
+            }
+        }
     }
 
     /// Phase correlation of `spec_reference` against `spec_live`.
@@ -416,26 +444,23 @@ impl GlobalAligner {
         let alpha = polar_peak.shift[1] * std::f64::consts::PI / n_theta as f64;
 
         let live_mean = mean(&ws.live);
-        let mut best: Option<(f64, [[f64; 2]; 2], Peak)> = None;
-        let mut twin: Option<Peak> = None;
-        for angle in [alpha, alpha + std::f64::consts::PI] {
-            let (sin, cos) = angle.sin_cos();
-            let m = [[scale * cos, -scale * sin], [scale * sin, scale * cos]];
-            warp(&ws.live, ws.ww, ws.wh, m, live_mean, &mut ws.warped);
-            ws.spectrum(Which::Warped, Which::Warped)?;
-            let peak = ws.correlate()?;
-            match best {
-                Some((_, _, ref b)) if b.confidence.peak.abs() >= peak.confidence.peak.abs() => twin = Some(peak),
-                _ => {
-                    twin = best.map(|(_, _, b)| b);
-                    best = Some((angle, m, peak));
-                }
-            }
-        }
-        let (angle, m, peak) = best.ok_or(GlobalError::Fft {
-            len: 0,
-            detail: "no candidate".to_owned(),
-        })?;
+        let (sin, cos) = alpha.sin_cos();
+        let m = [[scale * cos, -scale * sin], [scale * sin, scale * cos]];
+        warp(&ws.live, ws.ww, ws.wh, m, live_mean, &mut ws.warped);
+        ws.spectrum(Which::Warped, Which::Warped)?;
+        let first = ws.correlate()?;
+        // The 180° twin: warp(live, −M)(x) = warp(live, M)(2c − x), and
+        // windowing commutes with that reflection, so its spectrum is
+        // e^{−2πi k·p/n} · conj(G(k)) with p = (ww − 1, wh − 1): no second
+        // warp, no second forward FFT.
+        ws.reflect_live_spectrum();
+        let second = ws.correlate()?;
+        let m_twin = [[-m[0][0], -m[0][1]], [-m[1][0], -m[1][1]]];
+        let (angle, m, peak, twin) = if second.confidence.peak.abs() > first.confidence.peak.abs() {
+            (alpha + std::f64::consts::PI, m_twin, second, first)
+        } else {
+            (alpha, m, first, second)
+        };
         // live(c + M·x) = ref(x − M⁻¹t): the de-rotated live image is
         // shifted by d = M⁻¹t, so t = M·d.
         let d = peak.shift;
@@ -451,7 +476,7 @@ impl GlobalAligner {
             inverted: peak.confidence.peak < 0.0,
             confidence: peak.confidence,
             rotation_confidence: polar_peak.confidence,
-            twin_confidence: twin.map_or(peak.confidence, |p| p.confidence),
+            twin_confidence: twin.confidence,
         })
     }
 }

@@ -45,12 +45,12 @@ pub(crate) fn cross_power(a: &[Complex32], b: &[Complex32], weight: &[f32], out:
     let mut sum = 0.0f64;
     for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
         let q = x.conj() * y;
-        sum += f64::from(q.norm());
+        sum += f64::from(q.norm_sqr().sqrt());
         *o = q;
     }
     let floor = (sum / out.len().max(1) as f64) as f32 * WHITENING_FLOOR_REL + f32::MIN_POSITIVE;
     for (o, w) in out.iter_mut().zip(weight) {
-        let m = o.norm();
+        let m = o.norm_sqr().sqrt();
         *o *= w / (m + floor);
     }
 }
@@ -76,22 +76,41 @@ fn parabola(left: f64, centre: f64, right: f64) -> f64 {
     }
 }
 
+/// The allowed indices `|signed(i)| ≤ limit` of a circular axis of `n`, as
+/// up to two half-open ranges.
+fn segments(n: usize, limit: usize) -> [(usize, usize); 2] {
+    if 2 * limit + 1 >= n {
+        [(0, n), (n, n)]
+    } else {
+        [(0, limit + 1), (n - limit, n)]
+    }
+}
+
 /// The extreme of `|r|` over shifts with `|dx| ≤ limit_x`, `|dy| ≤ limit_y`
 /// (`r` row-major `nx × ny`), refined by a parabola per axis, with its
 /// confidence.
 pub(crate) fn find_peak(r: &[f32], nx: usize, ny: usize, limit_x: usize, limit_y: usize) -> Peak {
-    let allowed = |x: usize, y: usize| {
-        signed(x, nx).unsigned_abs() as usize <= limit_x
-            && signed(y, ny).unsigned_abs() as usize <= limit_y
-    };
+    let (cols, rows) = (segments(nx, limit_x), segments(ny, limit_y));
+    // Pass 1: the extreme, and the sums for the side-lobe statistics.
     let (mut best, mut best_x, mut best_y) = (-1.0f32, 0usize, 0usize);
-    for y in 0..ny {
-        let row = &r[y * nx..(y + 1) * nx];
-        for (x, value) in row.iter().enumerate() {
-            if value.abs() > best && allowed(x, y) {
-                best = value.abs();
-                best_x = x;
-                best_y = y;
+    let (mut sum, mut sum_sq, mut count) = (0.0f64, 0.0f64, 0usize);
+    for &(y0, y1) in &rows {
+        for y in y0..y1 {
+            let row = &r[y * nx..(y + 1) * nx];
+            for &(x0, x1) in &cols {
+                let (mut s, mut q) = (0.0f32, 0.0f32);
+                for (x, &value) in row[x0..x1].iter().enumerate() {
+                    s += value;
+                    q += value * value;
+                    if value.abs() > best {
+                        best = value.abs();
+                        best_x = x0 + x;
+                        best_y = y;
+                    }
+                }
+                sum += f64::from(s);
+                sum_sq += f64::from(q);
+                count += x1 - x0;
             }
         }
     }
@@ -104,26 +123,47 @@ pub(crate) fn find_peak(r: &[f32], nx: usize, ny: usize, limit_x: usize, limit_y
     let fx = parabola(at(left, best_y), peak_value, at(right, best_y));
     let fy = parabola(at(best_x, up), peak_value, at(best_x, down));
 
-    let (mut second, mut sum, mut sum_sq, mut count) = (0.0f64, 0.0f64, 0.0f64, 0usize);
-    for y in 0..ny {
-        let near_y = circular_distance(y, best_y, ny) <= PEAK_EXCLUSION_RADIUS;
-        for x in 0..nx {
-            if !allowed(x, y) || (near_y && circular_distance(x, best_x, nx) <= PEAK_EXCLUSION_RADIUS)
-            {
-                continue;
+    // Pass 2: the second peak outside the exclusion box; the box's own
+    // samples leave the sums.
+    let in_range = |i: usize, segs: &[(usize, usize); 2]| segs.iter().any(|&(a, b)| i >= a && i < b);
+    let mut second = 0.0f32;
+    for &(y0, y1) in &rows {
+        for y in y0..y1 {
+            let row = &r[y * nx..(y + 1) * nx];
+            let near_y = circular_distance(y, best_y, ny) <= PEAK_EXCLUSION_RADIUS;
+            for &(x0, x1) in &cols {
+                if near_y {
+                    for (x, &value) in row.iter().enumerate().take(x1).skip(x0) {
+                        if circular_distance(x, best_x, nx) > PEAK_EXCLUSION_RADIUS {
+                            second = second.max(value.abs());
+                        }
+                    }
+                } else {
+                    second = row[x0..x1].iter().fold(second, |m, v| m.max(v.abs()));
+                }
             }
-            let value = at(x, y);
-            second = second.max(value.abs());
-            sum += value;
-            sum_sq += value * value;
-            count += 1;
+        }
+    }
+    let radius = PEAK_EXCLUSION_RADIUS.min(nx / 2).min(ny / 2);
+    let mut seen = Vec::with_capacity((2 * radius + 1) * (2 * radius + 1));
+    for dy in 0..=2 * radius {
+        let y = (best_y + ny + dy - radius) % ny;
+        for dx in 0..=2 * radius {
+            let x = (best_x + nx + dx - radius) % nx;
+            if in_range(x, &cols) && in_range(y, &rows) && !seen.contains(&(x, y)) {
+                seen.push((x, y));
+                let value = f64::from(r[y * nx + x]);
+                sum -= value;
+                sum_sq -= value * value;
+                count -= 1;
+            }
         }
     }
     let (peak_ratio, psr) = if count > 1 {
-        let mean = sum / count as f64;
+        let mean = sign * sum / count as f64;
         let std = (sum_sq / count as f64 - mean * mean).max(0.0).sqrt();
         (
-            peak_value / second.max(f64::MIN_POSITIVE),
+            peak_value / f64::from(second).max(f64::MIN_POSITIVE),
             (peak_value - mean) / std.max(f64::MIN_POSITIVE),
         )
     } else {

@@ -78,13 +78,16 @@ impl LogPolar {
     pub(crate) fn sample(&self, spectrum: &[Complex32], magnitude: &mut [f32], out: &mut [f32]) {
         let mut sum = 0.0f64;
         for (m, c) in magnitude.iter_mut().zip(spectrum) {
-            *m = c.norm();
+            *m = c.norm_sqr().sqrt();
             sum += f64::from(*m);
         }
-        // ln(1 + |F|/mean|F|): compresses the dynamic range, blind to gain.
+        // log₂(1 + |F|/mean|F|) compresses the dynamic range, blind to gain;
+        // any monotone compression does, as both spectra get the same, so
+        // Mitchell's piecewise-linear log₂ from the float's bits serves (it
+        // vectorises, libm's does not).
         let inv_mean = (magnitude.len() as f64 / sum.max(f64::MIN_POSITIVE)) as f32;
         for m in magnitude.iter_mut() {
-            *m = (*m * inv_mean).ln_1p();
+            *m = mitchell_log2(1.0 + *m * inv_mean);
         }
         for (o, tap) in out.iter_mut().zip(&self.taps) {
             *o = tap
@@ -95,4 +98,15 @@ impl LogPolar {
                 .sum();
         }
     }
+}
+
+/// Mitchell's approximation of `log₂ x` for `x ≥ 1`: exponent plus mantissa
+/// fraction, continuous, monotone, within 0.09 of the true value.
+#[inline(always)]
+fn mitchell_log2(x: f32) -> f32 {
+    /// `2²³`, the mantissa's scale.
+    const MANTISSA_SCALE: f32 = 8_388_608.0;
+    /// The exponent bias of f32.
+    const BIAS: f32 = 127.0;
+    x.to_bits() as f32 / MANTISSA_SCALE - BIAS
 }

@@ -12,6 +12,15 @@ pub(crate) fn downsample(src: &[f32], width: usize, factor: usize, out: &mut [f3
         return;
     }
     let inv = 1.0 / (factor * factor) as f32;
+    if factor == 2 {
+        for y in 0..out_h {
+            let (top, bottom) = (&src[2 * y * width..], &src[(2 * y + 1) * width..]);
+            for (x, value) in out[y * out_w..(y + 1) * out_w].iter_mut().enumerate() {
+                *value = (top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1]) * inv;
+            }
+        }
+        return;
+    }
     for y in 0..out_h {
         let row_out = &mut out[y * out_w..(y + 1) * out_w];
         row_out.fill(0.0);
@@ -84,9 +93,9 @@ pub(crate) fn warp(img: &[f32], w: usize, h: usize, m: [[f64; 2]; 2], fill: f32,
         let row = &mut out[y * w..(y + 1) * w];
         for value in row.iter_mut() {
             *value = if sx >= 0.0 && sy >= 0.0 && sx <= max_x && sy <= max_y {
-                let (x0, y0) = (sx.floor(), sy.floor());
-                let (fx, fy) = ((sx - x0) as f32, (sy - y0) as f32);
-                let (x0, y0) = (x0 as usize, y0 as usize);
+                // Non-negative here, so truncation is the floor.
+                let (x0, y0) = (sx as usize, sy as usize);
+                let (fx, fy) = ((sx - x0 as f64) as f32, (sy - y0 as f64) as f32);
                 let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
                 let top = img[y0 * w + x0] * (1.0 - fx) + img[y0 * w + x1] * fx;
                 let bottom = img[y1 * w + x0] * (1.0 - fx) + img[y1 * w + x1] * fx;

@@ -11,37 +11,53 @@ pub(crate) fn unit_random(state: &mut u64) -> f64 {
     ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// An analytic texture: Gaussian blobs of radius 1.5–8 px scattered over a
+/// Largest blob radius of [`texture`], pixels.
+const BLOB_MAX_RADIUS: f64 = 5.0;
+/// A blob's reach: `exp(−9) ≈ 1e-4` of its peak, `√18 · r`.
+const BLOB_REACH: f64 = 4.25 * BLOB_MAX_RADIUS;
+
+/// An analytic texture: Gaussian blobs of radius 1.5–5 px scattered over a
 /// disc larger than the image, seen through `sim` (reference → live):
-/// `live(S·x) = texture(x)`, exact at any pose.
+/// `live(S·x) = texture(x)`, exact at any pose. Blobs are bucketed in cells
+/// of [`BLOB_REACH`] so each pixel visits only its 3 × 3 cells.
 pub(crate) fn texture(width: u32, height: u32, sim: &Similarity, seed: u64) -> Plane {
     let (cx, cy) = ((f64::from(width) - 1.0) / 2.0, (f64::from(height) - 1.0) / 2.0);
-    let extent = 1.6 * f64::from(width.max(height));
+    // Independent of `sim`, so reference and live see the same blobs.
+    let extent = 3.0 * f64::from(width.max(height));
+    let cells = (extent / BLOB_REACH).ceil() as usize + 2;
+    let mut grid: Vec<Vec<[f64; 4]>> = vec![Vec::new(); cells * cells];
     let mut state = seed;
-    let blobs: Vec<[f64; 4]> = (0..(extent * extent / 40.0) as usize)
-        .map(|_| {
-            let x = (unit_random(&mut state) - 0.5) * extent;
-            let y = (unit_random(&mut state) - 0.5) * extent;
-            let r = 1.5 + 6.5 * unit_random(&mut state).powi(2);
-            let a = unit_random(&mut state) - 0.5;
-            [x, y, 1.0 / (2.0 * r * r), a]
-        })
-        .collect();
+    let half = cells as f64 * BLOB_REACH / 2.0;
+    for _ in 0..(extent * extent / 30.0) as usize {
+        let x = (unit_random(&mut state) - 0.5) * extent;
+        let y = (unit_random(&mut state) - 0.5) * extent;
+        let r = 1.5 + (BLOB_MAX_RADIUS - 1.5) * unit_random(&mut state).powi(2);
+        let a = unit_random(&mut state) - 0.5;
+        let (i, j) = (((x + half) / BLOB_REACH) as usize, ((y + half) / BLOB_REACH) as usize);
+        grid[j * cells + i].push([x, y, 1.0 / (2.0 * r * r), a]);
+    }
     let (sin, cos) = sim.rotation_rad.sin_cos();
     let s = sim.scale;
     Plane::from_fn(width, height, |x, y| {
         // Inverse similarity: x = R(−θ)(x' − t)/s.
         let (px, py) = (f64::from(x) - cx - sim.translation[0], f64::from(y) - cy - sim.translation[1]);
         let (u, v) = ((cos * px + sin * py) / s, (-sin * px + cos * py) / s);
-        let value: f64 = 0.5
-            + blobs
-                .iter()
-                .map(|b| {
-                    let d2 = (u - b[0]).powi(2) + (v - b[1]).powi(2);
-                    let e = d2 * b[2];
-                    if e < 9.0 { b[3] * (-e).exp() } else { 0.0 }
-                })
-                .sum::<f64>();
+        let (i, j) = (((u + half) / BLOB_REACH) as i64, ((v + half) / BLOB_REACH) as i64);
+        let mut value = 0.5;
+        for dj in -1..=1 {
+            for di in -1..=1 {
+                let (ci, cj) = (i + di, j + dj);
+                if ci < 0 || cj < 0 || ci >= cells as i64 || cj >= cells as i64 {
+                    continue;
+                }
+                for b in &grid[cj as usize * cells + ci as usize] {
+                    let e = ((u - b[0]).powi(2) + (v - b[1]).powi(2)) * b[2];
+                    if e < 9.0 {
+                        value += b[3] * (-e).exp();
+                    }
+                }
+            }
+        }
         [value as f32].into()
     })
 }
