@@ -4,14 +4,15 @@
 // A bench aborts on a broken setup: unwrap is the clearest way to say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use global_align::{GlobalAligner, GlobalConfig, Plane};
 
 /// A rich deterministic texture (hashed value noise at three octaves),
 /// shifted by `(dx, dy)` and rotated by `angle` about the centre.
 fn texture(n: u32, angle: f64, dx: f64, dy: f64) -> Plane {
     let hash = |x: i64, y: i64| {
-        let mut z = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        let mut z = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
         z = (z ^ (z >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         (z >> 40) as f64 / (1u64 << 24) as f64
     };
@@ -28,7 +29,9 @@ fn texture(n: u32, angle: f64, dx: f64, dy: f64) -> Plane {
     Plane::from_fn(n, n, |x, y| {
         let (px, py) = (f64::from(x) - c - dx, f64::from(y) - c - dy);
         let (u, v) = (cos * px + sin * py, -sin * px + cos * py);
-        let value = noise(u / 16.0, v / 16.0) + 0.5 * noise(u / 6.0, v / 6.0) + 0.25 * noise(u / 2.5, v / 2.5);
+        let value = noise(u / 16.0, v / 16.0)
+            + 0.5 * noise(u / 6.0, v / 6.0)
+            + 0.25 * noise(u / 2.5, v / 2.5);
         [value as f32].into()
     })
 }
@@ -50,9 +53,13 @@ fn bench_global(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().sample_size(30);
-    targets = bench_global
+/// The group lives in a private module, so its generated `pub fn` needs no docs.
+mod group {
+    use super::{Criterion, bench_global};
+    criterion::criterion_group! {
+        name = benches;
+        config = Criterion::default().sample_size(30);
+        targets = bench_global
+    }
 }
-criterion_main!(benches);
+criterion_main!(group::benches);

@@ -10,7 +10,10 @@ mod support;
 use std::time::Instant;
 
 use global_align::{GlobalAligner, GlobalConfig, MIN_RELIABLE_PSR, Similarity};
-use support::{Photometric, brighton_frames, errors, half, random_centre, random_pose, window_pair};
+use support::{
+    CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE, brighton_frames, errors, half,
+    random_centre, random_pose, window_pair,
+};
 
 /// A success: the local refinement's capture range.
 const MAX_ROTATION_DEG: f64 = 2.0;
@@ -22,7 +25,9 @@ fn main() {
     let poses: usize = env_or("GA_POSES", 4);
     let defaults = GlobalConfig::default();
     let max_side: u32 = env_or("GA_MAX_SIDE", defaults.max_side);
-    let Some(frames) = brighton_frames() else { return };
+    let Some(frames) = brighton_frames() else {
+        return;
+    };
     let config = GlobalConfig {
         max_side,
         window_taper: env_or("GA_TAPER", defaults.window_taper),
@@ -32,8 +37,12 @@ fn main() {
     println!("{config:?}");
     let mut aligner = GlobalAligner::new(config).unwrap();
     let max_shift = 0.25 * f64::from(side);
-    println!("windows {side}², {poses} poses per frame × 18 frames, max_side {max_side}, shift ≤ {max_shift} px");
-    println!("| live | success | median rot° | median scale % | median t px | flagged among failures | false alarms | psr min ok / max fail |");
+    println!(
+        "windows {side}², {poses} poses per frame × 18 frames, max_side {max_side}, shift ≤ {max_shift} px"
+    );
+    println!(
+        "| live | success | median rot° | median scale % | median t px | flagged among failures | false alarms | psr min ok / max fail |"
+    );
     let mut psr_unrelated = Vec::new();
     for mode in Photometric::ALL {
         let mut state = 0x5EED_u64 + mode as u64;
@@ -68,14 +77,24 @@ fn main() {
                         flagged_fail += 1;
                     }
                     if std::env::var_os("VERBOSE").is_some() {
-                        println!("  fail: truth {truth:?} est {:?} conf {:?} twin {:.1} rot {:.1}", est.similarity, est.confidence, est.twin_confidence.psr, est.rotation_confidence.psr);
+                        println!(
+                            "  fail: truth {truth:?} est {:?} conf {:?} twin {:.1} rot {:.1}",
+                            est.similarity,
+                            est.confidence,
+                            est.twin_confidence.psr,
+                            est.rotation_confidence.psr
+                        );
                     }
                 }
             }
         }
         println!(
             "| {mode:?} | {ok}/{total} | {:.2} | {:.2} | {:.2} | {flagged_fail}/{} | {false_alarm}/{ok} | {psr_ok_min:.1} / {psr_fail_max:.1} |  ({:.2} ms/pair)",
-            median(&mut rot), median(&mut sc), median(&mut tr), total - ok, 1e3 * elapsed / total as f64
+            median(&mut rot),
+            median(&mut sc),
+            median(&mut tr),
+            total - ok,
+            1e3 * elapsed / total as f64
         );
         // Unrelated pairs: two windows of one photo ≥ 440 px apart.
         for photo in &frames {
@@ -88,7 +107,10 @@ fn main() {
         }
     }
     psr_unrelated.sort_by(f64::total_cmp);
-    let passed = psr_unrelated.iter().filter(|p| **p >= MIN_RELIABLE_PSR).count();
+    let passed = psr_unrelated
+        .iter()
+        .filter(|p| **p >= MIN_RELIABLE_PSR)
+        .count();
     println!(
         "unrelated pairs: psr median {:.1}, max {:.1}; called reliable (psr ≥ {MIN_RELIABLE_PSR}): {passed}/{}",
         psr_unrelated[psr_unrelated.len() / 2],
@@ -97,7 +119,9 @@ fn main() {
     );
 
     // Consecutive frames at 500 × 281 within each strip.
-    println!("consecutive frames at 500×281 (translation only | similarity), against OpenCV SIFT + RANSAC:");
+    println!(
+        "consecutive frames at 500×281 (translation only | similarity), against OpenCV SIFT + RANSAC:"
+    );
     let small: Vec<_> = frames.iter().map(half).collect();
     let mut pair = 0;
     let (mut t_ok, mut s_ok, mut t_flag, mut s_flag, mut t_false, mut s_false) = (0, 0, 0, 0, 0, 0);
@@ -108,9 +132,13 @@ fn main() {
             let s = aligner.similarity(a, b).unwrap();
             let sift = SIFT_REFERENCE[pair];
             pair += 1;
-            let t_good = (t.translation[0] - sift[2]).hypot(t.translation[1] - sift[3]) <= CONSECUTIVE_TOLERANCE_PX;
-            let s_good = (s.similarity.translation[0] - sift[2]).hypot(s.similarity.translation[1] - sift[3]) <= CONSECUTIVE_TOLERANCE_PX
-                && (s.similarity.rotation_rad.to_degrees() - sift[1]).abs() <= 2.0 * MAX_ROTATION_DEG;
+            let t_good = (t.translation[0] - sift[2]).hypot(t.translation[1] - sift[3])
+                <= CONSECUTIVE_TOLERANCE_PX;
+            let s_good = (s.similarity.translation[0] - sift[2])
+                .hypot(s.similarity.translation[1] - sift[3])
+                <= CONSECUTIVE_TOLERANCE_PX
+                && (s.similarity.rotation_rad.to_degrees() - sift[1]).abs()
+                    <= 2.0 * MAX_ROTATION_DEG;
             t_ok += usize::from(t_good);
             s_ok += usize::from(s_good);
             t_flag += usize::from(!t_good && !t.is_reliable());
@@ -120,9 +148,14 @@ fn main() {
             println!(
                 "  {n}->{}: t ({:7.1}, {:7.1}) psr {:5.1} | s {:.3} rot {:6.2}° t ({:7.1}, {:7.1}) psr {:5.1}",
                 n + 1,
-                t.translation[0], t.translation[1], t.confidence.psr,
-                s.similarity.scale, s.similarity.rotation_rad.to_degrees(),
-                s.similarity.translation[0], s.similarity.translation[1], s.confidence.psr
+                t.translation[0],
+                t.translation[1],
+                t.confidence.psr,
+                s.similarity.scale,
+                s.similarity.rotation_rad.to_degrees(),
+                s.similarity.translation[0],
+                s.similarity.translation[1],
+                s.confidence.psr
             );
         }
     }
@@ -134,34 +167,11 @@ fn main() {
     );
 }
 
-/// A consecutive pair "agrees" with the SIFT reference within this (the
-/// reference itself suffers parallax from trees).
-const CONSECUTIVE_TOLERANCE_PX: f64 = 5.0;
-
-/// OpenCV SIFT (4000 features, ratio 0.75) + `estimateAffinePartial2D`
-/// (RANSAC, 2 px) on the same 500 × 281 pairs (INTER_AREA resize), in the
-/// centred convention: `[scale, rotation °, tx, ty]`. Rotations between
-/// frames reach 11°.
-const SIFT_REFERENCE: [[f64; 4]; 15] = [
-    [0.992, 3.39, -13.8, 108.9],
-    [1.018, -2.65, -7.1, 106.3],
-    [1.012, -1.59, -2.5, 105.3],
-    [1.011, -0.20, -6.8, 103.2],
-    [1.024, 1.58, -10.6, 104.9],
-    [1.000, -11.11, -10.4, -118.5],
-    [1.005, -0.17, -7.3, -104.6],
-    [1.010, 1.38, -7.6, -103.4],
-    [1.005, 3.59, -4.7, -100.8],
-    [1.016, -0.14, -8.6, -100.6],
-    [0.991, 5.98, -9.9, 108.7],
-    [1.006, -0.47, -7.9, 99.7],
-    [1.006, -1.39, -10.4, 98.4],
-    [1.015, -2.65, -3.9, 99.7],
-    [1.011, -1.35, -3.9, 101.0],
-];
-
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 fn median(values: &mut [f64]) -> f64 {

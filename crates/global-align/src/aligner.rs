@@ -3,11 +3,11 @@
 use entropy_image::Plane;
 use realfft::num_complex::Complex32;
 
+use crate::GlobalError;
 use crate::correlate::{Confidence, Peak, cross_power, find_peak, peak_weights};
 use crate::fft2::{Fft2, Planners, fast_len};
 use crate::logpolar::LogPolar;
 use crate::prepare::{downsample, tukey, warp, windowed};
-use crate::GlobalError;
 
 /// Smallest accepted side of an input image and of its working copy, pixels.
 pub const MIN_SIDE: u32 = 16;
@@ -59,17 +59,56 @@ impl Default for GlobalConfig {
 impl GlobalConfig {
     fn validate(&self) -> Result<(), GlobalError> {
         let checks: [(&'static str, f64, bool, &'static str); 7] = [
-            ("max_side", f64::from(self.max_side), self.max_side >= MIN_SIDE, "at least 16"),
-            ("window_taper", self.window_taper, (0.0..=1.0).contains(&self.window_taper), "0 to 1"),
-            ("peak_sigma", self.peak_sigma, (0.0..=8.0).contains(&self.peak_sigma), "0 to 8"),
-            ("polar_angles", self.polar_angles as f64, (16..=4096).contains(&self.polar_angles), "16 to 4096"),
-            ("polar_radii", self.polar_radii as f64, (16..=4096).contains(&self.polar_radii), "16 to 4096"),
-            ("min_scale", self.min_scale, self.min_scale > 0.0 && self.min_scale <= 1.0, "in (0, 1]"),
-            ("max_scale", self.max_scale, self.max_scale >= 1.0 && self.max_scale.is_finite(), "at least 1"),
+            (
+                "max_side",
+                f64::from(self.max_side),
+                self.max_side >= MIN_SIDE,
+                "at least 16",
+            ),
+            (
+                "window_taper",
+                self.window_taper,
+                (0.0..=1.0).contains(&self.window_taper),
+                "0 to 1",
+            ),
+            (
+                "peak_sigma",
+                self.peak_sigma,
+                (0.0..=8.0).contains(&self.peak_sigma),
+                "0 to 8",
+            ),
+            (
+                "polar_angles",
+                self.polar_angles as f64,
+                (16..=4096).contains(&self.polar_angles),
+                "16 to 4096",
+            ),
+            (
+                "polar_radii",
+                self.polar_radii as f64,
+                (16..=4096).contains(&self.polar_radii),
+                "16 to 4096",
+            ),
+            (
+                "min_scale",
+                self.min_scale,
+                self.min_scale > 0.0 && self.min_scale <= 1.0,
+                "in (0, 1]",
+            ),
+            (
+                "max_scale",
+                self.max_scale,
+                self.max_scale >= 1.0 && self.max_scale.is_finite(),
+                "at least 1",
+            ),
         ];
         for (field, value, ok, expected) in checks {
             if !ok {
-                return Err(GlobalError::InvalidConfig { field, value, expected });
+                return Err(GlobalError::InvalidConfig {
+                    field,
+                    value,
+                    expected,
+                });
             }
         }
         Ok(())
@@ -116,7 +155,10 @@ impl Similarity {
     #[must_use]
     pub fn map_point(&self, x: f64, y: f64) -> (f64, f64) {
         let a = self.affine();
-        (x + a[0] * x + a[1] * y + a[2], y + a[3] * x + a[4] * y + a[5])
+        (
+            x + a[0] * x + a[1] * y + a[2],
+            y + a[3] * x + a[4] * y + a[5],
+        )
     }
 }
 
@@ -271,7 +313,15 @@ impl Workspace {
             Which::Live => &self.live,
             Which::Warped => &self.warped,
         };
-        windowed(image, self.ww, self.wh, &self.window_x, &self.window_y, nx, &mut self.padded);
+        windowed(
+            image,
+            self.ww,
+            self.wh,
+            &self.window_x,
+            &self.window_y,
+            nx,
+            &mut self.padded,
+        );
         let target = match out {
             Which::Reference => &mut self.spec_reference,
             Which::Live | Which::Warped => &mut self.spec_live,
@@ -282,12 +332,28 @@ impl Workspace {
     /// Log-polar spectrum of `spec_reference` or `spec_live`, transformed.
     fn polar_spectrum(&mut self, which: Which) -> Result<(), GlobalError> {
         let (spec, lp, out) = match which {
-            Which::Reference => (&self.spec_reference, &mut self.polar_reference, &mut self.polar_spec_reference),
-            Which::Live | Which::Warped => (&self.spec_live, &mut self.polar_live, &mut self.polar_spec_live),
+            Which::Reference => (
+                &self.spec_reference,
+                &mut self.polar_reference,
+                &mut self.polar_spec_reference,
+            ),
+            Which::Live | Which::Warped => (
+                &self.spec_live,
+                &mut self.polar_live,
+                &mut self.polar_spec_live,
+            ),
         };
         self.polar.sample(spec, &mut self.magnitude, lp);
         let (n_rho, n_theta) = (self.polar.n_rho, self.polar.n_theta);
-        windowed(lp, n_rho, n_theta, &self.window_rho, &self.ones_theta, n_rho, &mut self.polar_padded);
+        windowed(
+            lp,
+            n_rho,
+            n_theta,
+            &self.window_rho,
+            &self.ones_theta,
+            n_rho,
+            &mut self.polar_padded,
+        );
         self.polar_fft.forward(&self.polar_padded, n_theta, out)
     }
 
@@ -305,7 +371,12 @@ impl Workspace {
 
     /// Phase correlation of `spec_reference` against `spec_live`.
     fn correlate(&mut self) -> Result<Peak, GlobalError> {
-        cross_power(&self.spec_reference, &self.spec_live, &self.weights, &mut self.spec_cross);
+        cross_power(
+            &self.spec_reference,
+            &self.spec_live,
+            &self.weights,
+            &mut self.spec_cross,
+        );
         self.fft.inverse(&mut self.spec_cross, &mut self.surface)?;
         let (nx, ny) = (self.fft.nx(), self.fft.ny());
         Ok(find_peak(&self.surface, nx, ny, nx / 2, ny / 2))
@@ -347,7 +418,9 @@ pub struct GlobalAligner {
 
 impl std::fmt::Debug for GlobalAligner {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GlobalAligner").field("config", &self.config).finish_non_exhaustive()
+        f.debug_struct("GlobalAligner")
+            .field("config", &self.config)
+            .finish_non_exhaustive()
     }
 }
 
@@ -376,7 +449,10 @@ impl GlobalAligner {
     fn load(&mut self, reference: &Plane, live: &Plane) -> Result<&mut Workspace, GlobalError> {
         check_pair(reference, live)?;
         let (width, height) = (reference.width() as usize, reference.height() as usize);
-        let factor = width.max(height).div_ceil(self.config.max_side as usize).max(1);
+        let factor = width
+            .max(height)
+            .div_ceil(self.config.max_side as usize)
+            .max(1);
         let (ww, wh) = (width / factor, height / factor);
         if ww < MIN_SIDE as usize || wh < MIN_SIDE as usize {
             return Err(GlobalError::TooSmall {
@@ -385,9 +461,17 @@ impl GlobalAligner {
                 min_side: MIN_SIDE,
             });
         }
-        let stale = self.workspace.as_ref().is_none_or(|w| w.width != width || w.height != height);
+        let stale = self
+            .workspace
+            .as_ref()
+            .is_none_or(|w| w.width != width || w.height != height);
         if stale {
-            self.workspace = Some(Workspace::new(&self.config, &mut self.planners, width, height));
+            self.workspace = Some(Workspace::new(
+                &self.config,
+                &mut self.planners,
+                width,
+                height,
+            ));
         }
         let ws = self.workspace.as_mut().ok_or(GlobalError::Fft {
             len: 0,
@@ -404,7 +488,11 @@ impl GlobalAligner {
     /// # Errors
     /// [`GlobalError`] for an empty, too small or non-finite image, or a
     /// size mismatch.
-    pub fn translation(&mut self, reference: &Plane, live: &Plane) -> Result<TranslationEstimate, GlobalError> {
+    pub fn translation(
+        &mut self,
+        reference: &Plane,
+        live: &Plane,
+    ) -> Result<TranslationEstimate, GlobalError> {
         let ws = self.load(reference, live)?;
         ws.spectrum(Which::Reference, Which::Reference)?;
         ws.spectrum(Which::Live, Which::Live)?;
@@ -424,7 +512,11 @@ impl GlobalAligner {
     /// # Errors
     /// [`GlobalError`] for an empty, too small or non-finite image, or a
     /// size mismatch.
-    pub fn similarity(&mut self, reference: &Plane, live: &Plane) -> Result<SimilarityEstimate, GlobalError> {
+    pub fn similarity(
+        &mut self,
+        reference: &Plane,
+        live: &Plane,
+    ) -> Result<SimilarityEstimate, GlobalError> {
         let (min_scale, max_scale) = (self.config.min_scale, self.config.max_scale);
         let ws = self.load(reference, live)?;
         ws.spectrum(Which::Reference, Which::Reference)?;
@@ -432,15 +524,23 @@ impl GlobalAligner {
         ws.polar_spectrum(Which::Reference)?;
         ws.polar_spectrum(Which::Live)?;
 
-        cross_power(&ws.polar_spec_reference, &ws.polar_spec_live, &ws.polar_weights, &mut ws.polar_spec_cross);
-        ws.polar_fft.inverse(&mut ws.polar_spec_cross, &mut ws.polar_surface)?;
+        cross_power(
+            &ws.polar_spec_reference,
+            &ws.polar_spec_live,
+            &ws.polar_weights,
+            &mut ws.polar_spec_cross,
+        );
+        ws.polar_fft
+            .inverse(&mut ws.polar_spec_cross, &mut ws.polar_surface)?;
         let (n_rho, n_theta) = (ws.polar.n_rho, ws.polar.n_theta);
         let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
         let rho_limit = ((log_range / ws.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
         let polar_peak = find_peak(&ws.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
         // |F_live|(ln ρ, θ) = |F_ref|(ln ρ + ln s, θ − α): the log-polar
         // image moves by (−ln s, α).
-        let scale = (-polar_peak.shift[0] * ws.polar.log_step).exp().clamp(min_scale, max_scale);
+        let scale = (-polar_peak.shift[0] * ws.polar.log_step)
+            .exp()
+            .clamp(min_scale, max_scale);
         let alpha = polar_peak.shift[1] * std::f64::consts::PI / n_theta as f64;
 
         let live_mean = mean(&ws.live);
@@ -464,7 +564,10 @@ impl GlobalAligner {
         // live(c + M·x) = ref(x − M⁻¹t): the de-rotated live image is
         // shifted by d = M⁻¹t, so t = M·d.
         let d = peak.shift;
-        let t_work = [m[0][0] * d[0] + m[0][1] * d[1], m[1][0] * d[0] + m[1][1] * d[1]];
+        let t_work = [
+            m[0][0] * d[0] + m[0][1] * d[1],
+            m[1][0] * d[0] + m[1][1] * d[1],
+        ];
         let similarity = Similarity {
             scale,
             rotation_rad: wrap_angle(angle),
@@ -496,7 +599,11 @@ fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
     for (image, plane) in [("reference", reference), ("live", live)] {
         let (width, height) = plane.dimensions();
         if width == 0 || height == 0 {
-            return Err(GlobalError::EmptyImage { image, width, height });
+            return Err(GlobalError::EmptyImage {
+                image,
+                width,
+                height,
+            });
         }
     }
     if reference.dimensions() != live.dimensions() {
@@ -509,7 +616,11 @@ fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
     }
     let (width, height) = reference.dimensions();
     if width < MIN_SIDE || height < MIN_SIDE {
-        return Err(GlobalError::TooSmall { width, height, min_side: MIN_SIDE });
+        return Err(GlobalError::TooSmall {
+            width,
+            height,
+            min_side: MIN_SIDE,
+        });
     }
     for (image, plane) in [("reference", reference), ("live", live)] {
         if let Some(index) = plane.as_raw().iter().position(|v| !v.is_finite()) {

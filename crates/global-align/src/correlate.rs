@@ -10,15 +10,18 @@ pub const PEAK_EXCLUSION_RADIUS: usize = 3;
 /// Relative floor of the cross-power normalisation: bins whose product
 /// magnitude is below this fraction of the mean are damped, not amplified.
 const WHITENING_FLOOR_REL: f32 = 1e-3;
+/// Absolute floor of the normalisation (an all-flat pair has no spectrum).
+const WHITENING_FLOOR_ABS: f32 = 1e-20;
 
 /// How strong a correlation peak is: the figures a caller uses to decide
 /// whether to trust an estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Confidence {
-    /// Signed peak of the whitened correlation, in `[−1, 1]`: 1 for identical
-    /// images, −1 for exactly inverted contrast, ≈ 0 for unrelated ones
-    /// (whose peak is ≈ 4 / √(pixels)). It reads as the fraction of the
-    /// (weighted) spectrum that moves coherently.
+    /// Signed peak of the whitened correlation, in `[−1, 1]`: close to 1 for
+    /// identical images (bins whose power is far below the mean are damped,
+    /// so a smooth image scores less), close to −1 for inverted contrast,
+    /// ≈ 0 for unrelated ones (whose peak is ≈ 4.5 / √(pixels)). It reads as
+    /// the fraction of the (weighted) spectrum that moves coherently.
     pub peak: f64,
     /// `|peak| / |second peak|`, the second peak taken outside a box of
     /// ±[`PEAK_EXCLUSION_RADIUS`] bins around the first: ≈ 1 when the peak is
@@ -48,7 +51,8 @@ pub(crate) fn cross_power(a: &[Complex32], b: &[Complex32], weight: &[f32], out:
         sum += f64::from(q.norm_sqr().sqrt());
         *o = q;
     }
-    let floor = (sum / out.len().max(1) as f64) as f32 * WHITENING_FLOOR_REL + f32::MIN_POSITIVE;
+    let floor =
+        ((sum / out.len().max(1) as f64) as f32 * WHITENING_FLOOR_REL).max(WHITENING_FLOOR_ABS);
     for (o, w) in out.iter_mut().zip(weight) {
         let m = o.norm_sqr().sqrt();
         *o *= w / (m + floor);
@@ -57,7 +61,11 @@ pub(crate) fn cross_power(a: &[Complex32], b: &[Complex32], weight: &[f32], out:
 
 /// Signed circular index → shift: `i` for `i ≤ n/2`, `i − n` above.
 fn signed(i: usize, n: usize) -> i64 {
-    if i > n / 2 { i as i64 - n as i64 } else { i as i64 }
+    if i > n / 2 {
+        i as i64 - n as i64
+    } else {
+        i as i64
+    }
 }
 
 /// Circular distance between two indices.
@@ -125,7 +133,8 @@ pub(crate) fn find_peak(r: &[f32], nx: usize, ny: usize, limit_x: usize, limit_y
 
     // Pass 2: the second peak outside the exclusion box; the box's own
     // samples leave the sums.
-    let in_range = |i: usize, segs: &[(usize, usize); 2]| segs.iter().any(|&(a, b)| i >= a && i < b);
+    let in_range =
+        |i: usize, segs: &[(usize, usize); 2]| segs.iter().any(|&(a, b)| i >= a && i < b);
     let mut second = 0.0f32;
     for &(y0, y1) in &rows {
         for y in y0..y1 {
@@ -159,13 +168,18 @@ pub(crate) fn find_peak(r: &[f32], nx: usize, ny: usize, limit_x: usize, limit_y
             }
         }
     }
-    let (peak_ratio, psr) = if count > 1 {
+    let (peak_ratio, psr) = if count > 1 && peak_value.is_finite() && peak_value > 0.0 {
         let mean = sign * sum / count as f64;
         let std = (sum_sq / count as f64 - mean * mean).max(0.0).sqrt();
         (
             peak_value / f64::from(second).max(f64::MIN_POSITIVE),
             (peak_value - mean) / std.max(f64::MIN_POSITIVE),
         )
+    } else {
+        (1.0, 0.0)
+    };
+    let (peak_ratio, psr) = if peak_ratio.is_finite() && psr.is_finite() {
+        (peak_ratio, psr)
     } else {
         (1.0, 0.0)
     };
@@ -197,7 +211,11 @@ pub(crate) fn peak_weights(nx: usize, ny: usize, sigma: f64) -> Vec<f32> {
         let fx = kx as f64 / nx as f64;
         // Bins kx = 0 (and nx/2 for even nx) stand for themselves, the others
         // for their conjugate twin too.
-        let multiplicity = if kx == 0 || (nx % 2 == 0 && kx == nx / 2) { 1.0 } else { 2.0 };
+        let multiplicity = if kx == 0 || (nx.is_multiple_of(2) && kx == nx / 2) {
+            1.0
+        } else {
+            2.0
+        };
         for ky in 0..ny {
             let fy = signed(ky, ny) as f64 / ny as f64;
             let w = (-c * (fx * fx + fy * fy)).exp();

@@ -143,7 +143,7 @@ impl Fft2 {
             // The DC (and, for even nx, the Nyquist) bin of a real row is
             // real; rounding in the column pass leaves a tiny imaginary part.
             self.row_spectrum[0].im = 0.0;
-            if nx % 2 == 0 {
+            if nx.is_multiple_of(2) {
                 self.row_spectrum[hx - 1].im = 0.0;
             }
             let row = &mut out[y * nx..(y + 1) * nx];
@@ -165,7 +165,7 @@ pub(crate) fn fast_len(len: usize) -> usize {
     loop {
         let mut m = n;
         for p in [2, 3, 5] {
-            while m % p == 0 {
+            while m.is_multiple_of(p) {
                 m /= p;
             }
         }

@@ -34,7 +34,8 @@ impl LogPolar {
         let log_step = (RHO_MAX / rho_min).ln() / (n_rho - 1) as f64;
         let mut taps = Vec::with_capacity(n_rho * n_theta);
         for it in 0..n_theta {
-            let theta = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * it as f64 / n_theta as f64;
+            let theta =
+                -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * it as f64 / n_theta as f64;
             let (sin, cos) = theta.sin_cos();
             for ir in 0..n_rho {
                 let rho = rho_min * (log_step * ir as f64).exp();

@@ -4,7 +4,14 @@
 /// Box-average `src` (`width × height`, row-major) by the integer `factor`
 /// into `out` (`(width / factor) × (height / factor)`; the remainder columns
 /// and rows are dropped).
-pub(crate) fn downsample(src: &[f32], width: usize, factor: usize, out: &mut [f32], out_w: usize, out_h: usize) {
+pub(crate) fn downsample(
+    src: &[f32],
+    width: usize,
+    factor: usize,
+    out: &mut [f32],
+    out_w: usize,
+    out_h: usize,
+) {
     if factor == 1 {
         for y in 0..out_h {
             out[y * out_w..(y + 1) * out_w].copy_from_slice(&src[y * width..y * width + out_w]);
@@ -59,7 +66,15 @@ pub(crate) fn tukey(n: usize, taper: f64) -> Vec<f32> {
 /// Write `window · (img − m)` into the top-left `w × h` of the zero-padded
 /// `nx`-wide buffer `out`, with `m` the window-weighted mean (so the result
 /// has no DC). `img` is `w × h`, row-major.
-pub(crate) fn windowed(img: &[f32], w: usize, h: usize, wx: &[f32], wy: &[f32], nx: usize, out: &mut [f32]) {
+pub(crate) fn windowed(
+    img: &[f32],
+    w: usize,
+    h: usize,
+    wx: &[f32],
+    wy: &[f32],
+    nx: usize,
+    out: &mut [f32],
+) {
     let (mut sum, mut weight) = (0.0f64, 0.0f64);
     for (y, row) in img.chunks_exact(w).take(h).enumerate() {
         let (mut s, mut ws) = (0.0f64, 0.0f64);

@@ -1,6 +1,13 @@
 //! Unit tests on analytic textures (always run).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use proptest::prelude::*;
+use realfft::num_complex::Complex32;
+
 use super::*;
+use crate::correlate::find_peak;
+use crate::fft2::{Fft2, Planners, fast_len};
 
 /// Deterministic pseudo-random numbers in [0, 1) (SplitMix64).
 pub(crate) fn unit_random(state: &mut u64) -> f64 {
@@ -21,7 +28,10 @@ const BLOB_REACH: f64 = 4.25 * BLOB_MAX_RADIUS;
 /// `live(S·x) = texture(x)`, exact at any pose. Blobs are bucketed in cells
 /// of [`BLOB_REACH`] so each pixel visits only its 3 × 3 cells.
 pub(crate) fn texture(width: u32, height: u32, sim: &Similarity, seed: u64) -> Plane {
-    let (cx, cy) = ((f64::from(width) - 1.0) / 2.0, (f64::from(height) - 1.0) / 2.0);
+    let (cx, cy) = (
+        (f64::from(width) - 1.0) / 2.0,
+        (f64::from(height) - 1.0) / 2.0,
+    );
     // Independent of `sim`, so reference and live see the same blobs.
     let extent = 3.0 * f64::from(width.max(height));
     let cells = (extent / BLOB_REACH).ceil() as usize + 2;
@@ -33,16 +43,25 @@ pub(crate) fn texture(width: u32, height: u32, sim: &Similarity, seed: u64) -> P
         let y = (unit_random(&mut state) - 0.5) * extent;
         let r = 1.5 + (BLOB_MAX_RADIUS - 1.5) * unit_random(&mut state).powi(2);
         let a = unit_random(&mut state) - 0.5;
-        let (i, j) = (((x + half) / BLOB_REACH) as usize, ((y + half) / BLOB_REACH) as usize);
+        let (i, j) = (
+            ((x + half) / BLOB_REACH) as usize,
+            ((y + half) / BLOB_REACH) as usize,
+        );
         grid[j * cells + i].push([x, y, 1.0 / (2.0 * r * r), a]);
     }
     let (sin, cos) = sim.rotation_rad.sin_cos();
     let s = sim.scale;
     Plane::from_fn(width, height, |x, y| {
         // Inverse similarity: x = R(−θ)(x' − t)/s.
-        let (px, py) = (f64::from(x) - cx - sim.translation[0], f64::from(y) - cy - sim.translation[1]);
+        let (px, py) = (
+            f64::from(x) - cx - sim.translation[0],
+            f64::from(y) - cy - sim.translation[1],
+        );
         let (u, v) = ((cos * px + sin * py) / s, (-sin * px + cos * py) / s);
-        let (i, j) = (((u + half) / BLOB_REACH) as i64, ((v + half) / BLOB_REACH) as i64);
+        let (i, j) = (
+            ((u + half) / BLOB_REACH) as i64,
+            ((v + half) / BLOB_REACH) as i64,
+        );
         let mut value = 0.5;
         for dj in -1..=1 {
             for di in -1..=1 {
@@ -62,27 +81,326 @@ pub(crate) fn texture(width: u32, height: u32, sim: &Similarity, seed: u64) -> P
     })
 }
 
-#[test]
-fn translation_recovers_a_shift() {
-    let truth = Similarity { scale: 1.0, rotation_rad: 0.0, translation: [17.3, -40.6] };
-    let reference = texture(200, 160, &Similarity::identity(), 1);
-    let live = texture(200, 160, &truth, 1);
-    let mut aligner = GlobalAligner::new(GlobalConfig::default()).unwrap();
-    let est = aligner.translation(&reference, &live).unwrap();
-    println!("{est:?}");
-    assert!((est.translation[0] - 17.3).abs() < 0.5 && (est.translation[1] + 40.6).abs() < 0.5);
+fn aligner() -> GlobalAligner {
+    GlobalAligner::new(GlobalConfig::default()).unwrap()
+}
+
+fn angle_error_deg(a: f64, b: f64) -> f64 {
+    ((a - b).to_degrees() + 180.0).rem_euclid(360.0) - 180.0
+}
+
+fn invert(plane: &mut Plane) {
+    for p in plane.pixels_mut() {
+        p.0[0] = 1.0 - p.0[0];
+    }
 }
 
 #[test]
-fn similarity_any_angle() {
-    let mut aligner = GlobalAligner::new(GlobalConfig::default()).unwrap();
-    let reference = texture(256, 256, &Similarity::identity(), 2);
-    for deg in [0.0f64, 10.0, 45.0, 100.0, 170.0, 200.0, -60.0] {
-        for scale in [0.8, 1.0, 1.25] {
-            let truth = Similarity { scale, rotation_rad: deg.to_radians(), translation: [12.0, -7.0] };
-            let live = texture(256, 256, &truth, 2);
-            let est = aligner.similarity(&reference, &live).unwrap();
-            println!("truth {deg} {scale} -> {:.2} {:.3} {:?} conf {:?} twin {:?} rot {:?}", est.similarity.rotation_rad.to_degrees(), est.similarity.scale, est.similarity.translation, est.confidence, est.twin_confidence.psr, est.rotation_confidence.psr);
+fn identical_images_give_zero_shift_and_a_unit_peak() {
+    let reference = texture(96, 80, &Similarity::identity(), 3);
+    let est = aligner().translation(&reference, &reference).unwrap();
+    assert!(
+        est.translation[0].abs() < 1e-3 && est.translation[1].abs() < 1e-3,
+        "{est:?}"
+    );
+    assert!(
+        est.confidence.peak > 0.6 && est.confidence.peak <= 1.0,
+        "{est:?}"
+    );
+    assert!(!est.inverted && est.is_reliable());
+}
+
+#[test]
+fn translation_up_to_almost_half_the_side_and_inverted() {
+    let mut aligner = aligner();
+    for (tx, ty, inverted) in [(17.3, -40.6, false), (-44.0, 30.2, true), (0.4, 0.0, true)] {
+        let truth = Similarity {
+            scale: 1.0,
+            rotation_rad: 0.0,
+            translation: [tx, ty],
+        };
+        let reference = texture(200, 160, &Similarity::identity(), 1);
+        let mut live = texture(200, 160, &truth, 1);
+        if inverted {
+            invert(&mut live);
         }
+        let est = aligner.translation(&reference, &live).unwrap();
+        assert!(
+            (est.translation[0] - tx).abs() < 1.0 && (est.translation[1] - ty).abs() < 1.0,
+            "{est:?}"
+        );
+        assert_eq!(est.inverted, inverted);
+        assert!(est.is_reliable(), "{est:?}");
+    }
+}
+
+#[test]
+fn similarity_at_any_yaw_resolves_the_180_degree_twin() {
+    let mut aligner = aligner();
+    let reference = texture(160, 160, &Similarity::identity(), 2);
+    for (deg, scale, inverted) in [
+        (0.0, 1.0, false),
+        (100.0, 0.8, false),
+        (200.0, 1.25, true),
+        (-120.0, 1.6, false),
+        (275.0, 0.6, true),
+    ] {
+        let truth = Similarity {
+            scale,
+            rotation_rad: f64::to_radians(deg),
+            translation: [12.0, -7.0],
+        };
+        let mut live = texture(160, 160, &truth, 2);
+        if inverted {
+            invert(&mut live);
+        }
+        let est = aligner.similarity(&reference, &live).unwrap();
+        let found = est.similarity;
+        assert!(
+            angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < 1.0,
+            "{deg}: {est:?}"
+        );
+        assert!((found.scale / scale - 1.0).abs() < 0.02, "{deg}: {est:?}");
+        let t_error = (found.translation[0] - 12.0).hypot(found.translation[1] + 7.0);
+        assert!(t_error < 1.0, "{deg}: {est:?}");
+        assert_eq!(est.inverted, inverted);
+        assert!(
+            est.is_reliable() && est.confidence.psr > 2.0 * est.twin_confidence.psr,
+            "{est:?}"
+        );
+    }
+}
+
+#[test]
+fn unrelated_textures_are_unreliable() {
+    let mut aligner = aligner();
+    for seed in 0..4 {
+        let a = texture(128, 128, &Similarity::identity(), 10 + seed);
+        let b = texture(128, 128, &Similarity::identity(), 20 + seed);
+        let s = aligner.similarity(&a, &b).unwrap();
+        let t = aligner.translation(&a, &b).unwrap();
+        assert!(!s.is_reliable() && !t.is_reliable(), "{s:?} {t:?}");
+    }
+}
+
+#[test]
+fn a_large_image_is_downsampled_and_estimated_in_source_pixels() {
+    // 400 × 300 with max_side 128: factor 4, working 100 × 75 (remainder
+    // columns dropped, the centre offset corrected).
+    let truth = Similarity {
+        scale: 1.05,
+        rotation_rad: 0.4,
+        translation: [-61.0, 33.0],
+    };
+    let reference = texture(402, 301, &Similarity::identity(), 5);
+    let live = texture(402, 301, &truth, 5);
+    let est = aligner().similarity(&reference, &live).unwrap();
+    let found = est.similarity;
+    assert!(
+        angle_error_deg(found.rotation_rad, 0.4).abs() < 1.0,
+        "{est:?}"
+    );
+    assert!((found.scale / 1.05 - 1.0).abs() < 0.02, "{est:?}");
+    assert!(
+        (found.translation[0] + 61.0).hypot(found.translation[1] - 33.0) < 3.0,
+        "{est:?}"
+    );
+}
+
+#[test]
+fn the_aligner_replans_when_the_size_changes() {
+    let mut aligner = aligner();
+    for (w, h) in [(64, 64), (90, 50), (64, 64)] {
+        let truth = Similarity {
+            scale: 1.0,
+            rotation_rad: 0.0,
+            translation: [5.0, -3.0],
+        };
+        let est = aligner
+            .translation(
+                &texture(w, h, &Similarity::identity(), 7),
+                &texture(w, h, &truth, 7),
+            )
+            .unwrap();
+        assert!(
+            (est.translation[0] - 5.0).abs() < 0.5 && (est.translation[1] + 3.0).abs() < 0.5,
+            "{est:?}"
+        );
+    }
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let mut aligner = aligner();
+    let good = texture(32, 32, &Similarity::identity(), 1);
+    let empty = Plane::new(0, 32);
+    assert!(matches!(
+        aligner.similarity(&empty, &good),
+        Err(GlobalError::EmptyImage {
+            image: "reference",
+            ..
+        })
+    ));
+    assert!(matches!(
+        aligner.translation(&good, &Plane::new(32, 31)),
+        Err(GlobalError::SizeMismatch { .. })
+    ));
+    let tiny = Plane::new(8, 40);
+    assert!(matches!(
+        aligner.similarity(&tiny, &tiny),
+        Err(GlobalError::TooSmall { width: 8, .. })
+    ));
+    // 2000 × 20 is downsampled by 16 to 125 × 1: too small to correlate.
+    let strip = Plane::new(2000, 20);
+    assert!(matches!(
+        aligner.translation(&strip, &strip),
+        Err(GlobalError::TooSmall { .. })
+    ));
+    let mut bad = good.clone();
+    bad.put_pixel(3, 5, [f32::NAN].into());
+    assert!(matches!(
+        aligner.similarity(&good, &bad),
+        Err(GlobalError::NonFinite {
+            image: "live",
+            x: 3,
+            y: 5
+        })
+    ));
+    for config in [
+        GlobalConfig {
+            max_side: 4,
+            ..GlobalConfig::default()
+        },
+        GlobalConfig {
+            window_taper: 1.5,
+            ..GlobalConfig::default()
+        },
+        GlobalConfig {
+            peak_sigma: f64::NAN,
+            ..GlobalConfig::default()
+        },
+        GlobalConfig {
+            min_scale: 0.0,
+            ..GlobalConfig::default()
+        },
+        GlobalConfig {
+            max_scale: f64::INFINITY,
+            ..GlobalConfig::default()
+        },
+        GlobalConfig {
+            polar_angles: 3,
+            ..GlobalConfig::default()
+        },
+    ] {
+        assert!(matches!(
+            GlobalAligner::new(config),
+            Err(GlobalError::InvalidConfig { .. })
+        ));
+    }
+}
+
+#[test]
+fn constant_images_give_finite_unreliable_estimates() {
+    let flat = Plane::from_pixel(64, 64, [0.5].into());
+    let mut aligner = aligner();
+    let s = aligner.similarity(&flat, &flat).unwrap();
+    assert!(
+        s.affine.iter().all(|a| a.is_finite()) && !s.is_reliable(),
+        "{s:?}"
+    );
+    let t = aligner.translation(&flat, &flat).unwrap();
+    assert!(
+        t.translation.iter().all(|a| a.is_finite()) && !t.is_reliable(),
+        "{t:?}"
+    );
+}
+
+#[test]
+fn fast_lengths_have_only_small_factors() {
+    assert_eq!(fast_len(97), 100);
+    assert_eq!(fast_len(128), 128);
+    assert_eq!(fast_len(1), 1);
+    assert_eq!(fast_len(241), 243);
+}
+
+/// The naive 2-D DFT bin `(kx, ky)` of a row-major `nx × ny` signal.
+fn naive_dft(input: &[f32], nx: usize, ny: usize, kx: usize, ky: usize) -> (f64, f64) {
+    let (mut re, mut im) = (0.0, 0.0);
+    for y in 0..ny {
+        for x in 0..nx {
+            let phase = -std::f64::consts::TAU
+                * ((kx * x) as f64 / nx as f64 + (ky * y) as f64 / ny as f64);
+            re += f64::from(input[y * nx + x]) * phase.cos();
+            im += f64::from(input[y * nx + x]) * phase.sin();
+        }
+    }
+    (re, im)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// The planned 2-D FFT against the naive DFT, and its inverse round trip.
+    #[test]
+    fn fft2_matches_the_naive_dft(nx in 2usize..13, ny in 2usize..11, seed in 0u64..1000) {
+        let mut state = seed;
+        let input: Vec<f32> = (0..nx * ny).map(|_| unit_random(&mut state) as f32 - 0.5).collect();
+        let mut planners = Planners::new();
+        let mut fft = Fft2::new(&mut planners, nx, ny);
+        let mut spectrum = vec![Complex32::new(0.0, 0.0); fft.spectrum_len()];
+        fft.forward(&input, ny, &mut spectrum).unwrap();
+        for kx in 0..=nx / 2 {
+            for ky in 0..ny {
+                let (re, im) = naive_dft(&input, nx, ny, kx, ky);
+                let got = spectrum[kx * ny + ky];
+                prop_assert!((f64::from(got.re) - re).abs() < 1e-4 * (nx * ny) as f64);
+                prop_assert!((f64::from(got.im) - im).abs() < 1e-4 * (nx * ny) as f64);
+            }
+        }
+        let mut back = vec![0.0f32; nx * ny];
+        fft.inverse(&mut spectrum, &mut back).unwrap();
+        for (a, b) in input.iter().zip(&back) {
+            prop_assert!((a - b).abs() < 1e-5 * (nx * ny) as f32);
+        }
+    }
+
+    /// The peak search against a naive scan of |r| over the allowed shifts.
+    #[test]
+    fn find_peak_matches_a_naive_scan(nx in 8usize..24, ny in 8usize..24, lx in 1usize..12, ly in 1usize..12, seed in 0u64..1000) {
+        let mut state = seed;
+        let r: Vec<f32> = (0..nx * ny).map(|_| unit_random(&mut state) as f32 * 2.0 - 1.0).collect();
+        let peak = find_peak(&r, nx, ny, lx, ly);
+        let signed = |i: usize, n: usize| if i > n / 2 { i as i64 - n as i64 } else { i as i64 };
+        let mut best = (0.0f32, 0i64, 0i64);
+        for y in 0..ny {
+            for x in 0..nx {
+                let (sx, sy) = (signed(x, nx), signed(y, ny));
+                if sx.unsigned_abs() as usize <= lx && sy.unsigned_abs() as usize <= ly && r[y * nx + x].abs() > best.0.abs() {
+                    best = (r[y * nx + x], sx, sy);
+                }
+            }
+        }
+        prop_assert_eq!(peak.confidence.peak, f64::from(best.0));
+        prop_assert!((peak.shift[0] - best.1 as f64).abs() <= 0.5 && (peak.shift[1] - best.2 as f64).abs() <= 0.5);
+    }
+
+    /// Random similarities of the analytic texture are recovered.
+    #[test]
+    fn random_similarities_are_recovered(
+        deg in -180.0f64..180.0,
+        log_scale in -0.223f64..0.223,
+        tx in -30.0f64..30.0,
+        ty in -30.0f64..30.0,
+        seed in 0u64..100,
+    ) {
+        let truth = Similarity { scale: log_scale.exp(), rotation_rad: deg.to_radians(), translation: [tx, ty] };
+        let reference = texture(128, 128, &Similarity::identity(), seed);
+        let live = texture(128, 128, &truth, seed);
+        let est = aligner().similarity(&reference, &live).unwrap();
+        let found = est.similarity;
+        prop_assert!(angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < 1.5, "{:?}", est);
+        prop_assert!((found.scale / truth.scale - 1.0).abs() < 0.02, "{:?}", est);
+        prop_assert!((found.translation[0] - tx).hypot(found.translation[1] - ty) < 2.0, "{:?}", est);
+        prop_assert!(est.is_reliable());
     }
 }
