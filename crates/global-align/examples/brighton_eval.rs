@@ -36,7 +36,7 @@ fn main() {
     };
     println!("{config:?}");
     let mut aligner = GlobalAligner::new(config).unwrap();
-    let max_shift = 0.25 * f64::from(side);
+    let max_shift = env_or("GA_SHIFT", 0.25) * f64::from(side);
     println!(
         "windows {side}², {poses} poses per frame × 18 frames, max_side {max_side}, shift ≤ {max_shift} px"
     );
