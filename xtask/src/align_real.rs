@@ -1,42 +1,66 @@
-//! `cargo xtask align-real`: the aligners on **real imagery** — windows of
-//! Landsat tiles (cross-band, cross-sensor, cross-year; exact common grids)
-//! and of a real aerial photo (Brighton Beach) under a known small warp and
-//! a photometric change — into `target/align-real/table.md` (and
-//! `cases.csv`, one line per case and method, for calibrating the status
+//! `cargo xtask align-real` (and the second table of `cargo xtask
+//! align-eval`): the aligners on **real imagery** — windows of Landsat tiles
+//! (cross-band, cross-sensor, cross-year; exact common grids), windows of a
+//! real aerial photo (Brighton Beach) under exact known warps, and
+//! consecutive real drone frames — into `real.md`, `real.json` and
+//! `real.csv` (one line per case and method, for calibrating the status
 //! thresholds).
 //!
 //! The data is **not** in the repository: it lives beside it, in
-//! `../shared/data` (`--data DIR` to point elsewhere); the task says so and
-//! exits non-zero when it is absent. Front ends do IO: the TIFFs (multi-band
-//! uint8, int16) are read here with the `tiff` crate, the PNGs with `image`.
+//! `../shared/data` (`--data DIR` to point elsewhere); `align-real` says so
+//! and exits non-zero when it is absent, `align-eval` skips this table with
+//! one line. Front ends do IO: the TIFFs (multi-band uint8, int16) are read
+//! here with the `tiff` crate, the PNGs with `image`.
 //!
-//! A case is a reference window `R` cropped from one image and a live window
-//! `L(p) = I_live(o + c + T⁻¹(p − c))` resampled (bilinear, clamped) from
-//! the other image under the truth `T` (reference → live, centred window
-//! pixels; shift ≤ 3 px, rotation ≤ 5°, zoom 0.95–1.05: a local method's
-//! range). Error = the largest displacement error over the window's corners.
+//! Columns:
+//! - *small warp* (cross-band, cross-sensor/year, inverted, same sensor,
+//!   gain-gamma): a reference window `R` cropped from one image and a live
+//!   window `L(p) = I_live(o + c + T⁻¹(p − c))` resampled (bilinear, clamped)
+//!   from the other image under the truth `T` (reference → live, centred
+//!   window pixels; shift ≤ 3 px, rotation ≤ 5°, zoom 0.95–1.05: a local
+//!   method's range);
+//! - *any yaw*, *far offset*: 192² windows of the 18 Brighton frames under
+//!   exact similarity warps (global-align's generators, shared through
+//!   `crates/global-align/tests/support`): yaw 0–360°, zoom 0.8–1.25, shift
+//!   ≤ 25 % of the side per component (any yaw) or 25–40 % of the side in
+//!   magnitude (far offset); the live view unchanged, inverted or
+//!   gain-gamma changed in turn;
+//! - *consecutive*: neighbouring frames within a strip at 500×281; the truth
+//!   is OpenCV SIFT + RANSAC's estimate (a feature-based estimate with tree
+//!   parallax, not exact), so a failure there is > 5 px.
+//!
+//! Error = the largest displacement error over the window's corners.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use global_align::{GlobalAligner, GlobalConfig, MIN_RELIABLE_PSR, Similarity};
+use rayon::prelude::*;
+
 use entropy_flow::LucasKanade;
 use entropy_image::{
     CeiConfig, EntropyError, GradientMagnitude, Identity, IeiConfig, Mapped, Par, PixelMap, Plane,
     PlaneTransform,
 };
+
+#[path = "../../crates/global-align/tests/support/mod.rs"]
+mod brighton;
+use brighton::{CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE};
 use motion_model::{
     Affine, AffineFit, Aligner, AssessConfig, DirectAligner, DirectEstimator, EccAligner,
-    EccConfig, EccEstimator, EccModel, FlowFitAligner, Status, assess_planes,
+    EccConfig, EccEstimator, EccModel, FlowFitAligner, MotionEstimate, Status, assess_planes,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Settings of the task.
 pub struct Options {
-    /// Cases per column.
+    /// Cases per small-warp column (Landsat, same / inverted / gain-gamma).
     pub cases: usize,
+    /// Cases per any-yaw and far-offset column.
+    pub poses: usize,
     /// Seed of the windows and warps.
     pub seed: u64,
     /// The shared data folder (holding `landsat/` and `brighton-beach/`).
@@ -51,21 +75,36 @@ pub struct Options {
 /// A failure is an error above this, source pixels (max corner error).
 const FAILURE_PX: f64 = 2.0;
 
+/// Side of the any-yaw and far-offset windows (global-align's test side).
+const POSE_SIDE: u32 = 192;
+
+/// Largest shift per component of the any-yaw column, fraction of the side.
+const ANY_YAW_SHIFT: f64 = 0.25;
+
+/// Far offset: shift magnitude from … to … of the side.
+const FAR_SHIFT: (f64, f64) = (0.25, 0.40);
+
 /// The table's columns (the case families).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Column {
     CrossBand,
     CrossSensor,
+    AnyYaw,
+    FarOffset,
     Inverted,
+    Consecutive,
     Same,
     GainGamma,
 }
 
 impl Column {
-    const ALL: [Column; 5] = [
+    const ALL: [Column; 8] = [
         Column::CrossBand,
         Column::CrossSensor,
+        Column::AnyYaw,
+        Column::FarOffset,
         Column::Inverted,
+        Column::Consecutive,
         Column::Same,
         Column::GainGamma,
     ];
@@ -74,9 +113,22 @@ impl Column {
         match self {
             Column::CrossBand => "cross-band",
             Column::CrossSensor => "cross-sensor/year",
+            Column::AnyYaw => "any yaw",
+            Column::FarOffset => "far offset",
             Column::Inverted => "inverted",
+            Column::Consecutive => "consecutive frames*",
             Column::Same => "same sensor",
             Column::GainGamma => "gain-gamma",
+        }
+    }
+
+    /// Max corner error above which a case is a failure: the consecutive
+    /// frames' truth is itself a feature-based estimate (SIFT + RANSAC, tree
+    /// parallax), so it gets global-align's tolerance against it.
+    fn failure_px(self) -> f64 {
+        match self {
+            Column::Consecutive => CONSECUTIVE_TOLERANCE_PX,
+            _ => FAILURE_PX,
         }
     }
 }
@@ -196,14 +248,90 @@ fn read_tiff(path: &Path) -> Result<Gray, String> {
         .ok_or_else(|| format!("{}: no band", path.display()))
 }
 
-fn read_png(path: &Path) -> Result<Gray, String> {
+fn read_plane(path: &Path) -> Result<Plane, String> {
     let image = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let luma = image.to_luma32f();
-    Ok(Gray {
-        width: luma.width() as usize,
-        height: luma.height() as usize,
-        data: luma.into_raw(),
-    })
+    Ok(image.to_luma32f())
+}
+
+fn gray(plane: &Plane) -> Gray {
+    Gray {
+        width: plane.width() as usize,
+        height: plane.height() as usize,
+        data: plane.as_raw().clone(),
+    }
+}
+
+/// A far pose: any yaw, zoom 0.8–1.25 as [`brighton::random_pose`], the
+/// shift of magnitude [`FAR_SHIFT`] × `side` in any direction.
+fn far_pose(state: &mut u64, side: f64) -> Similarity {
+    let mut pose = brighton::random_pose(state, 0.0);
+    let r = side * (FAR_SHIFT.0 + (FAR_SHIFT.1 - FAR_SHIFT.0) * brighton::unit_random(state));
+    let phi = std::f64::consts::TAU * brighton::unit_random(state);
+    pose.translation = [r * phi.cos(), r * phi.sin()];
+    pose
+}
+
+/// The any-yaw or far-offset cases: windows of the photos under exact
+/// similarity warps, the live view unchanged, inverted, gain-gamma in turn.
+fn pose_cases(column: Column, photos: &[Plane], n: usize, seed: u64) -> Vec<Case> {
+    let side = f64::from(POSE_SIDE);
+    let mut state = seed;
+    (0..n)
+        .map(|k| {
+            let index = k % photos.len();
+            let photo = &photos[index];
+            let mode = Photometric::ALL[(k + k / photos.len()) % Photometric::ALL.len()];
+            let (truth, reach_shift) = if column == Column::FarOffset {
+                // random_centre keeps `√2 · max_shift` free: the magnitude
+                (
+                    far_pose(&mut state, side),
+                    FAR_SHIFT.1 * side / std::f64::consts::SQRT_2,
+                )
+            } else {
+                let max_shift = ANY_YAW_SHIFT * side;
+                (brighton::random_pose(&mut state, max_shift), max_shift)
+            };
+            let centre = brighton::random_centre(&mut state, photo, POSE_SIDE, reach_shift);
+            let (reference, mut live) = brighton::window_pair(photo, centre, POSE_SIDE, &truth);
+            mode.apply(&mut live);
+            Case {
+                column,
+                what: format!(
+                    "brighton frame {} {mode:?} yaw {:.0} zoom {:.2} shift ({:.0}; {:.0})",
+                    index + 18,
+                    truth.rotation_rad.to_degrees(),
+                    truth.scale,
+                    truth.translation[0],
+                    truth.translation[1]
+                ),
+                reference,
+                live,
+                truth: Affine { a: truth.affine() },
+            }
+        })
+        .collect()
+}
+
+/// Neighbouring frames within each strip at 500×281 against the OpenCV SIFT
+/// + RANSAC reference global-align's tests hold.
+fn consecutive_cases(photos: &[Plane]) -> Vec<Case> {
+    let small: Vec<Plane> = photos.iter().map(brighton::half).collect();
+    let mut out = Vec::new();
+    let mut pair = 0;
+    for strip in [18..23, 24..29, 30..35] {
+        for n in strip {
+            let [scale, rotation_deg, tx, ty] = SIFT_REFERENCE[pair];
+            pair += 1;
+            out.push(Case {
+                column: Column::Consecutive,
+                what: format!("brighton frames {n} -> {}", n + 1),
+                reference: small[n - 18].clone(),
+                live: small[n - 17].clone(),
+                truth: Affine::from_similarity(scale, rotation_deg.to_radians(), tx, ty),
+            });
+        }
+    }
+    out
 }
 
 /// A random small warp (a local method's range).
@@ -322,18 +450,21 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
         )?);
     }
     // aerial photo windows: same / inverted / gain-gamma
-    let mut frames = Vec::new();
+    let mut photos = Vec::new();
     for id in 18..=35 {
-        frames.push(read_png(&brighton.join(format!("DJI_{id:04}.png")))?);
+        photos.push(read_plane(&brighton.join(format!("DJI_{id:04}.png")))?);
     }
-    for column in [Column::Same, Column::Inverted, Column::GainGamma] {
+    let frames: Vec<Gray> = photos.iter().map(gray).collect();
+    // (the offsets the columns had before the global columns came in)
+    for (column, offset) in [
+        (Column::Same, 3),
+        (Column::Inverted, 2),
+        (Column::GainGamma, 4),
+    ] {
         for k in 0..n {
-            let frame = &frames[(k * 7 + column as usize) % frames.len()];
+            let frame = &frames[(k * 7 + offset) % frames.len()];
             let mut case = pair_case(column, String::new(), frame, frame, 256, &mut rng)?;
-            case.what = format!(
-                "brighton frame {}",
-                (k * 7 + column as usize) % frames.len() + 18
-            );
+            case.what = format!("brighton frame {}", (k * 7 + offset) % frames.len() + 18);
             match column {
                 Column::Inverted => case.live = photometric(&case.live, |v| 1.0 - v),
                 Column::GainGamma => {
@@ -344,7 +475,19 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
             out.push(case);
         }
     }
-    // Olinda inverted too (another sensor's kind of scene)
+    out.extend(pose_cases(
+        Column::AnyYaw,
+        &photos,
+        options.poses,
+        options.seed ^ 0xA11_7A3,
+    ));
+    out.extend(pose_cases(
+        Column::FarOffset,
+        &photos,
+        options.poses,
+        options.seed ^ 0xFA2_0FF,
+    ));
+    out.extend(consecutive_cases(&photos));
     Ok(out)
 }
 
@@ -405,11 +548,25 @@ impl PlaneTransform for LocalNorm {
     }
 }
 
-/// A method: its name, the aligner, the transform (for the assessment numbers).
+/// How a method aligns.
+enum Kind {
+    /// A local aligner; the transform gives the assessment numbers.
+    Local {
+        aligner: Box<dyn Aligner>,
+        transform: Arc<dyn PlaneTransform>,
+    },
+    /// global-align's phase correlation alone (translation).
+    GlobalTranslation,
+    /// global-align's Fourier–Mellin similarity alone.
+    GlobalSimilarity,
+    /// global-align, then ECC from there ([`global_ecc`]).
+    GlobalEcc(EccAligner<GradientMagnitude>),
+}
+
+/// A method: its name and how it aligns.
 struct Method {
     name: String,
-    aligner: Box<dyn Aligner>,
-    transform: Arc<dyn PlaneTransform>,
+    kind: Kind,
 }
 
 fn methods() -> Vec<Method> {
@@ -421,7 +578,15 @@ fn methods() -> Vec<Method> {
         Arc::new(GradientMagnitude::defaults()),
     ];
     let mut out = Vec::new();
-    for t in transforms {
+    let local =
+        |name: String, aligner: Box<dyn Aligner>, transform: &Arc<dyn PlaneTransform>| Method {
+            name,
+            kind: Kind::Local {
+                aligner,
+                transform: transform.clone(),
+            },
+        };
+    for t in &transforms {
         let name = t.name();
         let similarity = EccEstimator::new(EccConfig {
             model: EccModel::Similarity,
@@ -431,38 +596,91 @@ fn methods() -> Vec<Method> {
             ("ecc affine", EccEstimator::default()),
             ("ecc similarity", similarity),
         ] {
-            out.push(Method {
-                name: format!("{name} / {label}"),
-                aligner: Box::new(EccAligner {
+            out.push(local(
+                format!("{name} / {label}"),
+                Box::new(EccAligner {
                     transform: t.clone(),
                     estimator,
                     assess: AssessConfig::defaults(),
                 }),
-                transform: t.clone(),
-            });
+                t,
+            ));
         }
-        out.push(Method {
-            name: format!("{name} / direct (SSD)"),
-            aligner: Box::new(DirectAligner {
+        out.push(local(
+            format!("{name} / direct (SSD)"),
+            Box::new(DirectAligner {
                 transform: t.clone(),
                 estimator: DirectEstimator::default(),
             }),
-            transform: t.clone(),
-        });
+            t,
+        ));
         if matches!(name, "identity" | "grad-mag") {
-            out.push(Method {
-                name: format!("{name} / pyramid LK + fit"),
-                aligner: Box::new(FlowFitAligner {
+            out.push(local(
+                format!("{name} / pyramid LK + fit"),
+                Box::new(FlowFitAligner {
                     transform: t.clone(),
                     flow: LucasKanade::default(),
                     fit: AffineFit::paper_defaults(),
                 }),
-                transform: t.clone(),
-            });
+                t,
+            ));
         }
     }
+    out.push(Method {
+        name: "global-align translation (no refinement)".to_string(),
+        kind: Kind::GlobalTranslation,
+    });
+    out.push(Method {
+        name: "global-align similarity (no refinement)".to_string(),
+        kind: Kind::GlobalSimilarity,
+    });
+    out.push(Method {
+        name: "global similarity + grad-mag / ecc affine".to_string(),
+        kind: Kind::GlobalEcc(EccAligner {
+            transform: GradientMagnitude::defaults(),
+            estimator: EccEstimator::default(),
+            assess: AssessConfig::defaults(),
+        }),
+    });
     out
 }
+
+// ─── SWAP POINT (issue 10) ──────────────────────────────────────────────────
+// The harness's own "global + ECC" composite, until motion-model's composite
+// aligner (`AlignerSpec` estimator/global options) is merged: the lead
+// replaces this ONE function (and the `Kind::GlobalEcc` row it serves) with
+// the library aligner.
+/// global-align's similarity on the raw images, then `ecc` (grad-mag plane,
+/// ECC affine) from that affine. Unreliable — with the reason — when the
+/// global stage is (psr < [`MIN_RELIABLE_PSR`]) or the ECC assessment is not
+/// ok; `None` when both are fine.
+fn global_ecc(
+    global: &mut GlobalAligner,
+    ecc: &EccAligner<GradientMagnitude>,
+    reference: &Plane,
+    live: &Plane,
+) -> Result<(MotionEstimate, Option<String>), String> {
+    let start = global
+        .similarity(reference, live)
+        .map_err(|e| format!("global: {e}"))?;
+    let estimate = ecc
+        .align_from(reference, live, &Affine { a: start.affine }, Par::Seq)
+        .map_err(|e| format!("ecc: {e}"))?;
+    let reason = if !start.is_reliable() {
+        Some(format!(
+            "global: psr {:.1} < {MIN_RELIABLE_PSR}",
+            start.confidence.psr
+        ))
+    } else {
+        match estimate.status {
+            Status::Ok => None,
+            Status::Unreliable(u) => Some(format!("ecc: {u}")),
+            _ => Some("ecc: not ok".to_string()),
+        }
+    };
+    Ok((estimate, reason))
+}
+// ─── end of SWAP POINT ──────────────────────────────────────────────────────
 
 /// What one method did on one case.
 struct Outcome {
@@ -472,50 +690,120 @@ struct Outcome {
     time_ms: f64,
 }
 
-fn corner_error(estimate: &Affine, truth: &Affine, half: f64) -> f64 {
+fn corner_error(estimate: &Affine, truth: &Affine, reference: &Plane) -> f64 {
     let d = Affine {
         a: std::array::from_fn(|k| estimate.a[k] - truth.a[k]),
     };
-    d.max_corner_flow(half, half)
+    d.max_corner_flow(
+        f64::from(reference.width()) / 2.0,
+        f64::from(reference.height()) / 2.0,
+    )
 }
 
-fn run_case(method: &Method, case: &Case) -> Outcome {
-    let half = f64::from(case.reference.width()) / 2.0;
+/// The CSV fields after the error: status, zncc, overlap, corner σ, scale,
+/// anisotropy, psr (empty where the method has none).
+fn status_text(status: &Status) -> String {
+    match status {
+        Status::Ok => "ok".to_string(),
+        Status::Unreliable(u) => format!("{u}").replace(',', ";"),
+        _ => "other".to_string(),
+    }
+}
+
+fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome {
     let start = Instant::now();
-    let result = method.aligner.align(&case.reference, &case.live, Par::Seq);
+    // (affine, flagged, csv fields after the error)
+    let result: Result<(Affine, bool, String), String> = match &method.kind {
+        Kind::Local { aligner, transform } => aligner
+            .align(&case.reference, &case.live, Par::Seq)
+            .map_err(|e| e.to_string())
+            .map(|estimate| {
+                let assessment = match (
+                    transform.apply(&case.reference, Par::Seq),
+                    transform.apply(&case.live, Par::Seq),
+                ) {
+                    (Ok(r), Ok(l)) => Some(assess_planes(&r, &l, &estimate)),
+                    _ => None,
+                };
+                let numbers = assessment.map_or_else(
+                    || ",,,,".to_string(),
+                    |a| {
+                        format!(
+                            "{:.4},{:.4},{:.4},{:.5},{:.5}",
+                            a.zncc, a.overlap, a.corner_std_px, a.scale, a.anisotropy
+                        )
+                    },
+                );
+                (
+                    estimate.affine,
+                    !estimate.status.is_ok(),
+                    format!("{},{numbers},", status_text(&estimate.status)),
+                )
+            }),
+        Kind::GlobalTranslation => global
+            .translation(&case.reference, &case.live)
+            .map_err(|e| e.to_string())
+            .map(|t| {
+                let reliable = t.is_reliable();
+                (
+                    Affine::from_similarity(1.0, 0.0, t.translation[0], t.translation[1]),
+                    !reliable,
+                    format!(
+                        "{},,,,,,{:.2}",
+                        if reliable { "ok" } else { "low psr" },
+                        t.confidence.psr
+                    ),
+                )
+            }),
+        Kind::GlobalSimilarity => global
+            .similarity(&case.reference, &case.live)
+            .map_err(|e| e.to_string())
+            .map(|s| {
+                let reliable = s.is_reliable();
+                (
+                    Affine { a: s.affine },
+                    !reliable,
+                    format!(
+                        "{},,,,,,{:.2}",
+                        if reliable { "ok" } else { "low psr" },
+                        s.confidence.psr
+                    ),
+                )
+            }),
+        Kind::GlobalEcc(ecc) => {
+            global_ecc(global, ecc, &case.reference, &case.live).map(|(estimate, reason)| {
+                (
+                    estimate.affine,
+                    reason.is_some(),
+                    format!(
+                        "{},{:.4},,,,,",
+                        reason.map_or_else(|| "ok".to_string(), |r| r.replace(',', ";")),
+                        estimate.confidence
+                    ),
+                )
+            })
+        }
+    };
     let time_ms = start.elapsed().as_secs_f64() * 1e3;
     match result {
-        Ok(estimate) => {
-            let error_px = corner_error(&estimate.affine, &case.truth, half);
-            let assessment = match (
-                method.transform.apply(&case.reference, Par::Seq),
-                method.transform.apply(&case.live, Par::Seq),
-            ) {
-                (Ok(r), Ok(l)) => Some(assess_planes(&r, &l, &estimate)),
-                _ => None,
+        Ok((affine, flagged, fields)) => {
+            let error_px = corner_error(&affine, &case.truth, &case.reference);
+            let error_px = if error_px.is_finite() {
+                error_px
+            } else {
+                f64::INFINITY
             };
-            let reason = match estimate.status {
-                Status::Ok => "ok".to_string(),
-                Status::Unreliable(u) => format!("{u}").replace(',', ";"),
-                _ => "other".to_string(),
-            };
-            let numbers = assessment.map_or_else(String::new, |a| {
-                format!(
-                    "{:.4},{:.4},{:.4},{:.5},{:.5}",
-                    a.zncc, a.overlap, a.corner_std_px, a.scale, a.anisotropy
-                )
-            });
             Outcome {
                 error_px,
-                flagged: !estimate.status.is_ok(),
-                line: format!("{error_px:.4},{reason},{numbers}"),
+                flagged,
+                line: format!("{error_px:.4},{fields}"),
                 time_ms,
             }
         }
         Err(e) => Outcome {
             error_px: f64::INFINITY,
             flagged: true,
-            line: format!("inf,error: {},,,,,", format!("{e}").replace(',', ";")),
+            line: format!("inf,error: {},,,,,,", e.replace(',', ";")),
             time_ms,
         },
     }
@@ -546,7 +834,7 @@ fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
             .take(n)
             .enumerate()
         {
-            let id = format!("{}-{k}", column.name().replace(['/', ' '], "-"));
+            let id = format!("{}-{k}", column.name().replace(['/', ' ', '*'], "-"));
             for (plane, suffix) in [(&case.reference, "ref"), (&case.live, "live")] {
                 let (w, h) = plane.dimensions();
                 let data: Vec<u16> = plane
@@ -578,8 +866,28 @@ fn dump_pairs(cases: &[Case], n: usize, dir: &Path) -> Result<(), String> {
     std::fs::write(dir.join("truth.tsv"), truth).map_err(|e| e.to_string())
 }
 
+/// One cell of the table.
+#[derive(serde::Serialize)]
+struct Cell {
+    method: String,
+    column: &'static str,
+    cases: usize,
+    failure_px: f64,
+    median_error_px: Option<f64>,
+    failures: usize,
+    failures_flagged: usize,
+    good: usize,
+    false_alarms: usize,
+}
+
+/// Whether `data` holds what the task reads.
+pub fn data_present(data: &Path) -> bool {
+    data.join("landsat").is_dir() && data.join("brighton-beach").is_dir()
+}
+
+/// The table, into `options.out`: `real.md`, `real.json`, `real.csv`.
 pub fn run(options: &Options) -> Result<(), String> {
-    if !options.data.join("landsat").is_dir() || !options.data.join("brighton-beach").is_dir() {
+    if !data_present(&options.data) {
         return Err(format!(
             "align-real needs the real imagery beside the repository, in {} (landsat/ and \
              brighton-beach/; see their READMEs); it is not part of the repository — pass \
@@ -587,6 +895,7 @@ pub fn run(options: &Options) -> Result<(), String> {
             options.data.display()
         ));
     }
+    let started = Instant::now();
     let cases = cases(options)?;
     std::fs::create_dir_all(&options.out).map_err(|e| format!("{}: {e}", options.out.display()))?;
     if options.dump_pairs > 0 {
@@ -594,18 +903,37 @@ pub fn run(options: &Options) -> Result<(), String> {
     }
     let methods = methods();
     let mut csv = String::from(
-        "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy\n",
+        "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy,psr\n",
     );
+    let count = |column| cases.iter().filter(|c| c.column == column).count();
     let mut table = String::new();
     let _ = writeln!(
         table,
-        "# Real imagery: {} cases per column, seed {}\n\nData: {} (Landsat: USGS, public domain; \
-         Brighton Beach aerial frames). Cell: median max-corner error px / failures (> {FAILURE_PX} px \
-         or error) / failures flagged / false alarms (good but flagged). Any yaw, far offset and \
-         consecutive drone frames: the global stage's columns (not measured here).\n",
-        options.cases,
+        "# Real imagery (seed {})\n\n\
+         Data: `../shared/data` beside the repository (Landsat: USGS, public domain; Brighton \
+         Beach drone frames: BSD-2). Cases per column: {} cross-band, {} cross-sensor/year, {} \
+         any yaw, {} far offset, {} inverted, {} consecutive, {} same sensor, {} gain-gamma.\n\n\
+         Cell: median max-corner error px / failures / failures flagged / false alarms of the \
+         good ones (good but status not ok). A failure is an error > {FAILURE_PX} px or an \
+         error return; *consecutive frames: the truth is OpenCV SIFT + RANSAC's estimate (a \
+         feature-based estimate with tree parallax, not exact), failure > \
+         {CONSECUTIVE_TOLERANCE_PX} px. Small-warp columns (cross-band, cross-sensor/year, \
+         inverted, same sensor, gain-gamma): shift ≤ 3 px, yaw ≤ 5°, zoom 0.95–1.05. Any yaw: \
+         {POSE_SIDE}² windows, yaw 0–360°, zoom 0.8–1.25, shift ≤ {:.0} % of the side per \
+         component; far offset: shift {:.0}–{:.0} % of the side; both with the live view \
+         unchanged, inverted, gain-gamma in turn.\n",
         options.seed,
-        options.data.display()
+        count(Column::CrossBand),
+        count(Column::CrossSensor),
+        count(Column::AnyYaw),
+        count(Column::FarOffset),
+        count(Column::Inverted),
+        count(Column::Consecutive),
+        count(Column::Same),
+        count(Column::GainGamma),
+        100.0 * ANY_YAW_SHIFT,
+        100.0 * FAR_SHIFT.0,
+        100.0 * FAR_SHIFT.1,
     );
     let _ = write!(table, "| method |");
     for column in Column::ALL {
@@ -616,14 +944,34 @@ pub fn run(options: &Options) -> Result<(), String> {
         " median ms |\n|---|{}---|",
         "---|".repeat(Column::ALL.len())
     );
+    let mut cells = Vec::new();
     for method in &methods {
+        let method_start = Instant::now();
+        let outcomes: Vec<Outcome> = cases
+            .par_iter()
+            .map_init(
+                || GlobalAligner::new(GlobalConfig::default()),
+                |global, case| match global {
+                    Ok(global) => run_case(method, case, global),
+                    Err(e) => Outcome {
+                        error_px: f64::INFINITY,
+                        flagged: true,
+                        line: format!("inf,error: {e},,,,,,"),
+                        time_ms: 0.0,
+                    },
+                },
+            )
+            .collect();
         let _ = write!(table, "| {} |", method.name);
         let mut times = Vec::new();
         for column in Column::ALL {
             let mut errors = Vec::new();
             let (mut failures, mut flagged_failures, mut false_alarms, mut good) = (0, 0, 0, 0);
-            for case in cases.iter().filter(|c| c.column == column) {
-                let outcome = run_case(method, case);
+            for (case, outcome) in cases
+                .iter()
+                .zip(&outcomes)
+                .filter(|(c, _)| c.column == column)
+            {
                 let _ = writeln!(
                     csv,
                     "{},{},{},{}",
@@ -634,7 +982,7 @@ pub fn run(options: &Options) -> Result<(), String> {
                 );
                 times.push(outcome.time_ms);
                 errors.push(outcome.error_px);
-                if outcome.error_px > FAILURE_PX {
+                if outcome.error_px > column.failure_px() {
                     failures += 1;
                     flagged_failures += usize::from(outcome.flagged);
                 } else {
@@ -642,18 +990,52 @@ pub fn run(options: &Options) -> Result<(), String> {
                     false_alarms += usize::from(outcome.flagged);
                 }
             }
+            let median_error = median(&mut errors);
             let _ = write!(
                 table,
-                " {:.3} / {failures} / {flagged_failures} / {false_alarms} of {good} |",
-                median(&mut errors)
+                " {median_error:.3} / {failures} / {flagged_failures} / {false_alarms} of {good} |",
             );
+            cells.push(Cell {
+                method: method.name.clone(),
+                column: column.name(),
+                cases: errors.len(),
+                failure_px: column.failure_px(),
+                median_error_px: median_error.is_finite().then_some(median_error),
+                failures,
+                failures_flagged: flagged_failures,
+                good,
+                false_alarms,
+            });
         }
-        let _ = writeln!(table, " {:.2} |", median(&mut times));
-        eprintln!("{}", method.name);
+        let median_ms = median(&mut times);
+        let _ = writeln!(table, " {median_ms:.2} |");
+        eprintln!(
+            "align-real: {} ({:.1} s)",
+            method.name,
+            method_start.elapsed().as_secs_f64()
+        );
     }
-    std::fs::write(options.out.join("table.md"), &table).map_err(|e| e.to_string())?;
-    std::fs::write(options.out.join("cases.csv"), csv).map_err(|e| e.to_string())?;
+    let _ = writeln!(
+        table,
+        "\nmedian ms: wall time of one call, all columns, {} threads sharing the machine \
+         (indicative only; the criterion benches are the reference).",
+        rayon::current_num_threads()
+    );
+    let json = serde_json::to_string_pretty(&cells).map_err(|e| e.to_string())?;
+    for (name, bytes) in [
+        ("real.md", table.as_bytes()),
+        ("real.json", json.as_bytes()),
+        ("real.csv", csv.as_bytes()),
+    ] {
+        let path = options.out.join(name);
+        crate::output::write_atomic(&path, bytes)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
     print!("{table}");
-    eprintln!("wrote {}", options.out.join("table.md").display());
+    eprintln!(
+        "align-real: wrote {} (and real.json, real.csv) in {:.0} s",
+        options.out.join("real.md").display(),
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }

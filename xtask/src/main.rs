@@ -3,12 +3,13 @@
 //! - `reproduce [--quick] [--runs N] [--threads N] [--out DIR]` — the paper's
 //!   Table 1 and figures with Monte-Carlo statistics, into `target/reproduce/`;
 //! - `align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture]
-//!   [--out DIR]` — accuracy and speed of every transform × estimator on
-//!   rendered pairs (or on exact analytic-texture pairs), into
-//!   `target/align-eval/`;
-//! - `align-real [--cases N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]` —
-//!   the aligners on real imagery beside the repository (`../shared/data`),
-//!   into `target/align-real/`;
+//!   [--data DIR] [--out DIR]` — accuracy and speed of every transform ×
+//!   estimator on rendered pairs (or on exact analytic-texture pairs), then
+//!   the real-imagery table of `align-real` (skipped, with one line, when
+//!   the data is absent), into `target/align-eval/`;
+//! - `align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N]
+//!   [--out DIR]` — the aligners on real imagery beside the repository
+//!   (`../shared/data`), into `target/align-real/`; fails when it is absent;
 //! - `check-reproduce DIR` — the outputs of `reproduce` exist and parse;
 //! - `fuzz [--iterations N] [--seed S]` — mutation fuzzing of `beenav`'s
 //!   decode-and-transform path; panicking inputs go to `target/fuzz/`.
@@ -29,8 +30,8 @@ use std::process::ExitCode;
 
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
-  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--out DIR]
-  cargo xtask align-real [--cases N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]
+  cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--data DIR] [--out DIR]
+  cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]
   cargo xtask check-reproduce DIR
   cargo xtask fuzz [--iterations N] [--seed S]";
 
@@ -84,6 +85,21 @@ fn target_dir() -> PathBuf {
     )
 }
 
+/// `../shared/data` beside the repository.
+fn default_data() -> PathBuf {
+    target_dir().parent().map_or_else(
+        || PathBuf::from("../shared/data"),
+        |p| p.join("../shared/data"),
+    )
+}
+
+/// Cases per small-warp column of the real table.
+const REAL_CASES: usize = 24;
+/// Cases per any-yaw / far-offset column of the real table.
+const REAL_POSES: usize = 36;
+/// Seed of the real table.
+const REAL_SEED: u64 = 2026;
+
 fn positive(name: &str, value: usize) -> Result<usize, String> {
     if value == 0 {
         Err(format!("{name} must be at least 1"))
@@ -106,6 +122,9 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 fn run(task: &str, mut flags: Flags) -> Result<(), String> {
     match task {
         "align-eval" => {
+            let data = flags
+                .value::<PathBuf>("--data")?
+                .unwrap_or_else(default_data);
             let options = align_eval::Options {
                 pairs_per_map: positive("--pairs", flags.value("--pairs")?.unwrap_or(25))?,
                 maps: positive("--maps", flags.value("--maps")?.unwrap_or(2))?,
@@ -118,21 +137,36 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     .unwrap_or_else(|| target_dir().join("align-eval")),
             };
             flags.finish()?;
-            align_eval::run(&options)
+            align_eval::run(&options)?;
+            if align_real::data_present(&data) {
+                align_real::run(&align_real::Options {
+                    cases: REAL_CASES,
+                    poses: REAL_POSES,
+                    seed: REAL_SEED,
+                    data,
+                    out: options.out,
+                    dump_pairs: 0,
+                })
+            } else {
+                println!(
+                    "align-eval: real-imagery table skipped: {} (landsat/ and brighton-beach/, \
+                     beside the repository, not part of it) is absent; --data DIR to point at it",
+                    data.display()
+                );
+                Ok(())
+            }
         }
         "align-real" => {
-            let root = target_dir();
-            let default_data = root.parent().map_or_else(
-                || PathBuf::from("../shared/data"),
-                |p| p.join("../shared/data"),
-            );
             let options = align_real::Options {
-                cases: positive("--cases", flags.value("--cases")?.unwrap_or(24))?,
-                seed: flags.value("--seed")?.unwrap_or(2026),
-                data: flags.value::<PathBuf>("--data")?.unwrap_or(default_data),
+                cases: positive("--cases", flags.value("--cases")?.unwrap_or(REAL_CASES))?,
+                poses: positive("--poses", flags.value("--poses")?.unwrap_or(REAL_POSES))?,
+                seed: flags.value("--seed")?.unwrap_or(REAL_SEED),
+                data: flags
+                    .value::<PathBuf>("--data")?
+                    .unwrap_or_else(default_data),
                 out: flags
                     .value::<PathBuf>("--out")?
-                    .unwrap_or_else(|| root.join("align-real")),
+                    .unwrap_or_else(|| target_dir().join("align-real")),
                 dump_pairs: flags.value("--dump-pairs")?.unwrap_or(0),
             };
             flags.finish()?;
