@@ -1,4 +1,5 @@
-//! Shared by the real-imagery test and the `brighton_eval` example: the
+//! Shared by the real-imagery test, the `brighton_eval` example and
+//! `cargo xtask align-real` (included by path, one copy): the
 //! Brighton Beach photographs (beside the checkout, `../shared`), windows
 //! under exact known similarity warps, photometric changes.
 
