@@ -79,6 +79,7 @@ mod direct;
 mod ecc;
 mod error;
 mod fit;
+mod global_ecc;
 mod linalg;
 pub mod pose;
 mod spec;
@@ -94,12 +95,14 @@ pub use ecc::{EccAligner, EccConfig, EccEstimator, EccModel};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
+pub use global_ecc::{GlobalEccAligner, GlobalEccOutcome, GlobalMode};
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use linalg::MAX_CONDITION;
 pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
     pose_offset_with_covariance,
 };
+pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use spec::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 
 /// Which motion model produced an estimate (or, in an [`AlignerSpec`], is
@@ -164,6 +167,25 @@ pub trait Aligner: Send + Sync {
         live: &Plane,
         par: Par,
     ) -> Result<MotionEstimate, MotionError>;
+
+    /// As [`Aligner::align`], given a prior estimate of the motion (e.g. the
+    /// navigation filter's prediction as an affine, [`affine_from_pose`]).
+    /// The default ignores the prior and calls [`Aligner::align`], so an
+    /// aligner that cannot use one computes exactly what it always did; the
+    /// ECC aligners start from it ([`EccAligner`], [`GlobalEccAligner`]).
+    ///
+    /// # Errors
+    /// As [`Aligner::align`].
+    fn align_from(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let _ = prior;
+        self.align(reference, live, par)
+    }
 }
 
 impl<T: Aligner + ?Sized> Aligner for Box<T> {
@@ -175,6 +197,16 @@ impl<T: Aligner + ?Sized> Aligner for Box<T> {
     ) -> Result<MotionEstimate, MotionError> {
         (**self).align(reference, live, par)
     }
+
+    fn align_from(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        (**self).align_from(reference, live, prior, par)
+    }
 }
 
 impl<T: Aligner + ?Sized> Aligner for std::sync::Arc<T> {
@@ -185,6 +217,16 @@ impl<T: Aligner + ?Sized> Aligner for std::sync::Arc<T> {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         (**self).align(reference, live, par)
+    }
+
+    fn align_from(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        (**self).align_from(reference, live, prior, par)
     }
 }
 

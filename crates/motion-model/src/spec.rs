@@ -12,19 +12,31 @@
 //!
 //! | key | meaning | default |
 //! |---|---|---|
-//! | `transform` | `identity`, `iei`, `cei` | `cei` |
+//! | `transform` | `identity`, `iei`, `cei`, `gradient` | `gradient` |
+//! | `gradient_radius` | half-side of the gradient plane's normalisation box | [`DEFAULT_GRADIENT_RADIUS`] (15) |
 //! | `entropy_model` (alias `model`) | `proportional`, `histogram` | `proportional` |
 //! | `histogram_bins` | bins of the histogram model | [`DEFAULT_HISTOGRAM_BINS`] (32) |
 //! | `threshold` | normalised entropy values below it become 0 | [`DEFAULT_THRESHOLD`] |
 //! | `contrast_floor` | CEI contrast floor | [`DEFAULT_CONTRAST_FLOOR`] |
 //! | `entropy_block`, `contrast_block` | [`Block`]s (`{ size = [9, 9], stride = [1, 1] }`) | the paper's 9² and 5² |
-//! | `estimator` | `paper_lk`, `pyramid_lk`, `direct`, `retransform` | `direct` |
+//! | `estimator` | `paper_lk`, `pyramid_lk`, `direct`, `retransform`, `ecc` | `ecc` |
 //! | `inner_estimator` | the estimator inside `retransform` | `direct` |
 //! | `motion_model` | `affine`, `similarity` (the Lucas–Kanade estimators only) | `affine` |
 //! | `[lk]` | [`LkConfig`] | [`LkConfig::default`] |
 //! | `[fit]` | [`AffineFitConfig`] | [`AffineFitConfig::paper_defaults`] |
 //! | `[direct]` | [`DirectConfig`] | [`DirectConfig::defaults`] |
 //! | `[retransform]` | [`RetransformConfig`] | [`RetransformConfig::defaults`] |
+//! | `[ecc]` | [`EccConfig`] | [`EccConfig::defaults`] |
+//! | `global` | `never`, `auto`, `always`: the global stage before ECC ([`GlobalMode`]; `ecc` only) | `auto` |
+//!
+//! **Two defaults.** [`AlignerSpec::default`] is the method measured best
+//! on real imagery across bands, sensors and contrast inversion (`cargo
+//! xtask align-real`): the gradient-magnitude plane, ECC affine, the global
+//! stage when no prior converges ([`GlobalEccAligner`](crate::GlobalEccAligner)).
+//! [`AlignerSpec::paper`] is the paper-reproduction method (CEI,
+//! proportional model, the direct estimator), which `Scenario::paper` and
+//! every `cargo xtask reproduce` variant pin; the two differ only in
+//! `transform` and `estimator`.
 //!
 //! Every key may be left out (its default is used); unknown keys are errors.
 //! Names are `snake_case` here and the same words in `kebab-case` on the
@@ -61,15 +73,17 @@
 
 use entropy_flow::{FlowError, LkConfig, LucasKanade};
 use entropy_image::{
-    Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_HISTOGRAM_BINS, DEFAULT_THRESHOLD,
-    EntropyError, EntropyModel, Identity, IeiConfig, PlaneTransform,
+    Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_GRADIENT_RADIUS, DEFAULT_HISTOGRAM_BINS,
+    DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude, Identity, IeiConfig,
+    PlaneTransform,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::{
     AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator,
-    FlowFitAligner, FlowThenFit, ModelKind, MotionError, RetransformAligner, RetransformConfig,
-    SimilarityFit,
+    EccConfig, EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner,
+    GlobalMode, ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
+    assess::AssessConfig,
 };
 
 /// The plane the motion is estimated on.
@@ -82,8 +96,12 @@ pub enum TransformKind {
     /// Intensity entropy image.
     Iei,
     /// Contrast entropy image.
-    #[default]
     Cei,
+    /// The normalised gradient magnitude (`entropy_image::GradientMagnitude`,
+    /// radius `gradient_radius`): the plane measured best across bands and
+    /// sensors and under inversion.
+    #[default]
+    Gradient,
 }
 
 /// The probability model of the entropy stage (ignored by `identity`).
@@ -112,11 +130,15 @@ pub enum EstimatorKind {
     #[serde(alias = "pyramid-lk")]
     PyramidLk,
     /// The direct six-parameter Gauss–Newton estimator, coarse to fine.
-    #[default]
     Direct,
     /// `inner_estimator` inside the re-transforming loop (the live raw image
     /// is warped by the estimate and re-transformed each round).
     Retransform,
+    /// The enhanced correlation coefficient (zero-mean normalised
+    /// correlation, gain and bias per window), coarse to fine, `ecc`'s model,
+    /// after the global stage as `global` says.
+    #[default]
+    Ecc,
 }
 
 /// Every method choice of a measurement and its parameters (see the module
@@ -157,12 +179,18 @@ pub struct AlignerSpec {
     pub direct: DirectConfig,
     /// The re-transforming loop (`retransform`).
     pub retransform: RetransformConfig,
+    /// Half-side of the normalisation box of the `gradient` plane, pixels.
+    pub gradient_radius: usize,
+    /// The ECC estimator (`ecc`).
+    pub ecc: EccConfig,
+    /// When the global stage runs (`ecc`; ignored by the other estimators).
+    pub global: GlobalMode,
 }
 
 impl Default for AlignerSpec {
-    /// CEI, proportional model, the direct estimator (the most accurate on
-    /// rendered pairs with the paper's offsets, `cargo xtask align-eval`),
-    /// and each library type's own defaults.
+    /// The gradient-magnitude plane, ECC affine, the global stage when no
+    /// prior converges (the best measured on real imagery, `cargo xtask
+    /// align-real`), and each library type's own defaults.
     fn default() -> Self {
         let cei = CeiConfig::paper();
         Self {
@@ -180,6 +208,9 @@ impl Default for AlignerSpec {
             fit: AffineFitConfig::paper_defaults(),
             direct: DirectConfig::defaults(),
             retransform: RetransformConfig::defaults(),
+            gradient_radius: DEFAULT_GRADIENT_RADIUS,
+            ecc: EccConfig::defaults(),
+            global: GlobalMode::default(),
         }
     }
 }
@@ -212,6 +243,20 @@ fn invalid(field: impl Into<String>, value: String, why: impl Into<String>) -> M
 }
 
 impl AlignerSpec {
+    /// The paper-reproduction method: CEI, proportional model, the direct
+    /// estimator (the most accurate on rendered pairs with the paper's
+    /// offsets, `cargo xtask align-eval`); every other field as
+    /// [`AlignerSpec::default`]. `Scenario::paper` and `cargo xtask
+    /// reproduce` use it.
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            transform: TransformKind::Cei,
+            estimator: EstimatorKind::Direct,
+            ..Self::default()
+        }
+    }
+
     /// The entropy model this spec names.
     #[must_use]
     pub fn entropy_model(&self) -> EntropyModel {
@@ -285,10 +330,22 @@ impl AlignerSpec {
         self.retransform
             .validate()
             .map_err(section("retransform"))?;
-        if self.inner_estimator == EstimatorKind::Retransform {
+        self.ecc.validate().map_err(section("ecc"))?;
+        if self.gradient_radius == 0 {
+            return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
+        }
+        if matches!(
+            self.inner_estimator,
+            EstimatorKind::Retransform | EstimatorKind::Ecc
+        ) {
+            let name = if self.inner_estimator == EstimatorKind::Ecc {
+                "ecc"
+            } else {
+                "retransform"
+            };
             return Err(invalid(
                 "inner_estimator",
-                "retransform".into(),
+                name.into(),
                 "must be direct, pyramid_lk or paper_lk",
             ));
         }
@@ -301,7 +358,7 @@ impl AlignerSpec {
             return Err(invalid(
                 "motion_model",
                 "similarity".into(),
-                "needs a Lucas–Kanade estimator (paper_lk or pyramid_lk): the direct estimator fits the affine model only",
+                "needs a Lucas–Kanade estimator (paper_lk or pyramid_lk): the direct estimator fits the affine model only, ecc the model of ecc.model",
             ));
         }
         Ok(())
@@ -365,6 +422,9 @@ impl AlignerSpec {
                 threshold: cei.threshold,
             }),
             TransformKind::Cei => Box::new(cei),
+            TransformKind::Gradient => Box::new(GradientMagnitude {
+                radius: self.gradient_radius,
+            }),
         })
     }
 
@@ -411,6 +471,15 @@ impl AlignerSpec {
             SimilarityFit { config: self.fit },
         );
         let similar = self.motion_model == ModelKind::Similarity;
+        if kind == EstimatorKind::Ecc {
+            return Ok(Box::new(GlobalEccAligner::new(
+                transform,
+                self.global,
+                GlobalConfig::default(),
+                EccEstimator::new(self.ecc),
+                AssessConfig::defaults(),
+            )?));
+        }
         if self.estimator != EstimatorKind::Retransform {
             return Ok(match (kind, similar) {
                 (EstimatorKind::Direct, _) => Box::new(DirectAligner {

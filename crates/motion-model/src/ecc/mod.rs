@@ -60,7 +60,8 @@ use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion
 use level::{Level, PlaneWarp, bilinear};
 
 /// The motion model the ECC estimator fits.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum EccModel {
     /// `(a3, a6)` only.
@@ -115,8 +116,10 @@ impl EccModel {
     }
 }
 
-/// Settings of [`EccEstimator`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Settings of [`EccEstimator`] (the `[ecc]` table of an
+/// [`AlignerSpec`](crate::AlignerSpec); every key optional).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct EccConfig {
     /// The motion model.
     pub model: EccModel,
@@ -135,6 +138,7 @@ pub struct EccConfig {
     pub max_step_px: f64,
     /// Gaussian pre-smoothing of both planes, standard deviation in plane
     /// pixels of the finest level; `None` for none.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub smoothing_sigma_px: Option<f64>,
     /// Maximise `ρ²` (a contrast inversion is a match, with a negative gain)
     /// rather than `ρ`.
@@ -1060,6 +1064,18 @@ impl<T: PlaneTransform> Aligner for EccAligner<T> {
         live: &entropy_image::Plane,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        self.align_from(reference, live, &Affine::identity(), par)
+        EccAligner::align_from(self, reference, live, &Affine::identity(), par)
+    }
+
+    /// Starts from the prior (the identity without one).
+    fn align_from(
+        &self,
+        reference: &entropy_image::Plane,
+        live: &entropy_image::Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let start = prior.copied().unwrap_or_else(Affine::identity);
+        EccAligner::align_from(self, reference, live, &start, par)
     }
 }

@@ -1,0 +1,320 @@
+//! [`GlobalEccAligner`]: a global similarity (FFT phase correlation and
+//! Fourier–Mellin, crate `global-align`) followed by the local ECC
+//! refinement — any yaw, zoom 0.5–2×, shifts up to half the side, and an
+//! honest status.
+//!
+//! # Order of work (cost-aware)
+//!
+//! - **No prior** ([`GlobalMode::Auto`] or [`GlobalMode::Always`]): the
+//!   global similarity of the two **raw** images (the stage was measured on
+//!   raw images: 214/216 real windows at any yaw, zoom 0.8–1.25, shift
+//!   ≤ 25 %; it detects a contrast inversion by the sign of its peak), then
+//!   ECC from it on the transformed planes. When the global stage is
+//!   unreliable (`psr <` [`global_align::MIN_RELIABLE_PSR`]) or fails, ECC
+//!   from the identity is tried too and the better result kept.
+//! - **A prior** ([`GlobalMode::Auto`]): ECC from the prior first; only if
+//!   that result is not [`Status::Ok`] is the global stage run and ECC
+//!   refined from it; the better of the two is kept (an `Ok` status first,
+//!   then the higher confidence). [`GlobalMode::Always`] runs both starts.
+//! - [`GlobalMode::Never`]: ECC from the prior, or the identity.
+//!
+//! Whatever the path, the status is the ECC refinement's own (converged,
+//! correlation, conditioning, overlap, plausibility; [`crate::assess`]):
+//! when the global stage was unreliable and no refinement is `Ok`, the
+//! result is [`Status::Unreliable`].
+//!
+//! # The FFT plans
+//!
+//! The global stage plans its FFTs per image size. The aligner keeps one
+//! planned [`GlobalAligner`] behind a [`Mutex`]; a call that finds it busy
+//! (another thread aligning at the same time) plans a fresh one rather than
+//! wait, so the aligner is `Send + Sync` and never blocks.
+
+use std::sync::Mutex;
+
+use entropy_image::{Mapped, Par, Plane, PlaneTransform};
+use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
+use serde::{Deserialize, Serialize};
+
+use crate::aligners::{check_images, transform_pair};
+use crate::assess::{AssessConfig, Status, assess_estimate, assess_measured};
+use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
+
+/// When the global stage runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum GlobalMode {
+    /// Never: ECC from the prior or the identity only.
+    Never,
+    /// Without a prior, and when the refinement from the prior is not `Ok`.
+    #[default]
+    Auto,
+    /// Always, beside the refinement from the prior when there is one.
+    Always,
+}
+
+/// The estimate of [`GlobalEccAligner::align_detailed`] and how it was
+/// reached.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlobalEccOutcome {
+    /// The final (refined, assessed) estimate.
+    pub estimate: MotionEstimate,
+    /// The global stage's estimate, when it ran (and did not fail).
+    pub global: Option<SimilarityEstimate>,
+    /// Whether the global stage was run at all.
+    pub global_ran: bool,
+    /// Whether the estimate kept is the refinement from the global stage.
+    pub from_global: bool,
+}
+
+/// Global similarity, then ECC refinement; see the module docs.
+pub struct GlobalEccAligner<T> {
+    /// The plane ECC refines on (the gradient magnitude by default).
+    pub transform: T,
+    /// When the global stage runs.
+    pub mode: GlobalMode,
+    /// The local refinement.
+    pub estimator: EccEstimator,
+    /// Thresholds of the status.
+    pub assess: AssessConfig,
+    config: GlobalConfig,
+    planned: Mutex<Option<GlobalAligner>>,
+}
+
+impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GlobalEccAligner")
+            .field("transform", &self.transform)
+            .field("mode", &self.mode)
+            .field("estimator", &self.estimator)
+            .field("assess", &self.assess)
+            .field("global", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Clone> Clone for GlobalEccAligner<T> {
+    fn clone(&self) -> Self {
+        Self {
+            transform: self.transform.clone(),
+            mode: self.mode,
+            estimator: self.estimator,
+            assess: self.assess,
+            config: self.config,
+            planned: Mutex::new(None),
+        }
+    }
+}
+
+/// A global-stage configuration error as a motion-model error.
+fn global_error(error: GlobalError) -> MotionError {
+    match error {
+        GlobalError::InvalidConfig {
+            field,
+            value,
+            expected,
+        } => MotionError::InvalidParameter {
+            name: field,
+            value,
+            why: expected,
+        },
+        _ => MotionError::InvalidParameter {
+            name: "global",
+            value: f64::NAN,
+            why: "invalid global-stage configuration",
+        },
+    }
+}
+
+/// `a` is better than `b`: an `Ok` status first, then the confidence.
+fn better(a: &MotionEstimate, b: &MotionEstimate) -> bool {
+    match (a.status.is_ok(), b.status.is_ok()) {
+        (true, false) => true,
+        (false, true) => false,
+        _ => a.confidence > b.confidence,
+    }
+}
+
+impl<T> GlobalEccAligner<T> {
+    /// The aligner with the global stage's `config`.
+    ///
+    /// # Errors
+    /// [`MotionError::InvalidParameter`] naming a bad field of `config`
+    /// or of `estimator`'s configuration.
+    pub fn new(
+        transform: T,
+        mode: GlobalMode,
+        config: GlobalConfig,
+        estimator: EccEstimator,
+        assess: AssessConfig,
+    ) -> Result<Self, MotionError> {
+        estimator.config.validate()?;
+        let planned = GlobalAligner::new(config).map_err(global_error)?;
+        Ok(Self {
+            transform,
+            mode,
+            estimator,
+            assess,
+            config,
+            planned: Mutex::new(Some(planned)),
+        })
+    }
+
+    /// The global stage's configuration.
+    #[must_use]
+    pub fn global_config(&self) -> &GlobalConfig {
+        &self.config
+    }
+
+    /// The global similarity of the raw images, with the kept plans when
+    /// they are free; `None` when the stage fails (too small, …).
+    fn global(&self, reference: &Plane, live: &Plane) -> Option<SimilarityEstimate> {
+        let run = |aligner: &mut GlobalAligner| aligner.similarity(reference, live).ok();
+        if let Ok(mut guard) = self.planned.try_lock() {
+            if let Some(aligner) = guard.as_mut() {
+                return run(aligner);
+            }
+            let mut aligner = GlobalAligner::new(self.config).ok()?;
+            let result = run(&mut aligner);
+            *guard = Some(aligner);
+            return result;
+        }
+        run(&mut GlobalAligner::new(self.config).ok()?)
+    }
+
+    /// ECC from `start` on the transformed planes, assessed.
+    fn refine(
+        &self,
+        r: &Mapped,
+        l: &Mapped,
+        start: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let estimate = self.estimator.estimate_from(r, l, start, par)?;
+        if self.estimator.config.smoothing_sigma_px.is_some() {
+            return Ok(assess_estimate(estimate, r, l, &self.assess));
+        }
+        // the estimator's last pass measured ρ and the overlap on these
+        // very planes (interior pixels)
+        let (w, h) = (r.plane.width() as usize, r.plane.height() as usize);
+        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
+        let overlap = estimate.n_inliers as f64 / interior as f64;
+        let zncc = estimate.confidence;
+        Ok(assess_measured(
+            estimate,
+            zncc,
+            overlap,
+            r.map.source_size,
+            &self.assess,
+        ))
+    }
+}
+
+/// The better of two refinements (either may have failed); the first
+/// error when both did.
+fn keep_better(
+    first: Result<MotionEstimate, MotionError>,
+    second: Result<MotionEstimate, MotionError>,
+) -> (Result<MotionEstimate, MotionError>, bool) {
+    match (first, second) {
+        (Ok(a), Ok(b)) => {
+            if better(&b, &a) {
+                (Ok(b), true)
+            } else {
+                (Ok(a), false)
+            }
+        }
+        (Ok(a), Err(_)) => (Ok(a), false),
+        (Err(_), Ok(b)) => (Ok(b), true),
+        (Err(e), Err(_)) => (Err(e), false),
+    }
+}
+
+impl<T: PlaneTransform> GlobalEccAligner<T> {
+    /// [`Aligner::align_from`] with the record of which stages ran.
+    ///
+    /// # Errors
+    /// Images of different sizes, a failed transform; an ECC error when
+    /// every refinement failed.
+    pub fn align_detailed(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<GlobalEccOutcome, MotionError> {
+        check_images(reference, live)?;
+        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
+        let identity = Affine::identity();
+        let local_start = prior.unwrap_or(&identity);
+        let outcome = |estimate, global, global_ran, from_global| GlobalEccOutcome {
+            estimate,
+            global,
+            global_ran,
+            from_global,
+        };
+        let local = match (self.mode, prior) {
+            (GlobalMode::Never, _) => {
+                let estimate = self.refine(&r, &l, local_start, par)?;
+                return Ok(outcome(estimate, None, false, false));
+            }
+            (GlobalMode::Auto, Some(start)) => {
+                let first = self.refine(&r, &l, start, par);
+                if let Ok(estimate) = &first
+                    && estimate.status == Status::Ok
+                {
+                    return Ok(outcome(estimate.clone(), None, false, false));
+                }
+                Some(first)
+            }
+            (GlobalMode::Always, Some(start)) => Some(self.refine(&r, &l, start, par)),
+            (_, None) => None,
+        };
+        let global = self.global(reference, live);
+        let from_global = match &global {
+            Some(g) => self.refine(&r, &l, &Affine { a: g.affine }, par),
+            None => Err(MotionError::BadAffine {
+                a: [f64::NAN; 6],
+                why: "global stage failed",
+            }),
+        };
+        let local = match local {
+            Some(local) => local,
+            // no prior: the identity is the fallback of a weak global stage
+            None if global.as_ref().is_none_or(|g| !g.is_reliable())
+                || from_global.as_ref().map_or(true, |e| !e.status.is_ok()) =>
+            {
+                self.refine(&r, &l, &identity, par)
+            }
+            None => {
+                let estimate = from_global?;
+                return Ok(outcome(estimate, global, true, true));
+            }
+        };
+        let (kept, chose_global) = keep_better(local, from_global);
+        Ok(outcome(kept?, global, true, chose_global))
+    }
+}
+
+impl<T: PlaneTransform> Aligner for GlobalEccAligner<T> {
+    fn align(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.align_from(reference, live, None, par)
+    }
+
+    fn align_from(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.align_detailed(reference, live, prior, par)
+            .map(|outcome| outcome.estimate)
+    }
+}
