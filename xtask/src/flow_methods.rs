@@ -16,7 +16,7 @@ pub fn methods(transform: TransformKind) -> Result<Vec<Method>, String> {
         transform,
         estimator,
         inner_estimator,
-        ..AlignerSpec::default()
+        ..AlignerSpec::paper()
     };
     use EstimatorKind::{Direct, PaperLk, PyramidLk, Retransform};
     [

@@ -3,14 +3,14 @@
 
 use crate::error::CliError;
 use crate::flags::{
-    self, DirectFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags, ThreadFlags,
-    check_real,
+    self, DirectFlags, EccFlags, EntropyFlags, FitFlags, Kind, LkFlags, RetransformFlags,
+    ThreadFlags, check_real,
 };
 use crate::io::load_pair;
 use clap::{Args, ValueEnum};
 use motion_model::{
-    AlignerSpec, EstimatorKind, GroundSampling, ModelKind, MotionError, MotionEstimate, PoseOffset,
-    pose_offset,
+    AlignerSpec, EccModel, EstimatorKind, GroundSampling, ModelKind, MotionError, MotionEstimate,
+    PoseCovariance, PoseOffset, Status, pose_offset, pose_offset_with_covariance,
 };
 use std::path::PathBuf;
 
@@ -26,6 +26,12 @@ pub enum Estimator {
     /// Direct, then warp the live image with the estimate, re-transform it
     /// and estimate the residual, a few rounds.
     Retransform,
+    /// Global similarity (FFT phase correlation, Fourier–Mellin: any yaw,
+    /// zoom 0.5–2×, shifts to half the side; see --global), then the
+    /// enhanced correlation coefficient (normalised correlation with gain and
+    /// bias, sign-invariant), coarse to fine: the default, measured best on
+    /// real imagery across sensors and under contrast inversion.
+    Ecc,
 }
 
 impl Estimator {
@@ -34,6 +40,7 @@ impl Estimator {
             Self::FlowFit => "flow-fit",
             Self::Direct => "direct",
             Self::Retransform => "retransform",
+            Self::Ecc => "ecc",
         }
     }
 }
@@ -77,18 +84,24 @@ pub struct AlignArgs {
     /// Live image, the same size as the reference.
     pub live: PathBuf,
     /// Plane the motion is estimated on.
-    #[arg(long, value_enum, default_value_t = Kind::Cei)]
+    #[arg(long, value_enum, default_value_t = Kind::Gradient)]
     pub transform: Kind,
     /// Motion estimator.
-    #[arg(long, value_enum, default_value_t = Estimator::Direct)]
+    #[arg(long, value_enum, default_value_t = Estimator::Ecc)]
     pub estimator: Estimator,
-    /// Motion model fitted (the hidden alias `model` is its old spelling).
+    /// Motion model fitted (the hidden alias `model` is its old spelling;
+    /// with --estimator ecc, similarity sets --ecc-model similarity).
     #[arg(long, value_enum, alias = "model", default_value_t = ModelArg::Affine)]
     pub motion_model: ModelArg,
     /// Print one JSON object: {"a": [a1..a6], "scale", "rotation_deg",
     /// "translation_px": [tx, ty], "n_points", "n_inliers", "rms", "transform",
     /// "estimator", "model", "pose": {"dx_m", "dy_m", "z_live_m", "yaw_deg",
-    /// "ref_altitude_m", "gsd_at_ref_m"}}.
+    /// "ref_altitude_m", "gsd_at_ref_m"}, "status": "ok" | "unreliable",
+    /// "reason": null | text, "confidence": |zncc| in [0, 1], "covariance":
+    /// 6×6 of a1..a6, "pose_covariance": 4×4 of (dx_m, dy_m, z_live_m,
+    /// yaw_rad) or null}. When the status is unreliable the output is
+    /// printed all the same, one line `beenav: unreliable estimate: <reason>`
+    /// goes to stderr and the exit code is 3.
     #[arg(long)]
     pub json: bool,
     /// Altitude of the reference camera, metres (for the pose offset).
@@ -113,6 +126,9 @@ pub struct AlignArgs {
     /// Re-transform parameters.
     #[command(flatten, next_help_heading = "Re-transforming (retransform)")]
     pub retransform: RetransformFlags,
+    /// ECC and global-stage parameters.
+    #[command(flatten, next_help_heading = "ECC estimator (ecc), global stage, gradient plane")]
+    pub ecc: EccFlags,
     /// Threads.
     #[command(flatten, next_help_heading = "Execution")]
     pub threads: ThreadFlags,
@@ -127,6 +143,7 @@ impl AlignArgs {
                 Estimator::FlowFit => self.lk.estimator(),
                 Estimator::Direct => EstimatorKind::Direct,
                 Estimator::Retransform => EstimatorKind::Retransform,
+                Estimator::Ecc => EstimatorKind::Ecc,
             },
             motion_model: self.motion_model.into(),
             ..AlignerSpec::default()
@@ -136,6 +153,11 @@ impl AlignArgs {
         self.fit.apply(&mut spec);
         self.direct.apply(&mut spec);
         self.retransform.apply(&mut spec);
+        self.ecc.apply(&mut spec);
+        if self.estimator == Estimator::Ecc && spec.motion_model == ModelKind::Similarity {
+            spec.ecc.model = EccModel::Similarity;
+            spec.motion_model = ModelKind::Affine;
+        }
         spec
     }
 
@@ -197,14 +219,32 @@ pub fn run(args: &AlignArgs) -> Result<(), CliError> {
                 source: Box::new(source),
             }
         })?;
-    let report = Report::new(&estimate, &pose, transform);
+    // the pose covariance needs a finite parameter covariance
+    let pose_covariance = pose_offset_with_covariance(
+        &estimate.affine,
+        &estimate.covariance,
+        args.ref_altitude,
+        &args.sampling(),
+    )
+    .ok()
+    .map(|(_, c)| c);
+    let report = Report::new(&estimate, &pose, pose_covariance, transform);
     report.check_finite(args)?;
     if args.json {
         println!("{}", report.json(args));
     } else {
         print!("{}", report.text(args));
     }
-    Ok(())
+    match estimate.status {
+        Status::Ok => Ok(()),
+        Status::Unreliable(reason) => Err(CliError::Unreliable {
+            reason: reason.to_string(),
+        }),
+        // a later status: unreliable with its debug text
+        other => Err(CliError::Unreliable {
+            reason: format!("{other:?}"),
+        }),
+    }
 }
 
 /// An alignment error wrapped with the files; a transform failure names the
@@ -239,10 +279,19 @@ struct Report {
     n_inliers: usize,
     rms: f64,
     pose: PoseOffset,
+    status: Option<String>,
+    confidence: f64,
+    covariance: [[f64; 6]; 6],
+    pose_covariance: Option<PoseCovariance>,
 }
 
 impl Report {
-    fn new(estimate: &MotionEstimate, pose: &PoseOffset, transform: &'static str) -> Self {
+    fn new(
+        estimate: &MotionEstimate,
+        pose: &PoseOffset,
+        pose_covariance: Option<PoseCovariance>,
+        transform: &'static str,
+    ) -> Self {
         let affine = &estimate.affine;
         let (tx, ty) = affine.translation();
         Self {
@@ -255,6 +304,14 @@ impl Report {
             n_inliers: estimate.n_inliers,
             rms: estimate.rms,
             pose: *pose,
+            status: match estimate.status {
+                Status::Ok => None,
+                Status::Unreliable(reason) => Some(reason.to_string()),
+                other => Some(format!("{other:?}")),
+            },
+            confidence: estimate.confidence,
+            covariance: estimate.covariance,
+            pose_covariance,
         }
     }
 
@@ -303,6 +360,11 @@ impl Report {
                 "ref_altitude_m": args.ref_altitude,
                 "gsd_at_ref_m": args.gsd_at_ref,
             },
+            "status": if self.status.is_some() { "unreliable" } else { "ok" },
+            "reason": self.status,
+            "confidence": self.confidence,
+            "covariance": self.covariance,
+            "pose_covariance": self.pose_covariance,
         })
     }
 
@@ -320,7 +382,8 @@ impl Report {
              scale {scale:.6}, rotation {rotation:.4}°, translation ({tx:.4}, {ty:.4}) px\n\
              points {n_points}, inliers {n_inliers}, rms {rms:.4} {rms_unit}\n\
              pose offset of the live camera (reference at {z_ref} m, {gsd} m/px at {law} m):\n\
-             \x20 dx {dx:.3} m, dy {dy:.3} m, altitude {z:.2} m, yaw {yaw:.4}°\n",
+             \x20 dx {dx:.3} m, dy {dy:.3} m, altitude {z:.2} m, yaw {yaw:.4}°\n\
+             status {status}, confidence {confidence:.3}\n",
             transform = self.transform,
             estimator = args.estimator.name(),
             model = args.motion_model.name(),
@@ -346,6 +409,8 @@ impl Report {
             dy = self.pose.dy_m,
             z = self.pose.z_live_m,
             yaw = self.pose.yaw_rad.to_degrees(),
+            status = self.status.as_deref().map_or("ok".to_owned(), |r| format!("unreliable ({r})")),
+            confidence = self.confidence,
         )
     }
 }

@@ -52,7 +52,7 @@ pub enum EntropyModelArg {
 /// every constant and why).
 #[derive(Debug, Args)]
 pub struct NavigateArgs {
-    /// Start from a named preset (known: paper). Ignored with --config.
+    /// Start from a named preset (known: paper; real = the paper scenario with the default real-imagery aligner: gradient plane, ECC, global stage). Ignored with --config.
     #[arg(long, default_value = "paper")]
     pub preset: String,
     /// Start from a TOML scenario file instead of the preset (every field
@@ -190,7 +190,7 @@ fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
             invalid(
                 "--preset",
                 args.preset.clone(),
-                "unknown preset (known: paper)",
+                "unknown preset (known: paper, real)",
             )
         })?,
     };

@@ -173,6 +173,13 @@ pub enum CliError {
         /// The live file.
         live: PathBuf,
     },
+    /// The estimate was computed and printed but did not pass the
+    /// assessment (status `unreliable`): exit code 3.
+    #[error("unreliable estimate: {reason}")]
+    Unreliable {
+        /// Why, in a few words (`low correlation: zncc 0.120, …`).
+        reason: String,
+    },
     /// Options that cannot be combined.
     #[error("{what}")]
     Incompatible {

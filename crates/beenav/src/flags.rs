@@ -15,8 +15,8 @@ use clap::{Args, ValueEnum};
 use entropy_flow::{Gradient, LkConfig, PointSelection};
 use entropy_image::Block;
 use motion_model::{
-    AffineFitConfig, AlignerSpec, DirectConfig, EntropyModelKind, EstimatorKind, MotionError,
-    RetransformConfig, TransformKind,
+    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EntropyModelKind,
+    EstimatorKind, GlobalMode, MotionError, RetransformConfig, TransformKind,
 };
 
 use crate::error::CliError;
@@ -75,6 +75,13 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "retransform.max_rounds" => "--retransform-rounds",
         "retransform.tolerance_px" => "--retransform-tolerance",
         "retransform.crop_margin_px" => "--retransform-margin",
+        "gradient_radius" => "--gradient-radius",
+        "ecc.levels" => "--ecc-levels",
+        "ecc.min_level_size" => "--ecc-min-level-size",
+        "ecc.max_iterations" => "--ecc-iterations",
+        "ecc.tolerance_px" => "--ecc-tolerance",
+        "ecc.max_step_px" => "--ecc-max-step",
+        "ecc.smoothing_sigma_px" => "--ecc-smoothing",
         _ => return None,
     })
 }
@@ -109,6 +116,9 @@ pub enum Kind {
     Cei,
     /// The luma plane itself (the baseline).
     Identity,
+    /// Normalised gradient magnitude |∇I| / local RMS (radius
+    /// --gradient-radius): for a map and a view from different sensors.
+    Gradient,
 }
 
 impl From<Kind> for TransformKind {
@@ -117,6 +127,7 @@ impl From<Kind> for TransformKind {
             Kind::Iei => TransformKind::Iei,
             Kind::Cei => TransformKind::Cei,
             Kind::Identity => TransformKind::Identity,
+            Kind::Gradient => TransformKind::Gradient,
         }
     }
 }
@@ -386,6 +397,97 @@ impl RetransformFlags {
     }
 }
 
+/// When the global stage (FFT phase correlation, Fourier–Mellin) runs
+/// before ECC.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GlobalArg {
+    /// Never: ECC from the identity.
+    Never,
+    /// Unless a prior converges (`align` has no prior: always).
+    Auto,
+    /// Always.
+    Always,
+}
+
+impl From<GlobalArg> for GlobalMode {
+    fn from(mode: GlobalArg) -> Self {
+        match mode {
+            GlobalArg::Never => GlobalMode::Never,
+            GlobalArg::Auto => GlobalMode::Auto,
+            GlobalArg::Always => GlobalMode::Always,
+        }
+    }
+}
+
+/// The ECC estimator's motion model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EccModelArg {
+    /// Six parameters.
+    Affine,
+    /// Scale, rotation, translation.
+    Similarity,
+    /// Translation only.
+    Translation,
+}
+
+/// Parameters of the ECC estimator and its global stage (defaults:
+/// `EccConfig::defaults()`, `GlobalMode::Auto`), and of the gradient plane.
+#[derive(Debug, Args)]
+pub struct EccFlags {
+    /// The global stage before ECC.
+    #[arg(long, value_enum, default_value_t = GlobalArg::Auto)]
+    pub global: GlobalArg,
+    /// The model ECC fits.
+    #[arg(long, value_enum, default_value_t = EccModelArg::Affine)]
+    pub ecc_model: EccModelArg,
+    /// ECC pyramid levels at most, >= 1.
+    #[arg(long, default_value_t = defaults().ecc.levels)]
+    pub ecc_levels: usize,
+    /// Smallest side of an ECC pyramid level, pixels, >= 4.
+    #[arg(long, default_value_t = defaults().ecc.min_level_size)]
+    pub ecc_min_level_size: u32,
+    /// ECC Gauss–Newton iterations per level at most, >= 1.
+    #[arg(long, default_value_t = defaults().ecc.max_iterations)]
+    pub ecc_iterations: usize,
+    /// Stop an ECC level when a step moves no corner more than this, px.
+    #[arg(long, default_value_t = defaults().ecc.tolerance_px)]
+    pub ecc_tolerance: f64,
+    /// Largest ECC step, level pixels at the corners, > 0.
+    #[arg(long, default_value_t = defaults().ecc.max_step_px)]
+    pub ecc_max_step: f64,
+    /// Gaussian pre-smoothing of both planes, σ in pixels (default: none).
+    #[arg(long)]
+    pub ecc_smoothing: Option<f64>,
+    /// Refuse a contrast inversion (maximise ρ, not ρ²).
+    #[arg(long)]
+    pub ecc_no_inversion: bool,
+    /// Half-side of the gradient plane's normalisation box, pixels, >= 1.
+    #[arg(long, default_value_t = defaults().gradient_radius)]
+    pub gradient_radius: usize,
+}
+
+impl EccFlags {
+    /// Write these flags into `spec`.
+    pub fn apply(&self, spec: &mut AlignerSpec) {
+        spec.global = self.global.into();
+        spec.gradient_radius = self.gradient_radius;
+        spec.ecc = EccConfig {
+            model: match self.ecc_model {
+                EccModelArg::Affine => EccModel::Affine,
+                EccModelArg::Similarity => EccModel::Similarity,
+                EccModelArg::Translation => EccModel::Translation,
+            },
+            levels: self.ecc_levels,
+            min_level_size: self.ecc_min_level_size,
+            max_iterations: self.ecc_iterations,
+            tolerance_px: self.ecc_tolerance,
+            max_step_px: self.ecc_max_step,
+            smoothing_sigma_px: self.ecc_smoothing,
+            sign_invariant: !self.ecc_no_inversion,
+        };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,6 +505,8 @@ mod tests {
         direct: DirectFlags,
         #[command(flatten)]
         retransform: RetransformFlags,
+        #[command(flatten)]
+        ecc: EccFlags,
     }
 
     fn spec_of(args: &[&str]) -> AlignerSpec {
@@ -413,6 +517,7 @@ mod tests {
         all.fit.apply(&mut spec);
         all.direct.apply(&mut spec);
         all.retransform.apply(&mut spec);
+        all.ecc.apply(&mut spec);
         spec
     }
 
@@ -459,6 +564,9 @@ mod tests {
                 "--retransform-tolerance",
                 "inf",
             ),
+            (&["x", "--ecc-iterations", "0"], "--ecc-iterations", "0"),
+            (&["x", "--ecc-max-step", "0"], "--ecc-max-step", "0"),
+            (&["x", "--gradient-radius", "0"], "--gradient-radius", "0"),
         ] {
             match validate(&spec_of(args)) {
                 Err(CliError::InvalidArgument {

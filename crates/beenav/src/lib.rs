@@ -33,6 +33,9 @@ pub mod io;
 
 use clap::{Parser, Subcommand};
 pub use error::CliError;
+
+/// Exit code of an estimate printed with status `unreliable`.
+pub const UNRELIABLE_EXIT_CODE: u8 = 3;
 pub use flags::Kind;
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -129,7 +132,8 @@ fn one_line(error: &clap::Error) -> String {
 
 /// The whole program: parse `args` (the first is the program name), run the
 /// subcommand, print one line on stderr for any error. Exit code 0 on
-/// success, 1 for a failed command, 2 for a usage error.
+/// success, 1 for a failed command, 2 for a usage error, 3 for an estimate
+/// that was printed but is unreliable (`align`).
 pub fn run<I, T>(args: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
@@ -167,7 +171,11 @@ where
         Err(error) => {
             let message = error.to_string().replace(['\n', '\r'], " ");
             eprintln!("beenav: {message}");
-            ExitCode::FAILURE
+            if matches!(error, CliError::Unreliable { .. }) {
+                ExitCode::from(UNRELIABLE_EXIT_CODE)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -95,14 +95,14 @@ pub use ecc::{EccAligner, EccConfig, EccEstimator, EccModel};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
-pub use global_ecc::{GlobalEccAligner, GlobalEccOutcome, GlobalMode};
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
+pub use global_align::{GlobalConfig, SimilarityEstimate};
+pub use global_ecc::{GlobalEccAligner, GlobalEccOutcome, GlobalMode};
 pub use linalg::MAX_CONDITION;
 pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
     pose_offset_with_covariance,
 };
-pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use spec::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 
 /// Which motion model produced an estimate (or, in an [`AlignerSpec`], is

@@ -80,9 +80,9 @@ use entropy_image::{
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator,
-    EccConfig, EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner,
-    GlobalMode, ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
+    AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator, EccConfig,
+    EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner, GlobalMode,
+    ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
     assess::AssessConfig,
 };
 

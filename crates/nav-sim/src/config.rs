@@ -160,7 +160,9 @@ impl Scenario {
     ///   2.8 m per pixel at 2000 m (design.md), references from the paper's
     ///   rig (snapshots every 50 m from 1850 to 2150 m);
     /// - **aligner**: CEI (the paper's method) with the proportional model and
-    ///   the direct estimator ([`AlignerSpec::default`]);
+    ///   the direct estimator ([`AlignerSpec::paper`], pinned: the
+    ///   library's default aligner is the real-imagery one, see
+    ///   [`Scenario::real`]);
     /// - **appearance**: neutral gain/offset/gamma with sensor noise σ 0.01
     ///   (about 1 % of the intensity range), no blur: the live camera is not
     ///   the one that took the references;
@@ -187,7 +189,7 @@ impl Scenario {
                 reference_altitude_m: 2000.0,
                 reference_images: ReferenceMode::PaperRig,
             },
-            aligner: AlignerSpec::default(),
+            aligner: AlignerSpec::paper(),
             appearance: AppearanceSpec {
                 gain: 1.0,
                 offset: 0.0,
@@ -204,17 +206,31 @@ impl Scenario {
         }
     }
 
-    /// A named preset (`"paper"`).
+    /// The paper's scenario flown with the library's default aligner
+    /// ([`AlignerSpec::default`]: the gradient-magnitude plane, ECC affine,
+    /// the global stage when the filter's prior does not converge), the
+    /// method measured best on real imagery.
+    #[must_use]
+    pub fn real() -> Self {
+        Self {
+            name: "real".into(),
+            aligner: AlignerSpec::default(),
+            ..Self::paper()
+        }
+    }
+
+    /// A named preset (`"paper"`, `"real"`).
     ///
     /// # Errors
     /// An unknown name.
     pub fn preset(name: &str) -> Result<Self, NavError> {
         match name {
             "paper" => Ok(Self::paper()),
+            "real" => Ok(Self::real()),
             _ => Err(NavError::InvalidConfig {
                 field: "preset",
                 value: name.to_string(),
-                reason: "unknown preset (known: paper)",
+                reason: "unknown preset (known: paper, real)",
             }),
         }
     }

@@ -62,6 +62,25 @@ pub trait Measure {
         step: usize,
     ) -> Result<Measurement, NavError>;
 
+    /// As [`Measure::measure`], given the filter's predicted offset
+    /// `truth − planned` (the loop's prior). The default ignores it; the
+    /// image path hands it to the aligner as a starting affine
+    /// ([`Aligner::align_from`], which aligners that cannot use a prior
+    /// ignore, so their measurements are unchanged).
+    ///
+    /// # Errors
+    /// As [`Measure::measure`].
+    fn measure_from(
+        &mut self,
+        planned: &Pose,
+        truth: &Pose,
+        step: usize,
+        prior: Option<&PoseDelta>,
+    ) -> Result<Measurement, NavError> {
+        let _ = prior;
+        self.measure(planned, truth, step)
+    }
+
     /// Whether a measurement is possible at all (both images on the map).
     /// A `false` ends the run with [`crate::RunStatus::LeftMap`].
     fn contains(&self, planned: &Pose, truth: &Pose) -> bool {
@@ -237,9 +256,27 @@ impl<S: Scene, A: Aligner> Measure for ImageMeasure<S, A> {
         truth: &Pose,
         step: usize,
     ) -> Result<Measurement, NavError> {
+        self.measure_from(planned, truth, step, None)
+    }
+
+    /// The prior offset becomes the affine a camera at `planned + prior`
+    /// would see ([`affine_between`]); a prior that gives none (a
+    /// non-positive altitude) is dropped.
+    fn measure_from(
+        &mut self,
+        planned: &Pose,
+        truth: &Pose,
+        step: usize,
+        prior: Option<&PoseDelta>,
+    ) -> Result<Measurement, NavError> {
         let reference = self.scene.render(planned, Role::Reference, step)?;
         let live = self.scene.render(truth, Role::Live, step)?;
-        let estimate = self.aligner.align(&reference, &live, self.par)?;
+        let prior = prior
+            .filter(|p| p.is_finite())
+            .and_then(|p| affine_between(planned, &planned.moved_by(p), &self.sampling).ok());
+        let estimate = self
+            .aligner
+            .align_from(&reference, &live, prior.as_ref(), self.par)?;
         let offset = offset_from_affine(&estimate.affine, planned, &self.sampling)?;
         Ok(Measurement {
             offset,

@@ -136,7 +136,8 @@ pub struct RunResult {
 ///
 /// 1. stop with [`RunStatus::LeftMap`] if step `k` cannot be imaged;
 /// 2. measure the offset `z_k ≈ T_k − P_k` (reference image at `P_k`, live
-///    image at `T_k`, align, convert);
+///    image at `T_k`, align, convert), handing the filter's prediction `x̂_k`
+///    to the measurement as its prior ([`Measure::measure_from`]);
 /// 3. Kalman update with `z_k` (gated); a failed or gated-out measurement
 ///    leaves the prediction as the estimate and is counted; after
 ///    `reset_after_gated` rejections in a row the filter restarts from its
@@ -175,13 +176,16 @@ pub fn navigate<M: Measure + ?Sized>(
         let mut fit = None;
         let mut innovation = None;
         let mut step_status = StepStatus::Ok;
-        let outcome = measure.measure(planned, &truth, k).and_then(|m| {
-            if m.offset.is_finite() {
-                Ok(m)
-            } else {
-                Err(NavError::NonFiniteMeasurement { step: k })
-            }
-        });
+        let prior = tracker.estimate();
+        let outcome = measure
+            .measure_from(planned, &truth, k, Some(&prior))
+            .and_then(|m| {
+                if m.offset.is_finite() {
+                    Ok(m)
+                } else {
+                    Err(NavError::NonFiniteMeasurement { step: k })
+                }
+            });
         match outcome {
             Ok(m) => {
                 record_measurement = Some(m.offset);

@@ -45,7 +45,8 @@ fn variant(
 
 /// Every variant, main ones first.
 pub fn variants() -> Vec<Variant> {
-    let best = AlignerSpec::default();
+    // pinned to the paper method (AlignerSpec::default is the real-imagery one)
+    let best = AlignerSpec::paper();
     let with = |transform, estimator, entropy_model| AlignerSpec {
         transform,
         estimator,
