@@ -127,7 +127,10 @@ pub struct AlignArgs {
     #[command(flatten, next_help_heading = "Re-transforming (retransform)")]
     pub retransform: RetransformFlags,
     /// ECC and global-stage parameters.
-    #[command(flatten, next_help_heading = "ECC estimator (ecc), global stage, gradient plane")]
+    #[command(
+        flatten,
+        next_help_heading = "ECC estimator (ecc), global stage, gradient plane"
+    )]
     pub ecc: EccFlags,
     /// Threads.
     #[command(flatten, next_help_heading = "Execution")]
@@ -409,7 +412,10 @@ impl Report {
             dy = self.pose.dy_m,
             z = self.pose.z_live_m,
             yaw = self.pose.yaw_rad.to_degrees(),
-            status = self.status.as_deref().map_or("ok".to_owned(), |r| format!("unreliable ({r})")),
+            status = self
+                .status
+                .as_deref()
+                .map_or("ok".to_owned(), |r| format!("unreliable ({r})")),
             confidence = self.confidence,
         )
     }

@@ -170,7 +170,18 @@ impl<T> GlobalEccAligner<T> {
     /// The global similarity of the raw images, with the kept plans when
     /// they are free; `None` when the stage fails (too small, …).
     fn global(&self, reference: &Plane, live: &Plane) -> Option<SimilarityEstimate> {
-        let run = |aligner: &mut GlobalAligner| aligner.similarity(reference, live).ok();
+        self.with_planned(|aligner| aligner.similarity(reference, live).ok())
+    }
+
+    /// The translation-only phase correlation, as a start (the fallback
+    /// when the similarity's refinement is not `Ok`).
+    fn global_translation(&self, reference: &Plane, live: &Plane) -> Option<Affine> {
+        self.with_planned(|aligner| aligner.translation(reference, live).ok())
+            .map(|t| Affine::from_similarity(1.0, 0.0, t.translation[0], t.translation[1]))
+    }
+
+    /// `run` on the kept plans when they are free, else on fresh ones.
+    fn with_planned<R>(&self, run: impl Fn(&mut GlobalAligner) -> Option<R>) -> Option<R> {
         if let Ok(mut guard) = self.planned.try_lock() {
             if let Some(aligner) = guard.as_mut() {
                 return run(aligner);
@@ -272,13 +283,19 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             (_, None) => None,
         };
         let global = self.global(reference, live);
-        let from_global = match &global {
+        let mut from_global = match &global {
             Some(g) => self.refine(&r, &l, &Affine { a: g.affine }, par),
             None => Err(MotionError::BadAffine {
                 a: [f64::NAN; 6],
                 why: "global stage failed",
             }),
         };
+        if from_global.as_ref().map_or(true, |e| !e.status.is_ok())
+            && let Some(start) = self.global_translation(reference, live)
+        {
+            // a far shift with little rotation: the plain phase correlation
+            from_global = keep_better(from_global, self.refine(&r, &l, &start, par)).0;
+        }
         let local = match local {
             Some(local) => local,
             // no prior: the identity is the fallback of a weak global stage

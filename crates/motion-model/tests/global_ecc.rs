@@ -1,0 +1,216 @@
+//! The composite aligner (global similarity, then ECC): any yaw, zoom
+//! 0.8/1.25, a 25 % shift, contrast inversion; the prior path skips the
+//! global stage when the prior converges and falls back to it when it does
+//! not; unrelated images are unreliable; the spec builds it by default.
+
+use entropy_image::{GradientMagnitude, Par, Plane};
+use motion_model::{
+    Affine, Aligner, AlignerSpec, AssessConfig, EccEstimator, EstimatorKind, GlobalConfig,
+    GlobalEccAligner, GlobalMode, MotionError, Status, TransformKind,
+};
+use test_kit::photometric;
+
+/// Side of the test images.
+const N: u32 = 128;
+
+fn aligner(mode: GlobalMode) -> GlobalEccAligner<GradientMagnitude> {
+    GlobalEccAligner::new(
+        GradientMagnitude::defaults(),
+        mode,
+        GlobalConfig::default(),
+        EccEstimator::default(),
+        AssessConfig::defaults(),
+    )
+    .unwrap()
+}
+
+/// Max corner displacement error of `estimate` against `truth`.
+fn corner_error(estimate: &Affine, truth: &Affine) -> f64 {
+    let d = Affine {
+        a: std::array::from_fn(|k| estimate.a[k] - truth.a[k]),
+    };
+    d.max_corner_flow(f64::from(N) / 2.0, f64::from(N) / 2.0)
+}
+
+/// Broadband value noise (a hashed lattice every 4 px, bilinear, plus a
+/// finer octave), like a real photograph's spectrum: a sum of a few sine
+/// waves has a sparse spectrum, whose phase correlation is ambiguous
+/// modulo the periods, so it cannot test far shifts.
+fn value_noise(seed: u64, x: f64, y: f64) -> f64 {
+    let hash = |i: i64, j: i64| {
+        let z = (i.wrapping_mul(0x9E37_79B9) ^ j.wrapping_mul(0x85EB_CA6B) ^ seed as i64)
+            .wrapping_mul(0x2C1B_3C6D);
+        ((z >> 16) & 0xFFFF) as f64 / 65535.0
+    };
+    let octave = |cell: f64, x: f64, y: f64| {
+        let (i, j) = ((x / cell).floor(), (y / cell).floor());
+        let (fx, fy) = (x / cell - i, y / cell - j);
+        let (i, j) = (i as i64, j as i64);
+        (hash(i, j) * (1.0 - fx) + hash(i + 1, j) * fx) * (1.0 - fy)
+            + (hash(i, j + 1) * (1.0 - fx) + hash(i + 1, j + 1) * fx) * fy
+    };
+    0.6 * octave(6.0, x, y) + 0.4 * octave(2.5, x + 1000.0, y - 1000.0)
+}
+
+/// The reference and the live image under `truth` (reference → live,
+/// centred pixels), small noise.
+fn pair(truth: &Affine, seed: u64) -> (Plane, Plane) {
+    let c = (f64::from(N) - 1.0) / 2.0;
+    let inverse = truth.inverse().unwrap_or_default();
+    let mut noise = test_kit::SplitMix64(seed);
+    let reference = Plane::from_fn(N, N, |x, y| {
+        [value_noise(seed, f64::from(x) - c, f64::from(y) - c) as f32].into()
+    });
+    let live = Plane::from_fn(N, N, |x, y| {
+        let (u, v) = inverse.map_point(f64::from(x) - c, f64::from(y) - c);
+        [(value_noise(seed, u, v) + 0.01 * noise.normal()) as f32].into()
+    });
+    (reference, live)
+}
+
+#[test]
+fn recovers_any_yaw_zoom_and_far_shift() -> Result<(), MotionError> {
+    let shift = 0.25 * f64::from(N);
+    let cases = [
+        (
+            "yaw 137°",
+            Affine::from_similarity(1.0, 137f64.to_radians(), 3.0, -2.0),
+        ),
+        (
+            "yaw 250°",
+            Affine::from_similarity(1.0, 250f64.to_radians(), -4.0, 2.5),
+        ),
+        ("zoom 0.8", Affine::from_similarity(0.8, 0.2, 2.0, 1.0)),
+        ("zoom 1.25", Affine::from_similarity(1.25, -0.3, -1.0, 2.0)),
+        (
+            "shift 25 %",
+            Affine::from_similarity(1.0, 0.05, shift, -0.6 * shift),
+        ),
+    ];
+    let a = aligner(GlobalMode::Auto);
+    for (seed, (name, truth)) in (1..).zip(cases) {
+        let (reference, live) = pair(&truth, seed);
+        let outcome = a.align_detailed(&reference, &live, None, Par::Seq)?;
+        let error = corner_error(&outcome.estimate.affine, &truth);
+        assert!(outcome.global_ran, "{name}");
+        assert!(error < 0.5, "{name}: corner error {error} px, {outcome:?}");
+        assert_eq!(outcome.estimate.status, Status::Ok, "{name}");
+    }
+    Ok(())
+}
+
+#[test]
+fn recovers_any_yaw_under_inversion() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.1, 200f64.to_radians(), 5.0, 3.0);
+    let (reference, live) = pair(&truth, 11);
+    let inverted = photometric(&live, -1.0, 1.0, 1.0);
+    let estimate = aligner(GlobalMode::Auto).align(&reference, &inverted, Par::Seq)?;
+    let error = corner_error(&estimate.affine, &truth);
+    assert!(error < 0.5, "corner error {error} px");
+    assert_eq!(estimate.status, Status::Ok);
+    Ok(())
+}
+
+#[test]
+fn a_good_prior_skips_the_global_stage() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.03, 0.1, 6.0, -4.0);
+    let (reference, live) = pair(&truth, 21);
+    let prior = Affine::from_similarity(1.02, 0.09, 5.0, -3.0);
+    let a = aligner(GlobalMode::Auto);
+    let outcome = a.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(!outcome.global_ran && !outcome.from_global);
+    assert!(corner_error(&outcome.estimate.affine, &truth) < 0.3);
+    assert_eq!(outcome.estimate.status, Status::Ok);
+    // the trait method gives the same estimate
+    let via_trait = a.align_from(&reference, &live, Some(&prior), Par::Seq)?;
+    assert_eq!(via_trait, outcome.estimate);
+    Ok(())
+}
+
+#[test]
+fn an_unreachable_prior_falls_back_to_the_global_stage() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.0, 150f64.to_radians(), 8.0, 4.0);
+    let (reference, live) = pair(&truth, 31);
+    let prior = Affine::identity();
+    let outcome =
+        aligner(GlobalMode::Auto).align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(outcome.global_ran && outcome.from_global, "{outcome:?}");
+    assert!(corner_error(&outcome.estimate.affine, &truth) < 0.5);
+    assert_eq!(outcome.estimate.status, Status::Ok);
+    // never: the prior only, and an honest status for a start that far off
+    let never =
+        aligner(GlobalMode::Never).align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(!never.global_ran);
+    assert!(!never.estimate.status.is_ok() || corner_error(&never.estimate.affine, &truth) < 2.0);
+    Ok(())
+}
+
+#[test]
+fn unrelated_images_are_unreliable() {
+    let (reference, _) = pair(&Affine::identity(), 41);
+    let (live, _) = pair(&Affine::identity(), 42);
+    for mode in [GlobalMode::Auto, GlobalMode::Always] {
+        match aligner(mode).align_detailed(&reference, &live, None, Par::Seq) {
+            Ok(outcome) => {
+                assert!(
+                    !outcome.estimate.status.is_ok(),
+                    "{mode:?}: {:?}",
+                    outcome.estimate
+                );
+                assert!(outcome.global.is_some_and(|g| !g.is_reliable()));
+            }
+            // failing outright is honest too
+            Err(_) => {}
+        }
+    }
+}
+
+#[test]
+fn the_default_spec_builds_the_composite_and_paper_is_pinned() -> Result<(), MotionError> {
+    let spec = AlignerSpec::default();
+    assert_eq!(spec.transform, TransformKind::Gradient);
+    assert_eq!(spec.estimator, EstimatorKind::Ecc);
+    assert_eq!(spec.global, GlobalMode::Auto);
+    let paper = AlignerSpec::paper();
+    assert_eq!(
+        (paper.transform, paper.estimator),
+        (TransformKind::Cei, EstimatorKind::Direct)
+    );
+    let truth = Affine::from_similarity(1.0, 100f64.to_radians(), 2.0, 1.0);
+    let (reference, live) = pair(&truth, 51);
+    let estimate = spec.build()?.align(&reference, &live, Par::Seq)?;
+    assert!(corner_error(&estimate.affine, &truth) < 0.5);
+    // serde round trip of the new keys
+    let text = toml::to_string(&spec).map_err(|e| MotionError::InvalidSpec {
+        field: "toml".into(),
+        value: String::new(),
+        why: e.to_string(),
+    })?;
+    let back: AlignerSpec = toml::from_str(&text).map_err(|e| MotionError::InvalidSpec {
+        field: "toml".into(),
+        value: String::new(),
+        why: e.to_string(),
+    })?;
+    assert_eq!(back, spec);
+    let custom: AlignerSpec = toml::from_str(
+        "global = \"never\"\ngradient_radius = 7\n[ecc]\nmodel = \"similarity\"\nlevels = 3\n",
+    )
+    .map_err(|e| MotionError::InvalidSpec {
+        field: "toml".into(),
+        value: String::new(),
+        why: e.to_string(),
+    })?;
+    assert_eq!(custom.global, GlobalMode::Never);
+    assert_eq!(custom.ecc.levels, 3);
+    let bad = AlignerSpec {
+        gradient_radius: 0,
+        ..spec
+    };
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("gradient_radius")
+    );
+    Ok(())
+}
