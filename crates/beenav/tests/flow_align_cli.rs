@@ -52,10 +52,13 @@ fn align_json(args: &[&str]) -> serde_json::Value {
     let stdout = String::from_utf8(output.stdout).unwrap();
     assert_eq!(stdout.trim_end().lines().count(), 1, "{stdout}");
     assert!(
-        !stdout.contains("NaN") && !stdout.contains("null"),
+        !stdout.contains("NaN") && !stdout.replace("\"reason\":null", "").contains("null"),
         "{stdout}"
     );
-    serde_json::from_str(&stdout).unwrap()
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(json["status"], "ok", "{json}");
+    assert!(json["reason"].is_null(), "{json}");
+    json
 }
 
 fn number(json: &serde_json::Value, key: &str) -> f64 {
@@ -83,11 +86,30 @@ fn align_recovers_a_known_shift_and_zoom() {
     // (measured when written: identity/direct 0.002 px, 1e-5 in scale;
     // cei/direct 0.02 px, 5e-4; iei/direct 0.05 px, 6e-4; identity/flow-fit
     // 4e-4 px, 7e-5)
-    let cases: [(&[&str], f64, f64); 6] = [
-        (&["--transform", "identity"], 0.02, 5e-4),
+    let cases: [(&[&str], f64, f64); 8] = [
+        // the default: gradient plane, global stage, ECC affine
         (&[], 0.08, 0.002),
-        (&["--transform", "iei"], 0.15, 0.002),
-        (&["--estimator", "flow-fit"], 0.1, 0.002),
+        (&["--global", "never"], 0.08, 0.002),
+        (
+            &["--transform", "identity", "--estimator", "direct"],
+            0.02,
+            5e-4,
+        ),
+        (
+            &["--transform", "cei", "--estimator", "direct"],
+            0.08,
+            0.002,
+        ),
+        (
+            &["--transform", "iei", "--estimator", "direct"],
+            0.15,
+            0.002,
+        ),
+        (
+            &["--transform", "cei", "--estimator", "flow-fit"],
+            0.1,
+            0.002,
+        ),
         (
             &["--transform", "identity", "--estimator", "flow-fit"],
             0.05,
@@ -372,11 +394,19 @@ fn bad_inputs_fail_cleanly_and_leave_no_output() {
             vec!["--fit-k", "-1"],
         ),
         (
-            vec!["align", r, l, "--block", "99"],
+            vec!["align", r, l, "--block", "99", "--transform", "cei"],
             vec!["ref.png", "does not fit"],
         ),
         (
-            vec!["align", r, l, "--model", "similarity"],
+            vec![
+                "align",
+                r,
+                l,
+                "--model",
+                "similarity",
+                "--estimator",
+                "direct",
+            ],
             vec!["--estimator flow-fit"],
         ),
         (
@@ -477,8 +507,13 @@ fn usage_errors_exit_with_two_and_help_lists_every_flag() {
         "--retransform-rounds",
         "--retransform-tolerance",
         "--retransform-margin",
-        "[default: direct]",
-        "[default: cei]",
+        "[default: ecc]",
+        "[default: gradient]",
+        "--global",
+        "--ecc-levels",
+        "--ecc-iterations",
+        "--gradient-radius",
+        "exit code is 3",
         "[default: 2000]",
         "[default: 2.8]",
     ];
@@ -572,5 +607,67 @@ fn the_old_model_flags_are_hidden_aliases() {
             "{command} --help shows --model:\n{help}"
         );
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Broadband value noise of `seed` (a hashed lattice every 5 px, bilinear).
+fn noise_png(path: &Path, size: u32, seed: i64) {
+    let hash = |i: i64, j: i64| {
+        let z = (i.wrapping_mul(0x9E37_79B9) ^ j.wrapping_mul(0x85EB_CA6B) ^ seed)
+            .wrapping_mul(0x2C1B_3C6D);
+        ((z >> 16) & 0xFFFF) as f64 / 65535.0
+    };
+    image::GrayImage::from_fn(size, size, |x, y| {
+        let (fx, fy) = (f64::from(x) / 5.0, f64::from(y) / 5.0);
+        let (i, j) = (fx.floor(), fy.floor());
+        let (u, v) = (fx - i, fy - j);
+        let (i, j) = (i as i64, j as i64);
+        let value = (hash(i, j) * (1.0 - u) + hash(i + 1, j) * u) * (1.0 - v)
+            + (hash(i, j + 1) * (1.0 - u) + hash(i + 1, j + 1) * u) * v;
+        image::Luma([(value * 255.0).round() as u8])
+    })
+    .save(path)
+    .unwrap();
+}
+
+#[test]
+fn an_unrelated_pair_is_unreliable_with_exit_three_and_json_on_stdout() {
+    let dir = temp_dir("unreliable");
+    let (reference, live) = (dir.join("a.png"), dir.join("b.png"));
+    noise_png(&reference, 128, 1);
+    noise_png(&live, 128, 2);
+    let output = beenav(&["align", s(&reference), s(&live), "--json", "--threads", "1"]);
+    assert_eq!(output.status.code(), Some(3), "{output:?}");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.starts_with("beenav: unreliable estimate: "),
+        "{stderr}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(String::from_utf8(output.stdout).unwrap().trim()).unwrap();
+    assert_eq!(json["status"], "unreliable", "{json}");
+    assert!(
+        json["reason"].as_str().is_some_and(|r| !r.is_empty()),
+        "{json}"
+    );
+    assert!(json["confidence"].as_f64().is_some(), "{json}");
+    assert_eq!(
+        json["covariance"].as_array().map(Vec::len),
+        Some(6),
+        "{json}"
+    );
+    assert!(json["a"].as_array().is_some(), "{json}");
+    // the same image against itself shifted: ok, exit 0, covariances out
+    let output = beenav(&["align", s(&reference), s(&reference), "--json"]);
+    assert!(output.status.success(), "{output:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(String::from_utf8(output.stdout).unwrap().trim()).unwrap();
+    assert_eq!(json["status"], "ok", "{json}");
+    assert_eq!(
+        json["pose_covariance"].as_array().map(Vec::len),
+        Some(4),
+        "{json}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
