@@ -6,7 +6,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_image::{Identity, Par, Plane, PlaneTransform};
-use motion_model::{Affine, Aligner, EccAligner, EccEstimator};
+use motion_model::{Affine, Aligner, AlignerSpec, EccAligner, EccEstimator};
 
 /// A smooth analytic texture seen through `affine` (reference → live).
 fn texture(n: u32, affine: &Affine) -> Plane {
@@ -50,9 +50,7 @@ fn bench_ecc(c: &mut Criterion) {
         });
         group.bench_with_input(BenchmarkId::new("align from prior", n), &n, |b, _| {
             b.iter(|| {
-                aligner
-                    .align_from(&reference, &live, &prior, Par::Seq)
-                    .unwrap()
+                EccAligner::align_from(&aligner, &reference, &live, &prior, Par::Seq).unwrap()
             });
         });
         let (r, l) = (
@@ -70,8 +68,39 @@ fn bench_ecc(c: &mut Criterion) {
     group.finish();
 }
 
+/// The library's default aligner (`AlignerSpec::default()`: gradient plane,
+/// global similarity when no prior converges, ECC affine), one thread: with
+/// no prior (global stage + refinement) and with a prior near the truth
+/// (refinement only).
+fn bench_default(c: &mut Criterion) {
+    let mut group = c.benchmark_group("default_align");
+    group.sample_size(20);
+    let aligner = AlignerSpec::default().build().unwrap();
+    for n in [256u32, 512] {
+        let truth = Affine::from_similarity(1.02, 0.03, 3.0, -2.0);
+        let (reference, live) = (texture(n, &Affine::identity()), texture(n, &truth));
+        let prior = Affine::from_similarity(1.015, 0.025, 2.5, -1.5);
+        group.throughput(Throughput::Elements(u64::from(n * n)));
+        group.bench_with_input(
+            BenchmarkId::new("no prior (global + ecc)", n),
+            &n,
+            |b, _| {
+                b.iter(|| aligner.align(&reference, &live, Par::Seq).unwrap());
+            },
+        );
+        group.bench_with_input(BenchmarkId::new("with prior (ecc)", n), &n, |b, _| {
+            b.iter(|| {
+                aligner
+                    .align_from(&reference, &live, Some(&prior), Par::Seq)
+                    .unwrap()
+            });
+        });
+    }
+    group.finish();
+}
+
 mod group {
-    use super::bench_ecc;
-    criterion::criterion_group!(benches, bench_ecc);
+    use super::{bench_default, bench_ecc};
+    criterion::criterion_group!(benches, bench_ecc, bench_default);
 }
 criterion_main!(group::benches);
