@@ -13,7 +13,7 @@ use test_kit::photometric;
 /// Side of the test images.
 const N: u32 = 128;
 
-fn aligner(mode: GlobalMode) -> GlobalEccAligner<GradientMagnitude> {
+fn aligner(mode: GlobalMode) -> Result<GlobalEccAligner<GradientMagnitude>, MotionError> {
     GlobalEccAligner::new(
         GradientMagnitude::defaults(),
         mode,
@@ -21,7 +21,6 @@ fn aligner(mode: GlobalMode) -> GlobalEccAligner<GradientMagnitude> {
         EccEstimator::default(),
         AssessConfig::defaults(),
     )
-    .unwrap()
 }
 
 /// Max corner displacement error of `estimate` against `truth`.
@@ -87,7 +86,7 @@ fn recovers_any_yaw_zoom_and_far_shift() -> Result<(), MotionError> {
             Affine::from_similarity(1.0, 0.05, shift, -0.6 * shift),
         ),
     ];
-    let a = aligner(GlobalMode::Auto);
+    let a = aligner(GlobalMode::Auto)?;
     for (seed, (name, truth)) in (1..).zip(cases) {
         let (reference, live) = pair(&truth, seed);
         let outcome = a.align_detailed(&reference, &live, None, Par::Seq)?;
@@ -104,7 +103,7 @@ fn recovers_any_yaw_under_inversion() -> Result<(), MotionError> {
     let truth = Affine::from_similarity(1.1, 200f64.to_radians(), 5.0, 3.0);
     let (reference, live) = pair(&truth, 11);
     let inverted = photometric(&live, -1.0, 1.0, 1.0);
-    let estimate = aligner(GlobalMode::Auto).align(&reference, &inverted, Par::Seq)?;
+    let estimate = aligner(GlobalMode::Auto)?.align(&reference, &inverted, Par::Seq)?;
     let error = corner_error(&estimate.affine, &truth);
     assert!(error < 0.5, "corner error {error} px");
     assert_eq!(estimate.status, Status::Ok);
@@ -116,7 +115,7 @@ fn a_good_prior_skips_the_global_stage() -> Result<(), MotionError> {
     let truth = Affine::from_similarity(1.03, 0.1, 6.0, -4.0);
     let (reference, live) = pair(&truth, 21);
     let prior = Affine::from_similarity(1.02, 0.09, 5.0, -3.0);
-    let a = aligner(GlobalMode::Auto);
+    let a = aligner(GlobalMode::Auto)?;
     let outcome = a.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
     assert!(!outcome.global_ran && !outcome.from_global);
     assert!(corner_error(&outcome.estimate.affine, &truth) < 0.3);
@@ -133,36 +132,34 @@ fn an_unreachable_prior_falls_back_to_the_global_stage() -> Result<(), MotionErr
     let (reference, live) = pair(&truth, 31);
     let prior = Affine::identity();
     let outcome =
-        aligner(GlobalMode::Auto).align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+        aligner(GlobalMode::Auto)?.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
     assert!(outcome.global_ran && outcome.from_global, "{outcome:?}");
     assert!(corner_error(&outcome.estimate.affine, &truth) < 0.5);
     assert_eq!(outcome.estimate.status, Status::Ok);
     // never: the prior only, and an honest status for a start that far off
     let never =
-        aligner(GlobalMode::Never).align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+        aligner(GlobalMode::Never)?.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
     assert!(!never.global_ran);
     assert!(!never.estimate.status.is_ok() || corner_error(&never.estimate.affine, &truth) < 2.0);
     Ok(())
 }
 
 #[test]
-fn unrelated_images_are_unreliable() {
+fn unrelated_images_are_unreliable() -> Result<(), MotionError> {
     let (reference, _) = pair(&Affine::identity(), 41);
     let (live, _) = pair(&Affine::identity(), 42);
     for mode in [GlobalMode::Auto, GlobalMode::Always] {
-        match aligner(mode).align_detailed(&reference, &live, None, Par::Seq) {
-            Ok(outcome) => {
-                assert!(
-                    !outcome.estimate.status.is_ok(),
-                    "{mode:?}: {:?}",
-                    outcome.estimate
-                );
-                assert!(outcome.global.is_some_and(|g| !g.is_reliable()));
-            }
-            // failing outright is honest too
-            Err(_) => {}
+        // failing outright is honest too
+        if let Ok(outcome) = aligner(mode)?.align_detailed(&reference, &live, None, Par::Seq) {
+            assert!(
+                !outcome.estimate.status.is_ok(),
+                "{mode:?}: {:?}",
+                outcome.estimate
+            );
+            assert!(outcome.global.is_some_and(|g| !g.is_reliable()));
         }
     }
+    Ok(())
 }
 
 #[test]

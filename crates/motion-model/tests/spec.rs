@@ -4,8 +4,8 @@
 use entropy_flow::LkConfig;
 use entropy_image::{Block, DEFAULT_HISTOGRAM_BINS, Par, plane_from_vec};
 use motion_model::{
-    AffineFitConfig, AlignerSpec, DirectConfig, EntropyModelKind, EstimatorKind, ModelKind,
-    MotionError, RetransformConfig, TransformKind,
+    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EntropyModelKind,
+    EstimatorKind, GlobalMode, ModelKind, MotionError, RetransformConfig, TransformKind,
 };
 
 /// A spec with every field away from its default.
@@ -43,6 +43,13 @@ fn unusual() -> AlignerSpec {
             max_rounds: 5,
             ..RetransformConfig::defaults()
         },
+        gradient_radius: 7,
+        ecc: EccConfig {
+            model: EccModel::Similarity,
+            smoothing_sigma_px: Some(1.5),
+            ..EccConfig::defaults()
+        },
+        global: GlobalMode::Always,
     }
 }
 
@@ -264,6 +271,7 @@ fn every_estimator_builds_and_measures_a_shift() {
         EstimatorKind::PyramidLk,
         EstimatorKind::Direct,
         EstimatorKind::Retransform,
+        EstimatorKind::Ecc,
     ] {
         for inner in [EstimatorKind::Direct, EstimatorKind::PyramidLk] {
             let spec = AlignerSpec {
@@ -294,7 +302,8 @@ fn a_transform_error_names_the_image() {
     let small = plane_from_vec(8, 8, vec![0.5; 64]).unwrap();
     let values: Vec<f32> = (0..1024).map(|k| (k % 7) as f32).collect();
     let large = plane_from_vec(32, 32, values.clone()).unwrap();
-    let aligner = AlignerSpec::default().build().unwrap();
+    // CEI: its blocks do not fit an 8×8 image
+    let aligner = AlignerSpec::paper().build().unwrap();
     // sizes are checked first, so give both the same small size
     match aligner.align(&small, &small, Par::Seq) {
         Err(MotionError::Transform { which, .. }) => assert_eq!(which, "reference"),
