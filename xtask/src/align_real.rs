@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use global_align::{GlobalAligner, GlobalConfig, MIN_RELIABLE_PSR, Similarity};
+use global_align::{GlobalAligner, GlobalConfig, Similarity};
 use rayon::prelude::*;
 
 use entropy_flow::LucasKanade;
@@ -49,8 +49,8 @@ use entropy_image::{
 mod brighton;
 use brighton::{CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE};
 use motion_model::{
-    Affine, AffineFit, Aligner, AssessConfig, DirectAligner, DirectEstimator, EccAligner,
-    EccConfig, EccEstimator, EccModel, FlowFitAligner, MotionEstimate, Status, assess_planes,
+    Affine, AffineFit, Aligner, AlignerSpec, AssessConfig, DirectAligner, DirectEstimator,
+    EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, Status, assess_planes,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -559,8 +559,6 @@ enum Kind {
     GlobalTranslation,
     /// global-align's Fourier–Mellin similarity alone.
     GlobalSimilarity,
-    /// global-align, then ECC from there ([`global_ecc`]).
-    GlobalEcc(EccAligner<GradientMagnitude>),
 }
 
 /// A method: its name and how it aligns.
@@ -634,53 +632,21 @@ fn methods() -> Vec<Method> {
         name: "global-align similarity (no refinement)".to_string(),
         kind: Kind::GlobalSimilarity,
     });
-    out.push(Method {
-        name: "global similarity + grad-mag / ecc affine".to_string(),
-        kind: Kind::GlobalEcc(EccAligner {
-            transform: GradientMagnitude::defaults(),
-            estimator: EccEstimator::default(),
-            assess: AssessConfig::defaults(),
-        }),
-    });
+    // the library's default aligner (`beenav align` with no method flags):
+    // global similarity, then ECC affine on the gradient-magnitude plane
+    match AlignerSpec::default().build() {
+        Ok(aligner) => {
+            let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+            out.push(local(
+                "default: global + grad-mag / ecc affine (AlignerSpec::default)".to_string(),
+                aligner,
+                &gradient,
+            ));
+        }
+        Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
+    }
     out
 }
-
-// ─── SWAP POINT (issue 10) ──────────────────────────────────────────────────
-// The harness's own "global + ECC" composite, until motion-model's composite
-// aligner (`AlignerSpec` estimator/global options) is merged: the lead
-// replaces this ONE function (and the `Kind::GlobalEcc` row it serves) with
-// the library aligner.
-/// global-align's similarity on the raw images, then `ecc` (grad-mag plane,
-/// ECC affine) from that affine. Unreliable — with the reason — when the
-/// global stage is (psr < [`MIN_RELIABLE_PSR`]) or the ECC assessment is not
-/// ok; `None` when both are fine.
-fn global_ecc(
-    global: &mut GlobalAligner,
-    ecc: &EccAligner<GradientMagnitude>,
-    reference: &Plane,
-    live: &Plane,
-) -> Result<(MotionEstimate, Option<String>), String> {
-    let start = global
-        .similarity(reference, live)
-        .map_err(|e| format!("global: {e}"))?;
-    let estimate = ecc
-        .align_from(reference, live, &Affine { a: start.affine }, Par::Seq)
-        .map_err(|e| format!("ecc: {e}"))?;
-    let reason = if !start.is_reliable() {
-        Some(format!(
-            "global: psr {:.1} < {MIN_RELIABLE_PSR}",
-            start.confidence.psr
-        ))
-    } else {
-        match estimate.status {
-            Status::Ok => None,
-            Status::Unreliable(u) => Some(format!("ecc: {u}")),
-            _ => Some("ecc: not ok".to_string()),
-        }
-    };
-    Ok((estimate, reason))
-}
-// ─── end of SWAP POINT ──────────────────────────────────────────────────────
 
 /// What one method did on one case.
 struct Outcome {
@@ -770,19 +736,6 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                     ),
                 )
             }),
-        Kind::GlobalEcc(ecc) => {
-            global_ecc(global, ecc, &case.reference, &case.live).map(|(estimate, reason)| {
-                (
-                    estimate.affine,
-                    reason.is_some(),
-                    format!(
-                        "{},{:.4},,,,,",
-                        reason.map_or_else(|| "ok".to_string(), |r| r.replace(',', ";")),
-                        estimate.confidence
-                    ),
-                )
-            })
-        }
     };
     let time_ms = start.elapsed().as_secs_f64() * 1e3;
     match result {
