@@ -1,7 +1,8 @@
 //! Pyramid levels: an `f32` plane stored inside a replicated border, with
 //! the [`PixelMap`] that places its pixels in the source image; the two ways
 //! of halving it (2×2 box mean, binomial blur) and its spatial gradients
-//! (central differences, Scharr).
+//! (central differences, Scharr); box means by any factor and Gaussian
+//! pre-smoothing.
 //!
 //! A level is `width × height` samples inside a border of `pad` replicated
 //! pixels on each side, so windows near (or, at coarse levels, slightly
@@ -16,6 +17,11 @@
 //! `[1 4 6 4 1]/16` (border replicated) sampled at even pixels, size
 //! `⌈w/2⌉ × ⌈h/2⌉`; coarse pixel `(x, y)` sits at fine pixel `(2x, 2y)`.
 //! Either way the level's map is the finer map followed by the halving.
+//! [`box_reduce`] is the box mean by any integer factor on a plain view.
+//!
+//! **Pre-smoothing** ([`gaussian_blur`], [`Level::gaussian_blurred`]): the
+//! separable Gaussian `g_k ∝ exp(−k²/2σ²)`, `|k| ≤ ⌈3σ⌉`, edges replicated —
+//! the optics of a simulated camera and the ECC estimator's noise filter.
 //!
 //! # Examples
 //!
@@ -42,7 +48,7 @@
 //! ```
 
 use crate::sample::PlaneView;
-use crate::{Mapped, PixelMap};
+use crate::{Mapped, PixelMap, Plane};
 
 /// The binomial kernel `[1 4 6 4 1]/16`.
 const BINOMIAL: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
@@ -203,20 +209,28 @@ impl Level {
     #[must_use]
     pub fn box_down(&self) -> Self {
         let (w, h) = (self.width / 2, self.height / 2);
-        let mut data = Vec::with_capacity(w * h);
-        for i in 0..h {
-            let r0 = &self.data[self.index(0, 2 * i as isize)..];
-            let r1 = &self.data[self.index(0, 2 * i as isize + 1)..];
-            for j in 0..w {
-                data.push(0.25 * (r0[2 * j] + r0[2 * j + 1] + r1[2 * j] + r1[2 * j + 1]));
-            }
-        }
+        let mut data = vec![0.0; w * h];
+        box_reduce(&self.view(), 2, &mut data);
         let half = PixelMap {
             origin: [0.5, 0.5],
             step: [2.0, 2.0],
             source_size: self.map.source_size,
         };
         Self::from_samples(&data, w, h, self.pad, self.map.then(&half))
+    }
+
+    /// The same level smoothed by [`gaussian_blur`] (standard deviation
+    /// `sigma_px` level pixels; `sigma_px ≤ 0` or not finite is no blur),
+    /// with the same border width and map.
+    #[must_use]
+    pub fn gaussian_blurred(&self, sigma_px: f64) -> Self {
+        let mut samples = Vec::with_capacity(self.width * self.height);
+        for y in 0..self.height {
+            let start = self.index(0, y as isize);
+            samples.extend_from_slice(&self.data[start..start + self.width]);
+        }
+        blur_samples(&mut samples, self.width, self.height, sigma_px);
+        Self::from_samples(&samples, self.width, self.height, self.pad, self.map)
     }
 
     /// The next coarser level by the binomial blur `[1 4 6 4 1]/16`
@@ -316,6 +330,138 @@ impl Level {
             map: self.map,
         };
         (like(gx), like(gy))
+    }
+}
+
+/// Box-average `src` by the integer `factor` into `out`, row-major
+/// `⌊w/f⌋ × ⌊h/f⌋` (the remainder columns and rows are dropped): output
+/// pixel `(j, i)` is the mean of the `f × f` block at `(f·j, f·i)`, the
+/// 2×2 case as `(a + b + c + d)·¼` in `f32`. `factor` 0 or an `out` shorter
+/// than the result leaves `out` (or its tail) untouched.
+///
+/// # Examples
+///
+/// ```
+/// use entropy_image::pyramid::box_reduce;
+/// use entropy_image::sample::PlaneView;
+///
+/// let data: Vec<f32> = (0..12).map(|v| v as f32).collect(); // 4 × 3
+/// let view = PlaneView::new(&data, 4, 3).ok_or("short data")?;
+/// let mut out = [0.0; 2];
+/// box_reduce(&view, 2, &mut out); // 2 × 1; the last row is dropped
+/// assert_eq!(out, [2.5, 4.5]);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn box_reduce(src: &PlaneView<'_>, factor: usize, out: &mut [f32]) {
+    if factor == 0 {
+        return;
+    }
+    let (out_w, out_h) = (src.width() / factor, src.height() / factor);
+    if out_w == 0 {
+        return;
+    }
+    let rows = out.chunks_exact_mut(out_w).take(out_h).enumerate();
+    if factor == 1 {
+        for (y, row_out) in rows {
+            row_out.copy_from_slice(&src.row(y)[..out_w]);
+        }
+        return;
+    }
+    let inv = 1.0 / (factor * factor) as f32;
+    if factor == 2 {
+        for (y, row_out) in rows {
+            let (top, bottom) = (src.row(2 * y), src.row(2 * y + 1));
+            for (x, value) in row_out.iter_mut().enumerate() {
+                *value = (top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1]) * inv;
+            }
+        }
+        return;
+    }
+    for (y, row_out) in rows {
+        row_out.fill(0.0);
+        for dy in 0..factor {
+            let row = src.row(y * factor + dy);
+            for (x, value) in row_out.iter_mut().enumerate() {
+                *value += row[x * factor..x * factor + factor].iter().sum::<f32>();
+            }
+        }
+        for value in row_out.iter_mut() {
+            *value *= inv;
+        }
+    }
+}
+
+/// Separable Gaussian blur of standard deviation `sigma_px` pixels, edges
+/// replicated: the kernel `g_k = exp(−k²/2σ²) / Σ exp(−k²/2σ²)` for
+/// `k ∈ −r..=r`, `r = ⌈3σ⌉` (normalised in `f64`, applied in `f32`), along
+/// rows then columns, each output the sum `Σ_k g_k·I(x + k)` in order of `k`
+/// with `x + k` clamped into the image. `sigma_px ≤ 0` or not finite returns
+/// the plane unchanged.
+///
+/// # Examples
+///
+/// ```
+/// use entropy_image::pyramid::gaussian_blur;
+/// use entropy_image::plane_from_vec;
+///
+/// // A constant stays constant; a spike spreads, keeping its sum.
+/// let flat = gaussian_blur(&plane_from_vec(5, 4, vec![2.0; 20])?, 1.0);
+/// assert!(flat.as_raw().iter().all(|v| (v - 2.0).abs() < 1e-6));
+/// let mut spike = vec![0.0; 81];
+/// spike[40] = 1.0;
+/// let blurred = gaussian_blur(&plane_from_vec(9, 9, spike)?, 0.8);
+/// let total: f32 = blurred.as_raw().iter().sum();
+/// assert!((total - 1.0).abs() < 1e-5 && blurred.as_raw()[40] < 0.5);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[must_use]
+pub fn gaussian_blur(plane: &Plane, sigma_px: f64) -> Plane {
+    let mut out = plane.clone();
+    let (w, h) = (plane.width() as usize, plane.height() as usize);
+    let samples: &mut [f32] = out.as_mut();
+    blur_samples(samples, w, h, sigma_px);
+    out
+}
+
+/// [`gaussian_blur`] of row-major `w × h` samples, in place.
+fn blur_samples(samples: &mut [f32], w: usize, h: usize, sigma: f64) {
+    if !(sigma.is_finite() && sigma > 0.0) || w == 0 || h == 0 || samples.len() < w * h {
+        return;
+    }
+    let radius = (3.0 * sigma).ceil().max(1.0) as usize;
+    let mut kernel: Vec<f64> = (0..=2 * radius)
+        .map(|k| {
+            let d = k as f64 - radius as f64;
+            (-0.5 * d * d / (sigma * sigma)).exp()
+        })
+        .collect();
+    let total: f64 = kernel.iter().sum();
+    for k in &mut kernel {
+        *k /= total;
+    }
+    let kernel: Vec<f32> = kernel.into_iter().map(|k| k as f32).collect();
+    // Horizontal pass over a row padded by replicating its end pixels.
+    let mut horizontal = vec![0.0_f32; w * h];
+    let mut padded = vec![0.0_f32; w + 2 * radius];
+    for (row, out_row) in samples.chunks_exact(w).zip(horizontal.chunks_exact_mut(w)) {
+        padded[..radius].fill(row[0]);
+        padded[radius..radius + w].copy_from_slice(row);
+        padded[radius + w..].fill(row[w - 1]);
+        for (k, &weight) in kernel.iter().enumerate() {
+            for (o, &p) in out_row.iter_mut().zip(&padded[k..k + w]) {
+                *o += weight * p;
+            }
+        }
+    }
+    // Vertical pass: accumulate whole rows, clamping the row index.
+    for (y, out_row) in samples.chunks_exact_mut(w).take(h).enumerate() {
+        out_row.fill(0.0);
+        for (k, &weight) in kernel.iter().enumerate() {
+            let sy = (y + k).saturating_sub(radius).min(h - 1);
+            for (o, &p) in out_row.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
+                *o += weight * p;
+            }
+        }
     }
 }
 
@@ -447,6 +593,79 @@ mod tests {
                 }
             }
             prop_assert_eq!(coarse.map().to_source(1.0, 1.0), (2.5, 2.5));
+        }
+    }
+
+    /// The Gaussian blur by its definition: the 2-D kernel, borders clamped, in f64.
+    fn naive_gaussian(samples: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f64> {
+        let r = (3.0 * sigma).ceil() as isize;
+        let g: Vec<f64> = (-r..=r)
+            .map(|k| (-0.5 * (k * k) as f64 / (sigma * sigma)).exp())
+            .collect();
+        let total: f64 = g.iter().sum();
+        let at = |x: isize, y: isize| {
+            f64::from(samples[y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize])
+        };
+        let mut out = Vec::with_capacity(w * h);
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let mut sum = 0.0;
+                for (j, gj) in g.iter().enumerate() {
+                    for (i, gi) in g.iter().enumerate() {
+                        sum += gi * gj * at(x + i as isize - r, y + j as isize - r);
+                    }
+                }
+                out.push(sum / (total * total));
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #[test]
+        fn gaussian_blur_matches_the_naive_kernel(
+            (w, h, samples) in samples_strategy(),
+            sigma in 0.2_f64..3.0,
+            pad in 0_usize..3,
+        ) {
+            let want = naive_gaussian(&samples, w, h, sigma);
+            let plane = plane_from_vec(w as u32, h as u32, samples.clone()).unwrap();
+            let blurred = gaussian_blur(&plane, sigma);
+            let smoothed = level(&samples, w, h, pad).gaussian_blurred(sigma);
+            prop_assert_eq!(smoothed.pad(), pad);
+            for ((got, level_got), want) in blurred.as_raw().iter().zip(interior(&smoothed)).zip(want) {
+                prop_assert!((f64::from(*got) - want).abs() < 1e-5, "{got} vs {want}");
+                prop_assert_eq!(f64::from(*got), level_got);
+            }
+        }
+
+        #[test]
+        fn box_reduce_matches_the_naive_mean((w, h, samples) in samples_strategy(), factor in 1_usize..5) {
+            let view = PlaneView::new(&samples, w, h).unwrap();
+            let (cw, ch) = (w / factor, h / factor);
+            let mut out = vec![f32::NAN; cw * ch];
+            box_reduce(&view, factor, &mut out);
+            for i in 0..ch {
+                for j in 0..cw {
+                    let mut sum = 0.0;
+                    for dy in 0..factor {
+                        for dx in 0..factor {
+                            sum += f64::from(samples[(factor * i + dy) * w + factor * j + dx]);
+                        }
+                    }
+                    let want = sum / (factor * factor) as f64;
+                    let got = f64::from(out[i * cw + j]);
+                    prop_assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn no_blur_for_a_non_positive_sigma() {
+        let plane = plane_from_vec(3, 2, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+        for sigma in [0.0, -1.0, f64::NAN] {
+            assert_eq!(gaussian_blur(&plane, sigma), plane);
         }
     }
 

@@ -113,6 +113,12 @@ impl<'a> PlaneView<'a> {
         self.height
     }
 
+    /// Row `y` (`width` samples); the caller keeps `y < height`.
+    #[inline]
+    pub(crate) fn row(&self, y: usize) -> &'a [f32] {
+        &self.data[y * self.stride..y * self.stride + self.width]
+    }
+
     /// Sample `(x, y)`, `None` outside.
     #[inline]
     #[must_use]

@@ -1,13 +1,15 @@
 //! The planned aligner: configuration, results and the two estimators.
 
 use entropy_image::Plane;
+use entropy_image::pyramid::box_reduce;
+use entropy_image::sample::PlaneView;
 use realfft::num_complex::Complex32;
 
 use crate::GlobalError;
 use crate::correlate::{Confidence, Peak, cross_power, find_peak, peak_weights};
 use crate::fft2::{Fft2, Planners, fast_len};
 use crate::logpolar::LogPolar;
-use crate::prepare::{downsample, tukey, warp, windowed};
+use crate::prepare::{tukey, warp, windowed};
 
 /// Smallest accepted side of an input image and of its working copy, pixels.
 pub const MIN_SIDE: u32 = 16;
@@ -477,8 +479,17 @@ impl GlobalAligner {
             len: 0,
             detail: "workspace missing".to_owned(),
         })?;
-        downsample(reference.as_raw(), width, factor, &mut ws.reference, ww, wh);
-        downsample(live.as_raw(), width, factor, &mut ws.live, ww, wh);
+        for (image, plane, out) in [
+            ("reference", reference, &mut ws.reference),
+            ("live", live, &mut ws.live),
+        ] {
+            let view = PlaneView::of_plane(plane).ok_or(GlobalError::EmptyImage {
+                image,
+                width: plane.width(),
+                height: plane.height(),
+            })?;
+            box_reduce(&view, factor, out);
+        }
         Ok(ws)
     }
 

@@ -1,48 +1,9 @@
-//! Working copies: box downsampling, the apodisation window, mean removal
-//! and zero padding, and the bilinear de-rotation of the live image.
+//! Working copies: the apodisation window, mean removal and zero padding,
+//! and the bilinear de-rotation of the live image (box downsampling is
+//! [`entropy_image::pyramid::box_reduce`], bilinear sampling
+//! [`entropy_image::sample::PlaneView`]).
 
-/// Box-average `src` (`width × height`, row-major) by the integer `factor`
-/// into `out` (`(width / factor) × (height / factor)`; the remainder columns
-/// and rows are dropped).
-pub(crate) fn downsample(
-    src: &[f32],
-    width: usize,
-    factor: usize,
-    out: &mut [f32],
-    out_w: usize,
-    out_h: usize,
-) {
-    if factor == 1 {
-        for y in 0..out_h {
-            out[y * out_w..(y + 1) * out_w].copy_from_slice(&src[y * width..y * width + out_w]);
-        }
-        return;
-    }
-    let inv = 1.0 / (factor * factor) as f32;
-    if factor == 2 {
-        for y in 0..out_h {
-            let (top, bottom) = (&src[2 * y * width..], &src[(2 * y + 1) * width..]);
-            for (x, value) in out[y * out_w..(y + 1) * out_w].iter_mut().enumerate() {
-                *value = (top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1]) * inv;
-            }
-        }
-        return;
-    }
-    for y in 0..out_h {
-        let row_out = &mut out[y * out_w..(y + 1) * out_w];
-        row_out.fill(0.0);
-        for dy in 0..factor {
-            let row = &src[(y * factor + dy) * width..];
-            for (x, value) in row_out.iter_mut().enumerate() {
-                let chunk = &row[x * factor..x * factor + factor];
-                *value += chunk.iter().sum::<f32>();
-            }
-        }
-        for value in row_out.iter_mut() {
-            *value *= inv;
-        }
-    }
-}
+use entropy_image::sample::PlaneView;
 
 /// A Tukey (tapered cosine) window of `n` samples: flat in the middle, a
 /// raised-cosine taper over the fraction `taper` of its length (`1` = Hann).
@@ -98,8 +59,11 @@ pub(crate) fn windowed(
 /// `out(x) = img(c + M·(x − c))` for every pixel `x` of the `w × h` grid
 /// (`c` the centre), bilinear; samples outside the image take `fill`.
 pub(crate) fn warp(img: &[f32], w: usize, h: usize, m: [[f64; 2]; 2], fill: f32, out: &mut [f32]) {
+    let Some(view) = PlaneView::new(img, w, h) else {
+        out.fill(fill);
+        return;
+    };
     let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
-    let (max_x, max_y) = ((w - 1) as f64, (h - 1) as f64);
     for y in 0..h {
         let py = y as f64 - cy;
         // Start of the row and the per-column step, in source coordinates.
@@ -107,17 +71,7 @@ pub(crate) fn warp(img: &[f32], w: usize, h: usize, m: [[f64; 2]; 2], fill: f32,
         let mut sy = cy + m[1][0] * -cx + m[1][1] * py;
         let row = &mut out[y * w..(y + 1) * w];
         for value in row.iter_mut() {
-            *value = if sx >= 0.0 && sy >= 0.0 && sx <= max_x && sy <= max_y {
-                // Non-negative here, so truncation is the floor.
-                let (x0, y0) = (sx as usize, sy as usize);
-                let (fx, fy) = ((sx - x0 as f64) as f32, (sy - y0 as f64) as f32);
-                let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-                let top = img[y0 * w + x0] * (1.0 - fx) + img[y0 * w + x1] * fx;
-                let bottom = img[y1 * w + x0] * (1.0 - fx) + img[y1 * w + x1] * fx;
-                top * (1.0 - fy) + bottom * fy
-            } else {
-                fill
-            };
+            *value = view.bilinear(sx, sy).unwrap_or(fill);
             sx += m[0][0];
             sy += m[1][0];
         }

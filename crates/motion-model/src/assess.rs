@@ -27,8 +27,9 @@
 //! `σ²·N⁻¹` is optimistic) and pass; see `target/align-real/cases.csv`.
 
 use entropy_image::Mapped;
+use entropy_image::sample::PlaneView;
 
-use crate::ecc::level::{PlaneWarp, bilinear};
+use crate::direct::warp::PlaneWarp;
 use crate::{Affine, MotionEstimate};
 
 /// Whether an estimate can be used.
@@ -297,9 +298,12 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
     if w == 0 || h == 0 || lw < 2 || lh < 2 {
         return (f64::NAN, 0.0);
     }
+    let Some(view) = PlaneView::of_plane(&live.plane) else {
+        return (f64::NAN, 0.0);
+    };
     let centre = reference.map.source_centre();
     let warp = PlaneWarp::new(affine, &reference.map, &live.map, centre);
-    let (r, l) = (reference.plane.as_raw(), live.plane.as_raw());
+    let r = reference.plane.as_raw();
     let mut s = [0.0_f64; 5];
     let mut n = 0usize;
     for i in 0..h {
@@ -308,7 +312,7 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
         for j in j0..j1 {
             let x = ax + warp.xx * j as f64;
             let y = ay + warp.yx * j as f64;
-            let lv = f64::from(bilinear(l, lw, lh, x, y));
+            let lv = f64::from(view.bilinear_clamped(x, y));
             let rv = f64::from(r[i * w + j]);
             s[0] += rv;
             s[1] += rv * rv;

@@ -1,6 +1,7 @@
 //! Photometric differences between a live image and its reference.
 
 use entropy_image::Plane;
+use entropy_image::pyramid::gaussian_blur;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -14,7 +15,7 @@ use crate::SceneError;
 /// ```
 ///
 /// applied in that order: optics (Gaussian blur of standard deviation
-/// `blur_sigma_px` pixels, separable, kernel radius ⌈3σ⌉, edges replicated),
+/// `blur_sigma_px` pixels: [`entropy_image::pyramid::gaussian_blur`]),
 /// sensor response (gamma; negative values are taken as 0 first), exposure
 /// (gain and offset), sensor noise (independent Gaussian of standard deviation
 /// `noise_sigma`, from a seeded ChaCha8 stream in row-major order), and the
@@ -161,48 +162,4 @@ impl Appearance {
         }
         Ok(out)
     }
-}
-
-/// Separable Gaussian blur with replicated edges.
-fn gaussian_blur(image: &Plane, sigma: f64) -> Plane {
-    let radius = (3.0 * sigma).ceil().max(1.0) as usize;
-    let mut kernel: Vec<f64> = (0..=2 * radius)
-        .map(|k| {
-            let d = k as f64 - radius as f64;
-            (-0.5 * d * d / (sigma * sigma)).exp()
-        })
-        .collect();
-    let total: f64 = kernel.iter().sum();
-    for k in &mut kernel {
-        *k /= total;
-    }
-    let kernel: Vec<f32> = kernel.into_iter().map(|k| k as f32).collect();
-    let w = image.width() as usize;
-    let h = image.height() as usize;
-    let src = image.as_raw();
-    // Horizontal pass over a row padded by replicating its end pixels.
-    let mut horizontal = vec![0.0_f32; w * h];
-    let mut padded = vec![0.0_f32; w + 2 * radius];
-    for (row, out_row) in src.chunks_exact(w).zip(horizontal.chunks_exact_mut(w)) {
-        padded[..radius].fill(row[0]);
-        padded[radius..radius + w].copy_from_slice(row);
-        padded[radius + w..].fill(row[w - 1]);
-        for (k, &weight) in kernel.iter().enumerate() {
-            for (o, &p) in out_row.iter_mut().zip(&padded[k..k + w]) {
-                *o += weight * p;
-            }
-        }
-    }
-    // Vertical pass: accumulate whole rows, clamping the row index.
-    let mut out = Plane::new(image.width(), image.height());
-    let dst: &mut [f32] = out.as_mut();
-    for (y, out_row) in dst.chunks_exact_mut(w).enumerate() {
-        for (k, &weight) in kernel.iter().enumerate() {
-            let sy = (y + k).saturating_sub(radius).min(h - 1);
-            for (o, &p) in out_row.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
-                *o += weight * p;
-            }
-        }
-    }
-    out
 }

@@ -40,7 +40,7 @@ mod moments;
 mod pyramid;
 mod residuals;
 mod solve;
-mod warp;
+pub(crate) mod warp;
 
 use entropy_image::{Mapped, Par};
 

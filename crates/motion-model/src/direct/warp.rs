@@ -1,5 +1,11 @@
 //! The current estimate as a warp between plane pixels, and the columns of
-//! each reference row whose warp lands inside the live plane.
+//! each reference row whose warp lands inside the live plane: shared by the
+//! direct and the ECC estimators and the assessment.
+//!
+//! With the reference plane's map `c = o + k·p − centre` (centred source
+//! coordinates), the affine `c' = M·c + t` and the live map
+//! `p' = (c' + centre − o')/k'`, the warp is affine in plane pixels:
+//! `x = x0 + xx·j + xy·i`, `y = y0 + yx·j + yy·i`.
 
 use entropy_image::PixelMap;
 
@@ -17,49 +23,26 @@ pub(super) fn row_interval(
     i: usize,
 ) -> (usize, usize) {
     let w = rl.level.width();
-    let mut lo = 1.0_f64;
-    let mut hi = w as f64 - 2.0;
-    // live plane x = ax + bx·j, y = ay + by·j
-    let (ax, bx) = (warp.x0 + warp.xy * i as f64, warp.xx);
-    let (ay, by) = (warp.y0 + warp.yy * i as f64, warp.yx);
-    for (a, b, max) in [
-        (ax, bx, live.width() as f64 - 1.0),
-        (ay, by, live.height() as f64 - 1.0),
-    ] {
-        // 0 ≤ a + b·j ≤ max
-        if b.abs() < 1e-15 {
-            if a < 0.0 || a > max {
-                return (0, 0);
-            }
-        } else {
-            let (t0, t1) = ((0.0 - a) / b, (max - a) / b);
-            let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
-            lo = lo.max(t0);
-            hi = hi.min(t1);
-        }
-    }
-    // shrink by a hair so round-off never steps outside
-    let j0 = (lo + 1e-9).ceil().max(1.0);
-    let j1 = (hi - 1e-9).floor();
-    if !(j0.is_finite() && j1.is_finite()) || j1 < j0 {
+    if w < 3 {
         return (0, 0);
     }
-    (j0 as usize, j1 as usize + 1)
+    warp.row_interval(i, (1, w - 2), (live.width(), live.height()))
 }
 
 /// The current estimate as an affine from reference plane pixels `(j, i)` to
 /// live plane pixels: `x = x0 + xx·j + xy·i`, `y = y0 + yx·j + yy·i`.
-pub(super) struct PlaneWarp {
-    pub(super) x0: f64,
-    pub(super) xx: f64,
-    pub(super) xy: f64,
-    pub(super) y0: f64,
-    pub(super) yx: f64,
-    pub(super) yy: f64,
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PlaneWarp {
+    pub(crate) x0: f64,
+    pub(crate) xx: f64,
+    pub(crate) xy: f64,
+    pub(crate) y0: f64,
+    pub(crate) yx: f64,
+    pub(crate) yy: f64,
 }
 
 impl PlaneWarp {
-    pub(super) fn new(
+    pub(crate) fn new(
         affine: &Affine,
         reference: &PixelMap,
         live: &PixelMap,
@@ -82,5 +65,41 @@ impl PlaneWarp {
             yx: m[1][0] * kx / ly,
             yy: m[1][1] * ky / ly,
         }
+    }
+
+    /// The columns `[j0, j1)` of reference row `i` within `[first, last]`
+    /// whose warp lands inside a `live_w × live_h` plane (`0 ≤ x ≤ w − 1`,
+    /// `0 ≤ y ≤ h − 1`, solved for `j` along the row); `(0, 0)` when none.
+    pub(crate) fn row_interval(
+        &self,
+        i: usize,
+        (first, last): (usize, usize),
+        (live_w, live_h): (usize, usize),
+    ) -> (usize, usize) {
+        let mut lo = first as f64;
+        let mut hi = last as f64;
+        // live plane x = ax + bx·j, y = ay + by·j
+        let (ax, bx) = (self.x0 + self.xy * i as f64, self.xx);
+        let (ay, by) = (self.y0 + self.yy * i as f64, self.yx);
+        for (a, b, max) in [(ax, bx, live_w as f64 - 1.0), (ay, by, live_h as f64 - 1.0)] {
+            // 0 ≤ a + b·j ≤ max
+            if b.abs() < 1e-15 {
+                if a < 0.0 || a > max {
+                    return (0, 0);
+                }
+            } else {
+                let (t0, t1) = ((0.0 - a) / b, (max - a) / b);
+                let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+                lo = lo.max(t0);
+                hi = hi.min(t1);
+            }
+        }
+        // shrink by a hair so round-off never steps outside
+        let j0 = (lo + 1e-9).ceil().max(first as f64);
+        let j1 = (hi - 1e-9).floor();
+        if !(j0.is_finite() && j1.is_finite()) || j1 < j0 {
+            return (0, 0);
+        }
+        (j0 as usize, j1 as usize + 1)
     }
 }

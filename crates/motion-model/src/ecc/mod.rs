@@ -48,16 +48,15 @@
 //! `σ² = SSE/(n − k − 2)`, and `Cov(Δp) = Cov(q)/g²` (the gain and bias
 //! marginalised), mapped to the six affine parameters by `P·Cov·Pᵀ`.
 
-pub(crate) mod level;
-
+use entropy_image::pyramid::{Level, box_pyramid};
 use entropy_image::{Mapped, Par, PlaneTransform};
 use rayon::prelude::*;
 
 use crate::assess::{AssessConfig, Status, Unreliable, assess_estimate, assess_measured};
+use crate::direct::warp::PlaneWarp;
 use crate::direct::{check_pair, finite_estimate};
 use crate::linalg::SpdFactor;
 use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion};
-use level::{Level, PlaneWarp, bilinear};
 
 /// The motion model the ECC estimator fits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -258,9 +257,10 @@ const M_N: usize = 19;
 /// The reference side of one level.
 struct RefSide {
     level: Level,
-    /// Gradient per **source** pixel (central differences / step).
-    gx: Vec<f32>,
-    gy: Vec<f32>,
+    /// Gradient per **source** pixel (central differences / step), zero on
+    /// the outermost rows and columns; no border, like `level`.
+    gx: Level,
+    gy: Level,
     /// Centred source coordinate of each column (f32, for the per-pixel
     /// sums) and row.
     cx32: Vec<f32>,
@@ -298,24 +298,16 @@ fn entry_table() -> [[(usize, usize); 8]; 8] {
 
 impl RefSide {
     fn new(level: Level, centre: (f64, f64), index: usize) -> Self {
-        let (w, h) = (level.width, level.height);
-        let mut gx = vec![0.0; w * h];
-        let mut gy = vec![0.0; w * h];
-        let sx = (0.5 / level.map.step[0]) as f32;
-        let sy = (0.5 / level.map.step[1]) as f32;
-        let d = &level.data;
-        for i in 1..h.saturating_sub(1) {
-            for j in 1..w.saturating_sub(1) {
-                let k = i * w + j;
-                gx[k] = sx * (d[k + 1] - d[k - 1]);
-                gy[k] = sy * (d[k + w] - d[k - w]);
-            }
-        }
+        let (w, h) = (level.width(), level.height());
+        let map = *level.map();
+        let sx = (0.5 / map.step[0]) as f32;
+        let sy = (0.5 / map.step[1]) as f32;
+        let (gx, gy) = level.central_gradients([sx, sy]);
         let cx32 = (0..w)
-            .map(|j| (level.map.to_source(j as f64, 0.0).0 - centre.0) as f32)
+            .map(|j| (map.to_source(j as f64, 0.0).0 - centre.0) as f32)
             .collect();
         let cy = (0..h)
-            .map(|i| level.map.to_source(0.0, i as f64).1 - centre.1)
+            .map(|i| map.to_source(0.0, i as f64).1 - centre.1)
             .collect();
         let mut side = Self {
             level,
@@ -342,9 +334,10 @@ impl RefSide {
     /// Moments of columns `a..b` of row `i` (f32 within the row, f64 out).
     fn columns(&self, i: usize, a: usize, b: usize) -> [f64; N_MOMENTS] {
         let mut m = [0.0_f32; N_MOMENTS];
-        let w = self.level.width;
-        let (gx_row, gy_row) = (&self.gx[i * w..(i + 1) * w], &self.gy[i * w..(i + 1) * w]);
-        let r_row = &self.level.data[i * w..(i + 1) * w];
+        let w = self.level.width();
+        let rows = i * w..(i + 1) * w;
+        let (gx_row, gy_row) = (&self.gx.data()[rows.clone()], &self.gy.data()[rows.clone()]);
+        let r_row = &self.level.data()[rows];
         for j in a..b {
             let (gx, gy, r, x) = (gx_row[j], gy_row[j], r_row[j], self.cx32[j]);
             for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
@@ -371,7 +364,7 @@ impl RefSide {
     /// Moments of row `i` over the interval `[j0, j1)`: the full row minus
     /// the columns left out, or the interval itself when it is the smaller.
     fn interval(&self, i: usize, (j0, j1): (usize, usize)) -> [f64; N_MOMENTS] {
-        let w = self.level.width;
+        let w = self.level.width();
         if j1 <= j0 {
             return [0.0; N_MOMENTS];
         }
@@ -494,23 +487,15 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
-        let mut ref_levels = vec![Level::from_mapped(reference)];
-        let mut live_levels = vec![Level::from_mapped(live)];
+        let (mut ref_base, mut live_base) =
+            (Level::from_mapped(reference, 0), Level::from_mapped(live, 0));
         if let Some(sigma) = config.smoothing_sigma_px {
-            ref_levels[0].smooth(sigma);
-            live_levels[0].smooth(sigma);
+            ref_base = ref_base.gaussian_blurred(sigma);
+            live_base = live_base.gaussian_blurred(sigma);
         }
         let min = config.min_level_size as usize;
-        while ref_levels.len() < config.levels {
-            let last = &ref_levels[ref_levels.len() - 1];
-            if (last.width / 2).min(last.height / 2) < min {
-                break;
-            }
-            let next_ref = last.down();
-            let next_live = live_levels[live_levels.len() - 1].down();
-            ref_levels.push(next_ref);
-            live_levels.push(next_live);
-        }
+        let mut ref_levels = box_pyramid(ref_base, config.levels, min);
+        let live_levels = box_pyramid(live_base, config.levels, min);
         let centre = reference.map.source_centre();
         let mut affine = *initial;
         let mut finest = None;
@@ -558,7 +543,7 @@ impl EccEstimator {
                 live,
                 &result.affine,
                 model,
-                &mut Work::new(side.level.height),
+                &mut Work::new(side.level.height()),
                 par,
             ),
         };
@@ -617,7 +602,7 @@ impl EccEstimator {
             MotionEstimate {
                 affine: result.affine,
                 covariance,
-                n_points: side.level.width * side.level.height,
+                n_points: side.level.width() * side.level.height(),
                 n_inliers: eval.n,
                 rms,
                 model: model.kind(),
@@ -645,13 +630,13 @@ impl EccEstimator {
         let size = k + 2;
         let needed = 4 * size;
         let basis = model.basis();
-        let level_step = side.level.map.step[0].max(side.level.map.step[1]);
+        let level_step = side.level.map().step[0].max(side.level.map().step[1]);
         let tolerance = config.tolerance_px * level_step;
         let noise_floor = NOISE_FLOOR_STEP_PX * level_step;
         let max_step = config.max_step_px * level_step;
-        let [sw, sh] = side.level.map.source_size;
+        let [sw, sh] = side.level.map().source_size;
         let (half_w, half_h) = (f64::from(sw) / 2.0, f64::from(sh) / 2.0);
-        let mut work = Work::new(side.level.height);
+        let mut work = Work::new(side.level.height());
         let mut affine = start;
         // the last accepted point: estimate, criterion, its step, its length
         let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
@@ -783,14 +768,14 @@ fn evaluate(
     work: &mut Work,
     par: Par,
 ) -> Evaluation {
-    let (w, h) = (side.level.width, side.level.height);
-    let centre = side.level.map.source_centre();
-    let warp = PlaneWarp::new(affine, &side.level.map, &live.map, centre);
+    let (w, h) = (side.level.width(), side.level.height());
+    let centre = side.level.map().source_centre();
+    let warp = PlaneWarp::new(affine, side.level.map(), live.map(), centre);
     for (i, interval) in work.intervals.iter_mut().enumerate() {
         *interval = if i == 0 || i + 1 >= h || w < 3 {
             (0, 0)
         } else {
-            warp.row_interval(i, (1, w - 2), (live.width, live.height))
+            warp.row_interval(i, (1, w - 2), (live.width(), live.height()))
         };
     }
     // the augmented 8×8 matrix from the row moments
@@ -887,7 +872,10 @@ fn evaluate(
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Par) {
     let intervals = &work.intervals;
-    let h = side.level.height;
+    let h = side.level.height();
+    // inside the live plane by construction of the intervals, so the clamp
+    // never moves a point
+    let view = live.view();
     let run = |(c, out): (usize, &mut ChunkSums)| {
         let mut sums = ChunkSums::default();
         for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
@@ -895,20 +883,20 @@ fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Pa
             if j1 <= j0 {
                 continue;
             }
-            let row = i * side.level.width;
+            let row = i * side.level.width();
             let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
             // f32 within a row (at most a few thousand terms), f64 across rows
             let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f32, 0.0_f32, 0.0_f32, 0.0_f32);
             let (mut s_r, mut s_l, mut s_ll) = (0.0_f32, 0.0_f32, 0.0_f32);
             let (gx_row, gy_row) = (
-                &side.gx[row..row + side.level.width],
-                &side.gy[row..row + side.level.width],
+                &side.gx.data()[row..row + side.level.width()],
+                &side.gy.data()[row..row + side.level.width()],
             );
-            let r_row = &side.level.data[row..row + side.level.width];
+            let r_row = &side.level.data()[row..row + side.level.width()];
             for j in j0..j1 {
                 let x = ax + warp.xx * j as f64;
                 let y = ay + warp.yx * j as f64;
-                let l = bilinear(&live.data, live.width, live.height, x, y);
+                let l = view.bilinear_clamped(x, y);
                 let (gx, gy) = (gx_row[j] * l, gy_row[j] * l);
                 let cx = side.cx32[j];
                 s_gx += gx;
