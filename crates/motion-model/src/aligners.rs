@@ -9,8 +9,9 @@ use crate::direct::finite_estimate;
 use crate::{Affine, Aligner, DirectEstimator, MotionError, MotionEstimate, MotionFit};
 
 /// Estimates the global motion between two transformed planes (same
-/// transform, same map). Implemented by [`DirectEstimator`] and
-/// [`FlowThenFit`]; the inner step of [`RetransformAligner`].
+/// transform, same map). Implemented by [`DirectEstimator`],
+/// [`EccEstimator`](crate::EccEstimator) and [`FlowThenFit`]; the inner step
+/// of [`RetransformAligner`].
 pub trait PlaneMotion: Send + Sync {
     /// The affine from `reference` to `live`, in centred source pixels.
     ///

@@ -19,8 +19,9 @@ impl CameraConfig {
     /// Ground sampling of the paper's camera: 2.8 m per pixel at 2000 m.
     pub const PAPER_GSD_PER_ALTITUDE: f64 = 2.8 / 2000.0;
 
-    /// The paper's camera (design.md, "Coordinates and units"): 256 × 256
-    /// pixels, `gsd(z) = 2.8 m · z / 2000 m`.
+    /// The paper's camera: 256 × 256 pixels, `gsd(z) = 2.8 m · z / 2000 m`
+    /// (one paper map pixel, 2.8 m, per image pixel at 2000 m; see the
+    /// crate docs for the frames).
     #[must_use]
     pub fn paper() -> Self {
         Self {

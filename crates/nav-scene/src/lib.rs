@@ -13,7 +13,7 @@
 //! pixel, so a position "in map pixels" (as the paper gives them) is
 //! `metres / m`.
 //!
-//! The camera (design.md, "Coordinates and units") has ground sampling
+//! The camera has ground sampling
 //! `gsd(z) = k·z`, by default `k = 2.8 m / 2000 m`; camera pixel (row `i`,
 //! column `j`) of an `N × N` image is centred on
 //!
@@ -55,7 +55,9 @@
 //! z_live = z_ref / s,     (x, y)_live = (x, y)_ref − gsd(z_live) · (dx, dy)
 //! ```
 //!
-//! which is design.md's pose-offset formula read backwards. Offsets up to
+//! which is motion-model's pose-offset formula (`motion_model::pose_offset`:
+//! `s = 1 + (a1 + a5)/2`, `z_live = z_ref/s`, `ΔXY = −gsd(z_live)·(a3, a6)`)
+//! read backwards. Offsets up to
 //! ±20 px and scales 0.93–1.08 at `z_ref = 2000 m` keep a 256² footprint
 //! (≈ 717 m across) comfortably inside the 3.36 km paper map when the
 //! reference sits near the middle.

@@ -157,7 +157,7 @@ impl Scenario {
     ///   image pixel in X/Y; a scale error of 0.25 % in Z), NIS gate at
     ///   probability 0.999 on 3 degrees of freedom (bound 16.27);
     /// - **camera**: 256 × 256 pixels (the size the speed goal names),
-    ///   2.8 m per pixel at 2000 m (design.md), references from the paper's
+    ///   2.8 m per pixel at 2000 m (the paper's camera), references from the paper's
     ///   rig (snapshots every 50 m from 1850 to 2150 m);
     /// - **aligner**: CEI (the paper's method) with the proportional model and
     ///   the direct estimator ([`AlignerSpec::default`]);

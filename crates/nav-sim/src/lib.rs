@@ -17,7 +17,7 @@
 //! ```
 //!
 //! The measurement converts the aligner's affine (paper eq. 8, centred
-//! source pixels) to a pose offset (design.md "Motion model"):
+//! source pixels) to a pose offset (motion-model's pose offset):
 //! `s = 1 + (a1 + a5)/2`, `z_live = z_ref / s`,
 //! `ΔXY = −gsd(z_live)·(a3, a6)`, `gsd(z) = 2.8 m · z / 2000 m`
 //! ([`offset_from_affine`], over `motion_model::pose_offset`).

@@ -72,7 +72,7 @@ pub trait Measure {
 
 /// The world offset `live − reference` from an affine between a reference
 /// image taken at `reference` and a live image: motion-model's
-/// [`pose_offset`] (design.md "Motion model": `s = 1 + (a1 + a5)/2`,
+/// [`pose_offset`] (`s = 1 + (a1 + a5)/2`,
 /// `z_live = z_ref/s`, `ΔXY = −gsd(z_live)·(a3, a6)`, with the rotation part
 /// giving the yaw), its image-frame `ΔXY` turned into the world by the
 /// reference heading.
