@@ -604,7 +604,10 @@ mod tests {
             .collect();
         let total: f64 = g.iter().sum();
         let at = |x: isize, y: isize| {
-            f64::from(samples[y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize])
+            f64::from(
+                samples
+                    [y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize],
+            )
         };
         let mut out = Vec::with_capacity(w * h);
         for y in 0..h as isize {

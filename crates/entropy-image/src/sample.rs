@@ -160,13 +160,24 @@ impl<'a> PlaneView<'a> {
     /// The lerps of the cell of `(x, y)`, which the callers keep inside.
     #[inline(always)]
     fn lerp(&self, x: f64, y: f64) -> f32 {
-        let x0 = (x.floor() as usize).min(self.width.saturating_sub(2));
-        let y0 = (y.floor() as usize).min(self.height.saturating_sub(2));
+        // `as usize` truncates toward zero and saturates below at 0, which
+        // for every input (negative and NaN included) equals
+        // `floor() as usize` — without a libm call per sample on targets
+        // without SSE4.1
+        let x0 = (x as usize).min(self.width.saturating_sub(2));
+        let y0 = (y as usize).min(self.height.saturating_sub(2));
         let fx = (x - x0 as f64) as f32;
         let fy = (y - y0 as f64) as f32;
+        let i = y0 * self.stride + x0;
+        if self.width >= 2 && self.height >= 2 {
+            // the usual case: one bounds check for the whole cell
+            let stride = self.stride;
+            if let Some(q) = self.data.get(i..i + stride + 2) {
+                return lerp_cell(q[0], q[1], q[stride], q[stride + 1], fx, fy);
+            }
+        }
         let dx = usize::from(x0 + 1 < self.width);
         let dy = if y0 + 1 < self.height { self.stride } else { 0 };
-        let i = y0 * self.stride + x0;
         let at = |k: usize| self.data.get(k).copied().unwrap_or(f32::NAN);
         lerp_cell(at(i), at(i + dx), at(i + dy), at(i + dy + dx), fx, fy)
     }

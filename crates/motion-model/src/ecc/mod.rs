@@ -487,8 +487,10 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
-        let (mut ref_base, mut live_base) =
-            (Level::from_mapped(reference, 0), Level::from_mapped(live, 0));
+        let (mut ref_base, mut live_base) = (
+            Level::from_mapped(reference, 0),
+            Level::from_mapped(live, 0),
+        );
         if let Some(sigma) = config.smoothing_sigma_px {
             ref_base = ref_base.gaussian_blurred(sigma);
             live_base = live_base.gaussian_blurred(sigma);
