@@ -37,7 +37,7 @@ use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate}
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
-use crate::assess::{AssessConfig, Status, assess_estimate, assess_measured};
+use crate::assess::{AssessConfig, Status};
 use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
 
 /// When the global stage runs.
@@ -202,23 +202,8 @@ impl<T> GlobalEccAligner<T> {
         start: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        let estimate = self.estimator.estimate_from(r, l, start, par)?;
-        if self.estimator.config.smoothing_sigma_px.is_some() {
-            return Ok(assess_estimate(estimate, r, l, &self.assess));
-        }
-        // the estimator's last pass measured ρ and the overlap on these
-        // very planes (interior pixels)
-        let (w, h) = (r.plane.width() as usize, r.plane.height() as usize);
-        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
-        let overlap = estimate.n_inliers as f64 / interior as f64;
-        let zncc = estimate.confidence;
-        Ok(assess_measured(
-            estimate,
-            zncc,
-            overlap,
-            r.map.source_size,
-            &self.assess,
-        ))
+        self.estimator
+            .estimate_assessed(r, l, start, &self.assess, par)
     }
 }
 

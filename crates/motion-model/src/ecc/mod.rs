@@ -435,6 +435,41 @@ struct LevelResult {
 }
 
 impl EccEstimator {
+    /// [`EccEstimator::estimate_from`], then the assessment against
+    /// `assess`. Without pre-smoothing the estimator's last pass already
+    /// measured ρ and the overlap on these very planes (interior pixels), so
+    /// no second pass is made; with it, [`assess_estimate`] measures them.
+    ///
+    /// # Errors
+    /// As [`EccEstimator::estimate_from`].
+    pub fn estimate_assessed(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        initial: &Affine,
+        assess: &AssessConfig,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let estimate = self.estimate_from(reference, live, initial, par)?;
+        if self.config.smoothing_sigma_px.is_some() {
+            return Ok(assess_estimate(estimate, reference, live, assess));
+        }
+        let (w, h) = (
+            reference.plane.width() as usize,
+            reference.plane.height() as usize,
+        );
+        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
+        let overlap = estimate.n_inliers as f64 / interior as f64;
+        let zncc = estimate.confidence;
+        Ok(assess_measured(
+            estimate,
+            zncc,
+            overlap,
+            reference.map.source_size,
+            assess,
+        ))
+    }
+
     /// With the given settings.
     #[must_use]
     pub fn new(config: EccConfig) -> Self {
@@ -1027,23 +1062,8 @@ impl<T: PlaneTransform> EccAligner<T> {
     ) -> Result<MotionEstimate, MotionError> {
         crate::aligners::check_images(reference, live)?;
         let (r, l) = crate::aligners::transform_pair(&self.transform, reference, live, par)?;
-        let estimate = self.estimator.estimate_from(&r, &l, initial, par)?;
-        if self.estimator.config.smoothing_sigma_px.is_some() {
-            return Ok(assess_estimate(estimate, &r, &l, &self.assess));
-        }
-        // the estimator's last pass measured ρ and the overlap on these very
-        // planes (interior pixels): no second pass
-        let (w, h) = (r.plane.width() as usize, r.plane.height() as usize);
-        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
-        let overlap = estimate.n_inliers as f64 / interior as f64;
-        let zncc = estimate.confidence;
-        Ok(assess_measured(
-            estimate,
-            zncc,
-            overlap,
-            r.map.source_size,
-            &self.assess,
-        ))
+        self.estimator
+            .estimate_assessed(&r, &l, initial, &self.assess, par)
     }
 }
 
