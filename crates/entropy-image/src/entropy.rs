@@ -3,8 +3,10 @@
 
 use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
 use crate::scan::{Range, check_non_negative, scan};
+use crate::simd::{Kernel, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, Plane};
+use pulp::{Simd, WithSimd};
 
 /// Fewest histogram bins.
 pub const MIN_BINS: usize = 2;
@@ -106,14 +108,26 @@ pub fn block_entropy(
     par: Par,
     out: &mut [f32],
 ) -> Result<[usize; 2], EntropyError> {
+    block_entropy_with(src, block, model, par, Kernel::default(), out)
+}
+
+/// [`block_entropy`] by the given kernel.
+pub(crate) fn block_entropy_with(
+    src: &Plane,
+    block: Block,
+    model: EntropyModel,
+    par: Par,
+    kernel: Kernel,
+    out: &mut [f32],
+) -> Result<[usize; 2], EntropyError> {
     model.validate()?;
     let size = entropy_output_size(block, src.width() as usize, src.height() as usize)?;
     check_out_len(out, size)?;
-    let range = scan(src)?;
+    let range = kernel.run(|| scan(src))?;
     match model {
         EntropyModel::Proportional => {
             check_non_negative(src, range)?;
-            proportional(src, block, range.max_abs(), par, out);
+            proportional(src, block, range.max_abs(), par, kernel, out);
         }
         EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, out),
     }
@@ -185,7 +199,14 @@ pub(crate) fn proportional_finish_f32(s: f32, t: f32, empty: f32, inv_ln_n: f32)
 }
 
 /// Proportional block entropy of a checked, non-negative plane.
-fn proportional(src: &Plane, block: Block, max_value: f64, par: Par, out: &mut [f32]) {
+fn proportional(
+    src: &Plane,
+    block: Block,
+    max_value: f64,
+    par: Par,
+    kernel: Kernel,
+    out: &mut [f32],
+) {
     let width = src.width() as usize;
     let data = src.as_raw();
     let out_width = (width - block.size[0]) / block.stride[0] + 1;
@@ -196,21 +217,80 @@ fn proportional(src: &Plane, block: Block, max_value: f64, par: Par, out: &mut [
         out_width,
         strip_rows(block.size[1]),
         par,
-        |first, rows| {
-            let mut sliding = SlidingBox::new(width, block, true);
-            let mut next_row = first * block.stride[1];
-            for out_row in rows.chunks_exact_mut(out_width) {
-                loop {
-                    let row = &data[next_row * width..(next_row + 1) * width];
-                    next_row += 1;
-                    if sliding.push_ring(row, proportional_quantity) {
-                        break;
+        |first, rows| match kernel {
+            Kernel::Scalar => {
+                let mut sliding = SlidingBox::new(width, block, true);
+                let mut next_row = first * block.stride[1];
+                for out_row in rows.chunks_exact_mut(out_width) {
+                    loop {
+                        let row = &data[next_row * width..(next_row + 1) * width];
+                        next_row += 1;
+                        if sliding.push_ring(row, proportional_quantity) {
+                            break;
+                        }
                     }
+                    sliding.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
                 }
-                sliding.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
             }
+            // f ln f in explicit lanes, the f64 sums and finish compiled for
+            // the dispatched instruction set: the same operations, the same
+            // bits.
+            _ => kernel.dispatch(IeiStripOp {
+                data,
+                width,
+                block,
+                out_width,
+                empty,
+                inv_ln_n,
+                first,
+                rows,
+            }),
         },
     );
+}
+
+/// One strip of the proportional block entropy with `f ln f` in explicit
+/// lanes and the f64 sums and finish compiled for the dispatched instruction
+/// set: the same operations as the reference loop, the same bits.
+struct IeiStripOp<'a> {
+    data: &'a [f32],
+    width: usize,
+    block: Block,
+    out_width: usize,
+    empty: f64,
+    inv_ln_n: f64,
+    first: usize,
+    rows: &'a mut [f32],
+}
+
+impl WithSimd for IeiStripOp<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        let IeiStripOp {
+            data,
+            width,
+            block,
+            out_width,
+            empty,
+            inv_ln_n,
+            first,
+            rows,
+        } = self;
+        let mut sliding = SlidingBox::new(width, block, true);
+        let mut next_row = first * block.stride[1];
+        for out_row in rows.chunks_exact_mut(out_width) {
+            loop {
+                let row = &data[next_row * width..(next_row + 1) * width];
+                next_row += 1;
+                if sliding.push_ring_rows(row, |row, scratch| x_ln_x_row(simd, row, scratch)) {
+                    break;
+                }
+            }
+            sliding.finish(out_row, |s, t| proportional_finish(s, t, empty, inv_ln_n));
+        }
+    }
 }
 
 /// Bin of `v`: `min(⌊(v − min)/(max − min)·bins⌋, bins − 1)`; one bin for a

@@ -60,9 +60,9 @@ pub(crate) fn ln_and_ratio(s: f64, t: f64) -> (f64, f64) {
 }
 
 /// Bit pattern of √½ in f32.
-const SQRT_HALF_BITS_F32: u32 = 0x3F35_04F3;
+pub(crate) const SQRT_HALF_BITS_F32: u32 = 0x3F35_04F3;
 /// The f32 exponent bias, in place.
-const BIAS_BITS_F32: u32 = 127 << 23;
+pub(crate) const BIAS_BITS_F32: u32 = 127 << 23;
 
 /// Natural logarithm of a positive normal f32 (`x ≥ f32::MIN_POSITIVE`), in
 /// f32 lanes (four per SSE register): the same split, then Cephes' `logf`

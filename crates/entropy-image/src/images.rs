@@ -6,8 +6,10 @@ use crate::entropy::{
     proportional_quantity,
 };
 use crate::scan::{Range, check_non_negative, finite_range, scan};
+use crate::simd::{Kernel, proportional_finish_row, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
+use pulp::{Simd, WithSimd};
 
 /// Default threshold of [`IeiConfig`] and [`CeiConfig`]: normalised values
 /// below 0.1 become 0. The paper sets "values below the threshold to zero"
@@ -42,6 +44,7 @@ fn check_threshold(threshold: f32) -> Result<(), EntropyError> {
 /// # Errors
 /// [`EntropyError::ThresholdOutOfRange`]; [`EntropyError::NonFinite`] if
 /// `values` holds NaN or ±∞ (the crate's own outputs never do).
+#[inline(always)]
 pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), EntropyError> {
     check_threshold(threshold)?;
     if values.is_empty() {
@@ -59,6 +62,7 @@ pub fn normalize_threshold(values: &mut [f32], threshold: f32) -> Result<(), Ent
 }
 
 /// [`normalize_threshold`] of finite `values` whose range is known.
+#[inline(always)]
 fn normalize_in_range(values: &mut [f32], threshold: f32, range: Range) {
     let span = range.max - range.min;
     if span <= CONSTANT_RANGE {
@@ -147,9 +151,24 @@ impl IeiConfig {
         par: Par,
         out: &mut [f32],
     ) -> Result<PixelMap, EntropyError> {
+        self.apply_into_with(src, par, Kernel::default(), out)
+    }
+
+    /// [`IeiConfig::apply_into`] by the given [`Kernel`] (both give the same
+    /// bits; [`Kernel::Scalar`] is the reference, for benchmarks and tests).
+    ///
+    /// # Errors
+    /// As [`IeiConfig::apply_into`].
+    pub fn apply_into_with(
+        &self,
+        src: &Plane,
+        par: Par,
+        kernel: Kernel,
+        out: &mut [f32],
+    ) -> Result<PixelMap, EntropyError> {
         self.validate()?;
-        crate::block_entropy(src, self.block, self.model, par, out)?;
-        normalize_threshold(out, self.threshold)?;
+        crate::entropy::block_entropy_with(src, self.block, self.model, par, kernel, out)?;
+        kernel.run(|| normalize_threshold(out, self.threshold))?;
         Ok(self.block.map(src.width(), src.height()))
     }
 }
@@ -297,9 +316,24 @@ impl CeiConfig {
         par: Par,
         out: &mut [f32],
     ) -> Result<PixelMap, EntropyError> {
+        self.apply_into_with(src, par, Kernel::default(), out)
+    }
+
+    /// [`CeiConfig::apply_into`] by the given [`Kernel`] (both give the same
+    /// bits; [`Kernel::Scalar`] is the reference, for benchmarks and tests).
+    ///
+    /// # Errors
+    /// As [`CeiConfig::apply_into`].
+    pub fn apply_into_with(
+        &self,
+        src: &Plane,
+        par: Par,
+        kernel: Kernel,
+        out: &mut [f32],
+    ) -> Result<PixelMap, EntropyError> {
         let (contrast_size, size) = self.sizes(src.width() as usize, src.height() as usize)?;
         check_out_len(out, size)?;
-        let range = scan(src)?;
+        let range = kernel.run(|| scan(src))?;
         let stage = ContrastStage::new(self.contrast, range);
         match self.model {
             EntropyModel::Proportional => {
@@ -312,10 +346,13 @@ impl CeiConfig {
                     self.contrast_floor,
                     contrast_size,
                     par,
+                    kernel,
                     out,
                 );
                 match out_range {
-                    Some(range) => normalize_in_range(out, self.threshold, range),
+                    Some(range) => {
+                        kernel.run(|| normalize_in_range(out, self.threshold, range));
+                    }
                     None => normalize_threshold(out, self.threshold)?,
                 }
             }
@@ -379,6 +416,7 @@ pub(crate) fn cei_proportional(
     floor_unit: f32,
     contrast_size: [usize; 2],
     par: Par,
+    kernel: Kernel,
     out: &mut [f32],
 ) -> Option<Range> {
     let width = src.width() as usize;
@@ -394,50 +432,29 @@ pub(crate) fn cei_proportional(
         f32::INFINITY
     };
     let inv_ln_n = (1.0 / (entropy.pixels() as f64).ln()) as f32;
+    let strip = CeiStrip {
+        data,
+        width,
+        stage,
+        entropy,
+        contrast_w,
+        out_width,
+        floor_unit,
+        empty_unit,
+        inv_ln_n,
+    };
     let ranges = run_strips(
         out,
         out_width,
         strip_rows(entropy.size[1]),
         par,
-        |first, rows| {
-            let contrast_rows = stage.block.size[1];
-            let mut contrast = SlidingBox::new(width, stage.block, false);
-            let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
-            let mut contrast_row = vec![0.0f32; contrast_w];
-            let mut sum_f = vec![0.0f32; out_width];
-            let mut sum_t = vec![0.0f32; out_width];
-            let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
-            let mut range = Some(EMPTY_RANGE);
-            for out_row in rows.chunks_exact_mut(out_width) {
-                loop {
-                    loop {
-                        let new = &data[next_row * width..(next_row + 1) * width];
-                        let old = contrast.full().then(|| {
-                            let r = next_row - contrast_rows;
-                            &data[r * width..(r + 1) * width]
-                        });
-                        next_row += 1;
-                        if contrast.push(new, old, |v| stage.quantities(v)) {
-                            break;
-                        }
-                    }
-                    contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
-                    if floor_unit > 0.0 {
-                        contrast_row.iter_mut().for_each(|c| *c += floor_unit);
-                    }
-                    if entropy_sums.push_ring(&contrast_row, proportional_quantity) {
-                        break;
-                    }
-                }
-                entropy_sums.sums_f32(&mut sum_f, &mut sum_t);
-                for ((o, &s), &t) in out_row.iter_mut().zip(&sum_f).zip(&sum_t) {
-                    *o = proportional_finish_f32(s, t, empty_unit, inv_ln_n);
-                }
-                // The row is still in L1: its range costs a fraction of a
-                // second pass over the output.
-                range = merge(range, finite_range(out_row));
-            }
-            range
+        |first, rows| match kernel {
+            Kernel::Scalar => strip.reference(first, rows),
+            _ => kernel.dispatch(CeiStripOp {
+                strip: &strip,
+                first,
+                rows,
+            }),
         },
     );
     // Min and max are exact, so the strips merge in any order.
@@ -457,4 +474,143 @@ fn merge(a: Option<Range>, b: Option<Range>) -> Option<Range> {
         min: a.min.min(b.min),
         max: a.max.max(b.max),
     })
+}
+
+/// The constants of one proportional CEI, shared by its strips.
+struct CeiStrip<'a> {
+    data: &'a [f32],
+    width: usize,
+    stage: ContrastStage,
+    entropy: Block,
+    contrast_w: usize,
+    out_width: usize,
+    floor_unit: f32,
+    empty_unit: f32,
+    inv_ln_n: f32,
+}
+
+impl CeiStrip<'_> {
+    /// One strip by the portable loops ([`Kernel::Scalar`], the reference).
+    fn reference(&self, first: usize, rows: &mut [f32]) -> Option<Range> {
+        let CeiStrip {
+            data,
+            width,
+            stage,
+            entropy,
+            contrast_w,
+            out_width,
+            floor_unit,
+            empty_unit,
+            inv_ln_n,
+        } = *self;
+        let contrast_rows = stage.block.size[1];
+        let mut contrast = SlidingBox::new(width, stage.block, false);
+        let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
+        let mut contrast_row = vec![0.0f32; contrast_w];
+        let mut sum_f = vec![0.0f32; out_width];
+        let mut sum_t = vec![0.0f32; out_width];
+        let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
+        let mut range = Some(EMPTY_RANGE);
+        for out_row in rows.chunks_exact_mut(out_width) {
+            loop {
+                loop {
+                    let new = &data[next_row * width..(next_row + 1) * width];
+                    let old = contrast.full().then(|| {
+                        let r = next_row - contrast_rows;
+                        &data[r * width..(r + 1) * width]
+                    });
+                    next_row += 1;
+                    if contrast.push(new, old, |v| stage.quantities(v)) {
+                        break;
+                    }
+                }
+                contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
+                if floor_unit > 0.0 {
+                    contrast_row.iter_mut().for_each(|c| *c += floor_unit);
+                }
+                if entropy_sums.push_ring(&contrast_row, proportional_quantity) {
+                    break;
+                }
+            }
+            entropy_sums.sums_f32(&mut sum_f, &mut sum_t);
+            for ((o, &s), &t) in out_row.iter_mut().zip(&sum_f).zip(&sum_t) {
+                *o = proportional_finish_f32(s, t, empty_unit, inv_ln_n);
+            }
+            // The row is still in L1: its range costs a fraction of a
+            // second pass over the output.
+            range = merge(range, finite_range(out_row));
+        }
+        range
+    }
+
+    /// One strip in explicit SIMD lanes: the same operations as
+    /// [`CeiStrip::reference`], so the same bits.
+    #[inline(always)]
+    fn simd<S: Simd>(&self, simd: S, first: usize, rows: &mut [f32]) -> Option<Range> {
+        let CeiStrip {
+            data,
+            width,
+            stage,
+            entropy,
+            contrast_w,
+            out_width,
+            floor_unit,
+            empty_unit,
+            inv_ln_n,
+        } = *self;
+        let contrast_rows = stage.block.size[1];
+        let mut contrast = SlidingBox::new(width, stage.block, false);
+        let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
+        let mut contrast_row = vec![0.0f32; contrast_w];
+        let mut sum_f = vec![0.0f32; out_width];
+        let mut sum_t = vec![0.0f32; out_width];
+        let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
+        let mut range = Some(EMPTY_RANGE);
+        for out_row in rows.chunks_exact_mut(out_width) {
+            loop {
+                loop {
+                    let new = &data[next_row * width..(next_row + 1) * width];
+                    let old = contrast.full().then(|| {
+                        let r = next_row - contrast_rows;
+                        &data[r * width..(r + 1) * width]
+                    });
+                    next_row += 1;
+                    if contrast.push(new, old, |v| stage.quantities(v)) {
+                        break;
+                    }
+                }
+                contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
+                if floor_unit > 0.0 {
+                    contrast_row.iter_mut().for_each(|c| *c += floor_unit);
+                }
+                if entropy_sums.push_ring_rows(&contrast_row, |row, scratch| {
+                    x_ln_x_row(simd, row, scratch);
+                }) {
+                    break;
+                }
+            }
+            entropy_sums.sums_f32(&mut sum_f, &mut sum_t);
+            proportional_finish_row(simd, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
+            // The row is still in L1: its range costs a fraction of a
+            // second pass over the output.
+            range = merge(range, finite_range(out_row));
+        }
+        range
+    }
+}
+
+/// [`CeiStrip::simd`] as a pulp operation.
+struct CeiStripOp<'a, 'b> {
+    strip: &'a CeiStrip<'a>,
+    first: usize,
+    rows: &'b mut [f32],
+}
+
+impl WithSimd for CeiStripOp<'_, '_> {
+    type Output = Option<Range>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        self.strip.simd(simd, self.first, self.rows)
+    }
 }

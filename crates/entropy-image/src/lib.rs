@@ -98,6 +98,7 @@ mod plane;
 pub mod pyramid;
 pub mod sample;
 mod scan;
+mod simd;
 mod sliding;
 mod transform;
 
@@ -114,6 +115,7 @@ pub use images::{
     DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD, IeiConfig, normalize_threshold,
 };
 pub use plane::{Mapped, Par, PixelMap, Plane, check_finite, plane_from_vec};
+pub use simd::Kernel;
 pub use transform::{Identity, PlaneTransform};
 
 #[cfg(test)]

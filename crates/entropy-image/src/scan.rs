@@ -34,6 +34,7 @@ const EXPONENT_MASK: u32 = 0x7f80_0000;
 
 /// Minimum and maximum of `values`, or `None` if any value is NaN or ±∞ (or
 /// `values` is empty).
+#[inline(always)]
 pub(crate) fn finite_range(values: &[f32]) -> Option<Range> {
     let mut lo = [f32::INFINITY; LANES];
     let mut hi = [f32::NEG_INFINITY; LANES];
@@ -68,6 +69,7 @@ pub(crate) fn finite_range(values: &[f32]) -> Option<Range> {
 }
 
 /// Check a plane for emptiness and non-finite samples; return its range.
+#[inline(always)]
 pub(crate) fn scan(plane: &Plane) -> Result<Range, EntropyError> {
     if plane.width() == 0 || plane.height() == 0 {
         return Err(EntropyError::EmptyImage {

@@ -74,6 +74,7 @@ impl SlidingBox {
 
     /// Count a push; `true` when the window covers an output row (after
     /// `block rows` pushes, then every `stride y` pushes).
+    #[inline(always)]
     fn pushed_one(&mut self) -> bool {
         self.pushed += 1;
         let rows = self.block.size[1];
@@ -83,7 +84,7 @@ impl SlidingBox {
     /// Push row `new`; `old` is the row leaving the window, given exactly
     /// when [`SlidingBox::full`]. Returns `true` when an output row is ready
     /// for [`SlidingBox::finish`].
-    #[inline]
+    #[inline(always)]
     pub(crate) fn push<F>(&mut self, new: &[f32], old: Option<&[f32]>, quantities: F) -> bool
     where
         F: Fn(f32) -> (f64, f64),
@@ -115,16 +116,29 @@ impl SlidingBox {
     ///
     /// Two passes: `b` over the row in f32 lanes (four per register, the
     /// expensive part), then the f64 column update (two per register).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn push_ring<F>(&mut self, new: &[f32], b: F) -> bool
     where
         F: Fn(f32) -> f32,
     {
+        self.push_ring_rows(new, |row, scratch| {
+            for (t, &v) in scratch.iter_mut().zip(row) {
+                *t = b(v);
+            }
+        })
+    }
+
+    /// [`SlidingBox::push_ring`] with the second quantity made a whole row
+    /// at a time: `b_row(new, scratch)` writes `b(v)` of every sample (the
+    /// SIMD kernels' entry).
+    #[inline(always)]
+    pub(crate) fn push_ring_rows<F>(&mut self, new: &[f32], b_row: F) -> bool
+    where
+        F: FnOnce(&[f32], &mut [f32]),
+    {
         let width = self.col_a.len();
         let slot = self.pushed % self.block.size[1];
-        for (t, &v) in self.scratch.iter_mut().zip(new) {
-            *t = b(v);
-        }
+        b_row(new, &mut self.scratch[..width]);
         let ring_a = &mut self.ring_a[slot * width..(slot + 1) * width];
         let ring_b = &mut self.ring_b[slot];
         let cols = self.col_a.iter_mut().zip(self.col_b.iter_mut());
@@ -147,7 +161,7 @@ impl SlidingBox {
     }
 
     /// For each block of the current window, `out[j] = finish(Σa, Σb)`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn finish<G>(&mut self, out: &mut [f32], finish: G)
     where
         G: Fn(f64, f64) -> f32,
@@ -173,7 +187,7 @@ impl SlidingBox {
     /// The box sums of the current window as f32: `sa[j] = Σa`,
     /// `sb[j] = Σb` of block `j` (taken in f64, rounded once), for a caller
     /// whose finish runs in f32 lanes.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn sums_f32(&mut self, sa: &mut [f32], sb: &mut [f32]) {
         prefix2(&self.col_a, &self.col_b, &mut self.pre_a, &mut self.pre_b);
         let block_w = self.block.size[0];
@@ -196,7 +210,7 @@ impl SlidingBox {
 /// `pre[0] = 0`, `pre[j + 1] = pre[j] + col[j]` for both quantities at once
 /// (the pair `[a, b]` shares one SIMD register), four columns at a time so
 /// that the carried dependency is one add per four columns.
-#[inline]
+#[inline(always)]
 fn prefix2(col_a: &[f64], col_b: &[f64], pre_a: &mut [f64], pre_b: &mut [f64]) {
     #[inline(always)]
     fn add(x: [f64; 2], y: [f64; 2]) -> [f64; 2] {

@@ -635,6 +635,7 @@ proptest! {
             0.0,
             [cw, ch],
             Par::Seq,
+            crate::Kernel::default(),
             &mut ours,
         );
         let (cw2, ch2, naive_c) = naive_blocks(&p, contrast, naive_std);
@@ -676,6 +677,46 @@ proptest! {
         let b = cei.apply(&changed, Par::Seq).unwrap().plane.into_raw();
         let b: Vec<f64> = b.iter().map(|v| f64::from(*v)).collect();
         prop_assert!(max_abs_diff(&a, &b) <= 1e-4);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// The SIMD kernels against the scalar reference: the documented
+    /// tolerance is 0 (same operations in the same order, no fused
+    /// multiply-add), so the bits must match, on planes wide enough for
+    /// whole vectors plus a tail, with and without the contrast floor.
+    #[test]
+    fn simd_kernels_equal_the_scalar_reference_bit_for_bit(
+        (p, block) in plane_and_block(),
+        (w, h, seed) in (20usize..90, 16usize..40, 0u32..1000),
+        floor in prop_oneof![Just(0.0f32), 0.0f32..0.5],
+        threshold in 0.0f32..0.3,
+    ) {
+        let textured_plane = textured(w, h, seed);
+        for p in [&p, &textured_plane] {
+            let iei = IeiConfig { block, model: EntropyModel::Proportional, threshold };
+            if let Ok([ow, oh]) = iei.output_size(p.width() as usize, p.height() as usize) {
+                let (mut a, mut b) = (vec![0.0; ow * oh], vec![0.0; ow * oh]);
+                iei.apply_into_with(p, Par::Seq, Kernel::Scalar, &mut a).unwrap();
+                iei.apply_into_with(p, Par::Seq, Kernel::Simd, &mut b).unwrap();
+                prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+            let cei = CeiConfig {
+                contrast: Block::square(3),
+                entropy: block,
+                threshold,
+                contrast_floor: floor,
+                ..CeiConfig::paper()
+            };
+            if let Ok([ow, oh]) = cei.output_size(p.width() as usize, p.height() as usize) {
+                let (mut a, mut b) = (vec![0.0; ow * oh], vec![0.0; ow * oh]);
+                cei.apply_into_with(p, Par::Seq, Kernel::Scalar, &mut a).unwrap();
+                cei.apply_into_with(p, Par::Seq, Kernel::Simd, &mut b).unwrap();
+                prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+        }
     }
 }
 
