@@ -8,9 +8,11 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use entropy_image::Par;
-use nav_scene::Map;
-use nav_sim::{ImageMeasure, RunResult, Scenario, StepStatus, navigate};
+use entropy_image::{Par, Plane};
+use nav_scene::{Imager, Map};
+use nav_sim::{
+    ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene, StepStatus, navigate,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -60,9 +62,76 @@ fn row_of(run: usize, scenario: &Scenario, result: &RunResult) -> RunRow {
     }
 }
 
-fn fly(variant: &Variant, r: usize, map: Arc<Map>) -> Result<(Scenario, RunResult), String> {
+/// The reference images of one run at the plan's poses, rendered once and
+/// shared by every variant of the run: a reference depends only on the map,
+/// the reference imager and the planned pose, which the variants share (they
+/// differ in the aligner and the live image's appearance).
+struct References {
+    imager: Imager,
+    /// Per step: the planned pose and its reference (`None` off the map).
+    images: Vec<(Pose, Option<Plane>)>,
+}
+
+impl References {
+    /// Render the references of run `r` (the first variant's scenario).
+    fn render(scenario: &Scenario, map: &Arc<Map>) -> Option<Self> {
+        let scene = scenario.scene(Arc::clone(map)).ok()?;
+        let plan = scenario.plan().ok()?;
+        let images = plan
+            .poses()
+            .iter()
+            .take(scenario.iterations)
+            .map(|pose| {
+                let image = scene
+                    .contains(pose, Role::Reference)
+                    .then(|| scene.render(pose, Role::Reference, 0).ok());
+                (*pose, image.flatten())
+            })
+            .collect();
+        Some(Self {
+            imager: scene.reference.clone(),
+            images,
+        })
+    }
+}
+
+/// A [`MapScene`] that hands out the run's pre-rendered references where
+/// the request matches (same imager, the plan's pose of that step) and
+/// renders everything else: the same images, bit for bit.
+struct SharedReferences {
+    scene: MapScene,
+    references: Option<Arc<References>>,
+}
+
+impl Scene for SharedReferences {
+    fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
+        if role == Role::Reference
+            && let Some(refs) = &self.references
+            && refs.imager == self.scene.reference
+            && let Some((planned, Some(image))) = refs.images.get(step)
+            && planned == pose
+        {
+            return Ok(image.clone());
+        }
+        self.scene.render(pose, role, step)
+    }
+
+    fn contains(&self, pose: &Pose, role: Role) -> bool {
+        self.scene.contains(pose, role)
+    }
+}
+
+fn fly(
+    variant: &Variant,
+    r: usize,
+    map: Arc<Map>,
+    references: Option<Arc<References>>,
+) -> Result<(Scenario, RunResult), String> {
     let scenario = scenario(variant, r);
-    let scene = scenario.scene(map).map_err(|e| e.to_string())?;
+    let scene = SharedReferences {
+        scene: scenario.scene(map).map_err(|e| e.to_string())?,
+        references,
+    };
     let aligner = variant.aligner.build().map_err(|e| e.to_string())?;
     let mut measure = ImageMeasure {
         scene,
@@ -159,10 +228,11 @@ pub(super) fn fly_all(variants: &[Variant], runs: usize) -> Result<Vec<Vec<Flown
                 }
                 Err(e) => return vec![Err(e.to_string()); variants.len()],
             };
+            let references = References::render(&scenario(&variants[0], r), &map).map(Arc::new);
             variants
                 .par_iter()
                 .map(|v| {
-                    let result = fly(v, r, Arc::clone(&map));
+                    let result = fly(v, r, Arc::clone(&map), references.clone());
                     done.fetch_add(1, Ordering::Relaxed);
                     progress.inc(1);
                     result
