@@ -70,6 +70,8 @@ pub struct Options {
     /// Also write the first N pairs of every column as 16-bit PNGs with
     /// their truth, for the OpenCV peers.
     pub dump_pairs: usize,
+    /// Run only the methods whose name contains this text (exploration).
+    pub only: Option<String>,
 }
 
 /// A failure is an error above this, source pixels (max corner error).
@@ -854,7 +856,10 @@ pub fn run(options: &Options) -> Result<(), String> {
     if options.dump_pairs > 0 {
         dump_pairs(&cases, options.dump_pairs, &options.out.join("pairs"))?;
     }
-    let methods = methods();
+    let mut methods = methods();
+    if let Some(only) = &options.only {
+        methods.retain(|m| m.name.contains(only.as_str()));
+    }
     let mut csv = String::from(
         "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy,psr\n",
     );

@@ -31,7 +31,7 @@ use std::process::ExitCode;
 const USAGE: &str = "usage:
   cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--data DIR] [--out DIR]
-  cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]
+  cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--only TEXT] [--out DIR]
   cargo xtask check-reproduce DIR
   cargo xtask fuzz [--iterations N] [--seed S]";
 
@@ -146,6 +146,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     data,
                     out: options.out,
                     dump_pairs: 0,
+                    only: None,
                 })
             } else {
                 println!(
@@ -168,6 +169,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     .value::<PathBuf>("--out")?
                     .unwrap_or_else(|| target_dir().join("align-real")),
                 dump_pairs: flags.value("--dump-pairs")?.unwrap_or(0),
+                only: flags.value("--only")?,
             };
             flags.finish()?;
             align_real::run(&options)
