@@ -50,7 +50,8 @@ mod brighton;
 use brighton::{CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE};
 use motion_model::{
     Affine, AffineFit, Aligner, AlignerSpec, AssessConfig, DirectAligner, DirectEstimator,
-    EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, Status, assess_planes,
+    EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, GlobalEccAligner, GlobalMode,
+    Status, assess_planes,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -646,6 +647,26 @@ fn methods() -> Vec<Method> {
             ));
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
+    }
+    // the default with one global candidate: the global stage of the default
+    // before several rotation–scale peaks were refined (before/after row)
+    match GlobalEccAligner::new(
+        GradientMagnitude::defaults(),
+        GlobalMode::Auto,
+        GlobalConfig::default(),
+        EccEstimator::default(),
+        AssessConfig::defaults(),
+    ) {
+        Ok(mut aligner) => {
+            aligner.candidates = 1;
+            let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+            out.push(local(
+                "default with 1 global candidate (the previous default)".to_string(),
+                Box::new(aligner),
+                &gradient,
+            ));
+        }
+        Err(e) => eprintln!("align-real: the one-candidate aligner does not build: {e}"),
     }
     out
 }

@@ -6,7 +6,9 @@ use entropy_image::sample::PlaneView;
 use realfft::num_complex::Complex32;
 
 use crate::GlobalError;
-use crate::correlate::{Confidence, Peak, cross_power, find_peak, peak_weights};
+use crate::correlate::{
+    Confidence, PEAK_EXCLUSION_RADIUS, Peak, cross_power, find_peak, peak_weights,
+};
 use crate::fft2::{Fft2, Planners, fast_len};
 use crate::logpolar::LogPolar;
 use crate::prepare::{tukey, warp, windowed};
@@ -528,6 +530,32 @@ impl GlobalAligner {
         reference: &Plane,
         live: &Plane,
     ) -> Result<SimilarityEstimate, GlobalError> {
+        let mut candidates = self.similarity_candidates(reference, live, 1)?;
+        candidates.pop().ok_or(GlobalError::Fft {
+            len: 0,
+            detail: "no rotation peak".to_owned(),
+        })
+    }
+
+    /// Up to `count` similarity candidates from the strongest distinct peaks
+    /// of the log-polar correlation (rotation and scale), strongest first,
+    /// each with its own translation correlation and 180° twin resolved: the
+    /// first is [`GlobalAligner::similarity`]'s estimate. A far shift leaves
+    /// little common content, and the true rotation peak is then often not
+    /// the strongest; a local refinement of each candidate, keeping the one
+    /// that correlates, recovers it (`motion_model::GlobalEccAligner`).
+    /// Peaks closer than [`PEAK_EXCLUSION_RADIUS`] bins to a stronger one are
+    /// skipped. Each extra candidate costs one warp, one forward and two
+    /// inverse FFTs of the working size.
+    ///
+    /// # Errors
+    /// As [`GlobalAligner::similarity`].
+    pub fn similarity_candidates(
+        &mut self,
+        reference: &Plane,
+        live: &Plane,
+        count: usize,
+    ) -> Result<Vec<SimilarityEstimate>, GlobalError> {
         let (min_scale, max_scale) = (self.config.min_scale, self.config.max_scale);
         let ws = self.load(reference, live)?;
         ws.spectrum(Which::Reference, Which::Reference)?;
@@ -546,7 +574,47 @@ impl GlobalAligner {
         let (n_rho, n_theta) = (ws.polar.n_rho, ws.polar.n_theta);
         let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
         let rho_limit = ((log_range / ws.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
-        let polar_peak = find_peak(&ws.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
+        let mut out = Vec::with_capacity(count);
+        for k in 0..count {
+            let polar_peak = find_peak(&ws.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
+            if k > 0 && polar_peak.confidence.peak.abs() <= 0.0 {
+                break;
+            }
+            if k + 1 < count {
+                suppress(&mut ws.polar_surface, n_rho, n_theta, &polar_peak);
+            }
+            out.push(ws.similarity_at(&polar_peak, min_scale, max_scale)?);
+        }
+        Ok(out)
+    }
+}
+
+/// Zero the ±[`PEAK_EXCLUSION_RADIUS`] box (circular) around `peak` of the
+/// `nx × ny` surface `r`, so the next search finds the next distinct peak.
+fn suppress(r: &mut [f32], nx: usize, ny: usize, peak: &Peak) {
+    let radius = PEAK_EXCLUSION_RADIUS as i64;
+    let (cx, cy) = (peak.shift[0].round() as i64, peak.shift[1].round() as i64);
+    for dy in -radius..=radius {
+        let y = (cy + dy).rem_euclid(ny as i64) as usize;
+        for dx in -radius..=radius {
+            let x = (cx + dx).rem_euclid(nx as i64) as usize;
+            r[y * nx + x] = 0.0;
+        }
+    }
+}
+
+impl Workspace {
+    /// The similarity of the log-polar peak `polar_peak`: de-rotate and
+    /// de-scale the live image, correlate it and its 180° twin with the
+    /// reference (whose spectrum is loaded), keep the stronger.
+    fn similarity_at(
+        &mut self,
+        polar_peak: &Peak,
+        min_scale: f64,
+        max_scale: f64,
+    ) -> Result<SimilarityEstimate, GlobalError> {
+        let ws = self;
+        let n_theta = ws.polar.n_theta;
         // |F_live|(ln ρ, θ) = |F_ref|(ln ρ + ln s, θ − α): the log-polar
         // image moves by (−ln s, α).
         let scale = (-polar_peak.shift[0] * ws.polar.log_step)

@@ -404,3 +404,35 @@ proptest! {
         prop_assert!(est.is_reliable());
     }
 }
+
+#[test]
+fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
+    let mut aligner = aligner();
+    let reference = texture(160, 160, &Similarity::identity(), 5);
+    let truth = Similarity {
+        scale: 0.9,
+        rotation_rad: f64::to_radians(140.0),
+        translation: [30.0, -20.0],
+    };
+    let live = texture(160, 160, &truth, 5);
+    let best = aligner.similarity(&reference, &live).unwrap();
+    let candidates = aligner.similarity_candidates(&reference, &live, 4).unwrap();
+    assert_eq!(candidates.len(), 4);
+    assert_eq!(candidates[0], best);
+    assert!(angle_error_deg(best.similarity.rotation_rad, truth.rotation_rad).abs() < 1.0);
+    // the later ones come from other rotation–scale peaks, weaker ones
+    for pair in candidates.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        assert!(a.rotation_confidence.peak.abs() >= b.rotation_confidence.peak.abs());
+        let same_angle =
+            angle_error_deg(a.similarity.rotation_rad, b.similarity.rotation_rad).abs() < 0.5;
+        let same_scale = (a.similarity.scale / b.similarity.scale - 1.0).abs() < 1e-3;
+        assert!(!(same_angle && same_scale), "{a:?} {b:?}");
+    }
+    assert!(
+        aligner
+            .similarity_candidates(&reference, &live, 0)
+            .unwrap()
+            .is_empty()
+    );
+}

@@ -220,7 +220,8 @@ impl Default for AssessConfig {
 }
 
 /// Measure `estimate` on the planes it came from (same size and map; see the
-/// module docs). Costs one bilinear pass over the reference plane.
+/// module docs). Costs one bilinear pass over the reference plane (a quarter
+/// of one on planes of at least [`ZNCC_FULL_BELOW_PIXELS`]).
 #[must_use]
 pub fn assess_planes(reference: &Mapped, live: &Mapped, estimate: &MotionEstimate) -> Assessment {
     let (zncc, overlap) = zncc_overlap(reference, live, &estimate.affine);
@@ -288,7 +289,19 @@ pub(crate) fn assess_measured(
     estimate
 }
 
-/// `ρ` and the overlap fraction of `reference` against `live` warped by `affine`.
+/// Planes with fewer pixels than this are measured at every pixel; larger
+/// ones on every [`ZNCC_STRIDE`]-th row and column.
+pub const ZNCC_FULL_BELOW_PIXELS: usize = 128 * 128;
+/// Row and column stride of the correlation on a large plane: `ρ` from a
+/// quarter of the pixels (still ≥ 4096 of them) differs from the full `ρ` by
+/// far less than the margins of the thresholds (measured on the real cases
+/// of `cargo xtask align-real`, see the module docs), at a quarter of the
+/// cost. The overlap is counted exactly, on every row.
+pub const ZNCC_STRIDE: usize = 2;
+
+/// `ρ` and the overlap fraction of `reference` against `live` warped by
+/// `affine` (`ρ` on a [`ZNCC_STRIDE`] grid for planes of at least
+/// [`ZNCC_FULL_BELOW_PIXELS`]).
 pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -> (f64, f64) {
     let (w, h) = (
         reference.plane.width() as usize,
@@ -301,15 +314,26 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
     let Some(view) = PlaneView::of_plane(&live.plane) else {
         return (f64::NAN, 0.0);
     };
+    let stride = if w * h < ZNCC_FULL_BELOW_PIXELS {
+        1
+    } else {
+        ZNCC_STRIDE
+    };
     let centre = reference.map.source_centre();
     let warp = PlaneWarp::new(affine, &reference.map, &live.map, centre);
     let r = reference.plane.as_raw();
     let mut s = [0.0_f64; 5];
-    let mut n = 0usize;
+    let (mut n, mut sampled) = (0usize, 0usize);
     for i in 0..h {
         let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
+        n += j1.saturating_sub(j0);
+        if i % stride != 0 || j1 <= j0 {
+            continue;
+        }
         let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-        for j in j0..j1 {
+        // a fixed column grid (multiples of the stride), whatever the interval
+        let first = j0.div_ceil(stride) * stride;
+        for j in (first..j1).step_by(stride) {
             let x = ax + warp.xx * j as f64;
             let y = ay + warp.yx * j as f64;
             let lv = f64::from(view.bilinear_clamped(x, y));
@@ -319,10 +343,10 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
             s[2] += lv;
             s[3] += lv * lv;
             s[4] += rv * lv;
+            sampled += 1;
         }
-        n += j1.saturating_sub(j0);
     }
-    (zncc_from_sums(&s, n), n as f64 / (w * h) as f64)
+    (zncc_from_sums(&s, sampled), n as f64 / (w * h) as f64)
 }
 
 /// `ρ` from `[ΣR, ΣR², ΣL, ΣL², ΣRL]` over `n` pixels.
@@ -377,4 +401,40 @@ fn anisotropy(affine: &Affine) -> f64 {
     let r = f.hypot(g);
     let (s1, s2) = (q + r, (q - r).abs());
     if s2 > 0.0 { s1 / s2 } else { f64::INFINITY }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use entropy_image::{Identity, Par, Plane, PlaneTransform};
+
+    use super::*;
+
+    fn texture(n: u32, dx: f64) -> Plane {
+        Plane::from_fn(n, n, |x, y| {
+            let (u, v) = (f64::from(x) - dx, f64::from(y));
+            [(0.5 + 0.2 * (0.21 * u + 0.07 * v).sin() + 0.1 * (0.05 * u - 0.3 * v).cos()) as f32]
+                .into()
+        })
+    }
+
+    /// On a plane large enough to be subsampled, `ρ` at the truth is still
+    /// ≈ 1 and far from it low, and the overlap is counted on every row.
+    #[test]
+    fn subsampled_correlation_keeps_its_power_and_the_overlap_is_exact() {
+        let n = 256;
+        let shift = 10.0;
+        let r = Identity.apply(&texture(n, 0.0), Par::Seq).unwrap();
+        let l = Identity.apply(&texture(n, shift), Par::Seq).unwrap();
+        let truth = Affine::from_similarity(1.0, 0.0, shift, 0.0);
+        let (rho, overlap) = zncc_overlap(&r, &l, &truth);
+        assert!(rho > 0.999, "{rho}");
+        let expected = (f64::from(n) - shift) / f64::from(n);
+        // the rows' intervals are conservative by up to two columns
+        assert!((overlap - expected).abs() <= 3.0 / f64::from(n), "{overlap}");
+        let wrong = Affine::from_similarity(1.0, 0.0, shift + 7.0, 5.0);
+        let (low, _) = zncc_overlap(&r, &l, &wrong);
+        assert!(low.abs() < 0.7, "{low}");
+    }
 }

@@ -9,7 +9,9 @@
 //!   global similarity of the two **raw** images (the stage was measured on
 //!   raw images: 214/216 real windows at any yaw, zoom 0.8–1.25, shift
 //!   ≤ 25 %; it detects a contrast inversion by the sign of its peak), then
-//!   ECC from it on the transformed planes. When the global stage is
+//!   ECC from it on the transformed planes; when that is not `Ok`, from the
+//!   next of up to [`GlobalEccAligner::candidates`] rotation–scale peaks in
+//!   turn, until one is. When the global stage is
 //!   unreliable (`psr <` [`global_align::MIN_RELIABLE_PSR`]) or fails, ECC
 //!   from the identity is tried too and the better result kept.
 //! - **A prior** ([`GlobalMode::Auto`]): ECC from the prior first; only if
@@ -40,6 +42,14 @@ use crate::aligners::{check_images, transform_pair};
 use crate::assess::{AssessConfig, Status};
 use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
 
+/// Default [`GlobalEccAligner::candidates`]: the rotation–scale peaks
+/// refined at most. Measured on the far-offset and any-yaw columns of `cargo
+/// xtask align-real` (module docs of `xtask/src/align_real.rs`): a far shift
+/// leaves little common content and the true peak is then often the second
+/// or third; the extra refinements run only when the stronger candidates'
+/// are not `Ok`.
+pub const DEFAULT_GLOBAL_CANDIDATES: usize = 3;
+
 /// When the global stage runs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -60,7 +70,8 @@ pub enum GlobalMode {
 pub struct GlobalEccOutcome {
     /// The final (refined, assessed) estimate.
     pub estimate: MotionEstimate,
-    /// The global stage's estimate, when it ran (and did not fail).
+    /// The global stage's candidate the kept refinement started from (the
+    /// strongest when none was kept), when the stage ran and did not fail.
     pub global: Option<SimilarityEstimate>,
     /// Whether the global stage was run at all.
     pub global_ran: bool,
@@ -78,6 +89,9 @@ pub struct GlobalEccAligner<T> {
     pub estimator: EccEstimator,
     /// Thresholds of the status.
     pub assess: AssessConfig,
+    /// Global candidates refined at most, strongest first, until one is
+    /// `Ok` ([`DEFAULT_GLOBAL_CANDIDATES`]; 1 = the strongest only).
+    pub candidates: usize,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -89,6 +103,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("mode", &self.mode)
             .field("estimator", &self.estimator)
             .field("assess", &self.assess)
+            .field("candidates", &self.candidates)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -101,6 +116,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             mode: self.mode,
             estimator: self.estimator,
             assess: self.assess,
+            candidates: self.candidates,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -156,6 +172,7 @@ impl<T> GlobalEccAligner<T> {
             mode,
             estimator,
             assess,
+            candidates: DEFAULT_GLOBAL_CANDIDATES,
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -167,10 +184,16 @@ impl<T> GlobalEccAligner<T> {
         &self.config
     }
 
-    /// The global similarity of the raw images, with the kept plans when
-    /// they are free; `None` when the stage fails (too small, …).
-    fn global(&self, reference: &Plane, live: &Plane) -> Option<SimilarityEstimate> {
-        self.with_planned(|aligner| aligner.similarity(reference, live).ok())
+    /// The global similarity candidates of the raw images (strongest
+    /// first), with the kept plans when they are free; empty when the stage
+    /// fails (too small, …).
+    fn global(&self, reference: &Plane, live: &Plane) -> Vec<SimilarityEstimate> {
+        self.with_planned(|aligner| {
+            aligner
+                .similarity_candidates(reference, live, self.candidates)
+                .ok()
+        })
+        .unwrap_or_default()
     }
 
     /// The translation-only phase correlation, as a start (the fallback
@@ -267,14 +290,30 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             (GlobalMode::Always, Some(start)) => Some(self.refine(&r, &l, start, par)),
             (_, None) => None,
         };
-        let global = self.global(reference, live);
-        let mut from_global = match &global {
-            Some(g) => self.refine(&r, &l, &Affine { a: g.affine }, par),
-            None => Err(MotionError::BadAffine {
-                a: [f64::NAN; 6],
-                why: "global stage failed",
-            }),
-        };
+        let candidates = self.global(reference, live);
+        let mut global = candidates.first().copied();
+        let mut from_global: Result<MotionEstimate, MotionError> = Err(MotionError::BadAffine {
+            a: [f64::NAN; 6],
+            why: "global stage failed",
+        });
+        for candidate in &candidates {
+            let refined = self.refine(
+                &r,
+                &l,
+                &Affine {
+                    a: candidate.affine,
+                },
+                par,
+            );
+            let (kept, replaced) = keep_better(from_global, refined);
+            from_global = kept;
+            if replaced {
+                global = Some(*candidate);
+            }
+            if from_global.as_ref().is_ok_and(|e| e.status.is_ok()) {
+                break;
+            }
+        }
         if from_global.as_ref().map_or(true, |e| !e.status.is_ok())
             && let Some(start) = self.global_translation(reference, live)
         {

@@ -211,3 +211,38 @@ fn the_default_spec_builds_the_composite_and_paper_is_pinned() -> Result<(), Mot
     );
     Ok(())
 }
+
+/// Far offsets (35–40 % of the side) at several yaws: no silent failure
+/// whatever the candidate count, and more candidates recover at least as
+/// many (the extra ones run only when the stronger one's refinement is not
+/// `Ok`).
+#[test]
+fn far_offsets_are_recovered_or_flagged_and_candidates_help() -> Result<(), MotionError> {
+    let side = f64::from(N);
+    let poses = [
+        (0.38, 20.0, 1.0),
+        (0.36, 135.0, 0.9),
+        (0.40, -70.0, 1.1),
+        (0.35, 200.0, 1.0),
+    ];
+    let mut recovered = [0usize; 2];
+    for (k, candidates) in [1usize, 3].into_iter().enumerate() {
+        let mut a = aligner(GlobalMode::Auto)?;
+        a.candidates = candidates;
+        for (seed, (shift, yaw, zoom)) in (30..).zip(poses) {
+            let angle = f64::to_radians(yaw);
+            let (tx, ty) = (shift * side * angle.cos(), -shift * side * angle.sin());
+            let truth = Affine::from_similarity(zoom, angle, tx, ty);
+            let (reference, live) = pair(&truth, seed);
+            let estimate = a.align(&reference, &live, Par::Seq)?;
+            let error = corner_error(&estimate.affine, &truth);
+            if estimate.status.is_ok() {
+                assert!(error < 2.0, "silent failure: {error} px, {estimate:?}");
+                recovered[k] += 1;
+            }
+        }
+    }
+    assert!(recovered[1] >= recovered[0], "{recovered:?}");
+    assert!(recovered[1] >= 3, "{recovered:?}");
+    Ok(())
+}

@@ -128,8 +128,9 @@ pub struct EccConfig {
     pub min_level_size: u32,
     /// Gauss–Newton iterations per level at most.
     pub max_iterations: usize,
-    /// A level ends when a step moves no image corner by more than this,
-    /// source pixels times the level's step.
+    /// The finest level ends when a step moves no image corner by more than
+    /// this, source pixels; a coarser one at the larger of this and 0.1,
+    /// times the level's step.
     pub tolerance_px: f64,
     /// Largest step per iteration, level pixels at the image corners (a
     /// longer one is shortened): keeps an early step, taken when `ρ` is still
@@ -229,6 +230,13 @@ const MAX_SMOOTHING_SIGMA_PX: f64 = 16.0;
 /// Rows per chunk of the parallel pass (fixed, so the sums do not depend on
 /// the thread count).
 const CHUNK_ROWS: usize = 16;
+/// Tolerance of the coarse levels (every level but the finest), level
+/// pixels at the image corners: the next level starts within 0.2 of its own
+/// pixels, far inside its capture range, and refines on. Measured with
+/// `cargo xtask align-real` (no accuracy lost at the finest level) and the
+/// callgrind counts of `benches/examples/count_default_align.rs` (fewer
+/// coarse iterations; most at 512²).
+const COARSE_TOLERANCE_PX: f64 = 0.1;
 /// Backtracking halvings of a step that lowered the criterion, at most.
 const MAX_BACKTRACKS: usize = 2;
 /// A step below this (level pixels at the corners) that did not pay is the
@@ -672,7 +680,13 @@ impl EccEstimator {
         let needed = 4 * size;
         let basis = model.basis();
         let level_step = side.level.map().step[0].max(side.level.map().step[1]);
-        let tolerance = config.tolerance_px * level_step;
+        // a coarse level only has to hand the next one a start well inside
+        // its capture range; the finest level converges to the tolerance
+        let tolerance = if side.index > 0 {
+            config.tolerance_px.max(COARSE_TOLERANCE_PX)
+        } else {
+            config.tolerance_px
+        } * level_step;
         let noise_floor = NOISE_FLOOR_STEP_PX * level_step;
         let max_step = config.max_step_px * level_step;
         let [sw, sh] = side.level.map().source_size;
