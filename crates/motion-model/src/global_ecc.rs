@@ -187,13 +187,9 @@ impl<T> GlobalEccAligner<T> {
     /// The global similarity candidates of the raw images (strongest
     /// first), with the kept plans when they are free; empty when the stage
     /// fails (too small, …).
-    fn global(&self, reference: &Plane, live: &Plane) -> Vec<SimilarityEstimate> {
-        self.with_planned(|aligner| {
-            aligner
-                .similarity_candidates(reference, live, self.candidates)
-                .ok()
-        })
-        .unwrap_or_default()
+    fn global(&self, reference: &Plane, live: &Plane, count: usize) -> Vec<SimilarityEstimate> {
+        self.with_planned(|aligner| aligner.similarity_candidates(reference, live, count).ok())
+            .unwrap_or_default()
     }
 
     /// The translation-only phase correlation, as a start (the fallback
@@ -290,13 +286,17 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             (GlobalMode::Always, Some(start)) => Some(self.refine(&r, &l, start, par)),
             (_, None) => None,
         };
-        let candidates = self.global(reference, live);
+        // the strongest candidate first; the others (which cost a
+        // translation correlation each) only when its refinement is not Ok
+        let mut candidates = self.global(reference, live, 1);
         let mut global = candidates.first().copied();
         let mut from_global: Result<MotionEstimate, MotionError> = Err(MotionError::BadAffine {
             a: [f64::NAN; 6],
             why: "global stage failed",
         });
-        for candidate in &candidates {
+        let mut next = 0;
+        while next < candidates.len() {
+            let candidate = candidates[next];
             let refined = self.refine(
                 &r,
                 &l,
@@ -308,10 +308,14 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             let (kept, replaced) = keep_better(from_global, refined);
             from_global = kept;
             if replaced {
-                global = Some(*candidate);
+                global = Some(candidate);
             }
             if from_global.as_ref().is_ok_and(|e| e.status.is_ok()) {
                 break;
+            }
+            next += 1;
+            if next == 1 && self.candidates > 1 {
+                candidates = self.global(reference, live, self.candidates);
             }
         }
         if from_global.as_ref().map_or(true, |e| !e.status.is_ok())
