@@ -432,7 +432,10 @@ mod tests {
         assert!(rho > 0.999, "{rho}");
         let expected = (f64::from(n) - shift) / f64::from(n);
         // the rows' intervals are conservative by up to two columns
-        assert!((overlap - expected).abs() <= 3.0 / f64::from(n), "{overlap}");
+        assert!(
+            (overlap - expected).abs() <= 3.0 / f64::from(n),
+            "{overlap}"
+        );
         let wrong = Affine::from_similarity(1.0, 0.0, shift + 7.0, 5.0);
         let (low, _) = zncc_overlap(&r, &l, &wrong);
         assert!(low.abs() < 0.7, "{low}");
