@@ -50,7 +50,8 @@ mod brighton;
 use brighton::{CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE};
 use motion_model::{
     Affine, AffineFit, Aligner, AlignerSpec, AssessConfig, DirectAligner, DirectEstimator,
-    EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, Status, assess_planes,
+    EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, GlobalEccAligner, GlobalMode,
+    Status, assess_planes,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -70,6 +71,8 @@ pub struct Options {
     /// Also write the first N pairs of every column as 16-bit PNGs with
     /// their truth, for the OpenCV peers.
     pub dump_pairs: usize,
+    /// Run only the methods whose name contains this text (exploration).
+    pub only: Option<String>,
 }
 
 /// A failure is an error above this, source pixels (max corner error).
@@ -645,6 +648,26 @@ fn methods() -> Vec<Method> {
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
+    // the default with one global candidate: the global stage of the default
+    // before several rotation–scale peaks were refined (before/after row)
+    match GlobalEccAligner::new(
+        GradientMagnitude::defaults(),
+        GlobalMode::Auto,
+        GlobalConfig::default(),
+        EccEstimator::default(),
+        AssessConfig::defaults(),
+    ) {
+        Ok(mut aligner) => {
+            aligner.candidates = 1;
+            let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+            out.push(local(
+                "default with 1 global candidate (the previous default)".to_string(),
+                Box::new(aligner),
+                &gradient,
+            ));
+        }
+        Err(e) => eprintln!("align-real: the one-candidate aligner does not build: {e}"),
+    }
     out
 }
 
@@ -854,7 +877,10 @@ pub fn run(options: &Options) -> Result<(), String> {
     if options.dump_pairs > 0 {
         dump_pairs(&cases, options.dump_pairs, &options.out.join("pairs"))?;
     }
-    let methods = methods();
+    let mut methods = methods();
+    if let Some(only) = &options.only {
+        methods.retain(|m| m.name.contains(only.as_str()));
+    }
     let mut csv = String::from(
         "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy,psr\n",
     );
