@@ -1,7 +1,13 @@
 //! Developer tasks, run as `cargo xtask <task>` (see `.cargo/config.toml`):
 //!
-//! - `reproduce [--quick] [--runs N] [--threads N] [--out DIR]` — the paper's
-//!   Table 1 and figures with Monte-Carlo statistics, into `target/reproduce/`;
+//! - `reproduce [--quick] [--runs N] [--threads N] [--shard I/N] [--out DIR]` —
+//!   the paper's Table 1 and figures with Monte-Carlo statistics, into
+//!   `target/reproduce/`; with `--shard I/N` only shard I (from 0) of N of
+//!   the (variant, run) pairs, into `partial-I-of-N.json`;
+//! - `merge [--out DIR] PARTIAL_DIR…` — the outputs of `reproduce` from the
+//!   partials of all N shards, byte for byte those of an unsharded run;
+//! - `bench-report [--out DIR]` — the key criterion benches, briefly, as one
+//!   markdown table (the README's speed figures);
 //! - `align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture]
 //!   [--data DIR] [--out DIR]` — accuracy and speed of every transform ×
 //!   estimator on rendered pairs (or on exact analytic-texture pairs), then
@@ -16,6 +22,7 @@
 
 mod align_eval;
 mod align_real;
+mod bench_report;
 mod check;
 mod flow_methods;
 mod fuzz;
@@ -29,7 +36,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
-  cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--out DIR]
+  cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--shard I/N] [--out DIR]
+  cargo xtask merge [--out DIR] PARTIAL_DIR...
+  cargo xtask bench-report [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--data DIR] [--out DIR]
   cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--out DIR]
   cargo xtask check-reproduce DIR
@@ -179,11 +188,38 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 .map(|n| positive("--runs", n))
                 .transpose()?;
             set_threads(flags.value("--threads")?)?;
+            let shard = flags.value("--shard")?;
             let out = flags
                 .value::<PathBuf>("--out")?
                 .unwrap_or_else(|| target_dir().join("reproduce"));
             flags.finish()?;
-            reproduce::run(&reproduce::Options { quick, runs, out })
+            reproduce::run(&reproduce::Options {
+                quick,
+                runs,
+                shard,
+                out,
+            })
+        }
+        "merge" => {
+            set_threads(flags.value("--threads")?)?;
+            let out = flags
+                .value::<PathBuf>("--out")?
+                .unwrap_or_else(|| target_dir().join("reproduce"));
+            if let Some(flag) = flags.args.iter().find(|a| a.starts_with("--")) {
+                return Err(format!("unknown argument `{flag}`"));
+            }
+            let partials: Vec<PathBuf> = flags.args.drain(..).map(PathBuf::from).collect();
+            if partials.is_empty() {
+                return Err("merge needs the directories (or files) of the partials".into());
+            }
+            reproduce::merge(&reproduce::MergeOptions { partials, out })
+        }
+        "bench-report" => {
+            let out = flags
+                .value::<PathBuf>("--out")?
+                .unwrap_or_else(|| target_dir().join("bench-report"));
+            flags.finish()?;
+            bench_report::run(&out)
         }
         "check-reproduce" => {
             let dir = flags

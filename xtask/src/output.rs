@@ -27,10 +27,16 @@ impl OutDir {
                 ));
             }
             let marker = root.join(MARKER);
+            // Empty, or holding only another process's marker on its way in
+            // (shards of one sweep may claim one directory at once).
             let empty = fs::read_dir(root)
                 .map_err(|e| format!("cannot read --out {}: {e}", root.display()))?
-                .next()
-                .is_none();
+                .filter_map(Result::ok)
+                .all(|e| {
+                    e.file_name()
+                        .to_string_lossy()
+                        .starts_with(&format!(".{MARKER}.tmp-"))
+                });
             if !empty && !marker.exists() {
                 return Err(format!(
                     "--out {} holds files that reproduce did not write; refusing to overwrite them (choose an empty or new directory)",
@@ -44,7 +50,15 @@ impl OutDir {
         let out = Self {
             root: root.to_path_buf(),
         };
-        out.write(MARKER, b"written by `cargo xtask reproduce`\n")?;
+        let marker = out.root.join(MARKER);
+        if !marker.exists() {
+            // another shard may write it at the same moment: fine if it is there
+            if let Err(e) = out.write(MARKER, b"written by `cargo xtask reproduce`\n") {
+                if !marker.exists() {
+                    return Err(e);
+                }
+            }
+        }
         Ok(out)
     }
 

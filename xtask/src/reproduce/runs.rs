@@ -5,6 +5,7 @@
 //! All variants of run `r` share one map (built once).
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -129,14 +130,19 @@ pub(super) type RowsByVariant = BTreeMap<String, Vec<RunRow>>;
 /// The results of run 0 (the default seeds), by variant name.
 pub(super) type DefaultSeedRuns = BTreeMap<String, RunResult>;
 
-/// What flying one variant over one run index gave.
-type Flown = Result<(Scenario, RunResult), String>;
+/// What flying one variant over one run index gave (what a shard's partial
+/// stores per pair: `merge` hands it back to [`collect`] unchanged).
+pub(super) type Flown = Result<(Scenario, RunResult), String>;
 
-/// Fly `runs` runs of every variant, with a progress bar on stderr; the
-/// outer vector is indexed by run, the inner one by variant.
-pub(super) fn fly_all(variants: &[Variant], runs: usize) -> Result<Vec<Vec<Flown>>, String> {
-    let total = runs * variants.len();
-    let progress = indicatif::ProgressBar::new(total as u64);
+/// Fly the pairs `pairs` of the run-major numbering `k = r · variants + v`
+/// (all of them: `0..runs · variants`; a shard: its block), with a progress
+/// bar on stderr; gives one entry per pair, in order.
+pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec<Flown>, String> {
+    let n_variants = variants.len();
+    if n_variants == 0 || pairs.is_empty() {
+        return Ok(Vec::new());
+    }
+    let progress = indicatif::ProgressBar::new(pairs.len() as u64);
     progress.set_style(
         indicatif::ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} runs  {per_sec}  left {eta}",
@@ -145,21 +151,25 @@ pub(super) fn fly_all(variants: &[Variant], runs: usize) -> Result<Vec<Vec<Flown
         .progress_chars("=> "),
     );
     let done = AtomicUsize::new(0);
-    // Per run index: build its map once, fly every variant over it.
-    let flown: Vec<Vec<Flown>> = (0..runs)
+    let runs = pairs.start / n_variants..pairs.end.div_ceil(n_variants);
+    // Per run index: build its map once, fly the block's variants over it.
+    let flown: Vec<Vec<Flown>> = runs
         .into_par_iter()
         .map(|r| {
+            let first = pairs.start.max(r * n_variants) - r * n_variants;
+            let last = pairs.end.min((r + 1) * n_variants) - r * n_variants;
+            let these = &variants[first..last];
             let map = match scenario(&variants[0], r).procedural_map(Par::Seq) {
                 Ok(Some(map)) => Arc::new(map),
                 Ok(None) => {
                     return vec![
                         Err("the paper scenario has no procedural map".to_string());
-                        variants.len()
+                        these.len()
                     ];
                 }
-                Err(e) => return vec![Err(e.to_string()); variants.len()],
+                Err(e) => return vec![Err(e.to_string()); these.len()],
             };
-            variants
+            these
                 .par_iter()
                 .map(|v| {
                     let result = fly(v, r, Arc::clone(&map));
@@ -171,27 +181,26 @@ pub(super) fn fly_all(variants: &[Variant], runs: usize) -> Result<Vec<Vec<Flown
         })
         .collect();
     progress.finish_and_clear();
-    Ok(flown)
+    Ok(flown.into_iter().flatten().collect())
 }
 
 /// The rows of every variant by name, and the results of run 0 (the
-/// default seeds) by variant name; the first failed run is an error.
+/// default seeds) by variant name, from every pair in run-major order; the
+/// first failed run is an error.
 pub(super) fn collect(
     variants: &[Variant],
-    flown: Vec<Vec<Flown>>,
+    flown: Vec<Flown>,
 ) -> Result<(RowsByVariant, DefaultSeedRuns), String> {
     let mut rows: BTreeMap<String, Vec<RunRow>> = BTreeMap::new();
     let mut run0: BTreeMap<String, RunResult> = BTreeMap::new();
-    for (r, per_variant) in flown.into_iter().enumerate() {
-        for (v, result) in variants.iter().zip(per_variant) {
-            let (scenario, result) =
-                result.map_err(|e| format!("variant {} run {r}: {e}", v.name))?;
-            rows.entry(v.name.clone())
-                .or_default()
-                .push(row_of(r, &scenario, &result));
-            if r == 0 {
-                run0.insert(v.name.clone(), result);
-            }
+    for (k, result) in flown.into_iter().enumerate() {
+        let (r, v) = (k / variants.len(), &variants[k % variants.len()]);
+        let (scenario, result) = result.map_err(|e| format!("variant {} run {r}: {e}", v.name))?;
+        rows.entry(v.name.clone())
+            .or_default()
+            .push(row_of(r, &scenario, &result));
+        if r == 0 {
+            run0.insert(v.name.clone(), result);
         }
     }
     Ok((rows, run0))
