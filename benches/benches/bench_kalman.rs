@@ -1,14 +1,17 @@
-//! Kalman predict + update for the navigation filter's sizes.
+//! Kalman predict + update for the navigation filter's sizes; throughput in
+//! filter steps.
 
 // A bench aborts on a broken setup: unwrap is the clearest way to say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use criterion::{BenchmarkId, Criterion, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use kalman::{Col, KalmanFilter, Mat};
 use std::hint::black_box;
 
 fn predict_update(c: &mut Criterion) {
     let mut group = c.benchmark_group("kalman_predict_update");
+    // one iteration = one filter step (predict + update), as in a navigation step
+    group.throughput(Throughput::Elements(1));
     for (n, m) in [(3usize, 3usize), (4, 4), (6, 3), (6, 6)] {
         let f = Mat::<f64>::from_fn(n, n, |i, j| {
             if i == j {

@@ -3,7 +3,8 @@
 //! both, estimate, convert to a pose offset, Kalman update and predict), for
 //! CEI and the identity transform, and the whole 75-step `navigate`.
 //!
-//! `cargo bench -p benches --bench bench_nav`. Single thread throughout (the
+//! `cargo bench -p benches --bench bench_nav`; throughput in navigation
+//! steps (`cargo xtask bench-report` reads it as ms/step). Single thread throughout (the
 //! step budget is per thread). The map is a 1200² procedural map at 1.4 m
 //! (1.68 km, enough for the paper trajectory) instead of the preset's 2400²,
 //! so that the setup is quick; a step's cost does not depend on the map size.
@@ -11,7 +12,7 @@
 // A bench aborts on a broken setup: unwrap is the clearest way to say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use criterion::{Criterion, criterion_main};
+use criterion::{Criterion, Throughput, criterion_main};
 use entropy_image::Par;
 use motion_model::Aligner;
 use nav_sim::{
@@ -40,6 +41,8 @@ fn scenario(transform: TransformKind) -> Scenario {
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("nav_step_256");
     group.sample_size(30);
+    // one iteration = one navigation step: criterion reports steps per second
+    group.throughput(Throughput::Elements(1));
     for (name, transform) in [
         ("cei", TransformKind::Cei),
         ("identity", TransformKind::Identity),
@@ -104,6 +107,8 @@ fn run(c: &mut Criterion) {
         par: Par::Seq,
     };
     let config = scenario.loop_config();
+    // one iteration = a whole run: throughput in navigation steps
+    group.throughput(Throughput::Elements(config.iterations as u64));
     group.bench_function("paper_cei_75_steps", |b| {
         b.iter(|| navigate(&config, &plan, &mut measure));
     });
