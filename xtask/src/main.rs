@@ -188,7 +188,10 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 .map(|n| positive("--runs", n))
                 .transpose()?;
             set_threads(flags.value("--threads")?)?;
-            let shard = flags.value("--shard")?;
+            let shard = flags
+                .value::<String>("--shard")?
+                .map(|s| s.parse::<reproduce::Shard>())
+                .transpose()?;
             let out = flags
                 .value::<PathBuf>("--out")?
                 .unwrap_or_else(|| target_dir().join("reproduce"));

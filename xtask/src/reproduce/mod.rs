@@ -252,7 +252,15 @@ mod tests {
         let out = base.join("refused");
         let error = merge_into(&variants, &[&three[0], &three[2]], &out).unwrap_err();
         assert!(error.contains("missing shard 1/3"), "{error}");
-        let error = merge_into(&variants, &[&three[0], &three[1], &three[1]], &out).unwrap_err();
+        // the same file twice is one partial; a copy of it is a duplicate
+        let copy = base.join("copy");
+        fs::create_dir_all(&copy).unwrap();
+        fs::copy(
+            three[1].join("partial-1-of-3.json"),
+            copy.join("partial-1-of-3.json"),
+        )
+        .unwrap();
+        let error = merge_into(&variants, &[&three[0], &three[1], &copy], &out).unwrap_err();
         assert!(error.contains("shard 1/3 given twice"), "{error}");
         let two = base.join("two");
         let error = merge_into(&variants, &[&two, &three[0]], &out).unwrap_err();

@@ -140,7 +140,7 @@ pub fn write_partial(
 }
 
 /// The partial files named by `paths`: each a `partial-*.json` file, or a
-/// directory whose `partial-*.json` files are taken.
+/// directory whose `partial-*.json` files are taken; each file once.
 fn partial_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let is_partial = |p: &Path| {
         p.file_name()
@@ -169,6 +169,9 @@ fn partial_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
             return Err(format!("{}: no such file or directory", path.display()));
         }
     }
+    // the same file named twice (a directory and its file, `dir dir/`) is one partial
+    let mut seen = std::collections::BTreeSet::new();
+    files.retain(|f| seen.insert(fs::canonicalize(f).unwrap_or_else(|_| f.clone())));
     Ok(files)
 }
 
