@@ -201,7 +201,12 @@ fn run_benches(criterion_home: &Path) -> Result<BTreeMap<String, Measured>, Stri
     }
     command
         .args(["--", "--noplot", "--warm-up-time", WARM_UP_S])
-        .args(["--measurement-time", MEASUREMENT_S, "--sample-size", SAMPLES])
+        .args([
+            "--measurement-time",
+            MEASUREMENT_S,
+            "--sample-size",
+            SAMPLES,
+        ])
         .arg(&filter)
         .env("CRITERION_HOME", criterion_home);
     eprintln!("bench-report: cargo bench -p benches {benches:?} -- … {filter}");
@@ -235,10 +240,10 @@ fn run_benches(criterion_home: &Path) -> Result<BTreeMap<String, Measured>, Stri
 
 /// The table row of `key`.
 fn row(key: &Key, m: &Measured) -> Result<String, String> {
-    let elements = m
-        .elements
-        .filter(|&n| n > 0)
-        .ok_or_else(|| format!("bench {} has no Throughput::Elements", key.id))? as f64;
+    let elements =
+        m.elements
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("bench {} has no Throughput::Elements", key.id))? as f64;
     let (per_unit, rate) = match key.unit {
         Unit::Pixels => (
             format!("{:.2} ns/px", m.median_ns / elements),
@@ -342,7 +347,11 @@ mod tests {
             median_ns: 3.5e6,
             elements: Some(1),
         };
-        assert!(row(step, &m).unwrap().contains("| 3.50 ms/step | 286 steps/s |"));
+        assert!(
+            row(step, &m)
+                .unwrap()
+                .contains("| 3.50 ms/step | 286 steps/s |")
+        );
         let m = Measured {
             median_ns: 1.0,
             elements: None,

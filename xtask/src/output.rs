@@ -53,10 +53,10 @@ impl OutDir {
         let marker = out.root.join(MARKER);
         if !marker.exists() {
             // another shard may write it at the same moment: fine if it is there
-            if let Err(e) = out.write(MARKER, b"written by `cargo xtask reproduce`\n") {
-                if !marker.exists() {
-                    return Err(e);
-                }
+            if let Err(e) = out.write(MARKER, b"written by `cargo xtask reproduce`\n")
+                && !marker.exists()
+            {
+                return Err(e);
             }
         }
         Ok(out)

@@ -96,7 +96,12 @@ fn merge_with(variants: &[Variant], options: &MergeOptions) -> Result<(), String
     let merged = shard::read_partials(&options.partials, variants)?;
     let out = OutDir::claim(&options.out)?;
     let total = merged.flown.len();
-    write_outputs(&out, variants, merged.options.runs_per_variant, merged.flown)?;
+    write_outputs(
+        &out,
+        variants,
+        merged.options.runs_per_variant,
+        merged.flown,
+    )?;
     println!(
         "merged {} shards ({total} runs); outputs in {}",
         merged.shards,

@@ -129,7 +129,9 @@ pub fn write_partial(
     let bytes = serde_json::to_vec(&partial)
         .map_err(|e| format!("shard {shard}: cannot serialize the partial: {e}"))?;
     let back: Partial = serde_json::from_slice(&bytes).map_err(|e| {
-        format!("shard {shard}: the partial does not read back ({e}); a non-finite number in a run?")
+        format!(
+            "shard {shard}: the partial does not read back ({e}); a non-finite number in a run?"
+        )
     })?;
     if back.flown != partial.flown {
         return Err(format!(
@@ -299,7 +301,10 @@ mod tests {
             let error = bad.parse::<Shard>().err().unwrap_or_default();
             assert!(error.contains("expected I/N"), "{bad}: {error}");
         }
-        assert_eq!(Shard { index: 1, count: 3 }.file_name(), "partial-1-of-3.json");
+        assert_eq!(
+            Shard { index: 1, count: 3 }.file_name(),
+            "partial-1-of-3.json"
+        );
     }
 
     proptest! {
