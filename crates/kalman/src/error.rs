@@ -58,6 +58,16 @@ pub enum KalmanError {
         /// Index of the first non-positive pivot.
         pivot: usize,
     },
+    /// The state covariance `P` has no Cholesky factor (a NEES needs `P⁻¹`).
+    #[error(
+        "state covariance P ({dim}x{dim}) is not positive definite: pivot {pivot} is not positive"
+    )]
+    CovarianceNotPositiveDefinite {
+        /// State dimension.
+        dim: usize,
+        /// Index of the first non-positive pivot.
+        pivot: usize,
+    },
     /// A step overflowed and would leave the filter with non-finite numbers;
     /// the filter is left as it was.
     #[error("{step} produced a non-finite {what}; the filter state was not changed")]

@@ -224,6 +224,29 @@ impl KalmanFilter {
         Ok(())
     }
 
+    /// The normalised estimation error squared of the state against a known
+    /// truth (a simulation's): `NEES = (x_true − x)ᵀ P⁻¹ (x_true − x)`
+    /// (Cholesky solve, never an inverse), chi-square with n degrees of
+    /// freedom when the filter is consistent (Bar-Shalom, Li & Kirubarajan
+    /// 2001, §5.4).
+    ///
+    /// # Errors
+    /// Wrong length or non-finite truth, `P` not positive definite.
+    pub fn nees(&self, truth: ColRef<'_, f64>) -> Result<f64, KalmanError> {
+        let n = self.dim();
+        check_len("x_true", truth, n)?;
+        check_finite_col("x_true", truth)?;
+        let error = truth - &self.x;
+        let llt = self.p.llt(Side::Lower).map_err(|e| {
+            let pivot = match e {
+                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => index,
+            };
+            KalmanError::CovarianceNotPositiveDefinite { dim: n, pivot }
+        })?;
+        let solved = llt.solve(&error);
+        Ok((0..n).map(|i| error[i] * solved[i]).sum())
+    }
+
     fn check_model(&self, f: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<(), KalmanError> {
         let n = self.dim();
         check_shape("F", f, n, n)?;

@@ -42,6 +42,11 @@
 //! `F(x; m) = P(m/2, x/2)` (series below `a + 1`, Lentz continued fraction
 //! above, Lanczos `ln Γ`), inverted by bracketing and bisection.
 //!
+//! **Consistency** ([`KalmanFilter::nees`]): in a simulation, where the true
+//! state is known, `NEES = (x_true − x)ᵀ P⁻¹ (x_true − x)` is χ²_n when the
+//! filter's covariance is honest; its Monte-Carlo mean beside `n` (and the
+//! NIS mean beside `m`) is the standard consistency check.
+//!
 //! In beenav the navigation filter's state is the carrier's offset from its
 //! plan and the correction it commands is the control input.
 //!

@@ -396,3 +396,44 @@ fn bad_inputs_are_typed_errors() {
     .to_string();
     assert_eq!(message, "H is 2x6, expected 3x6");
 }
+
+#[test]
+fn nees_matches_the_naive_quadratic_form_and_is_chi_square_on_average() {
+    // P = [[4, 1], [1, 2]]: P⁻¹ = [[2, −1], [−1, 4]] / 7.
+    let filter = KalmanFilter::from_slices(&[1.0, -1.0], &[4.0, 1.0, 1.0, 2.0]).unwrap();
+    let truth = col(&[2.0, 0.5]);
+    let (e0, e1) = (1.0, 1.5);
+    let naive = (2.0 * e0 * e0 - 2.0 * e0 * e1 + 4.0 * e1 * e1) / 7.0;
+    let nees = filter.nees(truth.as_ref()).unwrap();
+    assert!((nees - naive).abs() < 1e-12, "{nees} vs {naive}");
+    // Truths drawn from N(x, P) give a NEES mean inside the χ² band of
+    // the Monte-Carlo mean: n·mean ~ χ²_{N·dim}.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let draws = 4000;
+    let mut sum = 0.0;
+    for _ in 0..draws {
+        let (u, v): (f64, f64) = (StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        // Cholesky of P: L = [[2, 0], [0.5, √1.75]].
+        let t = col(&[1.0 + 2.0 * u, -1.0 + 0.5 * u + 1.75_f64.sqrt() * v]);
+        sum += filter.nees(t.as_ref()).unwrap();
+    }
+    let (lo, hi) = chi_square_interval(0.99, 2 * draws).unwrap();
+    let mean = sum / draws as f64;
+    assert!(
+        mean >= lo / draws as f64 && mean <= hi / draws as f64,
+        "mean NEES {mean}"
+    );
+    assert!(matches!(
+        filter.nees(col(&[1.0]).as_ref()),
+        Err(KalmanError::DimensionMismatch { matrix: "x_true", .. })
+    ));
+    assert!(matches!(
+        filter.nees(col(&[f64::NAN, 0.0]).as_ref()),
+        Err(KalmanError::NonFinite { matrix: "x_true", .. })
+    ));
+    let singular = KalmanFilter::from_slices(&[0.0], &[0.0]).unwrap();
+    assert_eq!(
+        singular.nees(col(&[1.0]).as_ref()),
+        Err(KalmanError::CovarianceNotPositiveDefinite { dim: 1, pivot: 0 })
+    );
+}
