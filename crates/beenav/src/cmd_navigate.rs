@@ -360,6 +360,9 @@ pub fn run(args: &NavigateArgs) -> Result<(), CliError> {
             "n_failed_steps": result.n_failed_steps,
             "n_gated_steps": result.n_gated_steps,
             "n_reset_steps": result.n_reset_steps,
+            "n_unreliable_steps": result.n_unreliable_steps,
+            "consistency": result.consistency,
+            "measurement_noise": if scenario.tracker.measurement_noise.is_fixed() { "fixed" } else { "from_estimate" },
             "iterations": result.iterations_flown,
             "iterations_planned": scenario.iterations,
             "transform": format!("{:?}", scenario.aligner.transform).to_lowercase(),
@@ -386,8 +389,21 @@ pub fn run(args: &NavigateArgs) -> Result<(), CliError> {
             error[2] / 1000.0
         );
         println!(
-            "steps: {} failed, {} gated out, {} filter resets",
-            result.n_failed_steps, result.n_gated_steps, result.n_reset_steps
+            "steps: {} failed, {} gated out, {} filter resets, {} unreliable",
+            result.n_failed_steps,
+            result.n_gated_steps,
+            result.n_reset_steps,
+            result.n_unreliable_steps
+        );
+        let c = result.consistency;
+        let mean = |m: Option<f64>| m.map_or_else(|| "—".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "filter consistency: mean NEES {} over {} steps, mean NIS {} over {} updates (χ² expectation {})",
+            mean(c.mean_nees),
+            c.n_nees,
+            mean(c.mean_nis),
+            c.n_nis,
+            c.dof
         );
         for f in failures.iter().take(5) {
             println!(

@@ -209,12 +209,17 @@ impl Scenario {
     /// The paper's scenario flown with the library's default aligner
     /// ([`AlignerSpec::default`]: the gradient-magnitude plane, ECC affine,
     /// the global stage when the filter's prior does not converge), the
-    /// method measured best on real imagery.
+    /// method measured best on real imagery, and a filter that uses what the
+    /// aligner knows ([`TrackerConfig::real`]): `R` from each estimate's
+    /// covariance with the measured inflation and floor
+    /// ([`crate::MeasurementNoise::real`]), unreliable estimates flown on
+    /// prediction.
     #[must_use]
     pub fn real() -> Self {
         Self {
             name: "real".into(),
             aligner: AlignerSpec::default(),
+            tracker: TrackerConfig::real(),
             ..Self::paper()
         }
     }

@@ -46,6 +46,9 @@ pub enum NavError {
         /// Step index.
         step: usize,
     },
+    /// A measurement whose reported covariance is not finite.
+    #[error("measurement source reported a non-finite covariance")]
+    NonFiniteCovariance,
     /// The scenario file does not parse.
     #[error("scenario file: {0}")]
     Toml(#[from] toml::de::Error),

@@ -10,7 +10,7 @@
 //!
 //! ```text
 //! z_k     = measure(P_k, T_k)                 reference at P_k, live at T_k, align, convert
-//! x̂_k     = Kalman update of x̂_k⁻ with z_k    H = I, R = diag(σ_z²), NIS gate
+//! x̂_k     = Kalman update of x̂_k⁻ with z_k    H = I, R = diag(σ_z²) or from z_k's covariance, NIS gate
 //! c_k     = g ⊙ x̂_k                           commanded correction
 //! T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k  w_k ~ N(0, diag(σ_w²))
 //! x̂_{k+1}⁻ = x̂_k − c_k,  P⁻ = P + Q           F = I, B = −I, u = c_k, Q = diag(σ_w²)
@@ -23,9 +23,34 @@
 //! ([`offset_from_affine`], over `motion_model::pose_offset`).
 //!
 //! A step whose estimate fails (too little texture, singular fit, a filter
-//! rejection) or whose NIS is gated out flies on prediction and is counted
+//! rejection), whose NIS is gated out, or (under the `predict` policy) whose
+//! estimate the aligner flags unreliable flies on prediction and is counted
 //! ([`StepStatus`]); a step whose images would leave the map ends the run
 //! with [`RunStatus::LeftMap`].
+//!
+//! # What the aligner knows
+//!
+//! A [`Measurement`] carries, besides the offset, the covariance of that
+//! offset in its own world frame ([`MeasurementCovariance`]: the aligner's
+//! 6×6 parameter covariance in centred source pixels, through
+//! `motion_model::pose_offset_with_covariance` to metres and radians in the
+//! reference image frame, turned by the reference heading,
+//! [`offset_covariance_from_affine`]), the estimate's status and its
+//! confidence. The tracker chooses ([`TrackerConfig`]):
+//!
+//! - `R` ([`MeasurementNoise`]): `fixed` = `diag(measurement_sigma_m²)` (the
+//!   paper preset, unchanged), or `from_estimate` =
+//!   `inflation · C + diag(floor²)`, the inflation and floor keeping an
+//!   optimistic covariance from making the filter overconfident;
+//! - an unreliable estimate ([`UnreliablePolicy`]): `use` it as before, or
+//!   `predict`: fly the step on prediction ([`StepStatus::Unreliable`],
+//!   counted in [`RunResult::n_unreliable_steps`]).
+//!
+//! [`Scenario::real`] takes both from the aligner. Every run reports its
+//! consistency ([`Consistency`]: mean NEES of the estimate against the true
+//! offset and mean NIS, each χ² with the state dimension as degrees of
+//! freedom); [`monte_carlo_consistency`] pools runs with the 95 % band of the
+//! Monte-Carlo mean.
 //!
 //! # Plugging in
 //!
@@ -58,6 +83,7 @@
 
 mod carrier;
 mod config;
+mod consistency;
 mod error;
 mod measure;
 mod plan;
@@ -69,11 +95,17 @@ pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
 };
+pub use consistency::{
+    CONSISTENCY_BAND_PROBABILITY, ChiSquareMean, Consistency, MonteCarloConsistency,
+    monte_carlo_consistency,
+};
 pub use error::NavError;
 pub use measure::{
-    FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
-    offset_from_affine,
+    FitSummary, ImageMeasure, Measure, Measurement, MeasurementCovariance, OracleMeasure,
+    affine_between, offset_covariance_from_affine, offset_from_affine,
 };
+/// An estimate's status and why it is unreliable ([`Measurement::status`]), from `motion-model`.
+pub use motion_model::{Status as EstimateStatus, Unreliable};
 /// The scenario's `aligner` and its choices, from `motion-model`.
 pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use nav_scene::{Pose, PoseDelta, wrap_angle};
@@ -82,4 +114,8 @@ pub use scene::{MapScene, Role, Scene};
 pub use sim::{
     LoopConfig, RECORDS_CSV_HEADER, RunResult, RunStatus, StepRecord, StepStatus, navigate,
 };
-pub use tracker::{OffsetTracker, TrackerConfig, TrackerUpdate, YawTracking};
+pub use tracker::{
+    MeasurementNoise, OffsetTracker, REAL_COVARIANCE_INFLATION, REAL_FLOOR_SIGMA_RAD,
+    REAL_FLOOR_SIGMA_XY_M, REAL_FLOOR_SIGMA_Z_M, TrackerConfig, TrackerUpdate, UnreliablePolicy,
+    YawTracking,
+};

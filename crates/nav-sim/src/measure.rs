@@ -2,7 +2,8 @@
 
 use entropy_image::Par;
 use motion_model::{
-    Affine, Aligner, GroundSampling, MotionEstimate, PoseOffset, affine_from_pose, pose_offset,
+    Affine, Aligner, GroundSampling, MotionEstimate, PoseOffset, Status, affine_from_pose,
+    pose_offset, pose_offset_with_covariance,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -35,13 +36,42 @@ impl From<&MotionEstimate> for FitSummary {
     }
 }
 
+/// Covariance of a measured offset `(dx, dy, dz, dyaw)`, row-major 4×4, in
+/// the world frame of [`Measurement::offset`]: m², m·rad and rad².
+pub type MeasurementCovariance = [[f64; 4]; 4];
+
 /// One measured offset of the carrier from its planned pose.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Measurement {
     /// Measured `true − planned`, world metres (and radians).
     pub offset: PoseDelta,
     /// The fit it came from, when there was one.
     pub fit: Option<FitSummary>,
+    /// The covariance of `offset` the source reports (the aligner's
+    /// parameter covariance carried through the pose conversion,
+    /// [`offset_covariance_from_affine`]), `None` when it has none.
+    pub covariance: Option<MeasurementCovariance>,
+    /// Whether the source trusts it (`motion_model::Status`; the loop flies
+    /// an unreliable one on prediction when the tracker says so).
+    pub status: Status,
+    /// The source's confidence in `[0, 1]` (the aligner's `|ρ|`), 0 when
+    /// not assessed.
+    pub confidence: f64,
+}
+
+impl Measurement {
+    /// A reliable measurement of `offset` with no fit, no covariance and
+    /// confidence 0.
+    #[must_use]
+    pub fn from_offset(offset: PoseDelta) -> Self {
+        Self {
+            offset,
+            fit: None,
+            covariance: None,
+            status: Status::Ok,
+            confidence: 0.0,
+        }
+    }
 }
 
 /// A source of offset measurements for the navigation loop.
@@ -113,6 +143,46 @@ pub fn offset_from_affine(
     })
 }
 
+/// The covariance of [`offset_from_affine`]'s offset given the 6×6
+/// covariance of the affine parameters (`MotionEstimate::covariance`, in the
+/// units of `a`: centred source pixels): motion-model's
+/// [`pose_offset_with_covariance`] gives `Σ` of `(dx, dy, z_live, ψ)` in the
+/// reference image frame (metres through `gsd(z_live)`, radians); the world
+/// offset is `T·(dx, dy, z_live, ψ) + const` with `T` the rotation by the
+/// reference heading on `(dx, dy)` (and `dz = z_live − z_ref`, `z_ref`
+/// known), so its covariance is `T Σ Tᵀ`.
+///
+/// # Errors
+/// As [`offset_from_affine`]; a non-finite covariance.
+pub fn offset_covariance_from_affine(
+    affine: &Affine,
+    covariance: &[[f64; 6]; 6],
+    reference: &Pose,
+    sampling: &GroundSampling,
+) -> Result<MeasurementCovariance, NavError> {
+    let (_, image) = pose_offset_with_covariance(affine, covariance, reference.z_m, sampling)?;
+    let (sin, cos) = reference.yaw_rad.sin_cos();
+    let t = [
+        [cos, -sin, 0.0, 0.0],
+        [sin, cos, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let mut world = [[0.0; 4]; 4];
+    for (i, row) in world.iter_mut().enumerate() {
+        for (j, value) in row.iter_mut().enumerate() {
+            let mut sum = 0.0;
+            for (p, image_row) in image.iter().enumerate() {
+                for (q, entry) in image_row.iter().enumerate() {
+                    sum += t[i][p] * entry * t[j][q];
+                }
+            }
+            *value = sum;
+        }
+    }
+    Ok(world)
+}
+
 /// The exact affine a live camera at `truth` produces against a reference
 /// at `reference` (the inverse of [`offset_from_affine`]).
 ///
@@ -137,6 +207,13 @@ pub fn affine_between(
 /// The oracle: the exact affine from the true and planned poses, optionally
 /// perturbed (Gaussian noise on the translation `(a3, a6)` in pixels and on
 /// the scale), converted back to an offset the way the image path does.
+///
+/// With [`OracleMeasure::reporting_covariance`] it also reports a covariance:
+/// its noise's own (`σ_t²` on `a3`, `a6`; `σ_s²` on `a1`, `a5` and their
+/// covariance, the same draw moving both) carried through
+/// [`offset_covariance_from_affine`] and scaled — 1 is honest, below 1
+/// under-reports. A filter whose `R` comes from an honest oracle is
+/// consistent (NEES and NIS means at their degrees of freedom).
 #[derive(Clone, Debug)]
 pub struct OracleMeasure {
     sampling: GroundSampling,
@@ -144,6 +221,7 @@ pub struct OracleMeasure {
     scale_noise: Normal<f64>,
     rng: ChaCha8Rng,
     bounds_m: Option<[f64; 4]>,
+    reported_covariance_scale: Option<f64>,
 }
 
 impl OracleMeasure {
@@ -158,6 +236,7 @@ impl OracleMeasure {
             scale_noise: zero,
             rng: ChaCha8Rng::seed_from_u64(0),
             bounds_m: None,
+            reported_covariance_scale: None,
         }
     }
 
@@ -185,7 +264,40 @@ impl OracleMeasure {
             scale_noise: normal("oracle.scale_sigma", scale_sigma)?,
             rng: ChaCha8Rng::seed_from_u64(seed),
             bounds_m: None,
+            reported_covariance_scale: None,
         })
+    }
+
+    /// Reports `scale ×` the covariance of its own noise with every
+    /// measurement (1 = honest, < 1 = optimistic, > 1 = pessimistic).
+    ///
+    /// # Errors
+    /// A negative or non-finite scale.
+    pub fn reporting_covariance(self, scale: f64) -> Result<Self, NavError> {
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(NavError::InvalidConfig {
+                field: "oracle.reported_covariance_scale",
+                value: scale.to_string(),
+                reason: "must be finite and non-negative",
+            });
+        }
+        Ok(Self {
+            reported_covariance_scale: Some(scale),
+            ..self
+        })
+    }
+
+    /// The covariance of the affine noise, times `scale`.
+    fn affine_covariance(&self, scale: f64) -> [[f64; 6]; 6] {
+        let var_t = self.translation_noise.std_dev().powi(2) * scale;
+        let var_s = self.scale_noise.std_dev().powi(2) * scale;
+        let mut c = [[0.0; 6]; 6];
+        for (i, j) in [(0, 0), (0, 4), (4, 0), (4, 4)] {
+            c[i][j] = var_s;
+        }
+        c[2][2] = var_t;
+        c[5][5] = var_t;
+        c
     }
 
     /// Ends the run when the true or planned pose leaves
@@ -213,6 +325,17 @@ impl Measure for OracleMeasure {
         affine.a[2] += self.translation_noise.sample(&mut self.rng);
         affine.a[5] += self.translation_noise.sample(&mut self.rng);
         let offset = offset_from_affine(&affine, planned, &self.sampling)?;
+        let covariance = self
+            .reported_covariance_scale
+            .map(|scale| {
+                offset_covariance_from_affine(
+                    &affine,
+                    &self.affine_covariance(scale),
+                    planned,
+                    &self.sampling,
+                )
+            })
+            .transpose()?;
         Ok(Measurement {
             offset,
             fit: Some(FitSummary {
@@ -221,6 +344,9 @@ impl Measure for OracleMeasure {
                 n_inliers: 0,
                 rms: 0.0,
             }),
+            covariance,
+            status: Status::Ok,
+            confidence: 1.0,
         })
     }
 
@@ -278,9 +404,22 @@ impl<S: Scene, A: Aligner> Measure for ImageMeasure<S, A> {
             .aligner
             .align_from(&reference, &live, prior.as_ref(), self.par)?;
         let offset = offset_from_affine(&estimate.affine, planned, &self.sampling)?;
+        // A non-finite parameter covariance leaves the measurement without
+        // one (the fixed R), it does not fail it.
+        let covariance = offset_covariance_from_affine(
+            &estimate.affine,
+            &estimate.covariance,
+            planned,
+            &self.sampling,
+        )
+        .ok()
+        .filter(|c| c.iter().flatten().all(|v| v.is_finite()));
         Ok(Measurement {
             offset,
             fit: Some(FitSummary::from(&estimate)),
+            covariance,
+            status: estimate.status,
+            confidence: estimate.confidence,
         })
     }
 

@@ -2,9 +2,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use motion_model::Status;
+
+use crate::consistency::ConsistencyAccumulator;
 use crate::{
-    Carrier, CarrierConfig, FitSummary, Measure, NavError, OffsetTracker, Plan, Pose, PoseDelta,
-    TrackerConfig,
+    Carrier, CarrierConfig, Consistency, FitSummary, Measure, NavError, OffsetTracker, Plan, Pose,
+    PoseDelta, TrackerConfig, UnreliablePolicy,
 };
 
 /// Everything the loop needs besides the plan and the measurement source.
@@ -47,6 +50,13 @@ pub enum StepStatus {
         nis: f64,
         /// The gate bound.
         bound: f64,
+    },
+    /// Measured, but the source flagged the estimate unreliable and the
+    /// tracker's policy is `predict` (`TrackerConfig::unreliable`): not fed
+    /// to the filter, flown on prediction.
+    Unreliable {
+        /// Why (the estimate's `motion_model::Unreliable`, as text).
+        reason: String,
     },
 }
 
@@ -101,6 +111,15 @@ pub struct StepRecord {
     pub innovation_covariance: Option<Vec<f64>>,
     /// `yᵀ S⁻¹ y`, if measured.
     pub nis: Option<f64>,
+    /// The covariance the measurement reported (world frame, row-major
+    /// n×n, before any inflation or floor), if any.
+    pub measurement_covariance: Option<Vec<f64>>,
+    /// The source's confidence in the measurement, if measured.
+    pub confidence: Option<f64>,
+    /// `(x_true − x̂)ᵀ P⁻¹ (x_true − x̂)` of the estimate after the update
+    /// against `true_offset` (χ²_n when consistent); `None` if `P` could
+    /// not be factored.
+    pub nees: Option<f64>,
     /// The correction commanded for the next step.
     pub correction: PoseDelta,
     /// The carrier's random motion error on the way to the next step.
@@ -130,6 +149,12 @@ pub struct RunResult {
     pub n_gated_steps: usize,
     /// Steps that re-initialised the filter.
     pub n_reset_steps: usize,
+    /// Steps whose estimate the source flagged unreliable; under the
+    /// `predict` policy these flew on prediction ([`StepStatus::Unreliable`]),
+    /// under `use` they were fed to the filter as usual.
+    pub n_unreliable_steps: usize,
+    /// NEES and NIS means of the run against their degrees of freedom.
+    pub consistency: Consistency,
 }
 
 /// Flies the loop:
@@ -138,10 +163,13 @@ pub struct RunResult {
 /// 2. measure the offset `z_k ≈ T_k − P_k` (reference image at `P_k`, live
 ///    image at `T_k`, align, convert), handing the filter's prediction `x̂_k`
 ///    to the measurement as its prior ([`Measure::measure_from`]);
-/// 3. Kalman update with `z_k` (gated); a failed or gated-out measurement
-///    leaves the prediction as the estimate and is counted; after
+/// 3. Kalman update with `z_k` (gated), `R` fixed or from the measured
+///    covariance (`TrackerConfig::measurement_noise`); a failed, gated-out or
+///    (under the `predict` policy) unreliable measurement leaves the
+///    prediction as the estimate and is counted; after
 ///    `reset_after_gated` rejections in a row the filter restarts from its
-///    prior and the measurement;
+///    prior and the measurement; the NEES of the estimate against the true
+///    offset is recorded;
 /// 4. command `c_k = g ⊙ x̂_k`;
 /// 5. fly `T_{k+1} = T_k + (P_{k+1} − P_k) − c_k + w_k`;
 /// 6. predict `x̂_{k+1} = x̂_k − c_k`, `P += Q`.
@@ -165,6 +193,8 @@ pub fn navigate<M: Measure + ?Sized>(
     let mut records = Vec::with_capacity(config.iterations);
     let mut status = RunStatus::Completed;
     let (mut n_failed_steps, mut n_gated_steps, mut n_reset_steps) = (0, 0, 0);
+    let mut n_unreliable_steps = 0;
+    let mut consistency = ConsistencyAccumulator::new(tracker.dim());
     let poses = plan.poses();
     for (k, planned) in poses.iter().enumerate().take(config.iterations) {
         let truth = carrier.pose();
@@ -174,6 +204,8 @@ pub fn navigate<M: Measure + ?Sized>(
         }
         let mut record_measurement = None;
         let mut fit = None;
+        let mut measurement_covariance = None;
+        let mut confidence = None;
         let mut innovation = None;
         let mut step_status = StepStatus::Ok;
         let prior = tracker.estimate();
@@ -190,8 +222,30 @@ pub fn navigate<M: Measure + ?Sized>(
             Ok(m) => {
                 record_measurement = Some(m.offset);
                 fit = m.fit;
-                match tracker.update(&m.offset) {
-                    Ok(update) => {
+                confidence = Some(m.confidence);
+                let n = tracker.dim();
+                measurement_covariance = m
+                    .covariance
+                    .map(|c| (0..n * n).map(|k| c[k / n][k % n]).collect::<Vec<f64>>());
+                let unreliable = match m.status {
+                    Status::Ok => None,
+                    Status::Unreliable(why) => Some(why.to_string()),
+                    // A status this version does not know: not trusted.
+                    _ => Some("unreliable".to_string()),
+                };
+                if unreliable.is_some() {
+                    n_unreliable_steps += 1;
+                }
+                let update = match (unreliable, config.tracker.unreliable) {
+                    (Some(reason), UnreliablePolicy::Predict) => {
+                        step_status = StepStatus::Unreliable { reason };
+                        None
+                    }
+                    _ => Some(tracker.update_measured(&m.offset, m.covariance.as_ref())),
+                };
+                match update {
+                    None => {}
+                    Some(Ok(update)) => {
                         let bound = update.gate_bound.unwrap_or(f64::INFINITY);
                         if update.reset {
                             n_reset_steps += 1;
@@ -208,7 +262,7 @@ pub fn navigate<M: Measure + ?Sized>(
                         }
                         innovation = Some(update);
                     }
-                    Err(e) => {
+                    Some(Err(e)) => {
                         n_failed_steps += 1;
                         step_status = StepStatus::EstimateFailed {
                             reason: e.to_string(),
@@ -225,6 +279,10 @@ pub fn navigate<M: Measure + ?Sized>(
         }
         let estimate = tracker.estimate();
         let covariance = tracker.covariance();
+        let true_offset = truth.offset_from(planned);
+        let nees = tracker.nees(&true_offset).ok();
+        let nis = innovation.as_ref().map(|u| u.nis);
+        consistency.add(nees, nis.filter(|_| step_status == StepStatus::Ok));
         let correction = carrier.config().correction(&estimate);
         let motion_error = carrier.fly(&plan.increment(k), &correction);
         tracker.predict(&correction)?;
@@ -232,12 +290,15 @@ pub fn navigate<M: Measure + ?Sized>(
             step: k,
             truth,
             planned: *planned,
-            true_offset: truth.offset_from(planned),
+            true_offset,
             measurement: record_measurement,
             fit,
             estimate,
             covariance,
-            nis: innovation.as_ref().map(|u| u.nis),
+            nis,
+            measurement_covariance,
+            confidence,
+            nees,
             innovation_covariance: innovation.as_ref().map(|u| u.innovation_covariance.clone()),
             innovation: innovation.map(|u| u.innovation),
             correction,
@@ -261,6 +322,8 @@ pub fn navigate<M: Measure + ?Sized>(
         n_failed_steps,
         n_gated_steps,
         n_reset_steps,
+        n_unreliable_steps,
+        consistency: consistency.finish(),
     })
 }
 
@@ -276,7 +339,8 @@ fn planned_last(poses: &[Pose]) -> &Pose {
 }
 
 impl StepStatus {
-    /// A short name: `ok`, `estimate_failed`, `gated_out` or `reset`.
+    /// A short name: `ok`, `estimate_failed`, `gated_out`, `reset` or
+    /// `unreliable`.
     #[must_use]
     pub fn name(&self) -> &'static str {
         match self {
@@ -284,18 +348,20 @@ impl StepStatus {
             StepStatus::EstimateFailed { .. } => "estimate_failed",
             StepStatus::GatedOut { .. } => "gated_out",
             StepStatus::Reset { .. } => "reset",
+            StepStatus::Unreliable { .. } => "unreliable",
         }
     }
 }
 
 /// Header of [`RunResult::records_csv`].
-pub const RECORDS_CSV_HEADER: &str = "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nis,status,reason";
+pub const RECORDS_CSV_HEADER: &str = "step,true_x_m,true_y_m,true_z_m,planned_x_m,planned_y_m,planned_z_m,error_x_m,error_y_m,error_z_m,measured_x_m,measured_y_m,measured_z_m,estimate_x_m,estimate_y_m,estimate_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nis,status,reason,nees";
 
 impl RunResult {
     /// One CSV row per step under [`RECORDS_CSV_HEADER`]: true and planned
     /// pose, true offset, measurement (empty when none), filtered estimate,
-    /// its standard deviations, NIS (empty when none), status and the reason
-    /// of a failed estimate (quoted). Metres, six decimals.
+    /// its standard deviations, NIS (empty when none), status, the reason
+    /// of a failed or unreliable estimate (quoted) and the NEES (empty when
+    /// none). Metres, six decimals.
     #[must_use]
     pub fn records_csv(&self) -> String {
         let mut out = String::from(RECORDS_CSV_HEADER);
@@ -310,11 +376,13 @@ impl RunResult {
                     .map_or(String::new(), |v| format!("{:.6}", v.max(0.0).sqrt()))
             };
             let reason = match &r.status {
-                StepStatus::EstimateFailed { reason } => reason.replace(['"', '\n'], "'"),
+                StepStatus::EstimateFailed { reason } | StepStatus::Unreliable { reason } => {
+                    reason.replace(['"', '\n'], "'")
+                }
                 _ => String::new(),
             };
             out.push_str(&format!(
-                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{},{},{},{},\"{}\"\n",
+                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{},{},{},{},{},\"{}\",{}\n",
                 r.step,
                 r.truth.x_m,
                 r.truth.y_m,
@@ -337,6 +405,7 @@ impl RunResult {
                 opt(r.nis),
                 r.status.name(),
                 reason,
+                opt(r.nees),
             ));
         }
         out

@@ -74,6 +74,9 @@ fn record_values(record: &StepRecord) -> Vec<(&'static str, f64)> {
         innovation,
         innovation_covariance,
         nis,
+        measurement_covariance,
+        confidence,
+        nees,
         correction,
         motion_error,
         status,
@@ -101,10 +104,19 @@ fn record_values(record: &StepRecord) -> Vec<(&'static str, f64)> {
     if let Some(v) = nis {
         push("nis", &[*v]);
     }
+    if let Some(v) = measurement_covariance {
+        push("measurement_covariance", v);
+    }
+    if let Some(v) = confidence {
+        push("confidence", &[*v]);
+    }
+    if let Some(v) = nees {
+        push("nees", &[*v]);
+    }
     push("correction", &delta_values(correction));
     push("motion_error", &delta_values(motion_error));
     match status {
-        StepStatus::Ok | StepStatus::EstimateFailed { .. } => {}
+        StepStatus::Ok | StepStatus::EstimateFailed { .. } | StepStatus::Unreliable { .. } => {}
         StepStatus::GatedOut { nis, bound } | StepStatus::Reset { nis, bound } => {
             // no gate is an infinite bound by design; the NIS is a number
             push("status.nis", &[*nis]);

@@ -155,10 +155,7 @@ impl Measure for Flaky {
         let m = self.inner.measure(planned, truth, step)?;
         if step % self.period == self.period - 1 {
             if self.nan {
-                return Ok(Measurement {
-                    offset: PoseDelta::new(f64::NAN, 0.0, 0.0),
-                    fit: None,
-                });
+                return Ok(Measurement::from_offset(PoseDelta::new(f64::NAN, 0.0, 0.0)));
             }
             return Err(NavError::InvalidConfig {
                 field: "test",

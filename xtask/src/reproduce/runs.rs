@@ -35,6 +35,10 @@ pub struct RunRow {
     pub n_reset_steps: usize,
     /// Reason of the first failed step, if any.
     pub first_failure: Option<String>,
+    /// Steps whose estimate the aligner flagged unreliable.
+    pub n_unreliable_steps: usize,
+    /// The run's NEES and NIS means (filter consistency).
+    pub consistency: nav_sim::Consistency,
 }
 
 fn row_of(run: usize, scenario: &Scenario, result: &RunResult) -> RunRow {
@@ -57,6 +61,8 @@ fn row_of(run: usize, scenario: &Scenario, result: &RunResult) -> RunRow {
             StepStatus::EstimateFailed { reason } => Some(reason.clone()),
             _ => None,
         }),
+        n_unreliable_steps: result.n_unreliable_steps,
+        consistency: result.consistency,
     }
 }
 
@@ -88,6 +94,10 @@ pub struct VariantSummary {
     /// Share of runs that completed within 10 m on all three axes.
     pub share_within_10m: f64,
     pub mean_failed_steps: f64,
+    /// Mean NEES and NIS over every run (completed or not) against their
+    /// χ² expectation, with the 95 % band of the Monte-Carlo mean.
+    pub consistency: Option<nav_sim::MonteCarloConsistency>,
+    pub mean_unreliable_steps: f64,
 }
 
 pub(super) fn summarise_variant(variant: &Variant, rows: &[RunRow]) -> VariantSummary {
@@ -120,6 +130,12 @@ pub(super) fn summarise_variant(variant: &Variant, rows: &[RunRow]) -> VariantSu
             0.0
         } else {
             rows.iter().map(|r| r.n_failed_steps as f64).sum::<f64>() / rows.len() as f64
+        },
+        consistency: nav_sim::monte_carlo_consistency(rows.iter().map(|r| &r.consistency)).ok(),
+        mean_unreliable_steps: if rows.is_empty() {
+            0.0
+        } else {
+            rows.iter().map(|r| r.n_unreliable_steps as f64).sum::<f64>() / rows.len() as f64
         },
     }
 }

@@ -118,6 +118,42 @@ fn monte_carlo_md(summaries: &[VariantSummary]) -> String {
     out
 }
 
+/// The filter-consistency table: per variant, the Monte-Carlo mean NEES and
+/// NIS beside their χ² expectation (the state dimension) and the 95 % band
+/// of the mean (nav_sim's consistency module: NEES band over runs, NIS band
+/// over samples).
+fn consistency_md(summaries: &[VariantSummary]) -> String {
+    let mut out = String::from(
+        "## Filter consistency — Monte-Carlo mean NEES and NIS vs χ² (dof = state dimension; 95 % band of the mean)\n\n| variant | dof | mean NEES | NEES band | mean NIS | NIS band | NIS samples | mean unreliable steps |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let cell = |m: Option<nav_sim::ChiSquareMean>| match m {
+        Some(m) => (
+            format!(
+                "{:.2}{}",
+                m.mean,
+                if m.is_consistent() { "" } else { " ✗" }
+            ),
+            format!("{:.2} – {:.2}", m.band[0], m.band[1]),
+            m.n_samples.to_string(),
+        ),
+        None => ("—".into(), "—".into(), "0".into()),
+    };
+    for s in summaries {
+        let (nees, nees_band, _) = cell(s.consistency.and_then(|c| c.nees));
+        let (nis, nis_band, nis_n) = cell(s.consistency.and_then(|c| c.nis));
+        let dof = s
+            .consistency
+            .and_then(|c| c.nees.or(c.nis))
+            .map_or_else(|| "—".into(), |m| m.dof.to_string());
+        out.push_str(&format!(
+            "| {} | {dof} | {nees} | {nees_band} | {nis} | {nis_band} | {nis_n} | {:.2} |\n",
+            s.variant.name, s.mean_unreliable_steps,
+        ));
+    }
+    out.push_str("\n✗: outside the band (above: the filter is overconfident, its R or P too small; below: too cautious).\n");
+    out
+}
+
 /// Table 1 from the default-seed results of each variant.
 fn table1_of(run0: &BTreeMap<String, RunResult>) -> BTreeMap<String, Table1Row> {
     run0.iter()
@@ -149,6 +185,8 @@ pub(super) fn write_tables(
     markdown.push_str(&table1_md(&table1));
     markdown.push('\n');
     markdown.push_str(&monte_carlo_md(summaries));
+    markdown.push('\n');
+    markdown.push_str(&consistency_md(summaries));
     out.write("table1.md", markdown.as_bytes())?;
     let scenario0 = Scenario::paper();
     let results = Results {
