@@ -62,8 +62,10 @@ fn an_honest_oracle_gives_a_consistent_filter() {
     assert_eq!(nees.n_samples, 75 * RUNS as usize);
     assert!(nees.is_consistent(), "NEES {nees:?}");
     assert!(nis.is_consistent(), "NIS {nis:?}");
-    // Every step used its measurement.
-    assert!(runs.iter().all(|r| r.n_gated_steps == 0 && r.n_unreliable_steps == 0));
+    // The 0.999 gate rejects about one consistent measurement in a thousand.
+    let gated: usize = runs.iter().map(|r| r.n_gated_steps + r.n_reset_steps).sum();
+    assert!(gated <= 10, "{gated} gated of {}", 75 * RUNS);
+    assert!(runs.iter().all(|r| r.n_unreliable_steps == 0));
     // Each record carries the reported covariance and its NEES.
     let record = &runs[0].records[10];
     assert_eq!(record.measurement_covariance.as_ref().map(Vec::len), Some(9));
