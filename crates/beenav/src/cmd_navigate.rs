@@ -47,6 +47,15 @@ pub enum EntropyModelArg {
     Histogram,
 }
 
+/// Where the filter's measurement noise R comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MeasurementNoiseArg {
+    /// The scenario's fixed `measurement_sigma_m` (the paper preset).
+    Fixed,
+    /// Each estimate's covariance, inflated and floored as measured (the real preset).
+    Estimate,
+}
+
 /// `beenav navigate` options. Flags override the preset or the scenario
 /// file; everything else comes from it (see `nav_sim::Scenario::paper` for
 /// every constant and why).
@@ -89,6 +98,10 @@ pub struct NavigateArgs {
     /// Steps to fly [default: from the scenario; the paper preset: 75].
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// The filter's measurement noise R [default: from the scenario; the
+    /// paper preset: fixed, the real preset: estimate].
+    #[arg(long, value_enum)]
+    pub measurement_noise: Option<MeasurementNoiseArg>,
     /// Write one CSV row per step (true and planned pose, measurement,
     /// estimate, NIS, status) to this file.
     #[arg(long, value_name = "OUT.csv")]
@@ -222,6 +235,12 @@ fn scenario(args: &NavigateArgs) -> Result<Scenario, CliError> {
     crate::flags::validate(&scenario.aligner)?;
     if let Some(seed) = args.seed {
         scenario.seed = seed;
+    }
+    if let Some(noise) = args.measurement_noise {
+        scenario.tracker.measurement_noise = match noise {
+            MeasurementNoiseArg::Fixed => nav_sim::MeasurementNoise::Fixed,
+            MeasurementNoiseArg::Estimate => nav_sim::MeasurementNoise::real(),
+        };
     }
     if let Some(n) = args.iterations {
         if n == 0 {

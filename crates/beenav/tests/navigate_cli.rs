@@ -52,6 +52,35 @@ fn a_short_paper_run_prints_the_json_keys_and_writes_the_csv() {
 }
 
 #[test]
+fn the_real_preset_reports_unreliable_steps_and_the_filter_consistency() {
+    let dir = temp_dir("real");
+    let csv = dir.join("steps.csv");
+    let output = beenav(&[
+        "navigate",
+        "--preset",
+        "real",
+        "--iterations",
+        "5",
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "stderr: {}", stderr(&output));
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert!(json["n_unreliable_steps"].as_u64().is_some());
+    assert_eq!(json["measurement_noise"], "from_estimate");
+    let consistency = &json["consistency"];
+    assert_eq!(consistency["dof"], 3);
+    assert_eq!(consistency["n_nees"], 5);
+    assert!(consistency["mean_nees"].as_f64().is_some_and(f64::is_finite));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",status,reason,nees"));
+    let paper = beenav(&["navigate", "--iterations", "3", "--json"]);
+    let json: serde_json::Value = serde_json::from_slice(&paper.stdout).unwrap();
+    assert_eq!(json["measurement_noise"], "fixed");
+}
+
+#[test]
 fn the_same_seed_gives_the_same_numbers() {
     let a = beenav(&["navigate", "--iterations", "4", "--json", "--seed", "9"]);
     let b = beenav(&["navigate", "--iterations", "4", "--json", "--seed", "9"]);

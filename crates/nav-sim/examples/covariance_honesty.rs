@@ -10,7 +10,7 @@
 //! - the filter's pooled NEES and NIS means with their 95 % bands.
 //!
 //! ```text
-//! cargo run --release -p nav-sim --example covariance_honesty -- real 8 1.0 0.5
+//! cargo run --release -p nav-sim --example covariance_honesty -- real 8 25 0.03
 //! ```
 //!
 //! Arguments: preset (`paper`, `real`), runs, inflation, X/Y floor σ in

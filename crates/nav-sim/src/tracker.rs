@@ -48,12 +48,20 @@ pub enum MeasurementNoise {
     },
 }
 
-/// The inflation of [`MeasurementNoise::real`]; see its docs for the measurement.
-pub const REAL_COVARIANCE_INFLATION: f64 = 1.0;
-/// The X/Y floor of [`MeasurementNoise::real`], metres.
-pub const REAL_FLOOR_SIGMA_XY_M: f64 = 0.5;
+/// The inflation of [`MeasurementNoise::real`]: the default aligner's raw
+/// covariance is optimistic by a variance factor of about 30 (median of
+/// `(z − x)ᵀ C⁻¹ (z − x)` over 600 measurements of the `real` preset, 8
+/// seeds, against the median of χ²_3; per axis the RMS error is 0.056 m for
+/// a reported 0.009 m in X/Y and 0.24 m for 0.062 m in Z). Measured with
+/// `cargo run --release -p nav-sim --example covariance_honesty -- real 8 25 0.03`:
+/// mean NEES 2.85 (band 1.55–4.92), mean NIS 3.07 (band 2.81–3.20), dof 3;
+/// with the raw covariance (inflation 1, floor 1 mm) the NEES mean is 100.
+pub const REAL_COVARIANCE_INFLATION: f64 = 25.0;
+/// The X/Y floor of [`MeasurementNoise::real`], metres (about half the
+/// measured X/Y error, so it matters only when the covariance collapses).
+pub const REAL_FLOOR_SIGMA_XY_M: f64 = 0.03;
 /// The Z floor of [`MeasurementNoise::real`], metres.
-pub const REAL_FLOOR_SIGMA_Z_M: f64 = 1.0;
+pub const REAL_FLOOR_SIGMA_Z_M: f64 = 0.06;
 /// The heading floor of [`MeasurementNoise::real`], radians.
 pub const REAL_FLOOR_SIGMA_RAD: f64 = 1e-3;
 

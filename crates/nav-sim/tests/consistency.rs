@@ -231,8 +231,8 @@ fn old_scenario_files_parse_and_the_new_fields_round_trip() {
     let unknown = text.replacen("kind = \"from_estimate\"", "kind = \"from_estimate\"\nscale = 2", 1);
     assert!(matches!(Scenario::from_toml_str(&unknown), Err(NavError::Toml(_))));
     for (from, to, field) in [
-        ("inflation = 1.0", "inflation = 0.5", "tracker.measurement_noise.inflation"),
-        ("floor_sigma_m = [0.5", "floor_sigma_m = [0.0", "tracker.measurement_noise.floor_sigma"),
+        ("inflation = 25.0", "inflation = 0.5", "tracker.measurement_noise.inflation"),
+        ("floor_sigma_m = [0.03", "floor_sigma_m = [0.0", "tracker.measurement_noise.floor_sigma"),
     ] {
         assert!(text.contains(from), "{from} not in\n{text}");
         let bad = text.replacen(from, to, 1);
