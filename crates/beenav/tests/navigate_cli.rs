@@ -72,9 +72,18 @@ fn the_real_preset_reports_unreliable_steps_and_the_filter_consistency() {
     let consistency = &json["consistency"];
     assert_eq!(consistency["dof"], 3);
     assert_eq!(consistency["n_nees"], 5);
-    assert!(consistency["mean_nees"].as_f64().is_some_and(f64::is_finite));
+    assert!(
+        consistency["mean_nees"]
+            .as_f64()
+            .is_some_and(f64::is_finite)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.lines().next().unwrap().ends_with(",status,reason,nees"));
+    assert!(
+        text.lines()
+            .next()
+            .unwrap()
+            .ends_with(",status,reason,nees")
+    );
     let paper = beenav(&["navigate", "--iterations", "3", "--json"]);
     let json: serde_json::Value = serde_json::from_slice(&paper.stdout).unwrap();
     assert_eq!(json["measurement_noise"], "fixed");

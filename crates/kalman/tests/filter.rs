@@ -412,7 +412,10 @@ fn nees_matches_the_naive_quadratic_form_and_is_chi_square_on_average() {
     let draws = 4000;
     let mut sum = 0.0;
     for _ in 0..draws {
-        let (u, v): (f64, f64) = (StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        let (u, v): (f64, f64) = (
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+        );
         // Cholesky of P: L = [[2, 0], [0.5, √1.75]].
         let t = col(&[1.0 + 2.0 * u, -1.0 + 0.5 * u + 1.75_f64.sqrt() * v]);
         sum += filter.nees(t.as_ref()).unwrap();
@@ -425,11 +428,17 @@ fn nees_matches_the_naive_quadratic_form_and_is_chi_square_on_average() {
     );
     assert!(matches!(
         filter.nees(col(&[1.0]).as_ref()),
-        Err(KalmanError::DimensionMismatch { matrix: "x_true", .. })
+        Err(KalmanError::DimensionMismatch {
+            matrix: "x_true",
+            ..
+        })
     ));
     assert!(matches!(
         filter.nees(col(&[f64::NAN, 0.0]).as_ref()),
-        Err(KalmanError::NonFinite { matrix: "x_true", .. })
+        Err(KalmanError::NonFinite {
+            matrix: "x_true",
+            ..
+        })
     ));
     let singular = KalmanFilter::from_slices(&[0.0], &[0.0]).unwrap();
     assert_eq!(

@@ -21,8 +21,8 @@ use std::sync::Arc;
 
 use entropy_image::Par;
 use nav_sim::{
-    ImageMeasure, MeasurementNoise, RunResult, Scenario, UnreliablePolicy,
-    monte_carlo_consistency, navigate,
+    ImageMeasure, MeasurementNoise, RunResult, Scenario, UnreliablePolicy, monte_carlo_consistency,
+    navigate,
 };
 
 /// Median of χ²_3.
@@ -45,7 +45,11 @@ fn quadratic(e: &[f64; 3], c: &[f64]) -> Option<f64> {
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -122,7 +126,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if fixed {
             "fixed".to_string()
         } else {
-            format!("{inflation}·C + floor ({floor}, {floor}, {}) m", 2.0 * floor)
+            format!(
+                "{inflation}·C + floor ({floor}, {floor}, {}) m",
+                2.0 * floor
+            )
         }
     );
     println!(

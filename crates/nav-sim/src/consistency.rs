@@ -132,7 +132,8 @@ impl ChiSquareMean {
                 reason: "a mean needs at least one sample",
             });
         }
-        let (lo, hi) = kalman::chi_square_interval(CONSISTENCY_BAND_PROBABILITY, n_independent * dof)?;
+        let (lo, hi) =
+            kalman::chi_square_interval(CONSISTENCY_BAND_PROBABILITY, n_independent * dof)?;
         let n = n_independent as f64;
         Ok(Self {
             mean: sum / n_samples as f64,

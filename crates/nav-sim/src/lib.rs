@@ -104,10 +104,10 @@ pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, MeasurementCovariance, OracleMeasure,
     affine_between, offset_covariance_from_affine, offset_from_affine,
 };
-/// An estimate's status and why it is unreliable ([`Measurement::status`]), from `motion-model`.
-pub use motion_model::{Status as EstimateStatus, Unreliable};
 /// The scenario's `aligner` and its choices, from `motion-model`.
 pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
+/// An estimate's status and why it is unreliable ([`Measurement::status`]), from `motion-model`.
+pub use motion_model::{Status as EstimateStatus, Unreliable};
 pub use nav_scene::{Pose, PoseDelta, wrap_angle};
 pub use plan::{Plan, PlanSpec};
 pub use scene::{MapScene, Role, Scene};

@@ -233,7 +233,12 @@ impl TrackerConfig {
                     reason: "must be finite and at least 1 (an inflation below 1 would trust the estimate more than it says)",
                 });
             }
-            let floors = [floor_sigma_m[0], floor_sigma_m[1], floor_sigma_m[2], floor_sigma_rad];
+            let floors = [
+                floor_sigma_m[0],
+                floor_sigma_m[1],
+                floor_sigma_m[2],
+                floor_sigma_rad,
+            ];
             if let Some(bad) = floors[..n].iter().find(|v| !(v.is_finite() && **v > 0.0)) {
                 return Err(NavError::InvalidConfig {
                     field: "tracker.measurement_noise.floor_sigma",
@@ -367,7 +372,10 @@ impl OffsetTracker {
         Ok((0..n * n).map(|k| r[(k / n, k % n)]).collect())
     }
 
-    fn noise_matrix(&self, covariance: Option<&MeasurementCovariance>) -> Result<Mat<f64>, NavError> {
+    fn noise_matrix(
+        &self,
+        covariance: Option<&MeasurementCovariance>,
+    ) -> Result<Mat<f64>, NavError> {
         let n = self.dim();
         match (self.noise, covariance) {
             (
@@ -381,7 +389,12 @@ impl OffsetTracker {
                 if c.iter().flatten().any(|v| !v.is_finite()) {
                     return Err(NavError::NonFiniteCovariance);
                 }
-                let floor = [floor_sigma_m[0], floor_sigma_m[1], floor_sigma_m[2], floor_sigma_rad];
+                let floor = [
+                    floor_sigma_m[0],
+                    floor_sigma_m[1],
+                    floor_sigma_m[2],
+                    floor_sigma_rad,
+                ];
                 Ok(Mat::from_fn(n, n, |i, j| {
                     let symmetric = 0.5 * (c[i][j] + c[j][i]);
                     inflation * symmetric + if i == j { floor[i] * floor[i] } else { 0.0 }
@@ -462,16 +475,19 @@ impl OffsetTracker {
         let n = self.dim();
         let z = to_state(measured, n);
         let (mut accepted, innovation) = match &self.gate {
-            Some(gate) => match self
-                .filter
-                .update_gated(self.h.as_ref(), r.as_ref(), z.as_ref(), gate)?
-            {
-                GatedUpdate::Accepted(i) => (true, i),
-                GatedUpdate::Rejected(i) => (false, i),
-            },
+            Some(gate) => {
+                match self
+                    .filter
+                    .update_gated(self.h.as_ref(), r.as_ref(), z.as_ref(), gate)?
+                {
+                    GatedUpdate::Accepted(i) => (true, i),
+                    GatedUpdate::Rejected(i) => (false, i),
+                }
+            }
             None => (
                 true,
-                self.filter.update(self.h.as_ref(), r.as_ref(), z.as_ref())?,
+                self.filter
+                    .update(self.h.as_ref(), r.as_ref(), z.as_ref())?,
             ),
         };
         let mut reset = false;

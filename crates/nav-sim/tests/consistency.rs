@@ -5,9 +5,9 @@
 use motion_model::{Affine, GroundSampling};
 use nav_sim::{
     EstimateStatus, Measure, Measurement, MeasurementNoise, MonteCarloConsistency, NavError,
-    OffsetTracker, OracleMeasure, Pose, PoseDelta, RunResult, Scenario, StepStatus,
-    TrackerConfig, Unreliable, UnreliablePolicy, monte_carlo_consistency,
-    offset_covariance_from_affine, offset_from_affine,
+    OffsetTracker, OracleMeasure, Pose, PoseDelta, RunResult, Scenario, StepStatus, TrackerConfig,
+    Unreliable, UnreliablePolicy, monte_carlo_consistency, offset_covariance_from_affine,
+    offset_from_affine,
 };
 use proptest::prelude::*;
 
@@ -68,7 +68,10 @@ fn an_honest_oracle_gives_a_consistent_filter() {
     assert!(runs.iter().all(|r| r.n_unreliable_steps == 0));
     // Each record carries the reported covariance and its NEES.
     let record = &runs[0].records[10];
-    assert_eq!(record.measurement_covariance.as_ref().map(Vec::len), Some(9));
+    assert_eq!(
+        record.measurement_covariance.as_ref().map(Vec::len),
+        Some(9)
+    );
     assert!(record.nees.is_some_and(f64::is_finite));
 }
 
@@ -79,7 +82,10 @@ fn an_oracle_that_under_reports_is_detected() {
     let nees = pooled.nees.unwrap();
     let nis = pooled.nis.unwrap();
     eprintln!("optimistic: {nees:?}\n            {nis:?}");
-    assert!(!nees.is_consistent() && nees.mean > nees.band[1], "{nees:?}");
+    assert!(
+        !nees.is_consistent() && nees.mean > nees.band[1],
+        "{nees:?}"
+    );
     assert!(!nis.is_consistent() && nis.mean > nis.band[1], "{nis:?}");
 }
 
@@ -112,7 +118,10 @@ fn a_fixed_r_that_is_too_small_is_detected_and_the_right_one_is_not() {
     assert!(honest.nees.unwrap().is_consistent(), "{honest:?}");
     assert!(honest.nis.unwrap().is_consistent(), "{honest:?}");
     let small = pooled([0.5, 0.5, 1.0]);
-    assert!(small.nis.unwrap().mean > small.nis.unwrap().band[1], "{small:?}");
+    assert!(
+        small.nis.unwrap().mean > small.nis.unwrap().band[1],
+        "{small:?}"
+    );
 }
 
 /// Flags every `period`-th step unreliable (and, when `garbage`, moves its
@@ -159,7 +168,10 @@ fn fly_flagging(policy: UnreliablePolicy, garbage: bool) -> RunResult {
 fn unreliable_steps_fly_on_prediction_and_are_counted() {
     let run = fly_flagging(UnreliablePolicy::Predict, true);
     assert_eq!(run.n_unreliable_steps, 15);
-    assert_eq!((run.n_failed_steps, run.n_gated_steps, run.n_reset_steps), (0, 0, 0));
+    assert_eq!(
+        (run.n_failed_steps, run.n_gated_steps, run.n_reset_steps),
+        (0, 0, 0)
+    );
     for (k, record) in run.records.iter().enumerate() {
         if k % 5 == 4 {
             assert!(
@@ -173,7 +185,8 @@ fn unreliable_steps_fly_on_prediction_and_are_counted() {
             assert!(record.measurement.is_some() && record.nis.is_none());
             let before = &run.records[k - 1];
             let predicted = PoseDelta::from_array(
-                [0, 1, 2, 3].map(|i| before.estimate.to_array()[i] - before.correction.to_array()[i]),
+                [0, 1, 2, 3]
+                    .map(|i| before.estimate.to_array()[i] - before.correction.to_array()[i]),
             );
             assert_eq!(record.estimate, predicted);
             assert!(record.nees.is_some());
@@ -225,14 +238,31 @@ fn old_scenario_files_parse_and_the_new_fields_round_trip() {
     assert_eq!(paper, Scenario::paper());
     let real = Scenario::real();
     let text = real.to_toml_string().unwrap();
-    assert!(text.contains("[tracker.measurement_noise]") && text.contains("unreliable = \"predict\""));
+    assert!(
+        text.contains("[tracker.measurement_noise]") && text.contains("unreliable = \"predict\"")
+    );
     assert_eq!(Scenario::from_toml_str(&text).unwrap(), real);
     // Unknown keys inside the table are errors; so are bad values.
-    let unknown = text.replacen("kind = \"from_estimate\"", "kind = \"from_estimate\"\nscale = 2", 1);
-    assert!(matches!(Scenario::from_toml_str(&unknown), Err(NavError::Toml(_))));
+    let unknown = text.replacen(
+        "kind = \"from_estimate\"",
+        "kind = \"from_estimate\"\nscale = 2",
+        1,
+    );
+    assert!(matches!(
+        Scenario::from_toml_str(&unknown),
+        Err(NavError::Toml(_))
+    ));
     for (from, to, field) in [
-        ("inflation = 25.0", "inflation = 0.5", "tracker.measurement_noise.inflation"),
-        ("floor_sigma_m = [0.03", "floor_sigma_m = [0.0", "tracker.measurement_noise.floor_sigma"),
+        (
+            "inflation = 25.0",
+            "inflation = 0.5",
+            "tracker.measurement_noise.inflation",
+        ),
+        (
+            "floor_sigma_m = [0.03",
+            "floor_sigma_m = [0.0",
+            "tracker.measurement_noise.floor_sigma",
+        ),
     ] {
         assert!(text.contains(from), "{from} not in\n{text}");
         let bad = text.replacen(from, to, 1);
@@ -353,10 +383,25 @@ fn chi_square_bands_and_pooling() {
     let m = nav_sim::ChiSquareMean::new(300.0, 100, 100, 3).unwrap();
     assert!((m.mean - 3.0).abs() < 1e-12 && m.is_consistent() && (m.ratio() - 1.0).abs() < 1e-12);
     // χ²_300 95 % interval is about [253.9, 349.9].
-    assert!((m.band[0] - 2.539).abs() < 0.01 && (m.band[1] - 3.499).abs() < 0.01, "{m:?}");
+    assert!(
+        (m.band[0] - 2.539).abs() < 0.01 && (m.band[1] - 3.499).abs() < 0.01,
+        "{m:?}"
+    );
     assert!(nav_sim::ChiSquareMean::new(0.0, 0, 1, 3).is_err());
-    let a = nav_sim::Consistency { dof: 3, n_nees: 10, mean_nees: Some(2.0), n_nis: 5, mean_nis: Some(4.0) };
-    let b = nav_sim::Consistency { dof: 3, n_nees: 30, mean_nees: Some(4.0), n_nis: 0, mean_nis: None };
+    let a = nav_sim::Consistency {
+        dof: 3,
+        n_nees: 10,
+        mean_nees: Some(2.0),
+        n_nis: 5,
+        mean_nis: Some(4.0),
+    };
+    let b = nav_sim::Consistency {
+        dof: 3,
+        n_nees: 30,
+        mean_nees: Some(4.0),
+        n_nis: 0,
+        mean_nis: None,
+    };
     let pooled = monte_carlo_consistency([&a, &b]).unwrap();
     assert_eq!(pooled.runs, 2);
     let nees = pooled.nees.unwrap();

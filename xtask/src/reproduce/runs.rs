@@ -135,7 +135,10 @@ pub(super) fn summarise_variant(variant: &Variant, rows: &[RunRow]) -> VariantSu
         mean_unreliable_steps: if rows.is_empty() {
             0.0
         } else {
-            rows.iter().map(|r| r.n_unreliable_steps as f64).sum::<f64>() / rows.len() as f64
+            rows.iter()
+                .map(|r| r.n_unreliable_steps as f64)
+                .sum::<f64>()
+                / rows.len() as f64
         },
     }
 }

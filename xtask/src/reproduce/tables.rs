@@ -128,11 +128,7 @@ fn consistency_md(summaries: &[VariantSummary]) -> String {
     );
     let cell = |m: Option<nav_sim::ChiSquareMean>| match m {
         Some(m) => (
-            format!(
-                "{:.2}{}",
-                m.mean,
-                if m.is_consistent() { "" } else { " ✗" }
-            ),
+            format!("{:.2}{}", m.mean, if m.is_consistent() { "" } else { " ✗" }),
             format!("{:.2} – {:.2}", m.band[0], m.band[1]),
             m.n_samples.to_string(),
         ),
