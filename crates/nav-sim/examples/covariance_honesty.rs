@@ -14,8 +14,8 @@
 //! ```
 //!
 //! Arguments: preset (`paper`, `real`), runs, inflation, X/Y floor σ in
-//! metres (Z floor twice it), `fixed` as a fifth argument keeps the
-//! preset's fixed R instead.
+//! metres (Z floor twice it), `fixed` as a fifth argument flies the fixed R
+//! (`measurement_sigma_m`) instead.
 
 use std::sync::Arc;
 
@@ -68,7 +68,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if let nav_sim::MapSpec::Procedural { seed, .. } = &mut s.map {
             *seed += r;
         }
-        if !fixed {
+        if fixed {
+            s.tracker.measurement_noise = MeasurementNoise::Fixed;
+        } else {
             s.tracker.measurement_noise = MeasurementNoise::FromEstimate {
                 inflation,
                 floor_sigma_m: [floor, floor, 2.0 * floor],
