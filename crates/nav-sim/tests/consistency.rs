@@ -2,6 +2,10 @@
 //! consistency (NEES, NIS) on the oracle, unreliable steps flown on
 //! prediction, and the fixed-R path unchanged.
 
+// Helpers outside `#[test]` functions unwrap too (the clippy.toml allowance
+// covers only the tests themselves).
+#![allow(clippy::unwrap_used)]
+
 use motion_model::{Affine, GroundSampling};
 use nav_sim::{
     EstimateStatus, Measure, Measurement, MeasurementNoise, MonteCarloConsistency, NavError,
