@@ -226,7 +226,9 @@ impl AlignResult {
         self.pose_covariance.map(|c| rows(py, &c)).transpose()
     }
 
-    /// The plane compared (`"gradient"`, `"cei"`, …).
+    /// The plane compared, by the transform's own name as `beenav align
+    /// --json` prints it (`"grad-mag"` for `transform="gradient"`, `"cei"`,
+    /// `"iei"`, `"identity"`).
     #[getter]
     fn transform(&self) -> &'static str {
         self.transform

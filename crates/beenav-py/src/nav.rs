@@ -329,29 +329,29 @@ pub fn navigate<'py>(
         }
         (MapSpec::Procedural { .. }, None) => None,
     };
-    let run = crate::par::run(py, threads, |par| -> Result<RunResult, String> {
+    // PyErr is Send and built lazily: the closure can make it without the GIL
+    let run = crate::par::run(py, threads, |par| -> PyResult<RunResult> {
         let map = match image {
             Some((plane, metres_per_px)) => {
-                Map::from_plane(plane, metres_per_px).map_err(|e| format!("map: {e}"))?
+                Map::from_plane(plane, metres_per_px).map_err(|e| value_error("map", e))?
             }
             None => scenario
                 .procedural_map(par)
-                .map_err(|e| format!("procedural map: {e}"))?
-                .ok_or_else(|| String::from("the scenario names no map"))?,
+                .map_err(|e| nav_error(&e))?
+                .ok_or_else(|| value_error("scenario", "the scenario names no map"))?,
         };
-        let plan = scenario.plan().map_err(|e| format!("plan: {e}"))?;
+        let plan = scenario.plan().map_err(|e| nav_error(&e))?;
         let mut measure = ImageMeasure {
-            scene: scenario.scene(map).map_err(|e| format!("scene: {e}"))?,
+            scene: scenario.scene(map).map_err(|e| nav_error(&e))?,
             aligner: scenario
                 .aligner
                 .build()
-                .map_err(|e| format!("aligner: {e}"))?,
+                .map_err(|e| crate::spec::spec_error(&e, &|f| format!("aligner.{f}")))?,
             sampling: scenario.sampling(),
             par,
         };
         nav_sim::navigate(&scenario.loop_config(), &plan, &mut measure)
-            .map_err(|e| format!("navigation: {e}"))
-    })?
-    .map_err(PyRuntimeError::new_err)?;
+            .map_err(|e| PyRuntimeError::new_err(format!("navigation: {e}")))
+    })??;
     records_dict(py, &run, &scenario)
 }

@@ -85,6 +85,8 @@ def test_an_image_map_from_an_array():
     assert r["iterations_flown"] + (r["run_status"] == "left_map") >= 1
     with pytest.raises(OSError, match="unused.png"):
         beenav.navigate(d, iterations=2)
+    with pytest.raises(ValueError, match="map: value NaN"):
+        beenav.navigate(d, iterations=2, map=np.full((64, 64), np.nan))
 
 
 @pytest.mark.parametrize(

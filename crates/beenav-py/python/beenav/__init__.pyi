@@ -146,7 +146,9 @@ class AlignResult:
     @property
     def pose_covariance(self) -> Optional[npt.NDArray[np.float64]]: ...
     @property
-    def transform(self) -> str: ...
+    def transform(self) -> str:
+        """The plane's name as ``beenav align --json`` prints it ("grad-mag",
+        "cei", "iei", "identity")."""
     @property
     def estimator(self) -> str: ...
     def to_dict(self) -> Dict[str, Any]:
