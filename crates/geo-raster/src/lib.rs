@@ -64,6 +64,8 @@ mod transform;
 mod write;
 
 pub use error::GeoError;
-pub use raster::{GeoRaster, RasterInfo, SampleFormat, from_reader, info_from_reader, read, read_info};
+pub use raster::{
+    GeoRaster, RasterInfo, SampleFormat, from_reader, info_from_reader, read, read_info,
+};
 pub use transform::{Crs, GeoReference, GeoTransform, MapBounds, SQUARE_TOLERANCE};
 pub use write::{Interleave, TagForm, WriteOptions, to_writer, write, write_bands};

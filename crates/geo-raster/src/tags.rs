@@ -70,10 +70,7 @@ pub(crate) fn parse_geo_keys(keys: &[u16]) -> Result<GeoKeys, GeoError> {
     if keys.len() < needed {
         return Err(bad(
             GEO_KEYS,
-            format!(
-                "{} values for {n_keys} keys (needs {needed})",
-                keys.len()
-            ),
+            format!("{} values for {n_keys} keys (needs {needed})", keys.len()),
         ));
     }
     let mut model_type = None;
@@ -157,7 +154,9 @@ pub(crate) fn georeference(raw: &RawGeoTags) -> Result<Option<GeoReference>, Geo
         (None, Some(_), None) => {
             return Err(bad(
                 TIEPOINT,
-                format!("without {PIXEL_SCALE} (several tie points without a scale are a warp, not supported)"),
+                format!(
+                    "without {PIXEL_SCALE} (several tie points without a scale are a warp, not supported)"
+                ),
             ));
         }
         (Some(_), None, None) => {
@@ -195,7 +194,7 @@ fn from_scale_tiepoint(scale: &[f64], tiepoint: &[f64]) -> Result<GeoTransform, 
             ));
         }
     }
-    if tiepoint.len() < 6 || tiepoint.len() % 6 != 0 {
+    if tiepoint.len() < 6 || !tiepoint.len().is_multiple_of(6) {
         return Err(bad(
             TIEPOINT,
             format!(
@@ -230,7 +229,9 @@ fn from_transformation(m: &[f64]) -> Result<GeoTransform, GeoError> {
     if b != 0.0 || e != 0.0 {
         return Err(bad(
             TRANSFORMATION,
-            format!("rotation/shear terms [0][1] = {b}, [1][0] = {e} (only north-up grids are supported)"),
+            format!(
+                "rotation/shear terms [0][1] = {b}, [1][0] = {e} (only north-up grids are supported)"
+            ),
         ));
     }
     if a <= 0.0 {
@@ -242,7 +243,10 @@ fn from_transformation(m: &[f64]) -> Result<GeoTransform, GeoError> {
     if f >= 0.0 {
         return Err(bad(
             TRANSFORMATION,
-            format!("[1][1] = {f}: pixel size Y = {} (must be > 0, rows running south)", -f),
+            format!(
+                "[1][1] = {f}: pixel size Y = {} (must be > 0, rows running south)",
+                -f
+            ),
         ));
     }
     Ok(GeoTransform {

@@ -191,3 +191,74 @@ impl GeoReference {
         self.crs.map(|c| c.epsg())
     }
 }
+
+#[cfg(test)]
+mod proptests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// `map_to_pixel ∘ pixel_to_map` is the identity, to a tolerance
+        /// scaled to the coordinates' size, and `pixel_to_map` matches the
+        /// naive affine.
+        #[test]
+        fn pixel_map_round_trip(
+            e0 in -1e7..1e7_f64, n0 in -1e7..1e7_f64,
+            pw in 1e-3..1e3_f64, ph in 1e-3..1e3_f64,
+            col in -1e4..1e5_f64, row in -1e4..1e5_f64,
+        ) {
+            let t = GeoTransform::new(e0, n0, pw, ph).unwrap();
+            let (e, n) = t.pixel_to_map(col, row);
+            prop_assert!((e - (e0 + col * pw)).abs() <= 1e-9 * (e0.abs() + (col * pw).abs() + 1.0));
+            prop_assert!((n - (n0 - row * ph)).abs() <= 1e-9 * (n0.abs() + (row * ph).abs() + 1.0));
+            let (c, r) = t.map_to_pixel(e, n);
+            let tol_c = 4.0 * f64::EPSILON * (e0.abs() + e.abs()) / pw + 1e-9;
+            let tol_r = 4.0 * f64::EPSILON * (n0.abs() + n.abs()) / ph + 1e-9;
+            prop_assert!((c - col).abs() <= tol_c, "col {} → {}", col, c);
+            prop_assert!((r - row).abs() <= tol_r, "row {} → {}", row, r);
+        }
+    }
+
+    #[test]
+    fn new_rejects_bad_values() {
+        for (e, n, w, h) in [
+            (f64::NAN, 0.0, 1.0, 1.0),
+            (0.0, f64::INFINITY, 1.0, 1.0),
+            (0.0, 0.0, 0.0, 1.0),
+            (0.0, 0.0, 1.0, -1.0),
+            (0.0, 0.0, f64::NAN, 1.0),
+        ] {
+            assert!(matches!(
+                GeoTransform::new(e, n, w, h),
+                Err(GeoError::InvalidTransform { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn bounds_and_intersection() {
+        let t = GeoTransform::new(100.0, 1000.0, 10.0, 20.0).unwrap();
+        let b = t.bounds(3, 2);
+        assert_eq!(
+            b,
+            MapBounds {
+                min_easting: 100.0,
+                max_easting: 130.0,
+                min_northing: 960.0,
+                max_northing: 1000.0
+            }
+        );
+        let moved = GeoTransform::new(125.0, 1000.0, 10.0, 20.0)
+            .unwrap()
+            .bounds(3, 2);
+        assert_eq!(
+            b.intersection(&moved)
+                .map(|i| (i.min_easting, i.max_easting)),
+            Some((125.0, 130.0))
+        );
+        let far = GeoTransform::new(130.0, 1000.0, 10.0, 20.0)
+            .unwrap()
+            .bounds(3, 2);
+        assert_eq!(b.intersection(&far), None);
+    }
+}
