@@ -1,6 +1,9 @@
 //! The real Landsat tiles under `fixtures/landsat`: sizes, sample formats,
 //! value ranges (the fixtures README table), CRS and grid.
 
+// Test helpers may unwrap (clippy.toml allows it only inside #[test] fns).
+#![allow(clippy::unwrap_used)]
+
 use std::path::PathBuf;
 
 use geo_raster::{Crs, SampleFormat};

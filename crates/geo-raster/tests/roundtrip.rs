@@ -2,6 +2,9 @@
 //! sample format, multi-band files (chunky and planar), and the bad-tag
 //! errors, each naming its tag.
 
+// Test helpers may unwrap (clippy.toml allows it only inside #[test] fns).
+#![allow(clippy::unwrap_used)]
+
 use std::io::Cursor;
 
 use geo_raster::{
