@@ -85,4 +85,20 @@ pub enum SceneError {
         /// Side the camera renders.
         expected: u32,
     },
+    /// A georeferenced raster whose pixels are not square: one metres per
+    /// pixel cannot describe it.
+    #[error("pixels are {width} x {height} map units, not square")]
+    NonSquarePixels {
+        /// Pixel width, map units.
+        width: f64,
+        /// Pixel height, map units.
+        height: f64,
+    },
+    /// A raster whose ground sampling is unknown: no georeference (or one
+    /// in degrees) and no metres per pixel given.
+    #[error("{}", match epsg { Some(code) => format!("the raster is in a geographic CRS (EPSG:{code}, degrees): give its metres per pixel"), None => "the raster has no georeferencing: give its metres per pixel".to_string() })]
+    NoGroundSampling {
+        /// The geographic CRS, if that is why.
+        epsg: Option<u16>,
+    },
 }

@@ -112,6 +112,8 @@ pub use appearance::Appearance;
 pub use camera::{Camera, CameraConfig};
 pub use entropy_image::Plane;
 pub use error::SceneError;
+/// The georeference types a [`Map`] carries (from `geo-raster`).
+pub use geo_raster::{Crs, GeoRaster, GeoReference, GeoTransform};
 pub use map::Map;
 pub use pose::{Pose, PoseDelta, wrap_angle};
 pub use procedural::{FlatPatch, MapConfig};

@@ -2,6 +2,7 @@
 //! the camera integrates over.
 
 use entropy_image::Plane;
+use geo_raster::{Crs, GeoRaster, GeoReference};
 
 use crate::SceneError;
 
@@ -26,6 +27,8 @@ pub struct Map {
     metres_per_px: f64,
     /// `sat[r·(W+1) + c]` = sum of the pixels in rows `< r` and columns `< c`.
     sat: Vec<f64>,
+    /// Where the map lies in a real coordinate system, if known.
+    georeference: Option<GeoReference>,
 }
 
 impl std::fmt::Debug for Map {
@@ -34,6 +37,7 @@ impl std::fmt::Debug for Map {
             .field("width", &self.plane.width())
             .field("height", &self.plane.height())
             .field("metres_per_px", &self.metres_per_px)
+            .field("georeference", &self.georeference)
             .finish_non_exhaustive()
     }
 }
@@ -74,6 +78,110 @@ impl Map {
             plane,
             metres_per_px,
             sat,
+            georeference: None,
+        })
+    }
+
+    /// A map from one band of a GeoTIFF (`geo_raster::read`), its samples
+    /// stretched linearly to `[0, 1]` (`(v − min) / (max − min)`; a
+    /// constant raster becomes 0), so that the appearance model's noise σ
+    /// and the entropy stages mean the same on any sample format and sensor.
+    ///
+    /// **Ground sampling.** A raster georeferenced in a projected CRS (or
+    /// in none) has its pixel size as metres per pixel, and must have
+    /// square pixels; `metres_per_px` is then ignored. A raster without
+    /// georeference, or in a geographic CRS (degrees), needs
+    /// `metres_per_px` (the `--map-gsd` case); a geographic one keeps its
+    /// georeference, so [`Map::to_map_coordinates`] still gives its
+    /// longitude/latitude.
+    ///
+    /// # Errors
+    /// [`SceneError::NoGroundSampling`] when the sampling is unknown,
+    /// [`SceneError::NonSquarePixels`], and as [`Map::from_plane`] (a NaN
+    /// sample, e.g. nodata, is [`SceneError::NonFinite`]).
+    pub fn from_geo_raster(
+        raster: &GeoRaster,
+        metres_per_px: Option<f64>,
+    ) -> Result<Self, SceneError> {
+        let expected = raster.width as usize * raster.height as usize;
+        if raster.width == 0 || raster.height == 0 || raster.data.len() != expected {
+            return Err(SceneError::EmptyMap {
+                width: raster.width,
+                height: raster.height,
+            });
+        }
+        let in_metres = raster
+            .georef
+            .filter(|g| !matches!(g.crs, Some(Crs::Geographic(_))));
+        let metres_per_px = match (in_metres, metres_per_px) {
+            (Some(georef), _) => {
+                let t = georef.transform;
+                if !t.has_square_pixels() {
+                    return Err(SceneError::NonSquarePixels {
+                        width: t.pixel_width,
+                        height: t.pixel_height,
+                    });
+                }
+                t.pixel_width
+            }
+            (None, Some(m)) => m,
+            (None, None) => {
+                return Err(SceneError::NoGroundSampling {
+                    epsg: raster.georef.and_then(|g| g.epsg()),
+                });
+            }
+        };
+        let (lo, hi) = raster.min_max().unwrap_or((0.0, 0.0));
+        let range = hi - lo;
+        let data = raster
+            .data
+            .iter()
+            .map(|&v| if range > 0.0 { (v - lo) / range } else { 0.0 })
+            .collect();
+        let plane =
+            Plane::from_raw(raster.width, raster.height, data).ok_or(SceneError::EmptyMap {
+                width: raster.width,
+                height: raster.height,
+            })?;
+        let mut map = Self::from_plane(plane, metres_per_px)?;
+        map.georeference = raster.georef;
+        Ok(map)
+    }
+
+    /// This map placed in a coordinate system: map pixel `(c, r)` (centre
+    /// at `(c·m, r·m)` metres here) is the pixel `(c, r)` of `georeference`.
+    /// The nav frame stays metres from pixel `(0, 0)`'s centre; the
+    /// georeference only translates positions for reports.
+    #[must_use]
+    pub fn with_georeference(mut self, georeference: Option<GeoReference>) -> Self {
+        self.georeference = georeference;
+        self
+    }
+
+    /// The georeference, if the map has one.
+    #[must_use]
+    pub fn georeference(&self) -> Option<&GeoReference> {
+        self.georeference.as_ref()
+    }
+
+    /// Map coordinates `(easting, northing)` (in the georeference's CRS and
+    /// units) of the nav-frame position `(x_m, y_m)`, `None` without a
+    /// georeference: `pixel_to_map(x_m/m + ½, y_m/m + ½)`.
+    #[must_use]
+    pub fn to_map_coordinates(&self, x_m: f64, y_m: f64) -> Option<(f64, f64)> {
+        let m = self.metres_per_px;
+        self.georeference
+            .map(|g| g.transform.pixel_to_map(x_m / m + 0.5, y_m / m + 0.5))
+    }
+
+    /// The nav-frame position `(x_m, y_m)` of map coordinates
+    /// `(easting, northing)`: the inverse of [`Map::to_map_coordinates`].
+    #[must_use]
+    pub fn from_map_coordinates(&self, easting: f64, northing: f64) -> Option<(f64, f64)> {
+        let m = self.metres_per_px;
+        self.georeference.map(|g| {
+            let (col, row) = g.transform.map_to_pixel(easting, northing);
+            ((col - 0.5) * m, (row - 0.5) * m)
         })
     }
 
@@ -203,6 +311,80 @@ mod tests {
                 y: 3
             })
         );
+    }
+
+    #[test]
+    fn from_geo_raster_stretches_and_georeferences() {
+        let transform = geo_raster::GeoTransform::new(1000.0, 5000.0, 30.0, 30.0).unwrap();
+        let georef = GeoReference {
+            transform,
+            crs: Some(Crs::Projected(32632)),
+        };
+        let raster = GeoRaster::new(
+            3,
+            2,
+            vec![10.0, 20.0, 30.0, 40.0, 50.0, 60.0],
+            geo_raster::SampleFormat::I16,
+            Some(georef),
+        )
+        .unwrap();
+        let map = Map::from_geo_raster(&raster, Some(99.0)).unwrap();
+        assert_eq!(map.metres_per_px(), 30.0);
+        assert_eq!(
+            map.plane().as_raw().as_slice(),
+            &[0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+        );
+        // pixel (0, 0)'s centre is at (0, 0) m here and (1015, 4985) in the CRS
+        assert_eq!(map.to_map_coordinates(0.0, 0.0), Some((1015.0, 4985.0)));
+        assert_eq!(map.to_map_coordinates(60.0, 30.0), Some((1075.0, 4955.0)));
+        assert_eq!(map.from_map_coordinates(1075.0, 4955.0), Some((60.0, 30.0)));
+        // no georeference: the fallback, or an error
+        let plain = GeoRaster {
+            georef: None,
+            ..raster.clone()
+        };
+        assert_eq!(
+            Map::from_geo_raster(&plain, Some(2.0))
+                .unwrap()
+                .metres_per_px(),
+            2.0
+        );
+        assert_eq!(
+            Map::from_geo_raster(&plain, None).err(),
+            Some(SceneError::NoGroundSampling { epsg: None })
+        );
+        assert_eq!(
+            Map::from_geo_raster(&plain, Some(2.0))
+                .unwrap()
+                .to_map_coordinates(0.0, 0.0),
+            None
+        );
+        // degrees need the fallback and keep their coordinates
+        let degrees = GeoRaster {
+            georef: Some(GeoReference {
+                crs: Some(Crs::Geographic(4326)),
+                transform: geo_raster::GeoTransform::new(10.0, 50.0, 0.5, 0.5).unwrap(),
+            }),
+            ..raster.clone()
+        };
+        assert_eq!(
+            Map::from_geo_raster(&degrees, None).err(),
+            Some(SceneError::NoGroundSampling { epsg: Some(4326) })
+        );
+        let map = Map::from_geo_raster(&degrees, Some(40.0)).unwrap();
+        assert_eq!(map.to_map_coordinates(40.0, 0.0), Some((10.75, 49.75)));
+        // non-square pixels
+        let oblong = GeoRaster {
+            georef: Some(GeoReference {
+                crs: None,
+                transform: geo_raster::GeoTransform::new(0.0, 0.0, 30.0, 15.0).unwrap(),
+            }),
+            ..raster
+        };
+        assert!(matches!(
+            Map::from_geo_raster(&oblong, None),
+            Err(SceneError::NonSquarePixels { .. })
+        ));
     }
 
     #[test]
