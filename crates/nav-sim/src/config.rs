@@ -1,5 +1,6 @@
 //! The scenario: every constant of a run, as TOML, with the paper preset.
 
+use geo_raster::{GeoRaster, GeoReference};
 use motion_model::{AlignerSpec, GroundSampling};
 use nav_scene::{
     Appearance, Camera, CameraConfig, Imager, Map, MapConfig, ReferenceRig, RigConfig,
@@ -9,8 +10,10 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::error::check_pose;
+use crate::scene::World;
 use crate::{
-    CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta, TrackerConfig,
+    CarrierConfig, LoopConfig, MapScene, NavError, Plan, PlanSpec, Pose, PoseDelta, Role, Scene,
+    TrackerConfig,
 };
 
 /// Metres per map pixel in the paper's figures and start coordinates.
@@ -85,13 +88,210 @@ pub enum MapSpec {
         /// Metres per map pixel.
         metres_per_px: f64,
     },
-    /// An image file (loaded by the front end) with its ground sampling.
+    /// An image file (any format the `image` crate reads, as luma in
+    /// `[0, 1]`) with its ground sampling.
     Image {
         /// Path of the image.
         path: String,
         /// Metres per image pixel.
         metres_per_px: f64,
     },
+    /// One band of a GeoTIFF (`geo_raster::read`; also a plain TIFF), its
+    /// samples stretched to `[0, 1]` (`nav_scene::Map::from_geo_raster`),
+    /// georeferenced when the file is.
+    #[serde(rename = "geotiff")]
+    GeoTiff {
+        /// Path of the file.
+        path: String,
+        /// Band, numbered from 1 (default 1).
+        #[serde(default = "first_band")]
+        band: u16,
+        /// Metres per pixel when the file has no georeferencing (or one in
+        /// degrees); ignored otherwise — the file's pixel size wins.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        metres_per_px: Option<f64>,
+    },
+}
+
+fn first_band() -> u16 {
+    1
+}
+
+impl MapSpec {
+    /// Loads the ground this spec names: builds the procedural map, or
+    /// reads the file.
+    ///
+    /// # Errors
+    /// [`NavError::MapFile`] for a file that cannot be read or decoded;
+    /// [`NavError::Scene`] for a map that cannot be built from it.
+    pub fn load(&self, par: entropy_image::Par) -> Result<Map, NavError> {
+        match self {
+            MapSpec::Procedural {
+                seed,
+                width_px,
+                height_px,
+                metres_per_px,
+            } => {
+                let config = MapConfig {
+                    metres_per_px: *metres_per_px,
+                    ..MapConfig::with_size(*width_px, *height_px)
+                };
+                Ok(Map::procedural(&config, *seed, par)?)
+            }
+            MapSpec::Image {
+                path,
+                metres_per_px,
+            } => {
+                let plane = image::open(path)
+                    .map_err(|source| NavError::MapFile {
+                        path: path.clone(),
+                        reason: source.to_string(),
+                    })?
+                    .to_luma32f();
+                Ok(Map::from_plane(plane, *metres_per_px)?)
+            }
+            MapSpec::GeoTiff {
+                path,
+                band,
+                metres_per_px,
+            } => {
+                let raster = geo_raster::read(path, *band).map_err(|source| NavError::MapFile {
+                    path: path.clone(),
+                    reason: source.to_string(),
+                })?;
+                Map::from_geo_raster(&raster, *metres_per_px).map_err(|source| NavError::MapFile {
+                    path: path.clone(),
+                    reason: source.to_string(),
+                })
+            }
+        }
+    }
+
+    /// The raster of a [`MapSpec::GeoTiff`], `None` for the other forms.
+    ///
+    /// # Errors
+    /// [`NavError::MapFile`] naming the file and what is wrong with it.
+    pub fn read_raster(&self) -> Result<Option<GeoRaster>, NavError> {
+        match self {
+            MapSpec::GeoTiff { path, band, .. } => {
+                geo_raster::read(path, *band)
+                    .map(Some)
+                    .map_err(|source| NavError::MapFile {
+                        path: path.clone(),
+                        reason: source.to_string(),
+                    })
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// The file this spec reads, if any.
+    #[must_use]
+    pub fn path(&self) -> Option<&str> {
+        match self {
+            MapSpec::Procedural { .. } => None,
+            MapSpec::Image { path, .. } | MapSpec::GeoTiff { path, .. } => Some(path),
+        }
+    }
+
+    /// Checks the spec's values (not the file); `section` is `"map"` or
+    /// `"world"`.
+    fn validate(&self, section: &'static str) -> Result<(), NavError> {
+        let mpp = match self {
+            MapSpec::Procedural {
+                metres_per_px,
+                width_px,
+                height_px,
+                ..
+            } => {
+                if *width_px == 0 || *height_px == 0 {
+                    return Err(NavError::InvalidConfig {
+                        field: if section == "map" {
+                            "map.width_px"
+                        } else {
+                            "world.width_px"
+                        },
+                        value: format!("{width_px}x{height_px}"),
+                        reason: "must be non-zero",
+                    });
+                }
+                Some(*metres_per_px)
+            }
+            MapSpec::Image { metres_per_px, .. } => Some(*metres_per_px),
+            MapSpec::GeoTiff {
+                band,
+                metres_per_px,
+                ..
+            } => {
+                if *band == 0 {
+                    return Err(NavError::InvalidConfig {
+                        field: if section == "map" {
+                            "map.band"
+                        } else {
+                            "world.band"
+                        },
+                        value: "0".into(),
+                        reason: "bands are numbered from 1",
+                    });
+                }
+                *metres_per_px
+            }
+        };
+        if let Some(mpp) = mpp
+            && !(mpp.is_finite() && mpp > 0.0)
+        {
+            return Err(NavError::InvalidConfig {
+                field: if section == "map" {
+                    "map.metres_per_px"
+                } else {
+                    "world.metres_per_px"
+                },
+                value: mpp.to_string(),
+                reason: "must be finite and positive",
+            });
+        }
+        Ok(())
+    }
+
+    /// The nav-frame bounds of a procedural map, known without building it.
+    fn procedural_bounds_m(&self) -> Option<[f64; 4]> {
+        match self {
+            MapSpec::Procedural {
+                width_px,
+                height_px,
+                metres_per_px: m,
+                ..
+            } => Some([
+                -0.5 * m,
+                (f64::from(*width_px) - 0.5) * m,
+                -0.5 * m,
+                (f64::from(*height_px) - 0.5) * m,
+            ]),
+            _ => None,
+        }
+    }
+}
+
+/// The ground of a run: the map (reference images) and, when the scenario
+/// has a `[world]`, the imagery the live camera sees, on the map's grid.
+#[derive(Clone, Debug)]
+pub struct Ground {
+    /// The map: reference images come from it, positions are in its frame.
+    pub map: Arc<Map>,
+    /// The live camera's ground, `None` = the map itself.
+    pub world: Option<World>,
+}
+
+impl From<Arc<Map>> for Ground {
+    fn from(map: Arc<Map>) -> Self {
+        Self { map, world: None }
+    }
+}
+
+impl From<Map> for Ground {
+    fn from(map: Map) -> Self {
+        Arc::new(map).into()
+    }
 }
 
 /// A whole navigation scenario. Unknown fields are errors; every field is
@@ -127,8 +327,13 @@ pub struct Scenario {
     pub aligner: AlignerSpec,
     /// Live-versus-reference appearance.
     pub appearance: AppearanceSpec,
-    /// The ground.
+    /// The ground: the reference images, and the frame of every position.
     pub map: MapSpec,
+    /// The imagery the live camera sees, in the same form as `map`
+    /// (optional; default: the map itself, as without it). Must share the
+    /// map's CRS and overlap it; see [`Scenario::ground`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<MapSpec>,
 }
 
 impl Scenario {
@@ -203,6 +408,7 @@ impl Scenario {
                 height_px: 2400,
                 metres_per_px: 1.4,
             },
+            world: None,
         }
     }
 
@@ -271,30 +477,21 @@ impl Scenario {
         self.tracker.validate()?;
         self.camera()?;
         Appearance::from(self.appearance).validate()?;
-        let mpp = match &self.map {
-            MapSpec::Procedural {
-                metres_per_px,
-                width_px,
-                height_px,
-                ..
-            } => {
-                if *width_px == 0 || *height_px == 0 {
-                    return Err(NavError::InvalidConfig {
-                        field: "map.width_px",
-                        value: format!("{width_px}x{height_px}"),
-                        reason: "must be non-zero",
-                    });
-                }
-                *metres_per_px
+        self.map.validate("map")?;
+        if let Some(world) = &self.world {
+            world.validate("world")?;
+        }
+        // A procedural ground's size is known now: the camera must fit on
+        // it at the start (live) and the planned start (reference).
+        let camera = self.camera()?;
+        if let Some(bounds) = self.map.procedural_bounds_m() {
+            check_footprint(&camera, &self.planned_start, "planned_start", "map", bounds)?;
+            if self.world.is_none() {
+                check_footprint(&camera, &self.start, "start", "map", bounds)?;
             }
-            MapSpec::Image { metres_per_px, .. } => *metres_per_px,
-        };
-        if !(mpp.is_finite() && mpp > 0.0) {
-            return Err(NavError::InvalidConfig {
-                field: "map.metres_per_px",
-                value: mpp.to_string(),
-                reason: "must be finite and positive",
-            });
+        }
+        if let Some(bounds) = self.world.as_ref().and_then(MapSpec::procedural_bounds_m) {
+            check_footprint(&camera, &self.start, "start", "world", bounds)?;
         }
         self.aligner.validate()?;
         self.plan()?;
@@ -368,16 +565,111 @@ impl Scenario {
                 };
                 Ok(Some(Map::procedural(&config, *seed, par)?))
             }
-            MapSpec::Image { .. } => Ok(None),
+            MapSpec::Image { .. } | MapSpec::GeoTiff { .. } => Ok(None),
         }
     }
 
-    /// The [`crate::Scene`] of this scenario over `map`.
+    /// Loads the map and the world (see [`MapSpec::load`]) and puts the
+    /// world on the map's grid:
+    ///
+    /// - no `[world]`: the map itself;
+    /// - both georeferenced: they must name the same CRS
+    ///   ([`NavError::CrsMismatch`], no reprojection) and overlap
+    ///   ([`NavError::NoOverlap`]); a world on another grid (origin, pixel
+    ///   size or extent) is resampled onto the map's at load, each map pixel
+    ///   the exact area mean of the world over it
+    ///   (`geo_raster::GeoRaster::resample_onto`), then stretched to
+    ///   `[0, 1]`; the live camera must stay where the world has data;
+    /// - neither georeferenced: both grids start at pixel (0, 0) and each
+    ///   keeps its own metres per pixel;
+    /// - one georeferenced, the other not: [`NavError::GroundMismatch`].
     ///
     /// # Errors
-    /// An invalid camera or appearance.
+    /// As above, and as [`MapSpec::load`].
+    pub fn ground(&self, par: entropy_image::Par) -> Result<Ground, NavError> {
+        let map = self.map.load(par)?;
+        let Some(world_spec) = &self.world else {
+            return Ok(Arc::new(map).into());
+        };
+        let world = match (map.georeference().copied(), world_spec.read_raster()?) {
+            (Some(map_ref), Some(raster)) => {
+                let Some(world_ref) = raster.georef else {
+                    return Err(NavError::GroundMismatch {
+                        reason: format!(
+                            "the map is georeferenced ({}), the world {} is not",
+                            crs_name(map_ref.epsg()),
+                            world_spec.path().unwrap_or("")
+                        ),
+                    });
+                };
+                world_on_map_grid(&map, map_ref, &raster, world_ref, world_spec)?
+            }
+            (Some(map_ref), None) => {
+                return Err(NavError::GroundMismatch {
+                    reason: format!(
+                        "the map is georeferenced ({}), the world ({}) is not",
+                        crs_name(map_ref.epsg()),
+                        world_spec.path().unwrap_or("procedural")
+                    ),
+                });
+            }
+            (None, raster) => {
+                let fallback = match world_spec {
+                    MapSpec::GeoTiff { metres_per_px, .. } => {
+                        Some(metres_per_px.unwrap_or(map.metres_per_px()))
+                    }
+                    _ => None,
+                };
+                let world = match raster {
+                    Some(raster) => {
+                        if let Some(world_ref) = raster.georef {
+                            return Err(NavError::GroundMismatch {
+                                reason: format!(
+                                    "the world {} is georeferenced ({}), the map is not",
+                                    world_spec.path().unwrap_or(""),
+                                    crs_name(world_ref.epsg())
+                                ),
+                            });
+                        }
+                        Map::from_geo_raster(&raster, fallback)?
+                    }
+                    None => world_spec.load(par)?,
+                };
+                let coverage_m = world.bounds_m();
+                World {
+                    ground: Arc::new(world),
+                    coverage_m,
+                }
+            }
+        };
+        Ok(Ground {
+            map: Arc::new(map),
+            world: Some(world),
+        })
+    }
+
+    /// The [`crate::Scene`] of this scenario over `map` (the live camera
+    /// sees the map itself): [`Scenario::scene_over`] without a world.
+    ///
+    /// # Errors
+    /// As [`Scenario::scene_over`].
     pub fn scene(&self, map: impl Into<Arc<Map>>) -> Result<MapScene, NavError> {
-        let map = map.into();
+        self.scene_over(Ground {
+            map: map.into(),
+            world: None,
+        })
+    }
+
+    /// The [`crate::Scene`] of this scenario over `ground` (from
+    /// [`Scenario::ground`], or any map): references from the map, live
+    /// images from the world (or the map) with the appearance change.
+    ///
+    /// # Errors
+    /// An invalid camera or appearance; [`NavError::FootprintOffGround`]
+    /// when the reference camera at `planned_start` does not fit on the map
+    /// or the live camera at `start` does not fit on the world (or the map):
+    /// a ground too small for the camera is an error before the first step.
+    pub fn scene_over(&self, ground: Ground) -> Result<MapScene, NavError> {
         let camera = self.camera()?;
         let reference = match self.camera.reference_images {
             ReferenceMode::Camera => Imager::Camera(camera),
@@ -385,12 +677,157 @@ impl Scenario {
         };
         let appearance = Appearance::from(self.appearance);
         appearance.validate()?;
-        Ok(MapScene {
-            map,
+        let scene = MapScene {
+            map: ground.map,
+            world: ground.world,
             reference,
             live: camera,
             appearance,
             seed: self.seed ^ 0x5EED_1AAE,
+        };
+        let off = |pose: &Pose, what, ground, bounds_m| {
+            let footprint_m = camera.footprint_m(*pose).unwrap_or([f64::NAN; 4]);
+            NavError::FootprintOffGround {
+                ground,
+                what,
+                pose: *pose,
+                footprint_m,
+                bounds_m,
+            }
+        };
+        if !scene.contains(&self.planned_start, Role::Reference) {
+            return Err(off(
+                &self.planned_start,
+                "planned_start",
+                "map",
+                scene.map.bounds_m(),
+            ));
+        }
+        if !scene.contains(&self.start, Role::Live) {
+            let (name, bounds) = match &scene.world {
+                Some(world) => (
+                    "world",
+                    intersect(world.ground.bounds_m(), world.coverage_m),
+                ),
+                None => ("map", scene.map.bounds_m()),
+            };
+            return Err(off(&self.start, "start", name, bounds));
+        }
+        Ok(scene)
+    }
+}
+
+/// The part of two nav-frame rectangles both cover.
+fn intersect(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0].max(b[0]),
+        a[1].min(b[1]),
+        a[2].max(b[2]),
+        a[3].min(b[3]),
+    ]
+}
+
+fn crs_name(epsg: Option<u16>) -> String {
+    epsg.map_or_else(|| "no EPSG code".to_string(), |code| format!("EPSG:{code}"))
+}
+
+/// [`NavError::FootprintOffGround`] unless the camera's footprint at `pose`
+/// lies in `bounds_m`.
+fn check_footprint(
+    camera: &Camera,
+    pose: &Pose,
+    what: &'static str,
+    ground: &'static str,
+    bounds_m: [f64; 4],
+) -> Result<(), NavError> {
+    let f = camera.footprint_m(*pose)?;
+    let tolerance = 1e-9 * (bounds_m[1] - bounds_m[0]).abs().max(1.0);
+    if f[0] >= bounds_m[0] - tolerance
+        && f[1] <= bounds_m[1] + tolerance
+        && f[2] >= bounds_m[2] - tolerance
+        && f[3] <= bounds_m[3] + tolerance
+    {
+        Ok(())
+    } else {
+        Err(NavError::FootprintOffGround {
+            ground,
+            what,
+            pose: *pose,
+            footprint_m: f,
+            bounds_m,
         })
     }
+}
+
+/// The world raster on the map's grid (both georeferenced): same CRS,
+/// overlapping, resampled unless the grids are equal.
+fn world_on_map_grid(
+    map: &Map,
+    map_ref: GeoReference,
+    raster: &GeoRaster,
+    world_ref: GeoReference,
+    spec: &MapSpec,
+) -> Result<World, NavError> {
+    if map_ref.crs != world_ref.crs {
+        return Err(NavError::CrsMismatch {
+            map: crs_name(map_ref.epsg()),
+            world: crs_name(world_ref.epsg()),
+        });
+    }
+    let map_bounds = map_ref.transform.bounds(map.width(), map.height());
+    let world_bounds = world_ref.transform.bounds(raster.width, raster.height);
+    let Some(common) = map_bounds.intersection(&world_bounds) else {
+        return Err(NavError::NoOverlap {
+            map: format!("{map_bounds:?}"),
+            world: format!("{world_bounds:?}"),
+        });
+    };
+    let same_grid = world_ref.transform == map_ref.transform
+        && (raster.width, raster.height) == (map.width(), map.height());
+    let mut on_grid = if same_grid {
+        raster.clone()
+    } else {
+        raster
+            .resample_onto(&map_ref.transform, map.width(), map.height())
+            .map_err(|source| NavError::MapFile {
+                path: spec.path().unwrap_or("").to_string(),
+                reason: source.to_string(),
+            })?
+    };
+    // Map pixels the world does not cover get its mean: the live camera
+    // never sees them (it must stay inside `coverage_m`), but the map type
+    // needs finite samples.
+    let (sum, n) = on_grid
+        .data
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((0.0_f64, 0usize), |(s, n), &v| (s + f64::from(v), n + 1));
+    #[allow(clippy::cast_possible_truncation)]
+    let mean = if n > 0 { (sum / n as f64) as f32 } else { 0.0 };
+    for v in &mut on_grid.data {
+        if !v.is_finite() {
+            *v = mean;
+        }
+    }
+    let world = Map::from_geo_raster(&on_grid, Some(map.metres_per_px())).map_err(|source| {
+        NavError::MapFile {
+            path: spec.path().unwrap_or("").to_string(),
+            reason: source.to_string(),
+        }
+    })?;
+    // `common` in the nav frame: x = (col − ½)·m, y = (row − ½)·m
+    let m = map.metres_per_px();
+    let t = map_ref.transform;
+    let (c0, r0) = t.map_to_pixel(common.min_easting, common.max_northing);
+    let (c1, r1) = t.map_to_pixel(common.max_easting, common.min_northing);
+    let coverage_m = [
+        (c0 - 0.5) * m,
+        (c1 - 0.5) * m,
+        (r0 - 0.5) * m,
+        (r1 - 0.5) * m,
+    ];
+    Ok(World {
+        ground: Arc::new(world),
+        coverage_m,
+    })
 }

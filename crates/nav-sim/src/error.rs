@@ -61,6 +61,56 @@ pub enum NavError {
     /// The scene could not render.
     #[error(transparent)]
     Scene(#[from] nav_scene::SceneError),
+    /// A map or world file that cannot be read or used.
+    #[error("{path}: {reason}")]
+    MapFile {
+        /// The file.
+        path: String,
+        /// What is wrong (the reader's message).
+        reason: String,
+    },
+    /// Map and world in different coordinate systems (no reprojection).
+    #[error(
+        "map and world are in different coordinate systems: map {map}, world {world} (no reprojection: give both in one CRS)"
+    )]
+    CrsMismatch {
+        /// The map's CRS (`EPSG:n`).
+        map: String,
+        /// The world's CRS.
+        world: String,
+    },
+    /// Map and world do not overlap.
+    #[error("map and world do not overlap: map covers {map}, world covers {world}")]
+    NoOverlap {
+        /// The map's extent, map coordinates.
+        map: String,
+        /// The world's extent.
+        world: String,
+    },
+    /// Map and world cannot be put on one grid.
+    #[error("map and world: {reason}")]
+    GroundMismatch {
+        /// Why.
+        reason: String,
+    },
+    /// The camera at the start (or the reference camera at the planned
+    /// start) does not fit on its ground: too small a map for the camera.
+    #[error(
+        "the camera footprint at {what} (x {} m, y {} m, z {} m) spans x [{:.1}, {:.1}] m, y [{:.1}, {:.1}] m, outside the {ground}'s [{:.1}, {:.1}] x [{:.1}, {:.1}] m: the {ground} is too small for this camera and pose (use a smaller camera, a lower altitude or another start)",
+        pose.x_m, pose.y_m, pose.z_m, footprint_m[0], footprint_m[1], footprint_m[2], footprint_m[3], bounds_m[0], bounds_m[1], bounds_m[2], bounds_m[3]
+    )]
+    FootprintOffGround {
+        /// `"map"` or `"world"`.
+        ground: &'static str,
+        /// `"start"` or `"planned_start"`.
+        what: &'static str,
+        /// The pose.
+        pose: Pose,
+        /// The camera footprint `[min_x, max_x, min_y, max_y]`, metres.
+        footprint_m: [f64; 4],
+        /// The ground's usable extent, metres.
+        bounds_m: [f64; 4],
+    },
 }
 
 /// [`NavError::InvalidPose`] naming `what` unless [`Pose::is_valid`].

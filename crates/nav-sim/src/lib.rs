@@ -67,7 +67,7 @@ mod tracker;
 
 pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
-    AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
+    AppearanceSpec, CameraSpec, Ground, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
 };
 pub use error::NavError;
 pub use measure::{
@@ -78,7 +78,7 @@ pub use measure::{
 pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
 pub use nav_scene::{Pose, PoseDelta, wrap_angle};
 pub use plan::{Plan, PlanSpec};
-pub use scene::{MapScene, Role, Scene};
+pub use scene::{MapScene, Role, Scene, World};
 pub use sim::{
     LoopConfig, RECORDS_CSV_HEADER, RunResult, RunStatus, StepRecord, StepStatus, navigate,
 };

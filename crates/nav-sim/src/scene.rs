@@ -30,13 +30,27 @@ pub trait Scene {
     fn contains(&self, pose: &Pose, role: Role) -> bool;
 }
 
+/// The imagery the live camera sees when it is not the map: a map on the
+/// map's frame (same metres, same origin) and the nav-frame rectangle
+/// `[min_x, max_x, min_y, max_y]` where it has data.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// The world's ground.
+    pub ground: Arc<Map>,
+    /// Where it has data, metres in the map's frame.
+    pub coverage_m: [f64; 4],
+}
+
 /// A [`Scene`] over a `nav-scene` map: references from an [`Imager`] (the
-/// direct camera or the paper's rig), live images from a [`Camera`] followed
+/// direct camera or the paper's rig) over the map, live images from a
+/// [`Camera`] over the world (the map itself when there is none) followed
 /// by the [`Appearance`] change with seed `seed + step`.
 #[derive(Clone, Debug)]
 pub struct MapScene {
     /// The ground (shared: many runs may fly over one map).
     pub map: Arc<Map>,
+    /// What the live camera sees, `None` = the map.
+    pub world: Option<World>,
     /// How reference images are made.
     pub reference: Imager,
     /// The carrier's camera.
@@ -53,7 +67,18 @@ impl Scene for MapScene {
         match role {
             Role::Reference => Ok(self.reference.render(&self.map, pose)?),
             Role::Live => {
-                let image = self.live.render(&self.map, pose)?;
+                if !self.world_covers(pose)
+                    && let Some(world) = &self.world
+                {
+                    return Err(NavError::FootprintOffGround {
+                        ground: "world",
+                        what: "live pose",
+                        pose,
+                        footprint_m: self.live.footprint_m(pose)?,
+                        bounds_m: world.coverage_m,
+                    });
+                }
+                let image = self.live.render(self.live_ground(), pose)?;
                 if self.appearance == Appearance::neutral() {
                     Ok(image)
                 } else {
@@ -69,7 +94,31 @@ impl Scene for MapScene {
         let pose = *pose;
         match role {
             Role::Reference => self.reference.contains(&self.map, pose),
-            Role::Live => self.live.contains(&self.map, pose),
+            Role::Live => self.live.contains(self.live_ground(), pose) && self.world_covers(pose),
         }
+    }
+}
+
+impl MapScene {
+    /// The ground of the live images.
+    fn live_ground(&self) -> &Map {
+        self.world.as_ref().map_or(&self.map, |w| &w.ground)
+    }
+
+    /// Whether the live footprint at `pose` stays where the world has data
+    /// (always without a world).
+    fn world_covers(&self, pose: Pose) -> bool {
+        let Some(world) = &self.world else {
+            return true;
+        };
+        let Ok(f) = self.live.footprint_m(pose) else {
+            return false;
+        };
+        let c = world.coverage_m;
+        let tolerance = 1e-9 * self.map.metres_per_px();
+        f[0] >= c[0] - tolerance
+            && f[1] <= c[1] + tolerance
+            && f[2] >= c[2] - tolerance
+            && f[3] <= c[3] + tolerance
     }
 }

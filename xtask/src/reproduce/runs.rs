@@ -41,7 +41,7 @@ fn row_of(run: usize, scenario: &Scenario, result: &RunResult) -> RunRow {
     let e = result.final_error;
     let map_seed = match &scenario.map {
         nav_sim::MapSpec::Procedural { seed, .. } => *seed,
-        nav_sim::MapSpec::Image { .. } => 0,
+        nav_sim::MapSpec::Image { .. } | nav_sim::MapSpec::GeoTiff { .. } => 0,
     };
     RunRow {
         run,
