@@ -224,6 +224,15 @@ pub enum CliError {
         /// Why.
         source: Box<nav_sim::NavError>,
     },
+    /// A map or world raster that cannot be read (GeoTIFF decoding, a bad
+    /// GeoTIFF tag, a band out of range, no ground sampling).
+    #[error("cannot read image {path}: {reason}")]
+    Raster {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
     /// An image that cannot be a map.
     #[error("map {path}: {source}")]
     Map {

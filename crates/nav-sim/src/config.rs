@@ -148,7 +148,10 @@ impl MapSpec {
                         reason: source.to_string(),
                     })?
                     .to_luma32f();
-                Ok(Map::from_plane(plane, *metres_per_px)?)
+                Map::from_plane(plane, *metres_per_px).map_err(|source| NavError::MapData {
+                    path: path.clone(),
+                    source,
+                })
             }
             MapSpec::GeoTiff {
                 path,
@@ -159,9 +162,9 @@ impl MapSpec {
                     path: path.clone(),
                     reason: source.to_string(),
                 })?;
-                Map::from_geo_raster(&raster, *metres_per_px).map_err(|source| NavError::MapFile {
+                Map::from_geo_raster(&raster, *metres_per_px).map_err(|source| NavError::MapData {
                     path: path.clone(),
-                    reason: source.to_string(),
+                    source,
                 })
             }
         }
@@ -425,7 +428,31 @@ impl Scenario {
         }
     }
 
-    /// A named preset (`"paper"`, `"real"`).
+    /// The paper's flight scaled to a small satellite tile: a 48 × 48
+    /// camera of 30 m per pixel at 2000 m (1.44 km across, the Landsat
+    /// pixel size), start (1556, 1444, 1860) m and planned start (1500,
+    /// 1500, 2000) m — the paper's (+56, −56, −140) m offset around the
+    /// middle of a 101 × 101 tile of 30 m (3.03 km) — and the paper's plan,
+    /// which ends at (1800, 1800) m, inside such a tile. Everything else
+    /// (aligner, filter, procedural map unless a file replaces it) is the
+    /// paper's. For `beenav navigate --preset tile --map A.tif --world B.tif`.
+    #[must_use]
+    pub fn tile() -> Self {
+        let paper = Self::paper();
+        Self {
+            name: "tile".into(),
+            start: Pose::new(1556.0, 1444.0, 1860.0),
+            planned_start: Pose::new(1500.0, 1500.0, 2000.0),
+            camera: CameraSpec {
+                image_size_px: 48,
+                metres_per_px_at: 30.0,
+                ..paper.camera
+            },
+            ..paper
+        }
+    }
+
+    /// A named preset (`"paper"`, `"real"`, `"tile"`).
     ///
     /// # Errors
     /// An unknown name.
@@ -433,10 +460,11 @@ impl Scenario {
         match name {
             "paper" => Ok(Self::paper()),
             "real" => Ok(Self::real()),
+            "tile" => Ok(Self::tile()),
             _ => Err(NavError::InvalidConfig {
                 field: "preset",
                 value: name.to_string(),
-                reason: "unknown preset (known: paper, real)",
+                reason: "unknown preset (known: paper, real, tile)",
             }),
         }
     }
@@ -631,7 +659,12 @@ impl Scenario {
                                 ),
                             });
                         }
-                        Map::from_geo_raster(&raster, fallback)?
+                        Map::from_geo_raster(&raster, fallback).map_err(|source| {
+                            NavError::MapData {
+                                path: world_spec.path().unwrap_or("").to_string(),
+                                source,
+                            }
+                        })?
                     }
                     None => world_spec.load(par)?,
                 };
@@ -810,9 +843,9 @@ fn world_on_map_grid(
         }
     }
     let world = Map::from_geo_raster(&on_grid, Some(map.metres_per_px())).map_err(|source| {
-        NavError::MapFile {
+        NavError::MapData {
             path: spec.path().unwrap_or("").to_string(),
-            reason: source.to_string(),
+            source,
         }
     })?;
     // `common` in the nav frame: x = (col − ½)·m, y = (row − ½)·m

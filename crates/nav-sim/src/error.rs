@@ -61,13 +61,22 @@ pub enum NavError {
     /// The scene could not render.
     #[error(transparent)]
     Scene(#[from] nav_scene::SceneError),
-    /// A map or world file that cannot be read or used.
-    #[error("{path}: {reason}")]
+    /// A map or world file that cannot be read or decoded.
+    #[error("cannot read {path}: {reason}")]
     MapFile {
         /// The file.
         path: String,
         /// What is wrong (the reader's message).
         reason: String,
+    },
+    /// A map or world file that decodes but cannot be a map (no ground
+    /// sampling, non-square pixels, NaN samples, …).
+    #[error("map {path}: {source}")]
+    MapData {
+        /// The file.
+        path: String,
+        /// Why.
+        source: nav_scene::SceneError,
     },
     /// Map and world in different coordinate systems (no reprojection).
     #[error(
