@@ -300,7 +300,8 @@ impl From<Map> for Ground {
 /// A whole navigation scenario. Unknown fields are errors; every field is
 /// required except the keys of `aligner` and the yaw ones (`yaw_rad`, `dyaw_rad`, `carrier.yaw_gain`,
 /// `carrier.yaw_sigma_rad`, `tracker.yaw`: default 0 / none) and
-/// `tracker.reset_after_gated` (default none). Start from
+/// `tracker.reset_after_gated` (default none) and `world` (default: the
+/// map). Start from
 /// [`Scenario::paper`] (`scenarios/paper.toml` in this crate is its TOML).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

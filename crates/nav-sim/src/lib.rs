@@ -36,6 +36,19 @@
 //! [`Scenario`] holds every constant (TOML, `deny_unknown_fields`) with the
 //! [`Scenario::paper`] preset.
 //!
+//! # Maps and worlds
+//!
+//! A scenario's `[map]` is procedural, an image file or a GeoTIFF band
+//! ([`MapSpec`]); reference images come from it and every position is
+//! metres in its frame. An optional `[world]` of the same forms is what the
+//! live camera sees instead (another sensor, band or date), placed on the
+//! map's grid by [`Scenario::ground`]: same CRS and overlapping, or an
+//! error naming both; resampled (exact area means) when its grid differs.
+//! [`Scenario::scene_over`] refuses a ground too small for the camera at
+//! `start` / `planned_start` ([`NavError::FootprintOffGround`]) before the
+//! first step. A georeferenced map turns nav-frame positions into its CRS
+//! (`nav_scene::Map::to_map_coordinates`).
+//!
 //! # Examples
 //!
 //! The paper scenario flown with the exact oracle:
