@@ -724,9 +724,11 @@ impl Scenario {
             NavError::FootprintOffGround {
                 ground,
                 what,
-                pose: *pose,
-                footprint_m,
-                bounds_m,
+                at: Box::new(crate::error::Footprint {
+                    pose: *pose,
+                    footprint_m,
+                    bounds_m,
+                }),
             }
         };
         if !scene.contains(&self.planned_start, Role::Reference) {
@@ -786,9 +788,11 @@ fn check_footprint(
         Err(NavError::FootprintOffGround {
             ground,
             what,
-            pose: *pose,
-            footprint_m: f,
-            bounds_m,
+            at: Box::new(crate::error::Footprint {
+                pose: *pose,
+                footprint_m: f,
+                bounds_m,
+            }),
         })
     }
 }

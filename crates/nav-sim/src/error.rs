@@ -106,20 +106,27 @@ pub enum NavError {
     /// start) does not fit on its ground: too small a map for the camera.
     #[error(
         "the camera footprint at {what} (x {} m, y {} m, z {} m) spans x [{:.1}, {:.1}] m, y [{:.1}, {:.1}] m, outside the {ground}'s [{:.1}, {:.1}] x [{:.1}, {:.1}] m: the {ground} is too small for this camera and pose (use a smaller camera, a lower altitude or another start)",
-        pose.x_m, pose.y_m, pose.z_m, footprint_m[0], footprint_m[1], footprint_m[2], footprint_m[3], bounds_m[0], bounds_m[1], bounds_m[2], bounds_m[3]
+        at.pose.x_m, at.pose.y_m, at.pose.z_m, at.footprint_m[0], at.footprint_m[1], at.footprint_m[2], at.footprint_m[3], at.bounds_m[0], at.bounds_m[1], at.bounds_m[2], at.bounds_m[3]
     )]
     FootprintOffGround {
         /// `"map"` or `"world"`.
         ground: &'static str,
         /// `"start"` or `"planned_start"`.
         what: &'static str,
-        /// The pose.
-        pose: Pose,
-        /// The camera footprint `[min_x, max_x, min_y, max_y]`, metres.
-        footprint_m: [f64; 4],
-        /// The ground's usable extent, metres.
-        bounds_m: [f64; 4],
+        /// Where, and how far off.
+        at: Box<Footprint>,
     },
+}
+
+/// The numbers of [`NavError::FootprintOffGround`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Footprint {
+    /// The pose.
+    pub pose: Pose,
+    /// The camera footprint `[min_x, max_x, min_y, max_y]`, metres.
+    pub footprint_m: [f64; 4],
+    /// The ground's usable extent, metres.
+    pub bounds_m: [f64; 4],
 }
 
 /// [`NavError::InvalidPose`] naming `what` unless [`Pose::is_valid`].

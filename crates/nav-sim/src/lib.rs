@@ -82,7 +82,7 @@ pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
     AppearanceSpec, CameraSpec, Ground, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
 };
-pub use error::NavError;
+pub use error::{Footprint, NavError};
 pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, OracleMeasure, affine_between,
     offset_from_affine,

@@ -73,9 +73,11 @@ impl Scene for MapScene {
                     return Err(NavError::FootprintOffGround {
                         ground: "world",
                         what: "live pose",
-                        pose,
-                        footprint_m: self.live.footprint_m(pose)?,
-                        bounds_m: world.coverage_m,
+                        at: Box::new(crate::error::Footprint {
+                            pose,
+                            footprint_m: self.live.footprint_m(pose)?,
+                            bounds_m: world.coverage_m,
+                        }),
                     });
                 }
                 let image = self.live.render(self.live_ground(), pose)?;
