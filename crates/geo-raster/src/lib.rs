@@ -26,7 +26,7 @@
 //!
 //! # What is written
 //!
-//! [`write`] / [`write_bands`]: uncompressed, one strip per band plane,
+//! [`write()`] / [`write_bands`]: uncompressed, one strip per band plane,
 //! the raster's sample format, its transform in the chosen [`TagForm`] and
 //! its CRS in a GeoKey directory (`PixelIsArea`). Enough for round trips,
 //! tests and small exports; not a general GeoTIFF writer (no compression,

@@ -63,7 +63,7 @@ pub fn write(path: impl AsRef<Path>, raster: &GeoRaster) -> Result<(), GeoError>
 /// georeference) as one multi-band GeoTIFF.
 ///
 /// # Errors
-/// As [`write`]; [`GeoError::Shape`] also for no bands or bands that differ.
+/// As [`write()`]; [`GeoError::Shape`] also for no bands or bands that differ.
 pub fn write_bands(
     path: impl AsRef<Path>,
     bands: &[GeoRaster],
