@@ -2,10 +2,12 @@
 //! navigate` flies it, its per-step records as numpy arrays.
 
 use nav_scene::Map;
-use nav_sim::{ImageMeasure, MapSpec, RunResult, StepRecord, StepStatus};
+use std::sync::Arc;
+
+use nav_sim::{Ground, ImageMeasure, MapSpec, RunResult, StepRecord, StepStatus};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1};
-use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
@@ -306,43 +308,34 @@ pub fn navigate<'py>(
     scenario.validate().map_err(|e| nav_error(&e))?;
     let image = match (&scenario.map, map) {
         (MapSpec::Image { metres_per_px, .. }, Some(array)) => {
+            if scenario.world.is_some() {
+                return Err(value_error(
+                    "map",
+                    "an array map cannot be combined with the scenario's [world]; name both as files",
+                ));
+            }
             Some((plane_from_py("map", array)?, *metres_per_px))
         }
-        (
-            MapSpec::Image {
-                path,
-                metres_per_px,
-            },
-            None,
-        ) => {
-            let path = std::path::PathBuf::from(path);
-            let plane = py
-                .detach(|| beenav::io::load_luma(&path))
-                .map_err(|e| PyOSError::new_err(format!("map: {e}")))?;
-            Some((plane, *metres_per_px))
-        }
-        (MapSpec::Procedural { .. }, Some(_)) => {
+        (_, Some(_)) => {
             return Err(value_error(
                 "map",
-                "the scenario's map is procedural; give it map = {kind = \"image\", path = …, metres_per_px = …} to fly over an image",
+                "an array map needs the scenario's map = {kind = \"image\", path = …, metres_per_px = …}",
             ));
         }
-        (MapSpec::Procedural { .. }, None) => None,
+        (_, None) => None,
     };
     // PyErr is Send and built lazily: the closure can make it without the GIL
     let run = crate::par::run(py, threads, |par| -> PyResult<RunResult> {
-        let map = match image {
-            Some((plane, metres_per_px)) => {
-                Map::from_plane(plane, metres_per_px).map_err(|e| value_error("map", e))?
-            }
-            None => scenario
-                .procedural_map(par)
-                .map_err(|e| nav_error(&e))?
-                .ok_or_else(|| value_error("scenario", "the scenario names no map"))?,
+        // the map (and world) the scenario names: procedural, image or GeoTIFF
+        let ground = match image {
+            Some((plane, metres_per_px)) => Ground::from(Arc::new(
+                Map::from_plane(plane, metres_per_px).map_err(|e| value_error("map", e))?,
+            )),
+            None => scenario.ground(par).map_err(|e| nav_error(&e))?,
         };
         let plan = scenario.plan().map_err(|e| nav_error(&e))?;
         let mut measure = ImageMeasure {
-            scene: scenario.scene(map).map_err(|e| nav_error(&e))?,
+            scene: scenario.scene_over(ground).map_err(|e| nav_error(&e))?,
             aligner: scenario
                 .aligner
                 .build()

@@ -61,6 +61,19 @@
 //! [`Scenario`] holds every constant (TOML, `deny_unknown_fields`) with the
 //! [`Scenario::paper`] preset.
 //!
+//! # Maps and worlds
+//!
+//! A scenario's `[map]` is procedural, an image file or a GeoTIFF band
+//! ([`MapSpec`]); reference images come from it and every position is
+//! metres in its frame. An optional `[world]` of the same forms is what the
+//! live camera sees instead (another sensor, band or date), placed on the
+//! map's grid by [`Scenario::ground`]: same CRS and overlapping, or an
+//! error naming both; resampled (exact area means) when its grid differs.
+//! [`Scenario::scene_over`] refuses a ground too small for the camera at
+//! `start` / `planned_start` ([`NavError::FootprintOffGround`]) before the
+//! first step. A georeferenced map turns nav-frame positions into its CRS
+//! (`nav_scene::Map::to_map_coordinates`).
+//!
 //! # Examples
 //!
 //! The paper scenario flown with the exact oracle:
@@ -93,13 +106,13 @@ mod tracker;
 
 pub use carrier::{Carrier, CarrierConfig};
 pub use config::{
-    AppearanceSpec, CameraSpec, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
+    AppearanceSpec, CameraSpec, Ground, MapSpec, PAPER_METRES_PER_MAP_PX, ReferenceMode, Scenario,
 };
 pub use consistency::{
     CONSISTENCY_BAND_PROBABILITY, ChiSquareMean, Consistency, MonteCarloConsistency,
     monte_carlo_consistency,
 };
-pub use error::NavError;
+pub use error::{Footprint, NavError};
 pub use measure::{
     FitSummary, ImageMeasure, Measure, Measurement, MeasurementCovariance, OracleMeasure,
     affine_between, offset_covariance_from_affine, offset_from_affine,
@@ -110,7 +123,7 @@ pub use motion_model::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKi
 pub use motion_model::{Status as EstimateStatus, Unreliable};
 pub use nav_scene::{Pose, PoseDelta, wrap_angle};
 pub use plan::{Plan, PlanSpec};
-pub use scene::{MapScene, Role, Scene};
+pub use scene::{MapScene, Role, Scene, World};
 pub use sim::{
     LoopConfig, RECORDS_CSV_HEADER, RunResult, RunStatus, StepRecord, StepStatus, navigate,
 };
