@@ -232,6 +232,45 @@ impl FixedPointWalk {
         let q = view.data.get(i..i + stride + 2)?;
         Some(lerp_cell(q[0], q[1], q[stride], q[stride + 1], fx, fy))
     }
+
+    /// The samples at this position and the next `out.len() − 1` steps into
+    /// `out` (the walk itself does not move): exactly
+    /// [`FixedPointWalk::sample`] then [`FixedPointWalk::advance`], repeated,
+    /// in one tight loop. `false` (with `out` partly written) when a cell is
+    /// not inside the view's slice.
+    ///
+    /// ```
+    /// use entropy_image::sample::{FixedPointWalk, PlaneView};
+    ///
+    /// let data = [0.0, 1.0, 2.0, 10.0, 11.0, 12.0];
+    /// let view = PlaneView::new(&data, 3, 2).ok_or("short data")?;
+    /// let mut row = [0.0; 4];
+    /// assert!(FixedPointWalk::new((0.25, 0.5), (0.5, 0.0)).sample_row(&view, &mut row));
+    /// assert_eq!(row, [5.25, 5.75, 6.25, 6.75]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    #[inline]
+    #[must_use]
+    pub fn sample_row(&self, view: &PlaneView<'_>, out: &mut [f32]) -> bool {
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        let stride = view.stride;
+        let data = view.data;
+        let (mut x, mut y) = (self.x, self.y);
+        for o in out.iter_mut() {
+            let x0 = (x >> FIXED_BITS).min(max_x).max(0);
+            let y0 = (y >> FIXED_BITS).min(max_y).max(0);
+            let fx = (x - (x0 << FIXED_BITS)) as f32 * FIXED_STEP;
+            let fy = (y - (y0 << FIXED_BITS)) as f32 * FIXED_STEP;
+            let i = y0 as usize * stride + x0 as usize;
+            let Some(q) = data.get(i..i + stride + 2) else {
+                return false;
+            };
+            *o = lerp_cell(q[0], q[1], q[stride], q[stride + 1], fx, fy);
+            x += self.dx;
+            y += self.dy;
+        }
+        true
+    }
 }
 
 /// The bilinear weights and integer corner of an `f32` position, applied to
@@ -377,6 +416,29 @@ mod tests {
                     prop_assert_eq!(walk.sample(&view), Some(want));
                 }
                 walk.advance();
+            }
+        }
+
+        #[test]
+        fn sample_row_equals_sample_then_advance(
+            (w, h, data) in plane_strategy(),
+            start in (-0.5_f64..9.0, -0.5_f64..9.0),
+            step in (-0.7_f64..0.7, -0.7_f64..0.7),
+            n in 0_usize..12,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let walk = FixedPointWalk::new(start, step);
+            let mut want = Vec::new();
+            let mut at = walk;
+            for _ in 0..n {
+                want.push(at.sample(&view));
+                at.advance();
+            }
+            let mut got = vec![f32::NAN; n];
+            let all = walk.sample_row(&view, &mut got);
+            prop_assert_eq!(all, want.iter().all(Option::is_some));
+            for (g, wv) in got.iter().zip(&want).take_while(|(_, wv)| wv.is_some()) {
+                prop_assert_eq!(g.to_bits(), wv.unwrap_or(f32::NAN).to_bits());
             }
         }
 

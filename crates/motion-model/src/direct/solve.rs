@@ -42,6 +42,8 @@ impl DirectEstimator {
         let mut affine = start;
         let mut cached: Option<CachedSystem> = None;
         let mut moments = RowMoments::new(rl.level.height());
+        // the residual pass's row buffer, kept across the iterations
+        let mut samples = Vec::with_capacity(rl.level.width());
         let mut last_sse = 0.0;
         let mut last_count = 0;
         // the last accepted point: estimate, mean squared residual, raw step
@@ -88,17 +90,8 @@ impl DirectEstimator {
             let Some((_, factor, _, _)) = &cached else {
                 break;
             };
-            let rows = gradient_pass(rl, live, &warp, &intervals, mask, par);
-            let mut b = [0.0_f64; 6];
-            let mut sse = 0.0;
-            let mut count = 0;
-            for r in &rows {
-                for (acc, v) in b.iter_mut().zip(r.b) {
-                    *acc += v;
-                }
-                sse += r.sse;
-                count += r.count;
-            }
+            let sums = gradient_pass(rl, live, &warp, &intervals, mask, par, &mut samples);
+            let (b, sse, count) = (sums.b, sums.sse, sums.count);
             let mean = sse / count.max(1) as f64;
             let raw: [f64; 6];
             match &mut previous {
