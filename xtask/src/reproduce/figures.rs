@@ -137,8 +137,13 @@ fn figure3(runs: &[(&str, &RunResult)]) -> ChartRow {
     }
 }
 
-/// Figure 4: the distribution of final errors per variant (largest axis).
-fn figure4(summaries: &[VariantSummary], rows: &BTreeMap<String, Vec<RunRow>>) -> ChartRow {
+/// Figure 4 (procedural-map variants) and figure 5 (real-imagery
+/// variants): the distribution of final errors per variant (largest axis).
+fn figure4(
+    title: &str,
+    summaries: &[&VariantSummary],
+    rows: &BTreeMap<String, Vec<RunRow>>,
+) -> ChartRow {
     let names: Vec<String> = summaries.iter().map(|s| s.variant.name.clone()).collect();
     let mut points = Vec::new();
     let mut medians = Vec::new();
@@ -163,7 +168,7 @@ fn figure4(summaries: &[VariantSummary], rows: &BTreeMap<String, Vec<RunRow>>) -
     }
     ChartRow {
         charts: vec![Chart {
-            title: "Monte-Carlo — final error, largest of |X|, |Y|, |Z| per run (m)".into(),
+            title: title.into(),
             x_label: "variant".into(),
             y_label: "final error (m, log)".into(),
             series: vec![
@@ -218,6 +223,27 @@ pub(super) fn write_figures(
         .collect();
     write_figure(out, "figure2-trajectories", &figure2(&pair))?;
     write_figure(out, "figure3-errors", &figure3(&pair))?;
-    write_figure(out, "figure4-monte-carlo", &figure4(summaries, rows))?;
+    let (real, procedural): (Vec<&VariantSummary>, Vec<&VariantSummary>) =
+        summaries.iter().partition(|s| s.variant.real.is_some());
+    write_figure(
+        out,
+        "figure4-monte-carlo",
+        &figure4(
+            "Monte-Carlo — final error, largest of |X|, |Y|, |Z| per run (m)",
+            &procedural,
+            rows,
+        ),
+    )?;
+    if !real.is_empty() {
+        write_figure(
+            out,
+            "figure5-real-imagery",
+            &figure4(
+                "Real imagery (map one tile, world another) — final error, largest of |X|, |Y|, |Z| per run (m)",
+                &real,
+                rows,
+            ),
+        )?;
+    }
     Ok(())
 }

@@ -12,7 +12,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use entropy_image::{Par, Plane};
 use nav_scene::{Imager, Map};
 use nav_sim::{
-    ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene, StepStatus, navigate,
+    Ground, ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene, StepStatus,
+    navigate,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -131,12 +132,12 @@ impl Scene for SharedReferences {
 fn fly(
     variant: &Variant,
     r: usize,
-    map: Arc<Map>,
+    ground: Ground,
     references: Option<Arc<References>>,
 ) -> Result<(Scenario, RunResult), String> {
     let scenario = scenario(variant, r);
     let scene = SharedReferences {
-        scene: scenario.scene(map).map_err(|e| e.to_string())?,
+        scene: scenario.scene_over(ground).map_err(|e| e.to_string())?,
         references,
     };
     let aligner = variant.aligner.build().map_err(|e| e.to_string())?;
@@ -150,6 +151,23 @@ fn fly(
     let result =
         navigate(&scenario.loop_config(), &plan, &mut measure).map_err(|e| e.to_string())?;
     Ok((scenario, result))
+}
+
+/// The map and world of every real pair, read once (they do not change
+/// with the run), by pair name; a pair that cannot be read is an error for
+/// each of its runs.
+fn real_grounds(variants: &[Variant]) -> BTreeMap<&'static str, Result<Ground, String>> {
+    let mut grounds = BTreeMap::new();
+    for v in variants {
+        if let Some(pair) = &v.real {
+            grounds.entry(pair.pair).or_insert_with(|| {
+                scenario(v, 0)
+                    .ground(Par::Seq)
+                    .map_err(|e| format!("real pair {}: {e}", pair.pair))
+            });
+        }
+    }
+    grounds
 }
 
 /// Per-variant statistics.
@@ -240,28 +258,45 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
     );
     let done = AtomicUsize::new(0);
     let runs = pairs.start / n_variants..pairs.end.div_ceil(n_variants);
-    // Per run index: build its map once, fly the block's variants over it.
+    let grounds = real_grounds(variants);
+    // Per run index: build its map once (when a procedural variant needs
+    // it), fly the block's variants over it; real variants share the
+    // grounds read once above.
     let flown: Vec<Vec<Flown>> = runs
         .into_par_iter()
         .map(|r| {
             let first = pairs.start.max(r * n_variants) - r * n_variants;
             let last = pairs.end.min((r + 1) * n_variants) - r * n_variants;
             let these = &variants[first..last];
-            let map = match scenario(&variants[0], r).procedural_map(Par::Seq) {
-                Ok(Some(map)) => Arc::new(map),
-                Ok(None) => {
-                    return vec![
-                        Err("the paper scenario has no procedural map".to_string());
-                        these.len()
-                    ];
+            let procedural = these.iter().any(|v| v.real.is_none());
+            let map = if procedural {
+                match scenario(&variants[0], r).procedural_map(Par::Seq) {
+                    Ok(Some(map)) => Ok(Arc::new(map)),
+                    Ok(None) => Err("the paper scenario has no procedural map".to_string()),
+                    Err(e) => Err(e.to_string()),
                 }
-                Err(e) => return vec![Err(e.to_string()); these.len()],
+            } else {
+                Err("no procedural map".to_string())
             };
-            let references = References::render(&scenario(&variants[0], r), &map).map(Arc::new);
+            let references = map
+                .as_ref()
+                .ok()
+                .and_then(|map| References::render(&scenario(&variants[0], r), map))
+                .map(Arc::new);
             these
                 .par_iter()
                 .map(|v| {
-                    let result = fly(v, r, Arc::clone(&map), references.clone());
+                    let result = match &v.real {
+                        Some(pair) => match grounds.get(pair.pair) {
+                            Some(Ok(ground)) => fly(v, r, ground.clone(), None),
+                            Some(Err(e)) => Err(e.clone()),
+                            None => Err(format!("no ground for the real pair {}", pair.pair)),
+                        },
+                        None => match &map {
+                            Ok(map) => fly(v, r, Ground::from(Arc::clone(map)), references.clone()),
+                            Err(e) => Err(e.clone()),
+                        },
+                    };
                     done.fetch_add(1, Ordering::Relaxed);
                     progress.inc(1);
                     result

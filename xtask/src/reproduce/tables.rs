@@ -150,6 +150,99 @@ fn consistency_md(summaries: &[VariantSummary]) -> String {
     out
 }
 
+/// The real-imagery table: per pair (map one tile, world another), every
+/// method's final |error| over the seeds, the share within the paper's 10 m,
+/// how many steps its aligner flagged unreliable (flown on prediction), and
+/// the filter's mean NEES; then which method won each pair.
+fn real_md(summaries: &[VariantSummary]) -> String {
+    let real: Vec<&VariantSummary> = summaries
+        .iter()
+        .filter(|s| s.variant.real.is_some())
+        .collect();
+    if real.is_empty() {
+        return String::new();
+    }
+    let mut out = String::from(
+        "## Real imagery — map from one Landsat tile, live camera over another (final |error|, metres: median / 95th percentile)\n\nEvery method flies the same seeds with the same filter (R from the estimate's covariance, unreliable estimates flown on prediction). A run whose every step is unreliable flies the plan blind: its error is the start offset plus the carrier's drift.\n\n| pair | method | runs | completed | X m | Y m | Z m | within 10 m on X, Y, Z | mean unreliable steps (of 75) | mean NEES |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let cell = |s: Option<Summary>| match s {
+        Some(s) => format!("{:.1} / {:.1}", s.median, s.p95),
+        None => "—".into(),
+    };
+    for s in &real {
+        let Some(pair) = &s.variant.real else {
+            continue;
+        };
+        let method = s
+            .variant
+            .name
+            .rsplit('-')
+            .next()
+            .unwrap_or(s.variant.name.as_str());
+        out.push_str(&format!(
+            "| {} | {method} | {} | {} | {} | {} | {} | {:.1} % | {:.1} | {} |\n",
+            pair.pair,
+            s.runs,
+            s.completed,
+            cell(s.x_m),
+            cell(s.y_m),
+            cell(s.z_m),
+            100.0 * s.share_within_10m,
+            s.mean_unreliable_steps,
+            s.consistency
+                .and_then(|c| c.nees)
+                .map_or_else(|| "—".into(), |m| format!("{:.2}", m.mean)),
+        ));
+    }
+    out.push_str("\nPairs:\n\n");
+    let mut seen = Vec::new();
+    for s in &real {
+        if let Some(pair) = &s.variant.real
+            && !seen.contains(&pair.pair)
+        {
+            seen.push(pair.pair);
+            out.push_str(&format!(
+                "- `{}`: {} (camera {} px at {} m/px at 2000 m).\n",
+                pair.pair, pair.difference, pair.camera_px, pair.camera_gsd_m
+            ));
+        }
+    }
+    out.push_str("\nBest method per pair (the largest share within 10 m, then the smallest median of the largest axis):\n\n");
+    for pair in &seen {
+        let largest = |s: &VariantSummary| {
+            [s.x_m, s.y_m, s.z_m]
+                .iter()
+                .map(|a| a.map_or(f64::INFINITY, |a| a.median))
+                .fold(0.0, f64::max)
+        };
+        let best = real
+            .iter()
+            .filter(|s| s.variant.real.as_ref().is_some_and(|p| p.pair == *pair))
+            .min_by(|a, b| {
+                b.share_within_10m
+                    .total_cmp(&a.share_within_10m)
+                    .then(largest(a).total_cmp(&largest(b)))
+            });
+        if let Some(best) = best.filter(|b| b.mean_unreliable_steps < BLIND_STEPS) {
+            out.push_str(&format!(
+                "- `{pair}`: `{}` ({:.1} % within 10 m, largest-axis median {:.1} m)\n",
+                best.variant.name,
+                100.0 * best.share_within_10m,
+                largest(best)
+            ));
+        } else {
+            out.push_str(&format!(
+                "- `{pair}`: none — the best method still flagged nearly every step unreliable and flew the plan blind\n"
+            ));
+        }
+    }
+    out
+}
+
+/// Mean unreliable steps (of 75) above which a method is said to have flown
+/// blind rather than navigated.
+const BLIND_STEPS: f64 = 67.5;
+
 /// Table 1 from the default-seed results of each variant.
 fn table1_of(run0: &BTreeMap<String, RunResult>) -> BTreeMap<String, Table1Row> {
     run0.iter()
@@ -183,6 +276,11 @@ pub(super) fn write_tables(
     markdown.push_str(&monte_carlo_md(summaries));
     markdown.push('\n');
     markdown.push_str(&consistency_md(summaries));
+    let real = real_md(summaries);
+    if !real.is_empty() {
+        markdown.push('\n');
+        markdown.push_str(&real);
+    }
     out.write("table1.md", markdown.as_bytes())?;
     let scenario0 = Scenario::paper();
     let results = Results {

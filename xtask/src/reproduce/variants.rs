@@ -5,7 +5,10 @@
 //! noise seed `2015 + r` over the procedural map of seed `1 + r`; run 0 is
 //! therefore the paper scenario on its default seeds.
 
-use nav_sim::{AlignerSpec, EntropyModelKind, EstimatorKind, Scenario, TransformKind};
+use nav_sim::{
+    AlignerSpec, EntropyModelKind, EstimatorKind, MapSpec, Pose, Scenario, TrackerConfig,
+    TransformKind,
+};
 use serde::Serialize;
 
 /// Seeds of run `r`.
@@ -22,6 +25,131 @@ pub struct Variant {
     pub aligner: AlignerSpec,
     /// Live image differs in gain/offset/gamma from the reference.
     pub photometric: bool,
+    /// Flown over real tiles (map from one tile, the live camera's world
+    /// from another) instead of the procedural map.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub real: Option<RealPair>,
+}
+
+/// A real-imagery flight: the map is one Landsat tile of `fixtures/landsat`,
+/// the world the live camera sees another on the same grid (another band,
+/// sensor or year), with a camera small enough for the tile.
+#[derive(Clone, Debug, Serialize)]
+pub struct RealPair {
+    /// Short name (the variant is `real-<pair>-<method>`).
+    pub pair: &'static str,
+    /// What differs between map and world.
+    pub difference: &'static str,
+    /// Map file under `fixtures/landsat/`, and its band (from 1).
+    pub map: &'static str,
+    pub map_band: u16,
+    /// World file under `fixtures/landsat/`, and its band.
+    pub world: &'static str,
+    pub world_band: u16,
+    /// Camera side (px) and metres per pixel at the reference altitude.
+    pub camera_px: u32,
+    pub camera_gsd_m: f64,
+    /// Planned start (x, y) in the map frame, metres; the true start is the
+    /// paper's offset (+56, −56, −140) m from it.
+    pub planned_start_m: [f64; 2],
+}
+
+/// The real pairs, on the tiles copied into `fixtures/landsat` (see its
+/// README for their origin and credit).
+pub fn real_pairs() -> Vec<RealPair> {
+    vec![
+        RealPair {
+            pair: "olinda-nir-red",
+            difference: "Landsat 7 ETM+ Olinda: map near-infrared (band 4), world red (band 3) — one scene, local contrast inversions",
+            map: "olinda-l7-etm/L7_ETMs.tif",
+            map_band: 4,
+            world: "olinda-l7-etm/L7_ETMs.tif",
+            world_band: 3,
+            camera_px: 48,
+            camera_gsd_m: 30.0,
+            planned_start_m: [4000.0, 5000.0],
+        },
+        RealPair {
+            pair: "l7-2001-l8-2013",
+            difference: "red band: map Landsat 7 ETM+ 2001-07-30 (B3), world Landsat 8 OLI 2013-07-07 (B4) — two sensors, 12 years",
+            map: "l7-2001-l8-2013/LE07_L1TP_195025_20010730_20170204_01_T1_B3.TIF",
+            map_band: 1,
+            world: "l7-2001-l8-2013/LC08_L1TP_195025_20130707_20170503_01_T1_B4.TIF",
+            world_band: 1,
+            camera_px: 32,
+            camera_gsd_m: 15.0,
+            planned_start_m: [450.0, 450.0],
+        },
+        RealPair {
+            pair: "l5-2000-2010",
+            difference: "red band: map Landsat 5 TM 2000-03-09, world Landsat 5 TM 2010-12-18 — one sensor, 10 years, dry vs wet season",
+            map: "l5-2000-2010/LT05_L1TP_167055_20000309_20161214_01_T1_B3.TIF",
+            map_band: 1,
+            world: "l5-2000-2010/LT51670552010352MLK00_B3.tif",
+            world_band: 1,
+            camera_px: 48,
+            camera_gsd_m: 30.0,
+            planned_start_m: [1500.0, 1500.0],
+        },
+        RealPair {
+            pair: "l5-same",
+            difference: "control: map and world both Landsat 5 TM 2000-03-09 red — the tile and camera without any sensor or date change",
+            map: "l5-2000-2010/LT05_L1TP_167055_20000309_20161214_01_T1_B3.TIF",
+            map_band: 1,
+            world: "l5-2000-2010/LT05_L1TP_167055_20000309_20161214_01_T1_B3.TIF",
+            world_band: 1,
+            camera_px: 48,
+            camera_gsd_m: 30.0,
+            planned_start_m: [1500.0, 1500.0],
+        },
+    ]
+}
+
+/// The methods compared on every real pair.
+fn real_methods() -> Vec<(&'static str, &'static str, AlignerSpec)> {
+    let paper = AlignerSpec::paper();
+    vec![
+        ("cei", "CEI + direct (the paper's method)", paper),
+        (
+            "iei",
+            "IEI + direct",
+            AlignerSpec {
+                transform: TransformKind::Iei,
+                ..paper
+            },
+        ),
+        (
+            "identity",
+            "raw intensities + direct",
+            AlignerSpec {
+                transform: TransformKind::Identity,
+                ..paper
+            },
+        ),
+        (
+            "default",
+            "the real-imagery default: gradient-magnitude plane + global init + ECC",
+            AlignerSpec::default(),
+        ),
+    ]
+}
+
+/// The real-imagery variants: every pair × every method.
+pub fn real_variants() -> Vec<Variant> {
+    let mut out = Vec::new();
+    for pair in real_pairs() {
+        for (method, what, aligner) in real_methods() {
+            out.push(Variant {
+                name: format!("real-{}-{method}", pair.pair),
+                group: "real",
+                description: format!("{what}; {}", pair.difference),
+                aligner,
+                photometric: false,
+                real: Some(pair.clone()),
+            });
+        }
+    }
+    out
 }
 
 /// Gain, offset, gamma of the photometric ablation's live camera.
@@ -40,6 +168,7 @@ fn variant(
         description: description.to_string(),
         aligner,
         photometric,
+        real: None,
     }
 }
 
@@ -146,10 +275,21 @@ pub fn variants() -> Vec<Variant> {
             true,
         ),
     ]
+    .into_iter()
+    .chain(real_variants())
+    .collect()
+}
+
+/// Where the fixtures are (the tiles the real variants fly over).
+fn landsat_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/landsat")
 }
 
 /// The scenario of run `r` of `variant`.
 pub(super) fn scenario(variant: &Variant, r: usize) -> Scenario {
+    if let Some(pair) = &variant.real {
+        return real_scenario(variant, pair, r);
+    }
     let mut s = Scenario::paper();
     s.name = format!("{}#{r}", variant.name);
     s.seed = SCENARIO_SEED + r as u64;
@@ -162,5 +302,31 @@ pub(super) fn scenario(variant: &Variant, r: usize) -> Scenario {
         s.appearance.offset = PHOTOMETRIC.1;
         s.appearance.gamma = PHOTOMETRIC.2;
     }
+    s
+}
+
+/// The scenario of run `r` of a real variant: the paper's flight (plan,
+/// carrier, offsets, 75 steps) scaled to the tile, the map and world from
+/// the fixtures, and the filter fed by the estimate's covariance with
+/// unreliable estimates flown on prediction (`TrackerConfig::real`) — the
+/// same filter for every method, so the methods differ only in the aligner.
+fn real_scenario(variant: &Variant, pair: &RealPair, r: usize) -> Scenario {
+    let mut s = Scenario::tile();
+    s.name = format!("{}#{r}", variant.name);
+    s.seed = SCENARIO_SEED + r as u64;
+    let [x, y] = pair.planned_start_m;
+    s.planned_start = Pose::new(x, y, 2000.0);
+    s.start = Pose::new(x + 56.0, y - 56.0, 1860.0);
+    s.camera.image_size_px = pair.camera_px;
+    s.camera.metres_per_px_at = pair.camera_gsd_m;
+    let file = |name: &str, band: u16| MapSpec::GeoTiff {
+        path: landsat_dir().join(name).to_string_lossy().into_owned(),
+        band,
+        metres_per_px: None,
+    };
+    s.map = file(pair.map, pair.map_band);
+    s.world = Some(file(pair.world, pair.world_band));
+    s.tracker = TrackerConfig::real();
+    s.aligner = variant.aligner;
     s
 }
