@@ -29,6 +29,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::simd::Kernel;
 use crate::{EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform, check_finite};
 
 /// Default [`GradientMagnitude::radius`]: measured best of 3, 7, 15 and
@@ -78,44 +79,8 @@ impl PlaneTransform for GradientMagnitude {
             });
         }
         check_finite(src)?;
-        let d = src.as_raw();
-        let mut squared = vec![0.0_f64; w * h];
-        for i in 0..h {
-            let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
-            let sy = if id > iu { 1.0 / (id - iu) as f32 } else { 0.0 };
-            for j in 0..w {
-                let (jl, jr) = (j.saturating_sub(1), (j + 1).min(w - 1));
-                let sx = if jr > jl { 1.0 / (jr - jl) as f32 } else { 0.0 };
-                let gx = sx * (d[i * w + jr] - d[i * w + jl]);
-                let gy = sy * (d[id * w + j] - d[iu * w + j]);
-                squared[i * w + j] = f64::from(gx * gx + gy * gy);
-            }
-        }
-        let floor = GRADIENT_FLOOR_REL * squared.iter().sum::<f64>() / (w * h) as f64;
-        // box means by an integral image
-        let mut integral = vec![0.0_f64; (w + 1) * (h + 1)];
-        for i in 0..h {
-            let mut row = 0.0;
-            for j in 0..w {
-                row += squared[i * w + j];
-                integral[(i + 1) * (w + 1) + j + 1] = integral[i * (w + 1) + j + 1] + row;
-            }
-        }
         let r = self.radius;
-        let mut out = Vec::with_capacity(w * h);
-        for i in 0..h {
-            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
-            for j in 0..w {
-                let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
-                let sum = integral[i1 * (w + 1) + j1]
-                    - integral[i0 * (w + 1) + j1]
-                    - integral[i1 * (w + 1) + j0]
-                    + integral[i0 * (w + 1) + j0];
-                let mean = sum / ((i1 - i0) * (j1 - j0)) as f64;
-                let value = squared[i * w + j].sqrt() / (mean.max(0.0) + floor).sqrt();
-                out.push(if value.is_finite() { value as f32 } else { 0.0 });
-            }
-        }
+        let out = Kernel::Simd.run(|| normalised_gradient(src.as_raw(), w, h, r));
         let plane =
             Plane::from_raw(src.width(), src.height(), out).ok_or(EntropyError::SizeMismatch {
                 expected: w * h,
@@ -132,9 +97,191 @@ impl PlaneTransform for GradientMagnitude {
     }
 }
 
+/// `|∇I|²` of row `i` into `out` (`w` samples): central differences inside,
+/// one-sided on the border, in `f32` (`gx·gx + gy·gy`, the naive order).
+#[inline(always)]
+fn squared_gradient_row(d: &[f32], w: usize, h: usize, i: usize, out: &mut [f32]) {
+    let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
+    let sy = if id > iu { 1.0 / (id - iu) as f32 } else { 0.0 };
+    let (row, up, down) = (
+        &d[i * w..(i + 1) * w],
+        &d[iu * w..(iu + 1) * w],
+        &d[id * w..(id + 1) * w],
+    );
+    let at = |j: usize, gx: f32| {
+        let gy = sy * (down[j] - up[j]);
+        gx * gx + gy * gy
+    };
+    if w == 1 {
+        out[0] = at(0, 0.0);
+        return;
+    }
+    out[0] = at(0, row[1] - row[0]);
+    out[w - 1] = at(w - 1, row[w - 1] - row[w - 2]);
+    // interior: the compiler vectorises this over the dispatched width
+    for ((((o, &l), &rr), &u), &dn) in out[1..w - 1]
+        .iter_mut()
+        .zip(&row[..w - 2])
+        .zip(&row[2..])
+        .zip(&up[1..w - 1])
+        .zip(&down[1..w - 1])
+    {
+        let gx = 0.5 * (rr - l);
+        let gy = sy * (dn - u);
+        *o = gx * gx + gy * gy;
+    }
+}
+
+/// The plane of [`GradientMagnitude`] in `O(1)` per pixel: the squared
+/// gradient once (`f32`, exactly the naive values), box sums of the clipped
+/// `(2r + 1)²` windows by column sums over a sliding window of rows and a
+/// row prefix (both `f64`, so a sum of up to millions of `f32` squares keeps
+/// ~1e-12 relative precision), and the ratio in `f64` rounded once to `f32`.
+/// Agrees with the naive integral-image form (kept in the tests) within a
+/// relative `1e-5` (the property test's documented tolerance).
+fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+    let mut squared = vec![0.0_f32; w * h];
+    let mut total = 0.0_f64;
+    for (i, row) in squared.chunks_exact_mut(w).enumerate() {
+        squared_gradient_row(d, w, h, i, row);
+        total += row.iter().map(|v| f64::from(*v)).sum::<f64>();
+    }
+    let floor = GRADIENT_FLOOR_REL * total / (w * h) as f64;
+    let mut column = vec![0.0_f64; w];
+    let mut prefix = vec![0.0_f64; w + 1];
+    let mut sums = vec![0.0_f64; w];
+    let mut out = vec![0.0_f32; w * h];
+    let add_row = |column: &mut [f64], k: usize, sign: f64| {
+        for (c, v) in column.iter_mut().zip(&squared[k * w..(k + 1) * w]) {
+            *c += sign * f64::from(*v);
+        }
+    };
+    for k in 0..r.min(h) {
+        add_row(&mut column, k, 1.0);
+    }
+    // the clipped box's column counts: the same for every row
+    let counts: Vec<f64> = (0..w)
+        .map(|j| ((j + r + 1).min(w) - j.saturating_sub(r)) as f64)
+        .collect();
+    for i in 0..h {
+        if i + r < h {
+            add_row(&mut column, i + r, 1.0);
+        }
+        if i > r {
+            add_row(&mut column, i - r - 1, -1.0);
+        }
+        let rows = ((i + r + 1).min(h) - i.saturating_sub(r)) as f64;
+        let mut running = 0.0;
+        for (p, c) in prefix[1..].iter_mut().zip(&column) {
+            running += c;
+            *p = running;
+        }
+        // box sums: the clipped columns near the sides, the rest by slices
+        let inner = if w > 2 * r { r..w - r } else { w..w };
+        for j in (0..inner.start).chain(inner.end..w) {
+            let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
+            sums[j] = prefix[j1] - prefix[j0];
+        }
+        if !inner.is_empty() {
+            for ((q, hi), lo) in sums[inner.clone()]
+                .iter_mut()
+                .zip(&prefix[inner.start + r + 1..])
+                .zip(&prefix[inner.start - r..])
+            {
+                *q = hi - lo;
+            }
+        }
+        let row = &squared[i * w..(i + 1) * w];
+        for (((o, &s), &sum), &count) in out[i * w..(i + 1) * w]
+            .iter_mut()
+            .zip(row)
+            .zip(&sums)
+            .zip(&counts)
+        {
+            let mean = sum / (rows * count);
+            let value = (f64::from(s) / (mean.max(0.0) + floor)).sqrt();
+            *o = if value.is_finite() { value as f32 } else { 0.0 };
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
+
+    /// The naive form: per-pixel gradient, an `f64` integral image, one box
+    /// query per pixel (the implementation before the `O(1)` sweep).
+    fn naive(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+        let mut squared = vec![0.0_f64; w * h];
+        for i in 0..h {
+            let (iu, id) = (i.saturating_sub(1), (i + 1).min(h - 1));
+            let sy = if id > iu { 1.0 / (id - iu) as f32 } else { 0.0 };
+            for j in 0..w {
+                let (jl, jr) = (j.saturating_sub(1), (j + 1).min(w - 1));
+                let sx = if jr > jl { 1.0 / (jr - jl) as f32 } else { 0.0 };
+                let gx = sx * (d[i * w + jr] - d[i * w + jl]);
+                let gy = sy * (d[id * w + j] - d[iu * w + j]);
+                squared[i * w + j] = f64::from(gx * gx + gy * gy);
+            }
+        }
+        let floor = GRADIENT_FLOOR_REL * squared.iter().sum::<f64>() / (w * h) as f64;
+        let mut integral = vec![0.0_f64; (w + 1) * (h + 1)];
+        for i in 0..h {
+            let mut row = 0.0;
+            for j in 0..w {
+                row += squared[i * w + j];
+                integral[(i + 1) * (w + 1) + j + 1] = integral[i * (w + 1) + j + 1] + row;
+            }
+        }
+        let mut out = Vec::with_capacity(w * h);
+        for i in 0..h {
+            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
+            for j in 0..w {
+                let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
+                let sum = integral[i1 * (w + 1) + j1]
+                    - integral[i0 * (w + 1) + j1]
+                    - integral[i1 * (w + 1) + j0]
+                    + integral[i0 * (w + 1) + j0];
+                let mean = sum / ((i1 - i0) * (j1 - j0)) as f64;
+                let value = squared[i * w + j].sqrt() / (mean.max(0.0) + floor).sqrt();
+                out.push(if value.is_finite() { value as f32 } else { 0.0 });
+            }
+        }
+        out
+    }
+
+    /// Relative tolerance of the sweep against [`naive`] (both are `f64`
+    /// sums of the same `f32` squares, added in different orders).
+    const TOLERANCE: f32 = 1e-5;
+
+    proptest! {
+        #[test]
+        fn sweep_matches_the_naive_box_means(
+            (w, h, data) in (1_usize..40, 1_usize..40).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(-3.0_f32..3.0, w * h))
+            }),
+            r in 1_usize..20,
+            flat_rows in 0_usize..10,
+        ) {
+            // some flat rows at the top, where the box means come from
+            // running sums that went up and back down
+            let mut data = data;
+            for v in data.iter_mut().take(flat_rows.min(h) * w) {
+                *v = 1.0;
+            }
+            let got = normalised_gradient(&data, w, h, r);
+            let want = naive(&data, w, h, r);
+            for (k, (g, n)) in got.iter().zip(&want).enumerate() {
+                prop_assert!(
+                    (g - n).abs() <= TOLERANCE * (1.0 + n.abs()),
+                    "pixel {k}: {g} vs {n} ({w}×{h}, r {r})"
+                );
+            }
+        }
+    }
 
     #[test]
     fn zero_radius_and_empty_image_are_errors() {
