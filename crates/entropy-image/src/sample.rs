@@ -234,6 +234,43 @@ impl FixedPointWalk {
     }
 }
 
+impl FixedPointWalk {
+    /// [`FixedPointWalk::sample`] at `out.len()` consecutive positions from
+    /// this one into `out` (NaN where the cell is not inside the view's
+    /// slice), the constants of the view hoisted out of the loop; the same
+    /// values as sampling and advancing one by one.
+    pub fn sample_row(self, view: &PlaneView<'_>, out: &mut [f32]) {
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        let stride = view.stride;
+        let (mut x, mut y) = (self.x, self.y);
+        // a scalar loop (the early exit keeps the vectoriser from emulating
+        // 64-bit lanes on SSE2, which costs several times more)
+        for (k, o) in out.iter_mut().enumerate() {
+            let x0 = (x >> FIXED_BITS).min(max_x).max(0);
+            let y0 = (y >> FIXED_BITS).min(max_y).max(0);
+            let fx = (x - (x0 << FIXED_BITS)) as f32 * FIXED_STEP;
+            let fy = (y - (y0 << FIXED_BITS)) as f32 * FIXED_STEP;
+            let i = y0 as usize * stride + x0 as usize;
+            let Some(q) = view.data.get(i..i + stride + 2) else {
+                // outside from here on or not: sample the rest one by one
+                let rest = FixedPointWalk { x, y, ..self };
+                *o = f32::NAN;
+                if let Some(tail) = out.get_mut(k + 1..) {
+                    let mut walk = rest;
+                    for t in tail {
+                        walk.advance();
+                        *t = walk.sample(view).unwrap_or(f32::NAN);
+                    }
+                }
+                return;
+            };
+            *o = lerp_cell(q[0], q[1], q[stride], q[stride + 1], fx, fy);
+            x += self.dx;
+            y += self.dy;
+        }
+    }
+}
+
 /// The bilinear weights and integer corner of an `f32` position, applied to
 /// whole windows of a padded [`Level`] (Lucas–Kanade's sampler).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -377,6 +414,25 @@ mod tests {
                     prop_assert_eq!(walk.sample(&view), Some(want));
                 }
                 walk.advance();
+            }
+        }
+
+        #[test]
+        fn sample_row_equals_sample_and_advance(
+            (w, h, data) in plane_strategy(),
+            start in (-1.0_f64..9.0, -1.0_f64..9.0),
+            step in (-1.5_f64..1.5, -1.5_f64..1.5),
+        ) {
+            prop_assume!(w >= 2 && h >= 2);
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let walk = FixedPointWalk::new(start, step);
+            let mut row = [0.0_f32; 12];
+            walk.sample_row(&view, &mut row);
+            let mut one = walk;
+            for got in row {
+                let want = one.sample(&view).unwrap_or(f32::NAN);
+                prop_assert_eq!(got.to_bits(), want.to_bits());
+                one.advance();
             }
         }
 

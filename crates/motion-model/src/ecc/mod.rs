@@ -49,6 +49,7 @@
 //! marginalised), mapped to the six affine parameters by `P·Cov·Pᵀ`.
 
 use entropy_image::pyramid::{Level, box_pyramid};
+use entropy_image::sample::FixedPointWalk;
 use entropy_image::{Mapped, Par, PlaneTransform};
 use rayon::prelude::*;
 
@@ -276,6 +277,10 @@ struct RefSide {
     /// Centred source coordinate of each column (f32, for the per-pixel
     /// sums) and row.
     cx32: Vec<f32>,
+    /// `Rx·x` and `Ry·x` per pixel (`x` the centred column coordinate):
+    /// the pass's weights of `L` beside `Rx`, `Ry` and `R`.
+    gx_x: Vec<f32>,
+    gy_x: Vec<f32>,
     cy: Vec<f64>,
     /// Moments of each row over the usable columns `[1, w − 1)`.
     full: Vec<[f64; N_MOMENTS]>,
@@ -315,17 +320,26 @@ impl RefSide {
         let sx = (0.5 / map.step[0]) as f32;
         let sy = (0.5 / map.step[1]) as f32;
         let (gx, gy) = level.central_gradients([sx, sy]);
-        let cx32 = (0..w)
+        let cx32: Vec<f32> = (0..w)
             .map(|j| (map.to_source(j as f64, 0.0).0 - centre.0) as f32)
             .collect();
         let cy = (0..h)
             .map(|i| map.to_source(0.0, i as f64).1 - centre.1)
             .collect();
+        let times_x = |g: &Level| -> Vec<f32> {
+            g.data()
+                .chunks_exact(w.max(1))
+                .flat_map(|row| row.iter().zip(&cx32).map(|(v, x)| v * x))
+                .collect()
+        };
+        let (gx_x, gy_x) = (times_x(&gx), times_x(&gy));
         let mut side = Self {
             level,
             gx,
             gy,
             cx32,
+            gx_x,
+            gy_x,
             cy,
             full: Vec::new(),
             table: entry_table(),
@@ -923,45 +937,83 @@ fn evaluate(
     }
 }
 
+/// Lanes of the per-row sums: independent `f32` accumulators (two SSE
+/// registers per quantity). Fixed, so the order of the additions does not
+/// depend on the instruction set.
+const LANES: usize = 8;
+
+/// `Σ_j q_j·l_j` for each of the `N` rows `q` of `inputs`, and `Σ l`,
+/// `Σ l²`, in [`LANES`] lanes: one fused loop the compiler vectorises
+/// (`2·(N + 2)` accumulator registers). All slices have the length of `l`.
+#[inline(always)]
+fn weighted_sums<const N: usize>(inputs: [&[f32]; N], l: &[f32]) -> ([f32; N], f32, f32) {
+    let n = l.len();
+    let (l_blocks, l_tail) = l.as_chunks::<LANES>();
+    let blocks = inputs.map(|q| q[..n].as_chunks::<LANES>());
+    let mut acc = [[0.0_f32; LANES]; N];
+    let (mut acc_l, mut acc_ll) = ([0.0_f32; LANES], [0.0_f32; LANES]);
+    for (k, lb) in l_blocks.iter().enumerate() {
+        for (a, (qb, _)) in acc.iter_mut().zip(&blocks) {
+            let qb = &qb[k];
+            for lane in 0..LANES {
+                a[lane] += qb[lane] * lb[lane];
+            }
+        }
+        for lane in 0..LANES {
+            acc_l[lane] += lb[lane];
+            acc_ll[lane] += lb[lane] * lb[lane];
+        }
+    }
+    for (lane, &lv) in l_tail.iter().enumerate() {
+        for (a, (_, tail)) in acc.iter_mut().zip(&blocks) {
+            a[lane] += tail[lane] * lv;
+        }
+        acc_l[lane] += lv;
+        acc_ll[lane] += lv * lv;
+    }
+    let total = |a: [f32; LANES]| a.iter().sum::<f32>();
+    (acc.map(total), total(acc_l), total(acc_ll))
+}
+
 /// The bilinear pass: per chunk of rows, `Σ L·[J_aff R 1]` and `Σ L²`.
+/// Each row is sampled first into a scratch row (a 32.32 fixed-point walk,
+/// [`FixedPointWalk::sample_row`]), then its seven sums run as one fused
+/// loop of dot products in [`LANES`] lanes ([`weighted_sums`]).
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Par) {
     let intervals = &work.intervals;
     let h = side.level.height();
-    // inside the live plane by construction of the intervals, so the clamp
-    // never moves a point
+    let w = side.level.width();
+    // inside the live plane by construction of the intervals (the walk's
+    // cell clamp never moves a point by more than its rounding)
     let view = live.view();
     let run = |(c, out): (usize, &mut ChunkSums)| {
         let mut sums = ChunkSums::default();
+        let mut samples = vec![0.0_f32; w];
         for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
             let (j0, j1) = intervals[i];
             if j1 <= j0 {
                 continue;
             }
-            let row = i * side.level.width();
+            let row = i * w + j0..i * w + j1;
             let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-            // f32 within a row (at most a few thousand terms), f64 across rows
-            let (mut s_gx, mut s_gxx, mut s_gy, mut s_gyx) = (0.0_f32, 0.0_f32, 0.0_f32, 0.0_f32);
-            let (mut s_r, mut s_l, mut s_ll) = (0.0_f32, 0.0_f32, 0.0_f32);
-            let (gx_row, gy_row) = (
-                &side.gx.data()[row..row + side.level.width()],
-                &side.gy.data()[row..row + side.level.width()],
+            let walk = FixedPointWalk::new(
+                (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
+                (warp.xx, warp.yx),
             );
-            let r_row = &side.level.data()[row..row + side.level.width()];
-            for j in j0..j1 {
-                let x = ax + warp.xx * j as f64;
-                let y = ay + warp.yx * j as f64;
-                let l = view.bilinear_clamped(x, y);
-                let (gx, gy) = (gx_row[j] * l, gy_row[j] * l);
-                let cx = side.cx32[j];
-                s_gx += gx;
-                s_gxx += gx * cx;
-                s_gy += gy;
-                s_gyx += gy * cx;
-                s_r += r_row[j] * l;
-                s_l += l;
-                s_ll += l * l;
-            }
+            let l_row = &mut samples[..j1 - j0];
+            walk.sample_row(&view, l_row);
+            // f32 within a row (at most a few thousand terms), f64 across rows
+            let ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll) = weighted_sums(
+                [
+                    &side.gx.data()[row.clone()],
+                    &side.gx_x[row.clone()],
+                    &side.gy.data()[row.clone()],
+                    &side.gy_x[row.clone()],
+                    &side.level.data()[row],
+                ],
+                l_row,
+            );
             let y = side.cy[i];
             let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
             let b = &mut sums.b;
