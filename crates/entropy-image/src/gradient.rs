@@ -29,7 +29,6 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::simd::Kernel;
 use crate::{EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform, check_finite};
 
 /// Default [`GradientMagnitude::radius`]: measured best of 3, 7, 15 and
@@ -80,7 +79,7 @@ impl PlaneTransform for GradientMagnitude {
         }
         check_finite(src)?;
         let r = self.radius;
-        let out = Kernel::Simd.run(|| normalised_gradient(src.as_raw(), w, h, r));
+        let out = normalised_gradient(src.as_raw(), w, h, r);
         let plane =
             Plane::from_raw(src.width(), src.height(), out).ok_or(EntropyError::SizeMismatch {
                 expected: w * h,
@@ -118,7 +117,7 @@ fn squared_gradient_row(d: &[f32], w: usize, h: usize, i: usize, out: &mut [f32]
     }
     out[0] = at(0, row[1] - row[0]);
     out[w - 1] = at(w - 1, row[w - 1] - row[w - 2]);
-    // interior: the compiler vectorises this over the dispatched width
+    // interior: contiguous slices, which the compiler vectorises
     for ((((o, &l), &rr), &u), &dn) in out[1..w - 1]
         .iter_mut()
         .zip(&row[..w - 2])
