@@ -145,6 +145,17 @@ fn figure4(
     rows: &BTreeMap<String, Vec<RunRow>>,
 ) -> ChartRow {
     let names: Vec<String> = summaries.iter().map(|s| s.variant.name.clone()).collect();
+    // real variants: "<pair label> <method>" (their full names are long)
+    let labels: Vec<String> = summaries
+        .iter()
+        .map(|s| match &s.variant.real {
+            Some(pair) => {
+                let method = s.variant.name.rsplit('-').next().unwrap_or_default();
+                format!("{} {method}", pair.label)
+            }
+            None => s.variant.name.clone(),
+        })
+        .collect();
     let mut points = Vec::new();
     let mut medians = Vec::new();
     for (k, name) in names.iter().enumerate() {
@@ -192,9 +203,9 @@ fn figure4(
                 },
             ],
             log_y: true,
-            x_categories: names,
+            x_categories: labels,
         }],
-        panel_size: (1300, 520),
+        panel_size: (1300.max(95 * names.len() as u32), 520),
     }
 }
 

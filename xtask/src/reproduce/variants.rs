@@ -38,6 +38,8 @@ pub struct Variant {
 pub struct RealPair {
     /// Short name (the variant is `real-<pair>-<method>`).
     pub pair: &'static str,
+    /// A few characters for figure labels.
+    pub label: &'static str,
     /// What differs between map and world.
     pub difference: &'static str,
     /// Map file under `fixtures/landsat/`, and its band (from 1).
@@ -60,6 +62,7 @@ pub fn real_pairs() -> Vec<RealPair> {
     vec![
         RealPair {
             pair: "olinda-nir-red",
+            label: "olinda",
             difference: "Landsat 7 ETM+ Olinda: map near-infrared (band 4), world red (band 3) — one scene, local contrast inversions",
             map: "olinda-l7-etm/L7_ETMs.tif",
             map_band: 4,
@@ -71,6 +74,7 @@ pub fn real_pairs() -> Vec<RealPair> {
         },
         RealPair {
             pair: "l7-2001-l8-2013",
+            label: "L7→L8",
             difference: "red band: map Landsat 7 ETM+ 2001-07-30 (B3), world Landsat 8 OLI 2013-07-07 (B4) — two sensors, 12 years",
             map: "l7-2001-l8-2013/LE07_L1TP_195025_20010730_20170204_01_T1_B3.TIF",
             map_band: 1,
@@ -82,6 +86,7 @@ pub fn real_pairs() -> Vec<RealPair> {
         },
         RealPair {
             pair: "l5-2000-2010",
+            label: "L5 00→10",
             difference: "red band: map Landsat 5 TM 2000-03-09, world Landsat 5 TM 2010-12-18 — one sensor, 10 years, dry vs wet season",
             map: "l5-2000-2010/LT05_L1TP_167055_20000309_20161214_01_T1_B3.TIF",
             map_band: 1,
@@ -93,6 +98,7 @@ pub fn real_pairs() -> Vec<RealPair> {
         },
         RealPair {
             pair: "l5-same",
+            label: "L5 same",
             difference: "control: map and world both Landsat 5 TM 2000-03-09 red — the tile and camera without any sensor or date change",
             map: "l5-2000-2010/LT05_L1TP_167055_20000309_20161214_01_T1_B3.TIF",
             map_band: 1,
