@@ -97,7 +97,7 @@ pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use global_align::{GlobalConfig, SimilarityEstimate};
-pub use global_ecc::{GlobalEccAligner, GlobalEccOutcome, GlobalMode};
+pub use global_ecc::{DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode};
 pub use linalg::MAX_CONDITION;
 pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
