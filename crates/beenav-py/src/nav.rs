@@ -7,7 +7,7 @@ use std::sync::Arc;
 use nav_sim::{Ground, ImageMeasure, MapSpec, RunResult, StepRecord, StepStatus};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
@@ -27,7 +27,12 @@ pub struct Scenario {
 }
 
 fn nav_error(error: &nav_sim::NavError) -> PyErr {
-    PyValueError::new_err(format!("scenario: {error}"))
+    match error {
+        // a map or world file that cannot be read is an OS-level error, as
+        // for any file Python cannot open
+        nav_sim::NavError::MapFile { .. } => PyOSError::new_err(format!("map: {error}")),
+        _ => PyValueError::new_err(format!("scenario: {error}")),
+    }
 }
 
 impl Scenario {
@@ -200,6 +205,7 @@ fn records_dict<'py>(
     set("sigma_y_m", sigma(1))?;
     set("sigma_z_m", sigma(2))?;
     set("nis", column(r, |s| s.nis.unwrap_or(nan)))?;
+    set("nees", column(r, |s| s.nees.unwrap_or(nan)))?;
     set("correction_x_m", column(r, |s| s.correction.dx_m))?;
     set("correction_y_m", column(r, |s| s.correction.dy_m))?;
     set("correction_z_m", column(r, |s| s.correction.dz_m))?;
@@ -273,7 +279,7 @@ fn records_dict<'py>(
 ///
 /// Per step (arrays of length n = steps flown): `step`, `true_{x,y,z}_m`,
 /// `planned_*`, `error_*` (true − planned), `measured_*` (NaN when none),
-/// `estimate_*` (filtered), `sigma_*` (filter σ), `nis` (NaN when none),
+/// `estimate_*` (filtered), `sigma_*` (filter σ), `nis` and `nees` (NaN when none),
 /// `correction_*`, `motion_error_*` (and `_yaw_rad` of each), `covariance`
 /// (n × 3 × 3), `affine` (n × 6, NaN when none), `n_points`, `n_inliers`
 /// (−1 when none), `rms`, `status` ("ok", "estimate_failed", "gated_out",

@@ -100,7 +100,7 @@ def navigate(
     threads: int = 1,
 ) -> Dict[str, Any]:
     """Fly a scenario; per-step records as numpy arrays (``step``,
-    ``true_x_m``, ``error_x_m``, ``measured_x_m``, ``estimate_x_m``, ``nis``,
+    ``true_x_m``, ``error_x_m``, ``measured_x_m``, ``estimate_x_m``, ``nis``, ``nees``,
     ``status``, ...) and the run (``final_error_m``, ``run_status``, ...)."""
 
 class AlignResult:
