@@ -545,6 +545,12 @@ impl CeiStrip<'_> {
 
     /// One strip in explicit SIMD lanes: the same operations as
     /// [`CeiStrip::reference`], so the same bits.
+    ///
+    /// Its loops are deliberately a copy of [`CeiStrip::reference`]'s: one
+    /// body shared through closures (tried 2026-12-15) made this kernel 6×
+    /// slower (`cargo bench -p benches --bench bench_simd --
+    /// cei_kernel/simd/entropy9/1024`: 6.4 → 41 ms), because the closures
+    /// were no longer compiled inside the dispatched instruction set.
     #[inline(always)]
     fn simd<S: Simd>(&self, simd: S, first: usize, rows: &mut [f32]) -> Option<Range> {
         let CeiStrip {
