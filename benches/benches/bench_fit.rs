@@ -4,38 +4,14 @@
 // A bench aborts on a broken setup: unwrap is the clearest way to say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use benches::wave_texture;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
 use entropy_flow::{FlowField, FlowPoint, LucasKanade, PointStatus};
-use entropy_image::{CeiConfig, Identity, Par, Plane, PlaneTransform};
+use entropy_image::{CeiConfig, Identity, Par, PlaneTransform};
 use motion_model::{
     Affine, AffineFit, Aligner, DirectAligner, DirectConfig, DirectEstimator, FlowFitAligner,
     MotionFit, RetransformAligner, RetransformConfig,
 };
-
-/// A smooth analytic texture seen through `affine` (reference → live).
-fn texture(n: u32, affine: &Affine) -> Plane {
-    let inverse = affine.inverse().unwrap_or_default();
-    let c = (f64::from(n) - 1.0) / 2.0;
-    let waves = [
-        (0.31, 0.17, 0.0, 0.12),
-        (-0.41, 0.23, 1.0, 0.10),
-        (0.53, 0.37, 2.0, 0.08),
-        (0.05, -0.09, 0.5, 0.15),
-        (0.9, -0.6, 1.7, 0.05),
-        (-1.1, -0.8, 0.3, 0.04),
-        (0.12, 0.02, 2.5, 0.1),
-    ];
-    Plane::from_fn(n, n, |x, y| {
-        let (u, v) = inverse.map_point(f64::from(x) - c, f64::from(y) - c);
-        let (u, v) = (u + c, v + c);
-        let value: f64 = 0.5
-            + waves
-                .iter()
-                .map(|(wx, wy, p, a)| a * (wx * u + wy * v + p).sin())
-                .sum::<f64>();
-        [value as f32].into()
-    })
-}
 
 fn bench_affine_fit(c: &mut Criterion) {
     let truth = Affine::from_similarity(1.04, 0.01, 7.0, -5.0);
@@ -86,7 +62,10 @@ fn retransform<T: PlaneTransform>(t: T) -> RetransformAligner<T, DirectEstimator
 fn bench_aligners(c: &mut Criterion) {
     let n = 256;
     let truth = Affine::from_similarity(1.05, 0.0, 13.0, -11.0);
-    let (reference, live) = (texture(n, &Affine::identity()), texture(n, &truth));
+    let (reference, live) = (
+        wave_texture(n, &Affine::identity()),
+        wave_texture(n, &truth),
+    );
     let mut group = c.benchmark_group("align_256");
     group.throughput(Throughput::Elements(u64::from(n * n)));
     group.sample_size(20);
