@@ -156,7 +156,7 @@ fn fly(
 /// The map and world of every real pair, read once (they do not change
 /// with the run), by pair name; a pair that cannot be read is an error for
 /// each of its runs.
-fn real_grounds(variants: &[Variant]) -> BTreeMap<&'static str, Result<Ground, String>> {
+fn real_grounds(variants: &[&Variant]) -> BTreeMap<&'static str, Result<Ground, String>> {
     let mut grounds = BTreeMap::new();
     for v in variants {
         if let Some(pair) = &v.real {
@@ -258,7 +258,11 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
     );
     let done = AtomicUsize::new(0);
     let runs = pairs.start / n_variants..pairs.end.div_ceil(n_variants);
-    let grounds = real_grounds(variants);
+    // the variants this block flies (all of them once it spans a run)
+    let flown_variants: Vec<&Variant> = (pairs.start..pairs.end.min(pairs.start + n_variants))
+        .map(|k| &variants[k % n_variants])
+        .collect();
+    let grounds = real_grounds(&flown_variants);
     // Per run index: build its map once (when a procedural variant needs
     // it), fly the block's variants over it; real variants share the
     // grounds read once above.
