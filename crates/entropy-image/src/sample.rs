@@ -273,6 +273,197 @@ impl FixedPointWalk {
     }
 }
 
+/// The four samples of each cell along a row, kept by the caller of
+/// [`FixedPointWalk::sample_row_lanes`] so that a row costs no allocation.
+#[derive(Clone, Debug, Default)]
+pub struct RowCorners {
+    top_left: Vec<f32>,
+    top_right: Vec<f32>,
+    bottom_left: Vec<f32>,
+    bottom_right: Vec<f32>,
+}
+
+/// Bits of the fraction kept by [`FixedPointWalk::sample_row_lanes`]: 23, the
+/// mantissa of an `f32` in `[1, 2)`.
+const LANE_FRACTION_BITS: u32 = 23;
+/// The bits of `1.0_f32`, or-ed with a 23-bit fraction to make `1 + f`.
+const ONE_BITS_F32: u32 = 0x3F80_0000;
+
+/// The lerps of a row in SIMD lanes: `out = lerp_cell(a, b, c, d, fx, fy)`
+/// with the fractions made in lanes from the low 32 bits of the fixed-point
+/// positions (`frac(x_k) = x_lo + k·dx_lo` wrapping, its top 23 bits as
+/// `(1 + f) − 1`, exact).
+struct LerpRow<'a> {
+    corners: [&'a [f32]; 4],
+    /// Low 32 bits of the start and of the step, x then y.
+    fraction: [u32; 4],
+    out: &'a mut [f32],
+}
+
+/// `(1 + f) − 1` from the top [`LANE_FRACTION_BITS`] of each lane's 32-bit
+/// fraction `bits` (exact: the subtraction is of two nearby floats).
+#[inline(always)]
+fn lane_fraction<S: pulp::Simd>(
+    simd: S,
+    bits: S::u32s,
+    shift: S::u32s,
+    one_bits: S::u32s,
+    one: S::f32s,
+) -> S::f32s {
+    let one_plus = simd.or_u32s(simd.wrapping_dyn_shr_u32s(bits, shift), one_bits);
+    simd.sub_f32s(simd.transmute_f32s_u32s(one_plus), one)
+}
+
+/// [`lerp_cell`] in lanes (separate multiplies and adds, never fused, so
+/// that every instruction set gives the same bits).
+#[inline(always)]
+fn lerp_lanes<S: pulp::Simd>(simd: S, [a, b, c, d]: [S::f32s; 4], fx: S::f32s, fy: S::f32s) -> S::f32s {
+    let top = simd.add_f32s(a, simd.mul_f32s(fx, simd.sub_f32s(b, a)));
+    let bottom = simd.add_f32s(c, simd.mul_f32s(fx, simd.sub_f32s(d, c)));
+    simd.add_f32s(top, simd.mul_f32s(fy, simd.sub_f32s(bottom, top)))
+}
+
+impl pulp::WithSimd for LerpRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let [a, b, c, d] = self.corners;
+        let [x_lo, dx_lo, y_lo, dy_lo] = self.fraction;
+        let lanes = S::F32_LANES;
+        // lane l of the first vector at position l
+        let (mut iota_x, mut iota_y) = ([0_u32; 16], [0_u32; 16]);
+        for (k, (ix, iy)) in iota_x.iter_mut().zip(iota_y.iter_mut()).enumerate() {
+            *ix = x_lo.wrapping_add(dx_lo.wrapping_mul(k as u32));
+            *iy = y_lo.wrapping_add(dy_lo.wrapping_mul(k as u32));
+        }
+        let mut fx_bits = simd.partial_load_u32s(&iota_x[..lanes.min(16)]);
+        let mut fy_bits = simd.partial_load_u32s(&iota_y[..lanes.min(16)]);
+        let step_x = simd.splat_u32s(dx_lo.wrapping_mul(lanes as u32));
+        let step_y = simd.splat_u32s(dy_lo.wrapping_mul(lanes as u32));
+        let (shift, one_bits) = (
+            simd.splat_u32s(32 - LANE_FRACTION_BITS),
+            simd.splat_u32s(ONE_BITS_F32),
+        );
+        let one = simd.splat_f32s(1.0);
+        let fraction = |bits| lane_fraction(simd, bits, shift, one_bits, one);
+        let (a_head, a_tail) = S::as_simd_f32s(a);
+        let (b_head, b_tail) = S::as_simd_f32s(b);
+        let (c_head, c_tail) = S::as_simd_f32s(c);
+        let (d_head, d_tail) = S::as_simd_f32s(d);
+        let (out_head, out_tail) = S::as_mut_simd_f32s(self.out);
+        for ((((o, &av), &bv), &cv), &dv) in out_head
+            .iter_mut()
+            .zip(a_head)
+            .zip(b_head)
+            .zip(c_head)
+            .zip(d_head)
+        {
+            *o = lerp_lanes(simd, [av, bv, cv, dv], fraction(fx_bits), fraction(fy_bits));
+            fx_bits = simd.add_u32s(fx_bits, step_x);
+            fy_bits = simd.add_u32s(fy_bits, step_y);
+        }
+        // the tail through the same lane arithmetic (one partial vector)
+        if !out_tail.is_empty() {
+            let load = |s: &[f32]| simd.partial_load_f32s(s);
+            let (av, bv, cv, dv) = (load(a_tail), load(b_tail), load(c_tail), load(d_tail));
+            let value = lerp_lanes(simd, [av, bv, cv, dv], fraction(fx_bits), fraction(fy_bits));
+            simd.partial_store_f32s(out_tail, value);
+        }
+    }
+}
+
+impl FixedPointWalk {
+    /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
+    /// (`pulp`, runtime dispatch; the same bits on every instruction set):
+    /// the four samples of each cell are gathered by a scalar loop into
+    /// `corners`, then the fractions and the lerps run eight to a vector.
+    /// The fractions are the positions' fixed-point fractions **truncated to
+    /// 23 bits** (not rounded to an `f32` as in [`FixedPointWalk::sample`]),
+    /// so a sample differs from [`FixedPointWalk::sample`]'s by at most
+    /// `2⁻²³·(|b − a| + |d − c| + |bottom − top|)` plus an ulp or two of
+    /// the lerps' roundings (property test
+    /// `sample_row_lanes_is_within_a_fraction_ulp_of_sample_row`). A row
+    /// whose first or last cell needs the clamp of
+    /// [`FixedPointWalk::sample`] (a position on the last column or row) or
+    /// lies outside is handed to [`FixedPointWalk::sample_row`]; `false` as
+    /// there.
+    ///
+    /// ```
+    /// use entropy_image::sample::{FixedPointWalk, PlaneView, RowCorners};
+    ///
+    /// let data = [0.0, 1.0, 2.0, 10.0, 11.0, 12.0];
+    /// let view = PlaneView::new(&data, 3, 2).ok_or("short data")?;
+    /// let (mut corners, mut row) = (RowCorners::default(), [0.0; 3]);
+    /// let walk = FixedPointWalk::new((0.25, 0.5), (0.5, 0.0));
+    /// assert!(walk.sample_row_lanes(&view, &mut corners, &mut row));
+    /// assert_eq!(row, [5.25, 5.75, 6.25]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    #[must_use]
+    pub fn sample_row_lanes(
+        &self,
+        view: &PlaneView<'_>,
+        corners: &mut RowCorners,
+        out: &mut [f32],
+    ) -> bool {
+        let n = out.len();
+        if n == 0 {
+            return true;
+        }
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        // the cells move monotonically along the row: both ends inside
+        // without a clamp means every cell is
+        let last = |start: i64, step: i64| {
+            step.checked_mul(n as i64 - 1)
+                .and_then(|s| s.checked_add(start))
+        };
+        let unclamped = |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
+        if !(unclamped(Some(self.x), max_x)
+            && unclamped(Some(self.y), max_y)
+            && unclamped(last(self.x, self.dx), max_x)
+            && unclamped(last(self.y, self.dy), max_y))
+        {
+            return self.sample_row(view, out);
+        }
+        let stride = view.stride;
+        let data = view.data;
+        let RowCorners {
+            top_left,
+            top_right,
+            bottom_left,
+            bottom_right,
+        } = corners;
+        for buffer in [&mut *top_left, &mut *top_right, &mut *bottom_left, &mut *bottom_right] {
+            buffer.resize(n, 0.0);
+        }
+        let (a, b, c, d) = (
+            &mut top_left[..n],
+            &mut top_right[..n],
+            &mut bottom_left[..n],
+            &mut bottom_right[..n],
+        );
+        let (mut x, mut y) = (self.x, self.y);
+        for (((a, b), c), d) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).zip(d.iter_mut()) {
+            let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
+            let Some(q) = data.get(i..i + stride + 2) else {
+                return self.sample_row(view, out);
+            };
+            (*a, *b, *c, *d) = (q[0], q[1], q[stride], q[stride + 1]);
+            x += self.dx;
+            y += self.dy;
+        }
+        // the low 32 bits: the fraction of each position (the cells are unclamped)
+        let low = |v: i64| v as u32;
+        pulp::Arch::new().dispatch(LerpRow {
+            corners: [&top_left[..n], &top_right[..n], &bottom_left[..n], &bottom_right[..n]],
+            fraction: [low(self.x), low(self.dx), low(self.y), low(self.dy)],
+            out,
+        });
+        true
+    }
+}
+
 impl FixedPointWalk {
     /// [`FixedPointWalk::sample`] at `out.len()` consecutive positions from
     /// this one into `out` (NaN where the cell is not inside the view's
@@ -478,6 +669,31 @@ mod tests {
             prop_assert_eq!(all, want.iter().all(Option::is_some));
             for (g, wv) in got.iter().zip(&want).take_while(|(_, wv)| wv.is_some()) {
                 prop_assert_eq!(g.to_bits(), wv.unwrap_or(f32::NAN).to_bits());
+            }
+        }
+
+        #[test]
+        fn sample_row_lanes_is_within_a_fraction_ulp_of_sample_row(
+            (w, h, data) in plane_strategy(),
+            start in (-0.5_f64..9.0, -0.5_f64..9.0),
+            step in (-0.7_f64..0.7, -0.7_f64..0.7),
+            n in 0_usize..40,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let walk = FixedPointWalk::new(start, step);
+            let mut want = vec![f32::NAN; n];
+            let all = walk.sample_row(&view, &mut want);
+            let mut got = vec![f32::NAN; n];
+            let mut corners = RowCorners::default();
+            prop_assert_eq!(walk.sample_row_lanes(&view, &mut corners, &mut got), all);
+            if all {
+                let spread = data.iter().fold(0.0_f32, |m, v| m.max(v.abs()));
+                // |Δf| ≤ 2⁻²³ on each of three lerps of differences ≤ 2·spread,
+                // and a few roundings of values ≤ spread
+                let bound = 3.0 * 2.0 * spread * 2.0_f32.powi(-23) + 4.0 * spread * f32::EPSILON;
+                for (g, wv) in got.iter().zip(&want) {
+                    prop_assert!((g - wv).abs() <= bound, "{} vs {} (bound {})", g, wv, bound);
+                }
             }
         }
 

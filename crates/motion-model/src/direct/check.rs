@@ -57,7 +57,11 @@ pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), Motion
         });
     }
     for (which, m) in [("reference", reference), ("live", live)] {
-        if let Some(index) = m.plane.as_raw().iter().position(|v| !v.is_finite()) {
+        let samples = m.plane.as_raw();
+        if all_finite(samples) {
+            continue;
+        }
+        if let Some(index) = samples.iter().position(|v| !v.is_finite()) {
             return Err(MotionError::NonFinitePlane {
                 which,
                 x: (index % rw as usize) as u32,
@@ -66,4 +70,37 @@ pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), Motion
         }
     }
     Ok(())
+}
+
+/// Samples tested per block by [`all_finite`].
+const FINITE_BLOCK: usize = 64;
+
+/// Every sample is finite: a branch-free test per block of
+/// [`FINITE_BLOCK`] samples (the compiler vectorises it), so that the
+/// common all-finite case costs a fraction of a search for the first bad
+/// sample.
+fn all_finite(samples: &[f32]) -> bool {
+    samples.chunks(FINITE_BLOCK).all(|block| {
+        block
+            .iter()
+            .fold(true, |finite, v| finite & (v.abs() < f32::INFINITY))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_any_bad_sample() {
+        let mut samples = vec![1.0_f32; 200];
+        assert!(all_finite(&samples));
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for at in [0, 63, 64, 199] {
+                samples[at] = bad;
+                assert!(!all_finite(&samples), "{bad} at {at}");
+                samples[at] = 1.0;
+            }
+        }
+    }
 }

@@ -8,7 +8,7 @@ use super::moments::RowMoments;
 use entropy_image::pyramid::Level;
 
 use super::pyramid::RefLevel;
-use super::residuals::gradient_pass;
+use super::residuals::{RowScratch, gradient_pass};
 use super::warp::{PlaneWarp, row_interval};
 use crate::linalg::SpdFactor;
 use crate::{Affine, MotionError};
@@ -42,8 +42,8 @@ impl DirectEstimator {
         let mut affine = start;
         let mut cached: Option<CachedSystem> = None;
         let mut moments = RowMoments::new(rl.level.height());
-        // the residual pass's row buffer, kept across the iterations
-        let mut samples = Vec::with_capacity(rl.level.width());
+        // the residual pass's row buffers, kept across the iterations
+        let mut scratch = RowScratch::default();
         let mut last_sse = 0.0;
         let mut last_count = 0;
         // the last accepted point: estimate, mean squared residual, raw step
@@ -90,7 +90,7 @@ impl DirectEstimator {
             let Some((_, factor, _, _)) = &cached else {
                 break;
             };
-            let sums = gradient_pass(rl, live, &warp, &intervals, mask, par, &mut samples);
+            let sums = gradient_pass(rl, live, &warp, &intervals, mask, par, &mut scratch);
             let (b, sse, count) = (sums.b, sums.sse, sums.count);
             let mean = sse / count.max(1) as f64;
             let raw: [f64; 6];
