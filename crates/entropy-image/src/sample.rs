@@ -275,13 +275,17 @@ impl FixedPointWalk {
 
 /// The four samples of each cell along a row, kept by the caller of
 /// [`FixedPointWalk::sample_row_lanes`] so that a row costs no allocation.
+/// Stored in blocks of [`CORNER_BLOCK`] cells: the block's top-left samples,
+/// then its top-right, bottom-left and bottom-right ones, so that the
+/// gathering loop writes through one pointer and the lanes read whole
+/// vectors.
 #[derive(Clone, Debug, Default)]
 pub struct RowCorners {
-    top_left: Vec<f32>,
-    top_right: Vec<f32>,
-    bottom_left: Vec<f32>,
-    bottom_right: Vec<f32>,
+    blocks: Vec<f32>,
 }
+
+/// Cells per block of [`RowCorners`] (a multiple of every lane count).
+const CORNER_BLOCK: usize = 8;
 
 /// Bits of the fraction kept by [`FixedPointWalk::sample_row_lanes`]: 23, the
 /// mantissa of an `f32` in `[1, 2)`.
@@ -294,7 +298,8 @@ const ONE_BITS_F32: u32 = 0x3F80_0000;
 /// positions (`frac(x_k) = x_lo + k·dx_lo` wrapping, its top 23 bits as
 /// `(1 + f) − 1`, exact).
 struct LerpRow<'a> {
-    corners: [&'a [f32]; 4],
+    /// [`RowCorners`]' blocks for `out.len()` cells.
+    corners: &'a [f32],
     /// Low 32 bits of the start and of the step, x then y.
     fraction: [u32; 4],
     out: &'a mut [f32],
@@ -328,17 +333,22 @@ impl pulp::WithSimd for LerpRow<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let [a, b, c, d] = self.corners;
         let [x_lo, dx_lo, y_lo, dy_lo] = self.fraction;
         let lanes = S::F32_LANES;
+        if lanes == 0 || CORNER_BLOCK % lanes != 0 {
+            lerp_row_scalar(self);
+            return;
+        }
+        // vectors per block
+        let per = CORNER_BLOCK / lanes;
         // lane l of the first vector at position l
-        let (mut iota_x, mut iota_y) = ([0_u32; 16], [0_u32; 16]);
+        let (mut iota_x, mut iota_y) = ([0_u32; CORNER_BLOCK], [0_u32; CORNER_BLOCK]);
         for (k, (ix, iy)) in iota_x.iter_mut().zip(iota_y.iter_mut()).enumerate() {
             *ix = x_lo.wrapping_add(dx_lo.wrapping_mul(k as u32));
             *iy = y_lo.wrapping_add(dy_lo.wrapping_mul(k as u32));
         }
-        let mut fx_bits = simd.partial_load_u32s(&iota_x[..lanes.min(16)]);
-        let mut fy_bits = simd.partial_load_u32s(&iota_y[..lanes.min(16)]);
+        let mut fx_bits = simd.partial_load_u32s(&iota_x[..lanes]);
+        let mut fy_bits = simd.partial_load_u32s(&iota_y[..lanes]);
         let step_x = simd.splat_u32s(dx_lo.wrapping_mul(lanes as u32));
         let step_y = simd.splat_u32s(dy_lo.wrapping_mul(lanes as u32));
         let (shift, one_bits) = (
@@ -347,29 +357,43 @@ impl pulp::WithSimd for LerpRow<'_> {
         );
         let one = simd.splat_f32s(1.0);
         let fraction = |bits| lane_fraction(simd, bits, shift, one_bits, one);
-        let (a_head, a_tail) = S::as_simd_f32s(a);
-        let (b_head, b_tail) = S::as_simd_f32s(b);
-        let (c_head, c_tail) = S::as_simd_f32s(c);
-        let (d_head, d_tail) = S::as_simd_f32s(d);
+        let (corners, _) = S::as_simd_f32s(self.corners);
+        // vector t of the row: corner q of it at block·4·per + q·per + v
+        let corner = |t: usize| {
+            let at = (t / per) * 4 * per + t % per;
+            [
+                corners[at],
+                corners[at + per],
+                corners[at + 2 * per],
+                corners[at + 3 * per],
+            ]
+        };
         let (out_head, out_tail) = S::as_mut_simd_f32s(self.out);
-        for ((((o, &av), &bv), &cv), &dv) in out_head
-            .iter_mut()
-            .zip(a_head)
-            .zip(b_head)
-            .zip(c_head)
-            .zip(d_head)
-        {
-            *o = lerp_lanes(simd, [av, bv, cv, dv], fraction(fx_bits), fraction(fy_bits));
+        let whole = out_head.len();
+        for (t, o) in out_head.iter_mut().enumerate() {
+            *o = lerp_lanes(simd, corner(t), fraction(fx_bits), fraction(fy_bits));
             fx_bits = simd.add_u32s(fx_bits, step_x);
             fy_bits = simd.add_u32s(fy_bits, step_y);
         }
-        // the tail through the same lane arithmetic (one partial vector)
+        // the last cells through the same lane arithmetic (one partial vector)
         if !out_tail.is_empty() {
-            let load = |s: &[f32]| simd.partial_load_f32s(s);
-            let (av, bv, cv, dv) = (load(a_tail), load(b_tail), load(c_tail), load(d_tail));
-            let value = lerp_lanes(simd, [av, bv, cv, dv], fraction(fx_bits), fraction(fy_bits));
+            let value = lerp_lanes(simd, corner(whole), fraction(fx_bits), fraction(fy_bits));
             simd.partial_store_f32s(out_tail, value);
         }
+    }
+}
+
+/// [`LerpRow`] one cell at a time, for a lane count that does not divide
+/// [`CORNER_BLOCK`] (none of pulp's today): the same operations, so the same bits.
+fn lerp_row_scalar(row: LerpRow<'_>) {
+    let [x_lo, dx_lo, y_lo, dy_lo] = row.fraction;
+    let fraction = |bits: u32| f32::from_bits((bits >> (32 - LANE_FRACTION_BITS)) | ONE_BITS_F32) - 1.0;
+    for (k, o) in row.out.iter_mut().enumerate() {
+        let at = (k / CORNER_BLOCK) * 4 * CORNER_BLOCK + k % CORNER_BLOCK;
+        let q = |corner: usize| row.corners[at + corner * CORNER_BLOCK];
+        let fx = fraction(x_lo.wrapping_add(dx_lo.wrapping_mul(k as u32)));
+        let fy = fraction(y_lo.wrapping_add(dy_lo.wrapping_mul(k as u32)));
+        *o = lerp_cell(q(0), q(1), q(2), q(3), fx, fy);
     }
 }
 
@@ -377,7 +401,8 @@ impl FixedPointWalk {
     /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
     /// (`pulp`, runtime dispatch; the same bits on every instruction set):
     /// the four samples of each cell are gathered by a scalar loop into
-    /// `corners`, then the fractions and the lerps run eight to a vector.
+    /// `corners`, then the fractions and the lerps run eight to a vector
+    /// (property test `sample_row_lanes_is_the_same_on_every_instruction_set`).
     /// The fractions are the positions' fixed-point fractions **truncated to
     /// 23 bits** (not rounded to an `f32` as in [`FixedPointWalk::sample`]),
     /// so a sample differs from [`FixedPointWalk::sample`]'s by at most
@@ -428,35 +453,31 @@ impl FixedPointWalk {
         }
         let stride = view.stride;
         let data = view.data;
-        let RowCorners {
-            top_left,
-            top_right,
-            bottom_left,
-            bottom_right,
-        } = corners;
-        for buffer in [&mut *top_left, &mut *top_right, &mut *bottom_left, &mut *bottom_right] {
-            buffer.resize(n, 0.0);
-        }
-        let (a, b, c, d) = (
-            &mut top_left[..n],
-            &mut top_right[..n],
-            &mut bottom_left[..n],
-            &mut bottom_right[..n],
-        );
+        let blocks = &mut corners.blocks;
+        blocks.resize(n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK, 0.0);
         let (mut x, mut y) = (self.x, self.y);
-        for (((a, b), c), d) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).zip(d.iter_mut()) {
-            let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
-            let Some(q) = data.get(i..i + stride + 2) else {
-                return self.sample_row(view, out);
-            };
-            (*a, *b, *c, *d) = (q[0], q[1], q[stride], q[stride + 1]);
-            x += self.dx;
-            y += self.dy;
+        for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+            let cells = (n - b * CORNER_BLOCK).min(CORNER_BLOCK);
+            for lane in 0..CORNER_BLOCK {
+                if lane >= cells {
+                    break;
+                }
+                let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
+                let Some(q) = data.get(i..i + stride + 2) else {
+                    return self.sample_row(view, out);
+                };
+                block[lane] = q[0];
+                block[CORNER_BLOCK + lane] = q[1];
+                block[2 * CORNER_BLOCK + lane] = q[stride];
+                block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+                x += self.dx;
+                y += self.dy;
+            }
         }
         // the low 32 bits: the fraction of each position (the cells are unclamped)
         let low = |v: i64| v as u32;
         pulp::Arch::new().dispatch(LerpRow {
-            corners: [&top_left[..n], &top_right[..n], &bottom_left[..n], &bottom_right[..n]],
+            corners: blocks,
             fraction: [low(self.x), low(self.dx), low(self.y), low(self.dy)],
             out,
         });
@@ -694,6 +715,36 @@ mod tests {
                 for (g, wv) in got.iter().zip(&want) {
                     prop_assert!((g - wv).abs() <= bound, "{} vs {} (bound {})", g, wv, bound);
                 }
+            }
+        }
+
+        #[test]
+        fn sample_row_lanes_is_the_same_on_every_instruction_set(
+            (w, h, data) in plane_strategy(),
+            start in (0.0_f64..8.0, 0.0_f64..8.0),
+            step in (-0.7_f64..0.7, -0.7_f64..0.7),
+            n in 0_usize..40,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let walk = FixedPointWalk::new(start, step);
+            let mut corners = RowCorners::default();
+            let mut dispatched = vec![f32::NAN; n];
+            let corners_len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
+            // (a row handed to `sample_row` leaves the corners empty)
+            if walk.sample_row_lanes(&view, &mut corners, &mut dispatched)
+                && n > 0
+                && corners.blocks.len() >= corners_len
+            {
+                let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
+                let mut portable = vec![f32::NAN; n];
+                pulp::WithSimd::with_simd(
+                    LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut portable },
+                    pulp::Scalar::new(),
+                );
+                let mut one_by_one = vec![f32::NAN; n];
+                lerp_row_scalar(LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut one_by_one });
+                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
             }
         }
 
