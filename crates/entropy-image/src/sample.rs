@@ -322,7 +322,12 @@ fn lane_fraction<S: pulp::Simd>(
 /// [`lerp_cell`] in lanes (separate multiplies and adds, never fused, so
 /// that every instruction set gives the same bits).
 #[inline(always)]
-fn lerp_lanes<S: pulp::Simd>(simd: S, [a, b, c, d]: [S::f32s; 4], fx: S::f32s, fy: S::f32s) -> S::f32s {
+fn lerp_lanes<S: pulp::Simd>(
+    simd: S,
+    [a, b, c, d]: [S::f32s; 4],
+    fx: S::f32s,
+    fy: S::f32s,
+) -> S::f32s {
     let top = simd.add_f32s(a, simd.mul_f32s(fx, simd.sub_f32s(b, a)));
     let bottom = simd.add_f32s(c, simd.mul_f32s(fx, simd.sub_f32s(d, c)));
     simd.add_f32s(top, simd.mul_f32s(fy, simd.sub_f32s(bottom, top)))
@@ -335,7 +340,7 @@ impl pulp::WithSimd for LerpRow<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let [x_lo, dx_lo, y_lo, dy_lo] = self.fraction;
         let lanes = S::F32_LANES;
-        if lanes == 0 || CORNER_BLOCK % lanes != 0 {
+        if lanes == 0 || !CORNER_BLOCK.is_multiple_of(lanes) {
             lerp_row_scalar(self);
             return;
         }
@@ -387,7 +392,8 @@ impl pulp::WithSimd for LerpRow<'_> {
 /// [`CORNER_BLOCK`] (none of pulp's today): the same operations, so the same bits.
 fn lerp_row_scalar(row: LerpRow<'_>) {
     let [x_lo, dx_lo, y_lo, dy_lo] = row.fraction;
-    let fraction = |bits: u32| f32::from_bits((bits >> (32 - LANE_FRACTION_BITS)) | ONE_BITS_F32) - 1.0;
+    let fraction =
+        |bits: u32| f32::from_bits((bits >> (32 - LANE_FRACTION_BITS)) | ONE_BITS_F32) - 1.0;
     for (k, o) in row.out.iter_mut().enumerate() {
         let at = (k / CORNER_BLOCK) * 4 * CORNER_BLOCK + k % CORNER_BLOCK;
         let q = |corner: usize| row.corners[at + corner * CORNER_BLOCK];
@@ -443,7 +449,8 @@ impl FixedPointWalk {
             step.checked_mul(n as i64 - 1)
                 .and_then(|s| s.checked_add(start))
         };
-        let unclamped = |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
+        let unclamped =
+            |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
         if !(unclamped(Some(self.x), max_x)
             && unclamped(Some(self.y), max_y)
             && unclamped(last(self.x, self.dx), max_x)

@@ -1,5 +1,6 @@
 //! The residual pass: `e = L(A(c)) − R(c)` along each row (a 32.32
-//! fixed-point walk), `ΣJᵀe` and `Σe²` per row, and the MAD trimming mask.
+//! fixed-point walk, the lerps and the sums in SIMD lanes), `ΣJᵀe` and `Σe²`
+//! per row, and the MAD trimming mask.
 
 use entropy_image::Par;
 use entropy_image::pyramid::Level;
@@ -170,12 +171,17 @@ impl WithSimd for LaneSums<'_> {
     fn with_simd<S: Simd>(self, simd: S) -> [f32; 5] {
         let Self { s, r, gx, gy, cx } = self;
         let lanes = S::F32_LANES;
-        if lanes == 0 || PARTIALS % lanes != 0 || lanes > PARTIALS {
+        if lanes == 0 || !PARTIALS.is_multiple_of(lanes) || lanes > PARTIALS {
             return lane_sums_reference(s, r, gx, gy, cx);
         }
         // vectors per group of PARTIALS terms
         let per = PARTIALS / lanes;
-        let n = s.len().min(r.len()).min(gx.len()).min(gy.len()).min(cx.len());
+        let n = s
+            .len()
+            .min(r.len())
+            .min(gx.len())
+            .min(gy.len())
+            .min(cx.len());
         let whole = n - n % PARTIALS;
         let (sv, _) = S::as_simd_f32s(&s[..whole]);
         let (rv, _) = S::as_simd_f32s(&r[..whole]);
@@ -283,8 +289,9 @@ impl PassSums {
 }
 
 /// One pass: residuals at the current warp, `ΣJᵀe` and `Σe²` per row. Rows
-/// are summed in f32 (a row is at most a few hundred terms) and the rows in
-/// f64, in row order whatever `par`, so both paths give identical results.
+/// are summed in f32 (a row is at most a few hundred terms; in lanes,
+/// [`LaneSums`], unless masked) and the rows in f64, in row order whatever
+/// `par`, so both paths give identical results.
 /// `scratch` is the sequential path's row buffers (kept by the caller so
 /// that the iterations do not allocate; each Rayon worker has its own).
 pub(super) fn gradient_pass(
