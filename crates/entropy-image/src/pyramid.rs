@@ -279,6 +279,68 @@ impl Level {
         Self::from_samples(&coarse, cw, ch, pad, self.map.then(&even))
     }
 
+    /// [`Level::from_mapped`] into `self`, reusing its storage (no
+    /// allocation once it is large enough): the same level, bit for bit.
+    pub fn assign_mapped(&mut self, mapped: &Mapped, pad: usize) {
+        let (width, height) = (
+            mapped.plane.width() as usize,
+            mapped.plane.height() as usize,
+        );
+        let stride = width + 2 * pad;
+        self.data.clear();
+        self.data.resize(stride * (height + 2 * pad), 0.0);
+        if width > 0 {
+            for (y, row) in mapped
+                .plane
+                .as_raw()
+                .chunks_exact(width)
+                .take(height)
+                .enumerate()
+            {
+                let start = (y + pad) * stride + pad;
+                self.data[start..start + width].copy_from_slice(row);
+            }
+        }
+        (self.width, self.height, self.pad, self.stride, self.map) =
+            (width, height, pad, stride, mapped.map);
+        self.replicate_border();
+    }
+
+    /// [`Level::box_down`] into `out`, reusing its storage when this level
+    /// has no border (else as [`Level::box_down`]): the same level, bit for
+    /// bit.
+    pub fn box_down_into(&self, out: &mut Level) {
+        if self.pad != 0 {
+            *out = self.box_down();
+            return;
+        }
+        let (w, h) = (self.width / 2, self.height / 2);
+        out.data.clear();
+        out.data.resize(w * h, 0.0);
+        box_reduce(&self.view(), 2, &mut out.data);
+        let half = PixelMap {
+            origin: [0.5, 0.5],
+            step: [2.0, 2.0],
+            source_size: self.map.source_size,
+        };
+        (out.width, out.height, out.pad, out.stride, out.map) = (w, h, 0, w, self.map.then(&half));
+    }
+
+    /// [`Level::central_gradients`] into `gx` and `gy`, reusing their
+    /// storage: the same levels, bit for bit.
+    pub fn central_gradients_into(&self, scale: [f32; 2], gx: &mut Level, gy: &mut Level) {
+        let [sx, sy] = scale;
+        for g in [&mut *gx, &mut *gy] {
+            g.data.clear();
+            g.data.resize(self.data.len(), 0.0);
+            (g.width, g.height, g.pad, g.stride, g.map) =
+                (self.width, self.height, self.pad, self.stride, self.map);
+        }
+        self.stencil_into(&mut gx.data, &mut gy.data, |up, mid, down, x| {
+            (sx * (mid[x + 1] - mid[x - 1]), sy * (down[x] - up[x]))
+        });
+    }
+
     /// Central differences `(s_x·(f(x+1) − f(x−1)), s_y·(f(y+1) − f(y−1)))`
     /// over every stored sample (border included), zero on the outermost
     /// ring of the storage; `scale = [0.5, 0.5]` is the derivative per level
@@ -307,9 +369,30 @@ impl Level {
     /// A 3×3 stencil `(up, mid, down, x) → (∂x, ∂y)` over the storage.
     fn stencil(&self, at: impl Fn(&[f32], &[f32], &[f32], usize) -> (f32, f32)) -> (Level, Level) {
         let stride = self.stride;
-        let rows = self.data.len().checked_div(stride).unwrap_or(0);
         let mut gx = vec![0.0_f32; self.data.len()];
         let mut gy = vec![0.0_f32; self.data.len()];
+        self.stencil_into(&mut gx, &mut gy, at);
+        let like = |data| Level {
+            width: self.width,
+            height: self.height,
+            pad: self.pad,
+            stride,
+            data,
+            map: self.map,
+        };
+        (like(gx), like(gy))
+    }
+
+    /// The stencil of [`Level::stencil`] into zeroed buffers of the storage's
+    /// length (the outermost ring stays zero).
+    fn stencil_into(
+        &self,
+        gx: &mut [f32],
+        gy: &mut [f32],
+        at: impl Fn(&[f32], &[f32], &[f32], usize) -> (f32, f32),
+    ) {
+        let stride = self.stride;
+        let rows = self.data.len().checked_div(stride).unwrap_or(0);
         let d = &self.data;
         for y in 1..rows.saturating_sub(1) {
             let up = &d[(y - 1) * stride..y * stride];
@@ -321,15 +404,6 @@ impl Level {
                 (ox[x], oy[x]) = at(up, mid, down, x);
             }
         }
-        let like = |data| Level {
-            width: self.width,
-            height: self.height,
-            pad: self.pad,
-            stride,
-            data,
-            map: self.map,
-        };
-        (like(gx), like(gy))
     }
 }
 
@@ -482,6 +556,37 @@ pub fn box_pyramid(base: Level, max_levels: usize, min_side: usize) -> Vec<Level
     out
 }
 
+/// [`box_pyramid`] of `Level::from_mapped(base, 0)` into `levels`, reusing
+/// the storage of the levels already there (no allocation once they are
+/// large enough): the same levels, bit for bit.
+pub fn box_pyramid_into(
+    base: &Mapped,
+    max_levels: usize,
+    min_side: usize,
+    levels: &mut Vec<Level>,
+) {
+    let mut used = 0;
+    while used < max_levels.max(1) {
+        if used > 0 {
+            let last = &levels[used - 1];
+            if (last.width / 2).min(last.height / 2) < min_side {
+                break;
+            }
+        }
+        if levels.len() == used {
+            levels.push(Level::from_samples(&[], 0, 0, 0, base.map));
+        }
+        if used == 0 {
+            levels[0].assign_mapped(base, 0);
+        } else {
+            let (done, rest) = levels.split_at_mut(used);
+            done[used - 1].box_down_into(&mut rest[0]);
+        }
+        used += 1;
+    }
+    levels.truncate(used);
+}
+
 /// `levels` levels from `base` (finest first, at least `base`) halved by
 /// [`Level::binomial_down`].
 #[must_use]
@@ -501,6 +606,42 @@ mod tests {
 
     use super::*;
     use crate::plane_from_vec;
+
+    #[test]
+    fn reused_levels_and_gradients_equal_fresh_ones() {
+        let mapped = |w: u32, h: u32, salt: u32| Mapped {
+            plane: plane_from_vec(
+                w,
+                h,
+                (0..w * h)
+                    .map(|k| {
+                        (k.wrapping_mul(2_654_435_761).wrapping_add(salt) % 1000) as f32 / 999.0
+                    })
+                    .collect(),
+            )
+            .unwrap(),
+            map: PixelMap::identity(w, h),
+        };
+        let mut levels = Vec::new();
+        let (mut gx, mut gy) = (
+            Level::from_mapped(&mapped(3, 3, 0), 1),
+            Level::from_mapped(&mapped(2, 5, 0), 0),
+        );
+        // growing, shrinking and odd sizes through the same storage
+        for (w, h, salt) in [(40, 28, 1), (64, 64, 2), (17, 33, 3), (64, 64, 4)] {
+            let m = mapped(w, h, salt);
+            box_pyramid_into(&m, 5, 4, &mut levels);
+            let fresh = box_pyramid(Level::from_mapped(&m, 0), 5, 4);
+            assert_eq!(levels, fresh);
+            for level in &fresh {
+                level.central_gradients_into([0.5, 0.25], &mut gx, &mut gy);
+                assert_eq!(
+                    (gx.clone(), gy.clone()),
+                    level.central_gradients([0.5, 0.25])
+                );
+            }
+        }
+    }
 
     fn level(samples: &[f32], w: usize, h: usize, pad: usize) -> Level {
         let plane = plane_from_vec(w as u32, h as u32, samples.to_vec()).unwrap();

@@ -45,9 +45,15 @@ pub(crate) mod warp;
 use entropy_image::{Mapped, Par};
 
 use crate::{Affine, ModelKind, MotionError, MotionEstimate};
+
+thread_local! {
+    /// Each thread's planes of its last estimate, reused by the next one
+    /// (see [`Workspace`]).
+    static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
+}
 pub(crate) use check::{check_pair, finite_estimate};
 pub use config::DirectConfig;
-use pyramid::{RefLevel, pyramid};
+use pyramid::{RefLevel, Workspace};
 use residuals::trim_mask;
 use warp::{PlaneWarp, row_interval};
 
@@ -100,7 +106,6 @@ impl DirectEstimator {
                 why: "initial estimate is not finite",
             });
         }
-        let min = self.config.min_level_size.max(4);
         if reference.plane.width() < 4 || reference.plane.height() < 4 {
             return Err(MotionError::PlaneTooSmall {
                 width: reference.plane.width(),
@@ -109,15 +114,37 @@ impl DirectEstimator {
                 what: "direct estimator",
             });
         }
-        let ref_levels = pyramid(reference, self.config.levels, min as usize);
-        let live_levels = pyramid(live, ref_levels.len(), min as usize);
+        WORKSPACE.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut workspace) => self.estimate_in(&mut workspace, reference, live, initial, par),
+            // (not reentrant today; a nested estimate would get its own)
+            Err(_) => self.estimate_in(&mut Workspace::default(), reference, live, initial, par),
+        })
+    }
+
+    /// [`DirectEstimator::estimate_from`] after the checks, its planes in
+    /// `workspace`.
+    fn estimate_in(
+        &self,
+        workspace: &mut Workspace,
+        reference: &Mapped,
+        live: &Mapped,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let min = self.config.min_level_size.max(4);
+        workspace.build(reference, live, self.config.levels, min as usize);
+        let Workspace {
+            reference: ref_levels,
+            live: live_levels,
+            gradients,
+        } = &*workspace;
         let centre = reference.map.source_centre();
         let mut affine = *initial;
         let mut gain = 1.0;
         let n_levels = ref_levels.len();
         let mut finest = None;
         for level in (0..n_levels).rev() {
-            let rl = RefLevel::new(&ref_levels[level], centre, level);
+            let rl = RefLevel::new(&ref_levels[level], &gradients[level], centre, level);
             let result = self.run_level(&rl, &live_levels[level], affine, gain, None, par);
             match result {
                 Ok(r) => {

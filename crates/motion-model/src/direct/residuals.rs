@@ -450,7 +450,8 @@ mod tests {
             let live = mapped(w, h, (0..w * h).map(|k| texture(k, 7)).collect());
             let (rl0, ll0) = (Level::from_mapped(&reference, 0), Level::from_mapped(&live, 0));
             let centre = reference.map.source_centre();
-            let rl = RefLevel::new(&rl0, centre, 0);
+            let gradients = rl0.central_gradients([0.5, 0.5]);
+            let rl = RefLevel::new(&rl0, &gradients, centre, 0);
             let affine = Affine {
                 a: [a[0], a[1], a[2] + shift.0, a[3], a[4], a[5] + shift.1],
             };
