@@ -2,7 +2,7 @@
 //! model.
 
 use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
-use crate::scan::{Range, check_non_negative, scan};
+use crate::scan::{Range, check_non_negative};
 use crate::simd::{Kernel, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, Plane};
@@ -123,7 +123,7 @@ pub(crate) fn block_entropy_with(
     model.validate()?;
     let size = entropy_output_size(block, src.width() as usize, src.height() as usize)?;
     check_out_len(out, size)?;
-    let range = kernel.run(|| scan(src))?;
+    let range = kernel.dispatch(crate::scan::ScanOp(src))?;
     match model {
         EntropyModel::Proportional => {
             check_non_negative(src, range)?;

@@ -87,6 +87,20 @@ pub(crate) fn scan(plane: &Plane) -> Result<Range, EntropyError> {
     }
 }
 
+/// [`scan`] as a pulp operation, so that its loop is compiled inside the
+/// dispatched instruction set (a closure passed to the dispatch is compiled
+/// as a separate function for the baseline target).
+pub(crate) struct ScanOp<'a>(pub(crate) &'a Plane);
+
+impl pulp::WithSimd for ScanOp<'_> {
+    type Output = Result<Range, EntropyError>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        scan(self.0)
+    }
+}
+
 /// Check that a plane has no negative sample.
 pub(crate) fn check_non_negative(plane: &Plane, range: Range) -> Result<(), EntropyError> {
     if range.min >= 0.0 {

@@ -43,17 +43,6 @@ impl Kernel {
             Kernel::Simd => pulp::Arch::new().dispatch(op),
         }
     }
-
-    /// Run `f` compiled for the dispatched instruction set (the compiler
-    /// vectorises its loops at that width), or as is for
-    /// [`Kernel::Scalar`].
-    #[inline(always)]
-    pub(crate) fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        match self {
-            Kernel::Scalar => f(),
-            Kernel::Simd => pulp::Arch::new().dispatch(f),
-        }
-    }
 }
 
 /// `2^23` as f32 bits: `from_bits(MAGIC | k) = 2^23 + k` for `k < 2^23`.
