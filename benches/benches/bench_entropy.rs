@@ -1,5 +1,5 @@
 //! IEI and CEI throughput over image sizes and entropy blocks, single-threaded
-//! (`Par::Seq`), plus one parallel case. Reported in pixels per second of the
+//! (`Par::Seq`), plus the CEI at 2048² on all threads and on two. Reported in pixels per second of the
 //! source image.
 
 // Criterion's macros generate undocumented functions; a bench may unwrap.
@@ -82,16 +82,15 @@ fn bench_parallel(c: &mut Criterion) {
     let cfg = CeiConfig::paper();
     let [w, h] = cfg.output_size(size as usize, size as usize).unwrap();
     let mut out = vec![0.0; w * h];
-    group.bench_with_input(
-        BenchmarkId::new("rayon/entropy9", size),
-        &image,
-        |b, image| {
-            b.iter(|| {
-                cfg.apply_into(black_box(image), Par::Rayon(0), &mut out)
-                    .unwrap()
-            })
-        },
-    );
+    // All threads, and exactly two (the scaling goal: 2048² on 2 threads
+    // against `cei/seq/entropy9/2048`).
+    for (name, par) in [("rayon", Par::Rayon(0)), ("rayon2", Par::Rayon(2))] {
+        group.bench_with_input(
+            BenchmarkId::new(format!("{name}/entropy9"), size),
+            &image,
+            |b, image| b.iter(|| cfg.apply_into(black_box(image), par, &mut out).unwrap()),
+        );
+    }
     group.finish();
 }
 

@@ -59,7 +59,7 @@ const fn key(what: &'static str, bench: &'static str, id: &'static str, unit: Un
 }
 
 /// The rows, in order.
-const KEYS: [Key; 9] = [
+const KEYS: [Key; 11] = [
     key(
         "CEI, paper config (5×5 contrast, 9×9 entropy), 256², 1 thread",
         "bench_entropy",
@@ -70,6 +70,18 @@ const KEYS: [Key; 9] = [
         "CEI, paper config, 1024², 1 thread",
         "bench_entropy",
         "cei/seq/entropy9/1024",
+        Unit::Pixels,
+    ),
+    key(
+        "CEI, paper config, 2048², 1 thread",
+        "bench_entropy",
+        "cei/seq/entropy9/2048",
+        Unit::Pixels,
+    ),
+    key(
+        "CEI, paper config, 2048², 2 threads (rayon)",
+        "bench_entropy",
+        "cei_parallel/rayon2/entropy9/2048",
         Unit::Pixels,
     ),
     key(

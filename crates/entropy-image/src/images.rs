@@ -7,9 +7,7 @@ use crate::entropy::{
 };
 use crate::scan::{Range, check_non_negative, finite_range, scan};
 use crate::simd::{Kernel, proportional_finish_row, x_ln_x_row};
-use crate::sliding::{
-    SEGMENTS, SlidingBox, gather_lanes, run_strips, scatter_lanes, strip_rows,
-};
+use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
 use pulp::{Simd, WithSimd};
 
@@ -80,8 +78,8 @@ fn normalize_in_range(values: &mut [f32], threshold: f32, range: Range) {
 }
 
 /// [`normalize_threshold`] (or [`normalize_in_range`] when the range is
-/// known) as a pulp operation, compiled inside the dispatched instruction
-/// set.
+/// known) as a pulp operation, so that its loop is compiled inside the
+/// dispatched instruction set.
 struct NormalizeOp<'a> {
     values: &'a mut [f32],
     threshold: f32,
@@ -575,97 +573,6 @@ impl CeiStrip<'_> {
         range
     }
 
-    /// Output columns per segment of [`CeiStrip::lanes`], or `None` when it
-    /// does not apply (a horizontal stride above 1, or an image too narrow
-    /// for [`MIN_SEGMENT_PER_OVERLAP`]).
-    fn lane_segment(&self) -> Option<usize> {
-        let overlap = self.stage.block.size[0] + self.entropy.size[0] - 2;
-        let segment = self.out_width.div_ceil(SEGMENTS);
-        (self.stage.block.stride[0] == 1
-            && self.entropy.stride[0] == 1
-            && segment >= MIN_SEGMENT_PER_OVERLAP * overlap.max(1))
-        .then_some(segment)
-    }
-
-    /// One strip with every row cut into [`SEGMENTS`] segments of `segment`
-    /// output columns that run side by side in SIMD lanes
-    /// ([`gather_lanes`]): both stages' box sums, `f ln f` and the finish
-    /// are those of [`CeiStrip::simd`], but the horizontal prefix of each
-    /// stage runs down eight segments at once instead of one serial chain
-    /// along the row. Each segment's prefix starts at its own first column,
-    /// so the f64 sums round differently from the reference's (see the
-    /// crate docs for the tolerance); the segments depend only on the image
-    /// width and the blocks, so the bits do not depend on the CPU or the
-    /// threads.
-    #[inline(always)]
-    fn lanes<S: Simd>(
-        &self,
-        simd: S,
-        segment: usize,
-        first: usize,
-        rows: &mut [f32],
-    ) -> Option<Range> {
-        let CeiStrip {
-            data,
-            width,
-            stage,
-            entropy,
-            contrast_w: _,
-            out_width,
-            floor_unit,
-            empty_unit,
-            inv_ln_n,
-        } = *self;
-        let contrast_rows = stage.block.size[1];
-        // Lane-local columns of each stage: a segment's outputs plus the
-        // columns its blocks reach into.
-        let entropy_cols = segment + entropy.size[0] - 1;
-        let source_cols = entropy_cols + stage.block.size[0] - 1;
-        let mut contrast = SlidingBox::new(source_cols * SEGMENTS, stage.block, false);
-        let mut entropy_sums = SlidingBox::new(entropy_cols * SEGMENTS, entropy, true);
-        // The window's source rows, lane-interleaved, as a ring.
-        let mut source_ring = vec![vec![0.0f32; source_cols * SEGMENTS]; contrast_rows];
-        let mut gathered = vec![0.0f32; source_cols * SEGMENTS];
-        let mut contrast_row = vec![0.0f32; entropy_cols * SEGMENTS];
-        let mut sum_f = vec![0.0f32; segment * SEGMENTS];
-        let mut sum_t = vec![0.0f32; segment * SEGMENTS];
-        let mut lane_out = vec![0.0f32; segment * SEGMENTS];
-        let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
-        let mut pushed = 0usize;
-        let mut range = Some(EMPTY_RANGE);
-        for out_row in rows.chunks_exact_mut(out_width) {
-            loop {
-                loop {
-                    let new = &data[next_row * width..(next_row + 1) * width];
-                    gather_lanes(new, segment, &mut gathered);
-                    next_row += 1;
-                    let slot = pushed % contrast_rows;
-                    pushed += 1;
-                    let old = contrast.full().then_some(source_ring[slot].as_slice());
-                    let ready = contrast.push(&gathered, old, |v| stage.quantities(v));
-                    std::mem::swap(&mut source_ring[slot], &mut gathered);
-                    if ready {
-                        break;
-                    }
-                }
-                contrast.finish_lanes(&mut contrast_row, |s, q| stage.finish_unit(s, q));
-                if floor_unit > 0.0 {
-                    contrast_row.iter_mut().for_each(|c| *c += floor_unit);
-                }
-                if entropy_sums.push_ring_rows(&contrast_row, |row, scratch| {
-                    x_ln_x_row(simd, row, scratch);
-                }) {
-                    break;
-                }
-            }
-            entropy_sums.sums_f32_lanes(&mut sum_f, &mut sum_t);
-            proportional_finish_row(simd, &sum_f, &sum_t, &mut lane_out, empty_unit, inv_ln_n);
-            scatter_lanes(&lane_out, segment, out_row);
-            range = merge(range, finite_range(out_row));
-        }
-        range
-    }
-
     /// One strip in explicit SIMD lanes: the same operations as
     /// [`CeiStrip::reference`], so the same bits.
     ///
@@ -708,10 +615,11 @@ impl CeiStrip<'_> {
                         break;
                     }
                 }
-                contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
-                if floor_unit > 0.0 {
-                    contrast_row.iter_mut().for_each(|c| *c += floor_unit);
-                }
+                // The floor inside the finish: one pass fewer, and adding
+                // +0.0 to a non-negative contrast leaves its bits unchanged.
+                contrast.finish(&mut contrast_row, |s, q| {
+                    stage.finish_unit(s, q) + floor_unit
+                });
                 if entropy_sums.push_ring_rows(&contrast_row, |row, scratch| {
                     x_ln_x_row(simd, row, scratch);
                 }) {
@@ -740,15 +648,6 @@ impl WithSimd for CeiStripOp<'_, '_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
-        match self.strip.lane_segment() {
-            Some(segment) => self.strip.lanes(simd, segment, self.first, self.rows),
-            None => self.strip.simd(simd, self.first, self.rows),
-        }
+        self.strip.simd(simd, self.first, self.rows)
     }
 }
-
-/// The lane-interleaved CEI needs each of its [`SEGMENTS`] segments to hold
-/// at least this many times the columns it shares with its neighbour
-/// (contrast width + entropy width − 2), so the shared columns cost at most
-/// half again; narrower images take [`CeiStrip::simd`].
-const MIN_SEGMENT_PER_OVERLAP: usize = 2;

@@ -11,11 +11,6 @@
 
 use crate::Block;
 
-/// Segments of a row that the lane-interleaved kernels run side by side,
-/// one per SIMD lane (see [`gather_lanes`]). A constant, not the hardware's
-/// lane count, so that the results do not depend on the CPU.
-pub(crate) const SEGMENTS: usize = 8;
-
 /// Output rows per strip: at least this many.
 const MIN_STRIP_ROWS: usize = 512;
 /// Output rows per strip: at least this many block heights, so that the
@@ -66,8 +61,8 @@ impl SlidingBox {
             scratch: vec![0.0; if ring { width } else { 0 }],
             col_a: vec![0.0; width],
             col_b: vec![0.0; width],
-            pre_a: vec![0.0; width + SEGMENTS],
-            pre_b: vec![0.0; width + SEGMENTS],
+            pre_a: vec![0.0; width + 1],
+            pre_b: vec![0.0; width + 1],
             pushed: 0,
         }
     }
@@ -208,98 +203,6 @@ impl SlidingBox {
                     *o = (hi - lo) as f32;
                 }
             }
-        }
-    }
-}
-
-impl SlidingBox {
-    /// [`SlidingBox::finish`] for a window whose rows are lane-interleaved
-    /// ([`gather_lanes`]: element `i·SEGMENTS + l` is column `i` of segment
-    /// `l`), horizontal stride 1: `out[k] = finish(Σa, Σb)` of the block
-    /// starting at element `k`. The prefix runs down each segment, all
-    /// segments at once in SIMD lanes, instead of one serial chain along
-    /// the row.
-    #[inline(always)]
-    pub(crate) fn finish_lanes<G>(&mut self, out: &mut [f32], finish: G)
-    where
-        G: Fn(f64, f64) -> f32,
-    {
-        prefix2_lanes(&self.col_a, &self.col_b, &mut self.pre_a, &mut self.pre_b);
-        let offset = self.block.size[0] * SEGMENTS;
-        let (pa, pb) = (&self.pre_a, &self.pre_b);
-        let hi = pa[offset..].iter().zip(&pb[offset..]);
-        for ((o, (ha, hb)), (la, lb)) in out.iter_mut().zip(hi).zip(pa.iter().zip(pb)) {
-            *o = finish(ha - la, hb - lb);
-        }
-    }
-
-    /// [`SlidingBox::sums_f32`] for lane-interleaved rows, as
-    /// [`SlidingBox::finish_lanes`].
-    #[inline(always)]
-    pub(crate) fn sums_f32_lanes(&mut self, sa: &mut [f32], sb: &mut [f32]) {
-        prefix2_lanes(&self.col_a, &self.col_b, &mut self.pre_a, &mut self.pre_b);
-        let offset = self.block.size[0] * SEGMENTS;
-        for (out, pre) in [(sa, &self.pre_a), (sb, &self.pre_b)] {
-            for ((o, hi), lo) in out.iter_mut().zip(&pre[offset..]).zip(pre.iter()) {
-                *o = (hi - lo) as f32;
-            }
-        }
-    }
-}
-
-/// `pre[l] = 0`, `pre[k + SEGMENTS] = pre[k] + col[k]`: a prefix down each
-/// lane-interleaved segment, `SEGMENTS` independent chains side by side.
-#[inline(always)]
-fn prefix2_lanes(col_a: &[f64], col_b: &[f64], pre_a: &mut [f64], pre_b: &mut [f64]) {
-    let mut carry_a = [0.0f64; SEGMENTS];
-    let mut carry_b = [0.0f64; SEGMENTS];
-    pre_a[..SEGMENTS].fill(0.0);
-    pre_b[..SEGMENTS].fill(0.0);
-    let cols = col_a
-        .chunks_exact(SEGMENTS)
-        .zip(col_b.chunks_exact(SEGMENTS));
-    let pres = pre_a[SEGMENTS..]
-        .chunks_exact_mut(SEGMENTS)
-        .zip(pre_b[SEGMENTS..].chunks_exact_mut(SEGMENTS));
-    for ((ca, cb), (pa, pb)) in cols.zip(pres) {
-        for l in 0..SEGMENTS {
-            carry_a[l] += ca[l];
-            carry_b[l] += cb[l];
-            pa[l] = carry_a[l];
-            pb[l] = carry_b[l];
-        }
-    }
-}
-
-/// Lane-interleave a row: `dst[i·SEGMENTS + l] = row[l·segment + i]` (the
-/// last sample past the row's end), so that segment `l` of the row occupies
-/// lane `l` and its `dst.len() / SEGMENTS` columns run down the lanes.
-#[inline(always)]
-pub(crate) fn gather_lanes(row: &[f32], segment: usize, dst: &mut [f32]) {
-    let n = dst.len() / SEGMENTS;
-    let last = row.len() - 1;
-    // Columns `i < full` are inside the row for every segment.
-    let full = n.min(row.len().saturating_sub((SEGMENTS - 1) * segment));
-    let (head, tail) = dst.split_at_mut(full * SEGMENTS);
-    for (i, chunk) in head.chunks_exact_mut(SEGMENTS).enumerate() {
-        for (l, d) in chunk.iter_mut().enumerate() {
-            *d = row[l * segment + i];
-        }
-    }
-    for (i, chunk) in tail.chunks_exact_mut(SEGMENTS).enumerate() {
-        for (l, d) in chunk.iter_mut().enumerate() {
-            *d = row[(l * segment + full + i).min(last)];
-        }
-    }
-}
-
-/// The inverse of [`gather_lanes`] for the first `out.len()` columns:
-/// `out[l·segment + i] = src[i·SEGMENTS + l]`.
-#[inline(always)]
-pub(crate) fn scatter_lanes(src: &[f32], segment: usize, out: &mut [f32]) {
-    for (l, part) in out.chunks_mut(segment).enumerate() {
-        for (o, v) in part.iter_mut().zip(src[l..].iter().step_by(SEGMENTS)) {
-            *o = *v;
         }
     }
 }

@@ -683,16 +683,14 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
-    /// The SIMD kernels against the scalar reference: the IEI's and the
-    /// narrow CEI's SIMD do the same operations in the same order with no
-    /// fused multiply-add, so their bits must match; the lane-interleaved
-    /// CEI (wide images) rounds its f64 prefix sums differently and must
-    /// stay within [`CEI_LANES_TOLERANCE`] of the reference's entropy.
+    /// The SIMD kernels against the scalar reference: the documented
+    /// tolerance is 0 (same operations in the same order, no fused
+    /// multiply-add), so the bits must match, on planes wide enough for
+    /// whole vectors plus a tail, with and without the contrast floor.
     #[test]
-    fn simd_kernels_match_the_scalar_reference(
+    fn simd_kernels_equal_the_scalar_reference_bit_for_bit(
         (p, block) in plane_and_block(),
         (w, h, seed) in (20usize..90, 16usize..40, 0u32..1000),
-        wide in (240usize..480, 0u32..1000),
         floor in prop_oneof![Just(0.0f32), 0.0f32..0.5],
         threshold in 0.0f32..0.3,
     ) {
@@ -716,99 +714,8 @@ proptest! {
                 let (mut a, mut b) = (vec![0.0; ow * oh], vec![0.0; ow * oh]);
                 cei.apply_into_with(p, Par::Seq, Kernel::Scalar, &mut a).unwrap();
                 cei.apply_into_with(p, Par::Seq, Kernel::Simd, &mut b).unwrap();
-                let lanes = block.stride[0] == 1 && ow.div_ceil(8) >= 2 * (block.size[0] + 1);
-                if lanes {
-                    // The lane layout applies: its entropy within the tolerance.
-                    let a = cei_entropy(p, cei.contrast, block, floor, Kernel::Scalar).unwrap();
-                    let b = cei_entropy(p, cei.contrast, block, floor, Kernel::Simd).unwrap();
-                    let b: Vec<f64> = b.iter().map(|v| f64::from(*v)).collect();
-                    prop_assert!(max_abs_diff(&a, &b) <= CEI_LANES_TOLERANCE);
-                } else {
-                    prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
-                }
+                prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
             }
-        }
-        // Wide planes: the lane-interleaved CEI against the reference.
-        let p = textured(wide.0, 24, wide.1);
-        for contrast in [Block::square(3), Block::square(5)] {
-            let entropy = Block { size: [block.size[0].max(2), block.size[1]], stride: [1, block.stride[1]] };
-            if let (Some(a), Some(b)) = (
-                cei_entropy(&p, contrast, entropy, floor, Kernel::Scalar),
-                cei_entropy(&p, contrast, entropy, floor, Kernel::Simd),
-            ) {
-                let b: Vec<f64> = b.iter().map(|v| f64::from(*v)).collect();
-                prop_assert!(max_abs_diff(&a, &b) <= CEI_LANES_TOLERANCE);
-            }
-        }
-    }
-
-    /// The lane-interleaved CEI against the naive f64 loops, on planes wide
-    /// enough for it.
-    #[test]
-    fn wide_cei_entropy_stage_matches_brute_force(
-        (w, seed) in (230usize..330, 0u32..1000),
-        (cw, ew, eh) in (2usize..6, 2usize..10, 1usize..6),
-    ) {
-        let p = textured(w, 12 + eh, seed);
-        let contrast = Block::square(cw);
-        let entropy = Block { size: [ew, eh], stride: [1, 1] };
-        let Some(ours) = cei_entropy(&p, contrast, entropy, 0.0, Kernel::Simd) else {
-            return Err(TestCaseError::fail("no output"));
-        };
-        let range = scan(&p).unwrap();
-        let (cw2, ch2, naive_c) = naive_blocks(&p, contrast, naive_std);
-        let naive_c = plane(cw2, ch2, naive_c.iter().map(|v| *v as f32).collect());
-        let empty = EMPTY_BLOCK_REL * entropy.pixels() as f64 * range.half_width().max(1.0);
-        let (_, _, naive) = naive_blocks(&naive_c, entropy, |v| naive_proportional(v, empty));
-        prop_assert!(max_abs_diff(&ours, &naive) <= 1e-5);
-    }
-}
-
-/// The documented bound on `|H_simd − H_scalar|` of the CEI's entropy
-/// stage (before normalisation) for the lane-interleaved kernel.
-const CEI_LANES_TOLERANCE: f64 = 1e-6;
-
-/// The CEI's proportional entropy stage before normalisation, `None` if the
-/// blocks do not fit.
-fn cei_entropy(
-    p: &Plane,
-    contrast: Block,
-    entropy: Block,
-    floor: f32,
-    kernel: Kernel,
-) -> Option<Vec<f32>> {
-    let (w, h) = (p.width() as usize, p.height() as usize);
-    let [cw, ch] = contrast.output_size("c", w, h).ok()?;
-    let [ow, oh] = entropy.output_size("e", cw, ch).ok()?;
-    let range = scan(p).ok()?;
-    let mut out = vec![0.0; ow * oh];
-    crate::images::cei_proportional(
-        p,
-        crate::contrast::ContrastStage::new(contrast, range),
-        entropy,
-        range.half_width(),
-        floor,
-        [cw, ch],
-        Par::Seq,
-        kernel,
-        &mut out,
-    );
-    Some(out)
-}
-
-/// The wide CEI (lane-interleaved kernel) is the same on one thread and on
-/// many, and across strips.
-#[test]
-fn wide_cei_sequential_and_parallel_are_bit_identical() {
-    let p = textured(300, 1100, 7);
-    for entropy in [5, 9, 33] {
-        let cei = CeiConfig {
-            entropy: Block::square(entropy),
-            ..CeiConfig::paper()
-        };
-        let seq = cei.apply(&p, Par::Seq).unwrap();
-        for par in [Par::Rayon(0), Par::Rayon(2), Par::Rayon(3)] {
-            assert_eq!(seq, cei.apply(&p, par).unwrap());
         }
     }
 }
