@@ -55,6 +55,25 @@
 //! Work is cut into strips of output rows fixed by the image and the
 //! block, so [`Par::Seq`] and [`Par::Rayon`] give bit-identical results.
 //!
+//! **SIMD.** [`Kernel::Simd`] (the default) runs every loop inside one
+//! `pulp` dispatch per strip (AVX2 on x86-64): `f ln f` and the CEI's
+//! finish in explicit lanes, the sums, prefixes, contrast, scan and
+//! normalisation compiled for the dispatched instruction set (through
+//! `WithSimd` types, never closures: a closure handed to the dispatch is
+//! compiled for the baseline target). It does the operations of
+//! [`Kernel::Scalar`] in the same order and never fuses a multiply-add, so
+//! the **tolerance is 0**: the two give the same bits (property test
+//! `simd_kernels_equal_the_scalar_reference_bit_for_bit`). CEI 1024², 9 × 9
+//! entropy, one thread: about 92 (scalar) and 53 (SIMD) instructions per
+//! pixel (`benches/examples/cei_cycles.rs` under callgrind); the figures in
+//! time are in the README. What is left per pixel: two f32 logarithms, the
+//! f64 box sums of both stages (four lanes per AVX2 register) and their row
+//! prefixes, and two passes over memory that cannot be fused without
+//! changing results (the scan before the contrast stage, which needs the
+//! plane's range, and the normalisation after, which needs the output's).
+//! AVX-512 is not enabled: pulp's `x86-v4` feature is shared with faer's
+//! pulp and would switch faer's own kernels, and so other crates' bits, too.
+//!
 //! # Examples
 //!
 //! ```

@@ -12,6 +12,12 @@
 //! lanes (SSE2), the dispatched code 8 / 4 (AVX2), and the `f · ln f`
 //! polynomial, the finish (`ln S − T/S`, clamps, the empty test) and the
 //! running f64 column sums run at that width.
+//!
+//! Everything a kernel calls is `#[inline(always)]` and reaches the dispatch
+//! as a [`WithSimd`] type (the strips, the scan, the normalisation): a
+//! closure handed to `pulp::Arch::dispatch` is compiled as a separate
+//! function for the baseline target, so its loops lose the dispatched
+//! width (measured: the CEI's scan ran in SSE registers that way).
 
 use pulp::{Simd, WithSimd};
 
