@@ -354,7 +354,7 @@ mod tests {
             elements: Some(1024 * 1024),
         };
         assert!(row(cei, &m).unwrap().contains("| 7.00 ns/px | 143 Mpx/s |"));
-        let step = &KEYS[7];
+        let step = KEYS.iter().find(|k| k.id == "nav_step_256/cei").unwrap();
         let m = Measured {
             median_ns: 3.5e6,
             elements: Some(1),
