@@ -77,6 +77,30 @@ fn normalize_in_range(values: &mut [f32], threshold: f32, range: Range) {
     }
 }
 
+/// [`normalize_threshold`] (or [`normalize_in_range`] when the range is
+/// known) as a pulp operation, so that its loop is compiled inside the
+/// dispatched instruction set.
+struct NormalizeOp<'a> {
+    values: &'a mut [f32],
+    threshold: f32,
+    range: Option<Range>,
+}
+
+impl WithSimd for NormalizeOp<'_> {
+    type Output = Result<(), EntropyError>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) -> Self::Output {
+        match self.range {
+            Some(range) => {
+                normalize_in_range(self.values, self.threshold, range);
+                Ok(())
+            }
+            None => normalize_threshold(self.values, self.threshold),
+        }
+    }
+}
+
 /// A block of a single pixel has no entropy (0/0) and no contrast (always
 /// 0): both images need at least two pixels per block.
 fn check_two_pixels(block: Block, what: &'static str) -> Result<(), EntropyError> {
@@ -168,7 +192,11 @@ impl IeiConfig {
     ) -> Result<PixelMap, EntropyError> {
         self.validate()?;
         crate::entropy::block_entropy_with(src, self.block, self.model, par, kernel, out)?;
-        kernel.run(|| normalize_threshold(out, self.threshold))?;
+        kernel.dispatch(NormalizeOp {
+            values: out,
+            threshold: self.threshold,
+            range: None,
+        })?;
         Ok(self.block.map(src.width(), src.height()))
     }
 }
@@ -333,7 +361,7 @@ impl CeiConfig {
     ) -> Result<PixelMap, EntropyError> {
         let (contrast_size, size) = self.sizes(src.width() as usize, src.height() as usize)?;
         check_out_len(out, size)?;
-        let range = kernel.run(|| scan(src))?;
+        let range = kernel.dispatch(crate::scan::ScanOp(src))?;
         let stage = ContrastStage::new(self.contrast, range);
         match self.model {
             EntropyModel::Proportional => {
@@ -350,9 +378,11 @@ impl CeiConfig {
                     out,
                 );
                 match out_range {
-                    Some(range) => {
-                        kernel.run(|| normalize_in_range(out, self.threshold, range));
-                    }
+                    Some(range) => kernel.dispatch(NormalizeOp {
+                        values: out,
+                        threshold: self.threshold,
+                        range: Some(range),
+                    })?,
                     None => normalize_threshold(out, self.threshold)?,
                 }
             }
@@ -585,10 +615,11 @@ impl CeiStrip<'_> {
                         break;
                     }
                 }
-                contrast.finish(&mut contrast_row, |s, q| stage.finish_unit(s, q));
-                if floor_unit > 0.0 {
-                    contrast_row.iter_mut().for_each(|c| *c += floor_unit);
-                }
+                // The floor inside the finish: one pass fewer, and adding
+                // +0.0 to a non-negative contrast leaves its bits unchanged.
+                contrast.finish(&mut contrast_row, |s, q| {
+                    stage.finish_unit(s, q) + floor_unit
+                });
                 if entropy_sums.push_ring_rows(&contrast_row, |row, scratch| {
                     x_ln_x_row(simd, row, scratch);
                 }) {

@@ -12,6 +12,12 @@
 //! lanes (SSE2), the dispatched code 8 / 4 (AVX2), and the `f · ln f`
 //! polynomial, the finish (`ln S − T/S`, clamps, the empty test) and the
 //! running f64 column sums run at that width.
+//!
+//! Everything a kernel calls is `#[inline(always)]` and reaches the dispatch
+//! as a [`WithSimd`] type (the strips, the scan, the normalisation): a
+//! closure handed to `pulp::Arch::dispatch` is compiled as a separate
+//! function for the baseline target, so its loops lose the dispatched
+//! width (measured: the CEI's scan ran in SSE registers that way).
 
 use pulp::{Simd, WithSimd};
 
@@ -41,17 +47,6 @@ impl Kernel {
         match self {
             Kernel::Scalar => op.with_simd(pulp::Scalar::new()),
             Kernel::Simd => pulp::Arch::new().dispatch(op),
-        }
-    }
-
-    /// Run `f` compiled for the dispatched instruction set (the compiler
-    /// vectorises its loops at that width), or as is for
-    /// [`Kernel::Scalar`].
-    #[inline(always)]
-    pub(crate) fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        match self {
-            Kernel::Scalar => f(),
-            Kernel::Simd => pulp::Arch::new().dispatch(f),
         }
     }
 }
