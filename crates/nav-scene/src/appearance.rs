@@ -1,5 +1,7 @@
 //! Photometric differences between a live image and its reference.
 
+use std::borrow::Cow;
+
 use entropy_image::Plane;
 use entropy_image::pyramid::gaussian_blur;
 use rand::{Rng, SeedableRng};
@@ -7,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::SceneError;
+use crate::normal::NormalStream;
 
 /// How a live image differs from the reference in brightness and quality:
 ///
@@ -111,8 +114,32 @@ impl Appearance {
     /// [`SceneError::InvalidParameter`] for a bad parameter,
     /// [`SceneError::NonFinite`] for a NaN or infinite input sample.
     pub fn apply(&self, image: &Plane, seed: u64) -> Result<Plane, SceneError> {
+        let mut out = Plane::new(0, 0);
+        self.apply_into(image, seed, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Appearance::apply`] into a buffer the caller keeps between images
+    /// (resized to `image`'s size when it differs, so a loop of same-sized
+    /// images allocates nothing): the same bytes as [`Appearance::apply`].
+    ///
+    /// The noise is `rand_distr::StandardNormal` drawn from
+    /// `ChaCha8Rng::seed_from_u64(seed)` in row-major order, by a sampler
+    /// that reproduces it draw for draw without its per-draw overhead.
+    ///
+    /// # Errors
+    /// As [`Appearance::apply`]; `out` is left unspecified on error.
+    pub fn apply_into(&self, image: &Plane, seed: u64, out: &mut Plane) -> Result<(), SceneError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        self.apply_with_rng(image, &mut rng)
+        let Some(source) = self.prepare(image)? else {
+            out.clone_from(image);
+            return Ok(());
+        };
+        resize(out, image.width(), image.height());
+        let mut noise = NormalStream::new(&mut rng);
+        self.map_samples(source.as_raw(), out.as_mut(), || noise.sample() as f32);
+        noise.finish();
+        Ok(())
     }
 
     /// [`Appearance::apply`] drawing the noise from a caller's generator (a
@@ -125,6 +152,20 @@ impl Appearance {
         image: &Plane,
         rng: &mut R,
     ) -> Result<Plane, SceneError> {
+        let Some(source) = self.prepare(image)? else {
+            return Ok(image.clone());
+        };
+        let mut out = Plane::new(image.width(), image.height());
+        self.map_samples(source.as_raw(), out.as_mut(), || {
+            rng.sample::<f32, _>(StandardNormal)
+        });
+        Ok(out)
+    }
+
+    /// Checks the parameters and the image; `None` for an empty image (given
+    /// back unchanged), else the image the response applies to (blurred
+    /// when there is a blur).
+    fn prepare<'a>(&self, image: &'a Plane) -> Result<Option<Cow<'a, Plane>>, SceneError> {
         self.validate()?;
         let width = image.width() as usize;
         if let Some(index) = image.as_raw().iter().position(|v| !v.is_finite()) {
@@ -135,23 +176,76 @@ impl Appearance {
             });
         }
         if image.is_empty() {
-            return Ok(image.clone());
+            return Ok(None);
         }
-        let mut out = if self.blur_sigma_px > 0.0 {
-            gaussian_blur(image, self.blur_sigma_px)
+        Ok(Some(if self.blur_sigma_px > 0.0 {
+            Cow::Owned(gaussian_blur(image, self.blur_sigma_px))
         } else {
-            image.clone()
-        };
+            Cow::Borrowed(image)
+        }))
+    }
+
+    /// `out = clamp(gain · response(src) + offset + σn · n, 0, 1)` sample by
+    /// sample in row-major order, `n` from `normal` (called once per sample,
+    /// in order, only when `σn > 0`). One pass; the same `f32` operations in
+    /// the same order as the former three passes (response and exposure,
+    /// noise, clamp), so the same bytes.
+    fn map_samples(&self, src: &[f32], out: &mut [f32], mut normal: impl FnMut() -> f32) {
         let gain = self.gain as f32;
         let offset = self.offset as f32;
         let gamma = self.gamma as f32;
         let linear = self.gamma == 1.0;
+        let sigma = self.noise_sigma as f32;
+        let exposed = |v: f32| {
+            let response = if linear { v } else { v.max(0.0).powf(gamma) };
+            gain * response + offset
+        };
+        let pairs = out.iter_mut().zip(src);
+        if self.noise_sigma > 0.0 {
+            for (o, &v) in pairs {
+                let mut e = exposed(v);
+                e += sigma * normal();
+                *o = e.clamp(0.0, 1.0);
+            }
+        } else {
+            for (o, &v) in pairs {
+                *o = exposed(v).clamp(0.0, 1.0);
+            }
+        }
+    }
+}
+
+/// Make `out` a `width × height` plane, reusing its allocation when the size
+/// already matches (the samples are overwritten by the caller).
+pub(crate) fn resize(out: &mut Plane, width: u32, height: u32) {
+    if out.dimensions() != (width, height) {
+        *out = Plane::new(width, height);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::{Just, ProptestConfig, any, prop_assert_eq, prop_oneof, proptest};
+    use rand::Rng;
+
+    use super::*;
+
+    /// The former implementation, three passes with the generic sampler: the
+    /// reference the fused pass and the fast sampler must match bit for bit.
+    fn three_passes(a: &Appearance, image: &Plane, seed: u64) -> Plane {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out = if a.blur_sigma_px > 0.0 {
+            gaussian_blur(image, a.blur_sigma_px)
+        } else {
+            image.clone()
+        };
+        let (gain, offset, gamma) = (a.gain as f32, a.offset as f32, a.gamma as f32);
         for v in out.iter_mut() {
-            let response = if linear { *v } else { v.max(0.0).powf(gamma) };
+            let response = if a.gamma == 1.0 { *v } else { v.max(0.0).powf(gamma) };
             *v = gain * response + offset;
         }
-        if self.noise_sigma > 0.0 {
-            let sigma = self.noise_sigma as f32;
+        if a.noise_sigma > 0.0 {
+            let sigma = a.noise_sigma as f32;
             for v in out.iter_mut() {
                 let n: f32 = rng.sample(StandardNormal);
                 *v += sigma * n;
@@ -160,6 +254,56 @@ impl Appearance {
         for v in out.iter_mut() {
             *v = v.clamp(0.0, 1.0);
         }
-        Ok(out)
+        out
+    }
+
+    fn texture(w: u32, h: u32) -> Plane {
+        Plane::from_fn(w, h, |x, y| {
+            image::Luma([0.5 + 0.45 * ((x as f32) * 0.37 + (y as f32) * 0.11).sin()])
+        })
+    }
+
+    fn bits(p: &Plane) -> Vec<u32> {
+        p.as_raw().iter().map(|v| v.to_bits()).collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn fused_pass_matches_the_three_passes(
+            gain in 0.0..2.0_f64,
+            offset in -0.3..0.3_f64,
+            gamma in prop_oneof![Just(1.0_f64), 0.3..3.0_f64],
+            noise_sigma in prop_oneof![Just(0.0_f64), 0.0..0.2_f64],
+            blur_sigma_px in prop_oneof![Just(0.0_f64), 0.0..2.0_f64],
+            seed in any::<u64>(),
+            w in 1_u32..40,
+            h in 1_u32..40,
+        ) {
+            let a = Appearance { gain, offset, gamma, noise_sigma, blur_sigma_px };
+            let image = texture(w, h);
+            let expected = bits(&three_passes(&a, &image, seed));
+            prop_assert_eq!(bits(&a.apply(&image, seed).unwrap()), expected.clone());
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            prop_assert_eq!(bits(&a.apply_with_rng(&image, &mut rng).unwrap()), expected.clone());
+            // a reused buffer, first of another size
+            let mut out = texture(3, 5);
+            a.apply_into(&image, seed, &mut out).unwrap();
+            prop_assert_eq!(bits(&out), expected);
+        }
+    }
+
+    #[test]
+    fn paper_noise_on_a_camera_image_matches_the_three_passes() {
+        let a = Appearance {
+            noise_sigma: 0.01,
+            ..Appearance::neutral()
+        };
+        let image = texture(256, 256);
+        let mut out = Plane::new(256, 256);
+        for seed in [0, 2015 ^ 0x5EED_1AAE, u64::MAX] {
+            a.apply_into(&image, seed, &mut out).unwrap();
+            assert_eq!(bits(&out), bits(&three_passes(&a, &image, seed)));
+        }
     }
 }

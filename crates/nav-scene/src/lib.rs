@@ -104,6 +104,7 @@ mod appearance;
 mod camera;
 mod error;
 mod map;
+mod normal;
 mod pose;
 mod procedural;
 mod rig;
