@@ -81,6 +81,7 @@ mod error;
 mod fit;
 mod global_ecc;
 mod linalg;
+mod memo;
 pub mod pose;
 mod spec;
 
@@ -99,6 +100,7 @@ pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use global_ecc::{DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode};
 pub use linalg::MAX_CONDITION;
+pub use memo::{MemoTransform, TransformMemo};
 pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
     pose_offset_with_covariance,

@@ -86,6 +86,16 @@ use crate::{
     assess::AssessConfig,
 };
 
+/// A transform with exactly the parameters it reads (what
+/// [`AlignerSpec::same_transform`] compares).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum TransformChoice {
+    Identity,
+    Iei(IeiConfig),
+    Cei(CeiConfig),
+    Gradient(GradientMagnitude),
+}
+
 /// The plane the motion is estimated on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -413,19 +423,39 @@ impl AlignerSpec {
     /// As [`AlignerSpec::validate`].
     pub fn transform(&self) -> Result<Box<dyn PlaneTransform>, MotionError> {
         self.validate()?;
+        Ok(match self.transform_choice() {
+            TransformChoice::Identity => Box::new(Identity),
+            TransformChoice::Iei(iei) => Box::new(iei),
+            TransformChoice::Cei(cei) => Box::new(cei),
+            TransformChoice::Gradient(gradient) => Box::new(gradient),
+        })
+    }
+
+    /// Whether `other` names the same transform with the same parameters
+    /// (its [`AlignerSpec::transform`] computes the same planes): the fields
+    /// the chosen transform reads are equal, whatever the others say. A
+    /// caller may then share transformed planes between the two
+    /// ([`crate::TransformMemo`]).
+    #[must_use]
+    pub fn same_transform(&self, other: &Self) -> bool {
+        self.transform_choice() == other.transform_choice()
+    }
+
+    /// The transform and exactly the parameters it reads.
+    fn transform_choice(&self) -> TransformChoice {
         let cei = self.cei(self.entropy_model());
-        Ok(match self.transform {
-            TransformKind::Identity => Box::new(Identity),
-            TransformKind::Iei => Box::new(IeiConfig {
+        match self.transform {
+            TransformKind::Identity => TransformChoice::Identity,
+            TransformKind::Iei => TransformChoice::Iei(IeiConfig {
                 block: cei.entropy,
                 model: cei.model,
                 threshold: cei.threshold,
             }),
-            TransformKind::Cei => Box::new(cei),
-            TransformKind::Gradient => Box::new(GradientMagnitude {
+            TransformKind::Cei => TransformChoice::Cei(cei),
+            TransformKind::Gradient => TransformChoice::Gradient(GradientMagnitude {
                 radius: self.gradient_radius,
             }),
-        })
+        }
     }
 
     /// The Lucas–Kanade configuration of `kind` (the paper's single step
@@ -460,7 +490,23 @@ impl AlignerSpec {
     /// # Errors
     /// As [`AlignerSpec::validate`].
     pub fn build(&self) -> Result<Box<dyn Aligner>, MotionError> {
-        let transform = self.transform()?;
+        self.build_with_transform(self.transform()?)
+    }
+
+    /// The aligner this spec names over a caller's `transform` in place of
+    /// [`AlignerSpec::transform`]: for a transform that computes the same
+    /// planes another way, e.g. a [`crate::MemoTransform`] sharing the
+    /// reference images' transforms between aligners (the aligner is then
+    /// [`AlignerSpec::build`]'s, bit for bit). Every other part is built
+    /// from the spec as usual.
+    ///
+    /// # Errors
+    /// As [`AlignerSpec::validate`].
+    pub fn build_with_transform(
+        &self,
+        transform: Box<dyn PlaneTransform>,
+    ) -> Result<Box<dyn Aligner>, MotionError> {
+        self.validate()?;
         let direct = DirectEstimator {
             config: self.direct,
         };
