@@ -109,7 +109,8 @@ impl TransformMemo {
 
     /// Source `k`'s transform: computed on first use, then cloned.
     fn transformed(&self, k: usize, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
-        let memoised = self.planes[k].get_or_init(|| self.transform.apply(&self.sources[k], par).ok());
+        let memoised =
+            self.planes[k].get_or_init(|| self.transform.apply(&self.sources[k], par).ok());
         match memoised {
             Some(mapped) => Ok(mapped.clone()),
             None => self.transform.apply(src, par),

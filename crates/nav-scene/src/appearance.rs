@@ -137,7 +137,11 @@ impl Appearance {
         };
         resize(out, image.width(), image.height());
         let mut noise = NormalStream::new(&mut rng);
-        self.map_samples(source.as_raw(), out.as_mut(), || noise.sample() as f32);
+        self.map_samples(source.as_raw(), out.as_mut(), |n| {
+            for v in n {
+                *v = noise.sample() as f32;
+            }
+        });
         noise.finish();
         Ok(())
     }
@@ -156,8 +160,10 @@ impl Appearance {
             return Ok(image.clone());
         };
         let mut out = Plane::new(image.width(), image.height());
-        self.map_samples(source.as_raw(), out.as_mut(), || {
-            rng.sample::<f32, _>(StandardNormal)
+        self.map_samples(source.as_raw(), out.as_mut(), |n| {
+            for v in n {
+                *v = rng.sample(StandardNormal);
+            }
         });
         Ok(out)
     }
@@ -168,7 +174,12 @@ impl Appearance {
     fn prepare<'a>(&self, image: &'a Plane) -> Result<Option<Cow<'a, Plane>>, SceneError> {
         self.validate()?;
         let width = image.width() as usize;
-        if let Some(index) = image.as_raw().iter().position(|v| !v.is_finite()) {
+        // a vectorised check first, the position only on failure
+        let all_finite = image
+            .as_raw()
+            .iter()
+            .fold(true, |finite, v| finite & v.is_finite());
+        if !all_finite && let Some(index) = image.as_raw().iter().position(|v| !v.is_finite()) {
             return Err(SceneError::NonFinite {
                 what: "image",
                 x: (index % width) as u32,
@@ -186,33 +197,52 @@ impl Appearance {
     }
 
     /// `out = clamp(gain · response(src) + offset + σn · n, 0, 1)` sample by
-    /// sample in row-major order, `n` from `normal` (called once per sample,
-    /// in order, only when `σn > 0`). One pass; the same `f32` operations in
-    /// the same order as the former three passes (response and exposure,
-    /// noise, clamp), so the same bytes.
-    fn map_samples(&self, src: &[f32], out: &mut [f32], mut normal: impl FnMut() -> f32) {
+    /// sample, `n` the deviates `normal` writes into its slice in row-major
+    /// order (called only when `σn > 0`, with `out` itself: the deviates are
+    /// drawn first, in one tight loop, then the arithmetic runs as a second,
+    /// vectorisable pass). The same `f32` operations in the same order as
+    /// the former three passes (response and exposure, noise, clamp), so the
+    /// same bytes.
+    fn map_samples(&self, src: &[f32], out: &mut [f32], normal: impl FnOnce(&mut [f32])) {
         let gain = self.gain as f32;
         let offset = self.offset as f32;
         let gamma = self.gamma as f32;
         let linear = self.gamma == 1.0;
         let sigma = self.noise_sigma as f32;
-        let exposed = |v: f32| {
-            let response = if linear { v } else { v.max(0.0).powf(gamma) };
-            gain * response + offset
-        };
-        let pairs = out.iter_mut().zip(src);
-        if self.noise_sigma > 0.0 {
-            for (o, &v) in pairs {
-                let mut e = exposed(v);
-                e += sigma * normal();
-                *o = e.clamp(0.0, 1.0);
+        let noisy = self.noise_sigma > 0.0;
+        if noisy {
+            normal(out);
+        }
+        // Four monomorphic loops, so that the linear ones vectorise.
+        match (linear, noisy) {
+            (true, true) => {
+                for (o, &v) in out.iter_mut().zip(src) {
+                    *o = clamp01((gain * v + offset) + sigma * *o);
+                }
             }
-        } else {
-            for (o, &v) in pairs {
-                *o = exposed(v).clamp(0.0, 1.0);
+            (true, false) => {
+                for (o, &v) in out.iter_mut().zip(src) {
+                    *o = clamp01(gain * v + offset);
+                }
+            }
+            (false, true) => {
+                for (o, &v) in out.iter_mut().zip(src) {
+                    *o = clamp01((gain * v.max(0.0).powf(gamma) + offset) + sigma * *o);
+                }
+            }
+            (false, false) => {
+                for (o, &v) in out.iter_mut().zip(src) {
+                    *o = clamp01(gain * v.max(0.0).powf(gamma) + offset);
+                }
             }
         }
     }
+}
+
+/// `v.clamp(0.0, 1.0)` (the same value for every input, NaN included).
+#[inline(always)]
+fn clamp01(v: f32) -> f32 {
+    v.clamp(0.0, 1.0)
 }
 
 /// Make `out` a `width × height` plane, reusing its allocation when the size
@@ -241,7 +271,11 @@ mod tests {
         };
         let (gain, offset, gamma) = (a.gain as f32, a.offset as f32, a.gamma as f32);
         for v in out.iter_mut() {
-            let response = if a.gamma == 1.0 { *v } else { v.max(0.0).powf(gamma) };
+            let response = if a.gamma == 1.0 {
+                *v
+            } else {
+                v.max(0.0).powf(gamma)
+            };
             *v = gain * response + offset;
         }
         if a.noise_sigma > 0.0 {

@@ -10,10 +10,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use entropy_image::{Par, Plane};
+use motion_model::{Aligner, MemoTransform, TransformMemo};
 use nav_scene::{Imager, Map};
 use nav_sim::{
-    Ground, ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene, StepStatus,
-    navigate,
+    AlignerSpec, Ground, ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene,
+    StepStatus, TransformKind, navigate,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -74,33 +75,86 @@ fn row_of(run: usize, scenario: &Scenario, result: &RunResult) -> RunRow {
 /// shared by every variant of the run: a reference depends only on the map,
 /// the reference imager and the planned pose, which the variants share (they
 /// differ in the aligner and the live image's appearance).
+///
+/// So does a reference's entropy image for every variant with the same
+/// transform (`cei`, `cei-photometric`, `cei-paper-lk`, `cei-pyramid-lk`;
+/// `iei`, `iei-photometric`, `iei-paper-lk`): one [`TransformMemo`] per such
+/// transform over the references computes each at most once per run, on
+/// first use, for all of them (exact: it serves only planes equal to a
+/// reference bit for bit).
 struct References {
     imager: Imager,
     /// Per step: the planned pose and its reference (`None` off the map).
-    images: Vec<(Pose, Option<Plane>)>,
+    images: Vec<(Pose, Option<Arc<Plane>>)>,
+    /// One memo per transform that two or more of the run's variants share.
+    memos: Vec<(AlignerSpec, Arc<TransformMemo>)>,
 }
 
 impl References {
-    /// Render the references of run `r` (the first variant's scenario).
-    fn render(scenario: &Scenario, map: &Arc<Map>) -> Option<Self> {
+    /// Render the references of run `r` (the first variant's scenario), with
+    /// the transform memos of `variants` (the run's procedural ones).
+    fn render(scenario: &Scenario, map: &Arc<Map>, variants: &[&Variant]) -> Option<Self> {
         let scene = scenario.scene(Arc::clone(map)).ok()?;
         let plan = scenario.plan().ok()?;
-        let images = plan
+        let images: Vec<(Pose, Option<Arc<Plane>>)> = plan
             .poses()
             .iter()
             .take(scenario.iterations)
             .map(|pose| {
                 let image = scene
                     .contains(pose, Role::Reference)
-                    .then(|| scene.render(pose, Role::Reference, 0).ok());
+                    .then(|| scene.render(pose, Role::Reference, 0).ok().map(Arc::new));
                 (*pose, image.flatten())
+            })
+            .collect();
+        let memos = shared_transforms(variants)
+            .into_iter()
+            .filter_map(|spec| {
+                let transform = spec.transform().ok()?;
+                let sources = images.iter().filter_map(|(_, image)| image.clone());
+                Some((spec, Arc::new(TransformMemo::new(transform, sources))))
             })
             .collect();
         Some(Self {
             imager: scene.reference.clone(),
             images,
+            memos,
         })
     }
+
+    /// The aligner of `spec`: over the memo of its transform when there is
+    /// one (the same estimates, bit for bit), else as the spec builds it.
+    fn aligner(&self, spec: &AlignerSpec) -> Result<Box<dyn Aligner>, String> {
+        match self.memos.iter().find(|(s, _)| s.same_transform(spec)) {
+            Some((_, memo)) => spec
+                .build_with_transform(Box::new(MemoTransform::new(Arc::clone(memo))))
+                .map_err(|e| e.to_string()),
+            None => spec.build().map_err(|e| e.to_string()),
+        }
+    }
+}
+
+/// The transforms (one spec each) that at least two of `variants` use,
+/// except the identity (nothing to share: its "transform" is a copy).
+fn shared_transforms(variants: &[&Variant]) -> Vec<AlignerSpec> {
+    let mut groups: Vec<(AlignerSpec, usize)> = Vec::new();
+    for v in variants {
+        if v.aligner.transform == TransformKind::Identity {
+            continue;
+        }
+        match groups
+            .iter_mut()
+            .find(|(s, _)| s.same_transform(&v.aligner))
+        {
+            Some((_, users)) => *users += 1,
+            None => groups.push((v.aligner, 1)),
+        }
+    }
+    groups
+        .into_iter()
+        .filter(|(_, users)| *users >= 2)
+        .map(|(spec, _)| spec)
+        .collect()
 }
 
 /// A [`MapScene`] that hands out the run's pre-rendered references where
@@ -119,7 +173,7 @@ impl Scene for SharedReferences {
             && let Some((planned, Some(image))) = refs.images.get(step)
             && planned == pose
         {
-            return Ok(image.clone());
+            return Ok(Plane::clone(image));
         }
         self.scene.render(pose, role, step)
     }
@@ -136,11 +190,14 @@ fn fly(
     references: Option<Arc<References>>,
 ) -> Result<(Scenario, RunResult), String> {
     let scenario = scenario(variant, r);
+    let aligner = match &references {
+        Some(refs) => refs.aligner(&variant.aligner)?,
+        None => variant.aligner.build().map_err(|e| e.to_string())?,
+    };
     let scene = SharedReferences {
         scene: scenario.scene_over(ground).map_err(|e| e.to_string())?,
         references,
     };
-    let aligner = variant.aligner.build().map_err(|e| e.to_string())?;
     let mut measure = ImageMeasure {
         scene,
         aligner,
@@ -282,10 +339,14 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
             } else {
                 Err("no procedural map".to_string())
             };
+            let procedural_variants: Vec<&Variant> =
+                these.iter().filter(|v| v.real.is_none()).collect();
             let references = map
                 .as_ref()
                 .ok()
-                .and_then(|map| References::render(&scenario(&variants[0], r), map))
+                .and_then(|map| {
+                    References::render(&scenario(&variants[0], r), map, &procedural_variants)
+                })
                 .map(Arc::new);
             these
                 .par_iter()
@@ -332,4 +393,72 @@ pub(super) fn collect(
         }
     }
     Ok((rows, run0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reproduce::variants::variants;
+
+    /// The procedural variants share two transforms: the paper's CEI (cei,
+    /// cei-paper-lk, cei-pyramid-lk, cei-photometric) and IEI (iei,
+    /// iei-paper-lk, iei-photometric); the no-floor and histogram ones and
+    /// the identity have nothing to share.
+    #[test]
+    fn the_procedural_variants_share_the_cei_and_the_iei() {
+        let all = variants();
+        let procedural: Vec<&Variant> = all.iter().filter(|v| v.real.is_none()).collect();
+        let shared = shared_transforms(&procedural);
+        assert_eq!(shared.len(), 2);
+        let users = |spec: &AlignerSpec| {
+            procedural
+                .iter()
+                .filter(|v| v.aligner.same_transform(spec))
+                .map(|v| v.name.as_str())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            users(&shared[0]),
+            ["cei", "cei-paper-lk", "cei-pyramid-lk", "cei-photometric"]
+        );
+        assert_eq!(
+            users(&shared[1]),
+            ["iei", "iei-paper-lk", "iei-photometric"]
+        );
+    }
+
+    /// Flown over the run's shared references and transform memos, a
+    /// variant's run is the plain run bit for bit (Debug prints every f64
+    /// exactly).
+    #[test]
+    fn shared_references_and_memos_fly_the_plain_runs() {
+        let all = variants();
+        let these: Vec<&Variant> = all
+            .iter()
+            .filter(|v| ["cei", "cei-paper-lk", "iei-photometric"].contains(&v.name.as_str()))
+            .collect();
+        let r = 1;
+        let map = Arc::new(
+            scenario(these[0], r)
+                .procedural_map(Par::Seq)
+                .unwrap()
+                .unwrap(),
+        );
+        let references =
+            Arc::new(References::render(&scenario(these[0], r), &map, &these).unwrap());
+        assert_eq!(references.memos.len(), 1);
+        for v in &these {
+            let ground = || Ground::from(Arc::clone(&map));
+            let shared = fly(v, r, ground(), Some(Arc::clone(&references))).unwrap();
+            let plain = fly(v, r, ground(), None).unwrap();
+            assert_eq!(
+                format!("{:?}", shared.1),
+                format!("{:?}", plain.1),
+                "{}",
+                v.name
+            );
+        }
+        let (_, memo) = &references.memos[0];
+        assert!(memo.computed() > 0);
+    }
 }
