@@ -1,6 +1,9 @@
 //! A memoised transform gives the aligners' estimates bit for bit, and
 //! computes each source's transform once.
 
+// Test helpers may unwrap (clippy.toml allows it only inside #[test] fns).
+#![allow(clippy::unwrap_used)]
+
 use std::sync::Arc;
 
 use entropy_image::{Par, Plane, PlaneTransform, plane_from_vec};
