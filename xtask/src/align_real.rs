@@ -589,13 +589,13 @@ fn methods() -> Vec<Method> {
         };
     for t in &transforms {
         let name = t.name();
-        let similarity = EccEstimator::new(EccConfig {
-            model: EccModel::Similarity,
+        let with_model = |model| EccEstimator::new(EccConfig {
+            model,
             ..EccConfig::defaults()
         });
         for (label, estimator) in [
-            ("ecc affine", EccEstimator::default()),
-            ("ecc similarity", similarity),
+            ("ecc affine", with_model(EccModel::Affine)),
+            ("ecc similarity", with_model(EccModel::Similarity)),
         ] {
             out.push(local(
                 format!("{name} / {label}"),
@@ -636,37 +636,39 @@ fn methods() -> Vec<Method> {
         kind: Kind::GlobalSimilarity,
     });
     // the library's default aligner (`beenav align` with no method flags):
-    // global similarity, then ECC affine on the gradient-magnitude plane
+    // global similarity, then ECC similarity on the gradient-magnitude plane
     match AlignerSpec::default().build() {
         Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default: global + grad-mag / ecc affine (AlignerSpec::default)".to_string(),
+                "default: global + grad-mag / ecc similarity (AlignerSpec::default)".to_string(),
                 aligner,
                 &gradient,
             ));
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
-    // the default with one global candidate: the global stage of the default
-    // before several rotation–scale peaks were refined (before/after row)
+    // the previous default, ECC affine after the same global stage
+    // (before/after row)
     match GlobalEccAligner::new(
         GradientMagnitude::defaults(),
         GlobalMode::Auto,
         GlobalConfig::default(),
-        EccEstimator::default(),
+        EccEstimator::new(EccConfig {
+            model: EccModel::Affine,
+            ..EccConfig::defaults()
+        }),
         AssessConfig::defaults(),
     ) {
-        Ok(mut aligner) => {
-            aligner.candidates = 1;
+        Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default with 1 global candidate (the previous default)".to_string(),
+                "default with ecc affine (the previous default)".to_string(),
                 Box::new(aligner),
                 &gradient,
             ));
         }
-        Err(e) => eprintln!("align-real: the one-candidate aligner does not build: {e}"),
+        Err(e) => eprintln!("align-real: the affine default does not build: {e}"),
     }
     out
 }

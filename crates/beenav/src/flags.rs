@@ -438,7 +438,7 @@ pub struct EccFlags {
     #[arg(long, value_enum, default_value_t = GlobalArg::Auto)]
     pub global: GlobalArg,
     /// The model ECC fits.
-    #[arg(long, value_enum, default_value_t = EccModelArg::Affine)]
+    #[arg(long, value_enum, default_value_t = EccModelArg::Similarity)]
     pub ecc_model: EccModelArg,
     /// ECC pyramid levels at most, >= 1.
     #[arg(long, default_value_t = defaults().ecc.levels)]

@@ -148,8 +148,13 @@ pub struct EccConfig {
 
 impl EccConfig {
     /// Defaults, measured on the real-imagery cases of `cargo xtask
-    /// align-real`: the affine model (a nadir view of flat ground is a
-    /// similarity, but two sensors' grids and a lens add a little shear);
+    /// align-real`: the similarity model (a nadir view of flat ground is a
+    /// similarity; the affine model's two extra parameters absorb parallax
+    /// and sensor differences as a shear that the corners magnify — with
+    /// the global stage, affine → similarity took consecutive drone frames
+    /// from 11/15 failures (5 unflagged) to 4/15 (all flagged) and
+    /// cross-sensor/year from 1/24 unflagged failure to none, and lowered
+    /// the median of every column; `EccModel::Affine` stays selectable);
     /// 4 levels (±8 px at the full level is ±1 px at the top, the capture
     /// range of a local method; a global stage or a prior brings the start
     /// that close); levels no smaller than 16 px (a smaller one has too few
@@ -161,7 +166,7 @@ impl EccConfig {
     #[must_use]
     pub fn defaults() -> Self {
         Self {
-            model: EccModel::Affine,
+            model: EccModel::Similarity,
             levels: 4,
             min_level_size: 16,
             max_iterations: 30,
