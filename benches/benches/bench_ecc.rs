@@ -48,7 +48,8 @@ fn bench_ecc(c: &mut Criterion) {
 }
 
 /// The library's default aligner (`AlignerSpec::default()`: gradient plane,
-/// global similarity when no prior converges, ECC similarity), one thread: with
+/// global similarity when no prior converges, ECC affine reported as its
+/// nearest similarity), one thread: with
 /// no prior (global stage + refinement) and with a prior near the truth
 /// (refinement only).
 fn bench_default(c: &mut Criterion) {

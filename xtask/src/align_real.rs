@@ -589,10 +589,13 @@ fn methods() -> Vec<Method> {
         };
     for t in &transforms {
         let name = t.name();
-        let with_model = |model| EccEstimator::new(EccConfig {
-            model,
-            ..EccConfig::defaults()
-        });
+        let with_model = |model| {
+            EccEstimator::new(EccConfig {
+                model,
+                nearest_similarity: false,
+                ..EccConfig::defaults()
+            })
+        };
         for (label, estimator) in [
             ("ecc affine", with_model(EccModel::Affine)),
             ("ecc similarity", with_model(EccModel::Similarity)),
@@ -636,39 +639,45 @@ fn methods() -> Vec<Method> {
         kind: Kind::GlobalSimilarity,
     });
     // the library's default aligner (`beenav align` with no method flags):
-    // global similarity, then ECC similarity on the gradient-magnitude plane
+    // global similarity, then ECC affine on the gradient-magnitude plane,
+    // reported as its nearest similarity
     match AlignerSpec::default().build() {
         Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default: global + grad-mag / ecc similarity (AlignerSpec::default)".to_string(),
+                "default: global + grad-mag / ecc affine, nearest similarity (AlignerSpec::default)".to_string(),
                 aligner,
                 &gradient,
             ));
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
-    // the previous default, ECC affine after the same global stage
-    // (before/after row)
-    match GlobalEccAligner::new(
-        GradientMagnitude::defaults(),
-        GlobalMode::Auto,
-        GlobalConfig::default(),
-        EccEstimator::new(EccConfig {
-            model: EccModel::Affine,
-            ..EccConfig::defaults()
-        }),
-        AssessConfig::defaults(),
-    ) {
-        Ok(aligner) => {
-            let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
-            out.push(local(
-                "default with ecc affine (the previous default)".to_string(),
-                Box::new(aligner),
-                &gradient,
-            ));
+    // the previous default, ECC affine reported with its shear, and ECC
+    // similarity fitted as such, after the same global stage (before/after)
+    for (label, model) in [
+        (
+            "default with ecc affine (the previous default)",
+            EccModel::Affine,
+        ),
+        ("default with ecc similarity fitted", EccModel::Similarity),
+    ] {
+        match GlobalEccAligner::new(
+            GradientMagnitude::defaults(),
+            GlobalMode::Auto,
+            GlobalConfig::default(),
+            EccEstimator::new(EccConfig {
+                model,
+                nearest_similarity: false,
+                ..EccConfig::defaults()
+            }),
+            AssessConfig::defaults(),
+        ) {
+            Ok(aligner) => {
+                let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+                out.push(local(label.to_string(), Box::new(aligner), &gradient));
+            }
+            Err(e) => eprintln!("align-real: {label} does not build: {e}"),
         }
-        Err(e) => eprintln!("align-real: the affine default does not build: {e}"),
     }
     out
 }

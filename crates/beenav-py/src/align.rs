@@ -312,7 +312,8 @@ fn align_error(error: MotionError) -> PyErr {
 /// of one size) and the live camera's pose offset.
 ///
 /// The aligner is the one `motion_model::AlignerSpec` names: `preset`
-/// (`"default"`: gradient plane, global stage, ECC similarity — the command
+/// (`"default"`: gradient plane, global stage, ECC affine reported as a
+/// similarity — the command
 /// line's default; `"paper"`: CEI and the direct estimator) with any spec
 /// key given as a keyword written over it — `transform` ("identity", "iei",
 /// "cei", "gradient"), `estimator` ("paper_lk", "pyramid_lk", "direct",

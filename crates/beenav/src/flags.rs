@@ -438,7 +438,7 @@ pub struct EccFlags {
     #[arg(long, value_enum, default_value_t = GlobalArg::Auto)]
     pub global: GlobalArg,
     /// The model ECC fits.
-    #[arg(long, value_enum, default_value_t = EccModelArg::Similarity)]
+    #[arg(long, value_enum, default_value_t = EccModelArg::Affine)]
     pub ecc_model: EccModelArg,
     /// ECC pyramid levels at most, >= 1.
     #[arg(long, default_value_t = defaults().ecc.levels)]
@@ -461,6 +461,10 @@ pub struct EccFlags {
     /// Refuse a contrast inversion (maximise ρ, not ρ²).
     #[arg(long)]
     pub ecc_no_inversion: bool,
+    /// Report the affine with its shear (default: its nearest similarity,
+    /// the shear judged by the status only).
+    #[arg(long)]
+    pub ecc_keep_shear: bool,
     /// Half-side of the gradient plane's normalisation box, pixels, >= 1.
     #[arg(long, default_value_t = defaults().gradient_radius)]
     pub gradient_radius: usize,
@@ -484,6 +488,7 @@ impl EccFlags {
             max_step_px: self.ecc_max_step,
             smoothing_sigma_px: self.ecc_smoothing,
             sign_invariant: !self.ecc_no_inversion,
+            nearest_similarity: !self.ecc_keep_shear,
         };
     }
 }

@@ -87,7 +87,7 @@ fn align_recovers_a_known_shift_and_zoom() {
     // cei/direct 0.02 px, 5e-4; iei/direct 0.05 px, 6e-4; identity/flow-fit
     // 4e-4 px, 7e-5)
     let cases: [(&[&str], f64, f64); 8] = [
-        // the default: gradient plane, global stage, ECC similarity
+        // the default: gradient plane, global stage, ECC affine (nearest similarity)
         (&[], 0.08, 0.002),
         (&["--global", "never"], 0.08, 0.002),
         (

@@ -31,7 +31,8 @@
 //!
 //! **Two defaults.** [`AlignerSpec::default`] is the method measured best
 //! on real imagery across bands, sensors and contrast inversion (`cargo
-//! xtask align-real`): the gradient-magnitude plane, ECC similarity, the global
+//! xtask align-real`): the gradient-magnitude plane, ECC affine reported as its
+//! nearest similarity, the global
 //! stage when no prior converges ([`GlobalEccAligner`](crate::GlobalEccAligner)).
 //! [`AlignerSpec::paper`] is the paper-reproduction method (CEI,
 //! proportional model, the direct estimator), which `Scenario::paper` and
@@ -188,7 +189,8 @@ pub struct AlignerSpec {
 }
 
 impl Default for AlignerSpec {
-    /// The gradient-magnitude plane, ECC similarity, the global stage when no
+    /// The gradient-magnitude plane, ECC affine (reported as its nearest
+    /// similarity), the global stage when no
     /// prior converges (the best measured on real imagery, `cargo xtask
     /// align-real`), and each library type's own defaults.
     fn default() -> Self {

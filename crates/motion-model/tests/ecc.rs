@@ -249,3 +249,59 @@ fn pose_covariance_matches_finite_differences() -> Result<(), MotionError> {
     }
     Ok(())
 }
+
+/// The default reports the affine fit's nearest similarity: exactly a
+/// similarity, as accurate on a similarity truth; on a strongly sheared
+/// view (no camera motion makes one) the status is still the affine
+/// model's, which sees the shear, so the similarity reported is flagged
+/// rather than silently wrong.
+#[test]
+fn the_nearest_similarity_is_reported_and_the_shear_still_judged() -> Result<(), MotionError> {
+    let texture = Texture::detailed(11);
+    let n = 128;
+    let a = aligner();
+    assert!(a.estimator.config.nearest_similarity);
+    assert_eq!(a.estimator.config.model, EccModel::Affine);
+    let truth = truth();
+    let (reference, live) = (texture.reference(n), texture.warped(n, &truth, 0.01, 5));
+    let estimate = a.align(&reference, &live, Par::Seq)?;
+    let p = estimate.affine.a;
+    assert!(
+        (p[0] - p[4]).abs() < 1e-15 && (p[1] + p[3]).abs() < 1e-15,
+        "{p:?}"
+    );
+    assert_eq!(estimate.model, motion_model::ModelKind::Similarity);
+    assert_eq!(estimate.status, Status::Ok);
+    assert!(corner_error(&estimate.affine, &truth, 64.0) < 0.1);
+    let c = estimate.covariance;
+    for (i, row) in c.iter().enumerate() {
+        assert!(row[i] >= 0.0);
+        for (j, v) in row.iter().enumerate() {
+            assert!((v - c[j][i]).abs() <= 1e-12 * (1.0 + v.abs()), "asymmetric");
+        }
+    }
+    // a1 and a5 of a similarity are one parameter: equal variances
+    assert!((c[0][0] - c[4][4]).abs() <= 1e-12 * c[0][0].abs().max(1e-30));
+
+    let shear = Affine {
+        a: [0.18, 0.22, 1.0, 0.0, -0.12, -0.5],
+    };
+    let live = texture.warped(n, &shear, 0.01, 5);
+    let estimate = a.align(&reference, &live, Par::Seq)?;
+    let error = corner_error(&estimate.affine, &shear, 64.0);
+    assert!(error > 2.0, "a similarity cannot fit the shear: {error}");
+    assert!(
+        matches!(
+            estimate.status,
+            Status::Unreliable(Unreliable::ImplausibleWarp { .. })
+        ),
+        "off by {error:.1} px: {:?}",
+        estimate.status
+    );
+    // fitting the similarity model itself cannot see the shear
+    let mut fitted = aligner();
+    fitted.estimator.config.model = EccModel::Similarity;
+    let similarity = fitted.align(&reference, &live, Par::Seq)?;
+    assert!(corner_error(&similarity.affine, &shear, 64.0) > 2.0);
+    Ok(())
+}

@@ -417,7 +417,8 @@ impl Scenario {
     }
 
     /// The paper's scenario flown with the library's default aligner
-    /// ([`AlignerSpec::default`]: the gradient-magnitude plane, ECC similarity,
+    /// ([`AlignerSpec::default`]: the gradient-magnitude plane, ECC affine
+    /// reported as its nearest similarity,
     /// the global stage when the filter's prior does not converge), the
     /// method measured best on real imagery, and a filter that uses what the
     /// aligner knows ([`TrackerConfig::real`]): `R` from each estimate's

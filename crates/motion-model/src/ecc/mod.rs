@@ -42,6 +42,13 @@
 //! allocation. [`Par::Rayon`] splits the pass into fixed chunks of rows
 //! whose sums are added in order, so it equals [`Par::Seq`] bit for bit.
 //!
+//! # Reported model
+//!
+//! With [`EccConfig::nearest_similarity`] (the default) the affine model is
+//! fitted and assessed, then reported as its nearest similarity: the shear
+//! stays a diagnostic (a large one flags the estimate) without reaching the
+//! caller's corners.
+//!
 //! # Covariance
 //!
 //! From the final system: `Cov(q, g, b) = σ²·N⁻¹` with
@@ -144,17 +151,22 @@ pub struct EccConfig {
     /// Maximise `ρ²` (a contrast inversion is a match, with a negative gain)
     /// rather than `ρ`.
     pub sign_invariant: bool,
+    /// Report the nearest similarity of the affine estimate (its scale,
+    /// rotation and translation, the shear dropped; covariance mapped
+    /// alike), **after** the assessment judged the affine itself, so the
+    /// status keeps the affine model's shear check
+    /// ([`AssessConfig::max_anisotropy`]). No effect on the other models.
+    pub nearest_similarity: bool,
 }
 
 impl EccConfig {
     /// Defaults, measured on the real-imagery cases of `cargo xtask
-    /// align-real`: the similarity model (a nadir view of flat ground is a
-    /// similarity; the affine model's two extra parameters absorb parallax
-    /// and sensor differences as a shear that the corners magnify — with
-    /// the global stage, affine → similarity took consecutive drone frames
-    /// from 11/15 failures (5 unflagged) to 4/15 (all flagged) and
-    /// cross-sensor/year from 1/24 unflagged failure to none, and lowered
-    /// the median of every column; `EccModel::Affine` stays selectable);
+    /// align-real`: the affine model, reported as its nearest similarity (a
+    /// nadir view of flat ground is a similarity; the affine model's two
+    /// extra parameters absorb parallax and sensor differences as a shear
+    /// that the window's corners magnify, while a large shear is the
+    /// clearest sign of a wrong convergence — so the affine is fitted and
+    /// judged, and the similarity reported);
     /// 4 levels (±8 px at the full level is ±1 px at the top, the capture
     /// range of a local method; a global stage or a prior brings the start
     /// that close); levels no smaller than 16 px (a smaller one has too few
@@ -166,7 +178,7 @@ impl EccConfig {
     #[must_use]
     pub fn defaults() -> Self {
         Self {
-            model: EccModel::Similarity,
+            model: EccModel::Affine,
             levels: 4,
             min_level_size: 16,
             max_iterations: 30,
@@ -174,6 +186,7 @@ impl EccConfig {
             max_step_px: 2.0,
             smoothing_sigma_px: None,
             sign_invariant: true,
+            nearest_similarity: true,
         }
     }
 
@@ -477,9 +490,10 @@ impl EccEstimator {
         assess: &AssessConfig,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        let estimate = self.estimate_from(reference, live, initial, par)?;
+        let estimate = self.estimate_fitted(reference, live, initial, par)?;
         if self.config.smoothing_sigma_px.is_some() {
-            return Ok(assess_estimate(estimate, reference, live, assess));
+            let estimate = assess_estimate(estimate, reference, live, assess);
+            return Ok(self.reported(estimate));
         }
         let (w, h) = (
             reference.plane.width() as usize,
@@ -488,13 +502,18 @@ impl EccEstimator {
         let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
         let overlap = estimate.n_inliers as f64 / interior as f64;
         let zncc = estimate.confidence;
-        Ok(assess_measured(
-            estimate,
-            zncc,
-            overlap,
-            reference.map.source_size,
-            assess,
-        ))
+        let estimate = assess_measured(estimate, zncc, overlap, reference.map.source_size, assess);
+        Ok(self.reported(estimate))
+    }
+
+    /// The estimate as reported: its nearest similarity when
+    /// [`EccConfig::nearest_similarity`] and the model is affine.
+    fn reported(&self, estimate: MotionEstimate) -> MotionEstimate {
+        if self.config.nearest_similarity && self.config.model == EccModel::Affine {
+            nearest_similarity(estimate)
+        } else {
+            estimate
+        }
     }
 
     /// With the given settings.
@@ -530,6 +549,19 @@ impl EccEstimator {
     /// samples or `initial`, a plane too small, too little overlap or a
     /// singular system at the finest level.
     pub fn estimate_from(
+        &self,
+        reference: &Mapped,
+        live: &Mapped,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        self.estimate_fitted(reference, live, initial, par)
+            .map(|estimate| self.reported(estimate))
+    }
+
+    /// [`EccEstimator::estimate_from`] as fitted (before
+    /// [`EccConfig::nearest_similarity`]).
+    fn estimate_fitted(
         &self,
         reference: &Mapped,
         live: &Mapped,
@@ -803,6 +835,43 @@ impl EccEstimator {
             last_step_px,
         })
     }
+}
+
+/// The nearest similarity of an affine estimate: `a1 = a5 = (a1 + a5)/2`,
+/// `a4 = −a2 = (a4 − a2)/2`, the translation kept (the orthogonal projection
+/// onto the similarities in parameter space), the covariance mapped by the
+/// same linear map `P` (`P·C·Pᵀ`); the model becomes the similarity.
+fn nearest_similarity(mut estimate: MotionEstimate) -> MotionEstimate {
+    let a = estimate.affine.a;
+    let (c, s) = ((a[0] + a[4]) / 2.0, (a[3] - a[1]) / 2.0);
+    estimate.affine = Affine {
+        a: [c, -s, a[2], s, c, a[5]],
+    };
+    // rows of P: each projected parameter as a combination of the fitted ones
+    let p: [[f64; 6]; 6] = [
+        [0.5, 0.0, 0.0, 0.0, 0.5, 0.0],
+        [0.0, 0.5, 0.0, -0.5, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, -0.5, 0.0, 0.5, 0.0, 0.0],
+        [0.5, 0.0, 0.0, 0.0, 0.5, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    ];
+    let cov = estimate.covariance;
+    let mut out = [[0.0; 6]; 6];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (q, value) in row.iter_mut().enumerate() {
+            let mut sum = 0.0;
+            for (i, cov_row) in cov.iter().enumerate() {
+                for (j, c) in cov_row.iter().enumerate() {
+                    sum += p[r][i] * c * p[q][j];
+                }
+            }
+            *value = sum;
+        }
+    }
+    estimate.covariance = out;
+    estimate.model = ModelKind::Similarity;
+    estimate
 }
 
 /// `outer ∘ step⁻¹`, refusing a non-invertible step or a non-finite result.
