@@ -589,13 +589,16 @@ fn methods() -> Vec<Method> {
         };
     for t in &transforms {
         let name = t.name();
-        let similarity = EccEstimator::new(EccConfig {
-            model: EccModel::Similarity,
-            ..EccConfig::defaults()
-        });
+        let with_model = |model| {
+            EccEstimator::new(EccConfig {
+                model,
+                nearest_similarity: false,
+                ..EccConfig::defaults()
+            })
+        };
         for (label, estimator) in [
-            ("ecc affine", EccEstimator::default()),
-            ("ecc similarity", similarity),
+            ("ecc affine", with_model(EccModel::Affine)),
+            ("ecc similarity", with_model(EccModel::Similarity)),
         ] {
             out.push(local(
                 format!("{name} / {label}"),
@@ -636,37 +639,45 @@ fn methods() -> Vec<Method> {
         kind: Kind::GlobalSimilarity,
     });
     // the library's default aligner (`beenav align` with no method flags):
-    // global similarity, then ECC affine on the gradient-magnitude plane
+    // global similarity, then ECC affine on the gradient-magnitude plane,
+    // reported as its nearest similarity
     match AlignerSpec::default().build() {
         Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default: global + grad-mag / ecc affine (AlignerSpec::default)".to_string(),
+                "default: global + grad-mag / ecc affine, nearest similarity (AlignerSpec::default)".to_string(),
                 aligner,
                 &gradient,
             ));
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
-    // the default with one global candidate: the global stage of the default
-    // before several rotation–scale peaks were refined (before/after row)
-    match GlobalEccAligner::new(
-        GradientMagnitude::defaults(),
-        GlobalMode::Auto,
-        GlobalConfig::default(),
-        EccEstimator::default(),
-        AssessConfig::defaults(),
-    ) {
-        Ok(mut aligner) => {
-            aligner.candidates = 1;
-            let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
-            out.push(local(
-                "default with 1 global candidate (the previous default)".to_string(),
-                Box::new(aligner),
-                &gradient,
-            ));
+    // the previous default, ECC affine reported with its shear, and ECC
+    // similarity fitted as such, after the same global stage (before/after)
+    for (label, model) in [
+        (
+            "default with ecc affine (the previous default)",
+            EccModel::Affine,
+        ),
+        ("default with ecc similarity fitted", EccModel::Similarity),
+    ] {
+        match GlobalEccAligner::new(
+            GradientMagnitude::defaults(),
+            GlobalMode::Auto,
+            GlobalConfig::default(),
+            EccEstimator::new(EccConfig {
+                model,
+                nearest_similarity: false,
+                ..EccConfig::defaults()
+            }),
+            AssessConfig::defaults(),
+        ) {
+            Ok(aligner) => {
+                let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+                out.push(local(label.to_string(), Box::new(aligner), &gradient));
+            }
+            Err(e) => eprintln!("align-real: {label} does not build: {e}"),
         }
-        Err(e) => eprintln!("align-real: the one-candidate aligner does not build: {e}"),
     }
     out
 }
