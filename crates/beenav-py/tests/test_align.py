@@ -55,7 +55,8 @@ def test_the_result_carries_the_estimate(pair):
     ref, live = shifted(pair[0], 3, -2)
     r = beenav.align(ref, live)
     assert r.ok and r.status == "ok" and r.reason is None
-    assert r.transform == "grad-mag" and r.estimator == "ecc" and r.model == "affine"
+    # The default fits the affine and reports its nearest similarity.
+    assert r.transform == "grad-mag" and r.estimator == "ecc" and r.model == "similarity"
     np.testing.assert_allclose(r.translation_px, (3, -2), atol=0.05)
     assert r.a.shape == (6,) and r.a.dtype == np.float64
     assert (r.a[2], r.a[5]) == r.translation_px
@@ -63,6 +64,13 @@ def test_the_result_carries_the_estimate(pair):
     assert r.covariance.shape == (6, 6) and np.all(np.diag(r.covariance) >= 0)
     assert r.pose_covariance.shape == (4, 4)
     assert 0.9 < r.confidence <= 1 and r.n_points > 0 and r.rms >= 0
+
+
+def test_the_affine_is_reported_when_asked(pair):
+    ref, live = shifted(pair[0], 3, -2)
+    r = beenav.align(ref, live, ecc={"nearest_similarity": False})
+    assert r.ok and r.model == "affine"
+    np.testing.assert_allclose(r.translation_px, (3, -2), atol=0.05)
     assert abs(r.scale - 1) < 1e-3 and abs(r.rotation_deg) < 0.1
     # 3 px east at 2.8 m/px: the live camera is 8.4 m west (pose_offset's frames)
     assert r.dx_m == pytest.approx(-3 * 2.8, abs=0.2) and r.z_live_m == pytest.approx(2000, abs=5)
