@@ -5,7 +5,7 @@ use crate::entropy::{
     EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
     proportional_quantity,
 };
-use crate::scan::{Range, check_non_negative, finite_range, scan};
+use crate::scan::{Range, RangeOp, ScanOp, check_non_negative, finite_range, scan};
 use crate::simd::{Kernel, proportional_finish_row, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
 use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
@@ -101,6 +101,83 @@ impl WithSimd for NormalizeOp<'_> {
     }
 }
 
+/// Values per task below which a whole-plane pass (the input's range scan,
+/// the output's normalisation) stays on the calling thread: splitting a
+/// small plane costs more than it saves.
+const PASS_CHUNK_MIN: usize = 1 << 16;
+
+/// Tasks for a whole-plane pass over `len` values.
+fn pass_tasks(len: usize, par: Par) -> usize {
+    par.tasks().min(len / PASS_CHUNK_MIN).max(1)
+}
+
+/// The range of `values` (non-empty) in `tasks` contiguous chunks on rayon,
+/// `None` if a value is not finite. Minimum and maximum are exact, so any
+/// split gives the bits of one pass.
+fn range_in_chunks(values: &[f32], tasks: usize, kernel: Kernel) -> Option<Range> {
+    use rayon::prelude::*;
+    values
+        .par_chunks(values.len().div_ceil(tasks))
+        .map(|chunk| kernel.dispatch(RangeOp(chunk)))
+        .reduce(|| Some(EMPTY_RANGE), merge)
+}
+
+/// [`ScanOp`] of `src`, split on rayon when `par` asks for tasks and the
+/// plane is large (same result: see [`range_in_chunks`]); a non-finite
+/// sample is reported by the one-pass scan, which names it.
+fn scan_with(src: &Plane, par: Par, kernel: Kernel) -> Result<Range, EntropyError> {
+    let tasks = pass_tasks(src.as_raw().len(), par);
+    if tasks > 1
+        && let Some(range) = range_in_chunks(src.as_raw(), tasks, kernel)
+    {
+        return Ok(range);
+    }
+    kernel.dispatch(ScanOp(src))
+}
+
+/// [`NormalizeOp`] of `values`, split on rayon like [`scan_with`]: the
+/// normalisation is element-wise once the range is known, so every split
+/// gives the same bits (and the same errors: a non-finite value or a bad
+/// threshold is reported by the one-pass operation).
+fn normalize_with(
+    values: &mut [f32],
+    threshold: f32,
+    range: Option<Range>,
+    par: Par,
+    kernel: Kernel,
+) -> Result<(), EntropyError> {
+    use rayon::prelude::*;
+    let tasks = pass_tasks(values.len(), par);
+    if tasks == 1 {
+        return kernel.dispatch(NormalizeOp {
+            values,
+            threshold,
+            range,
+        });
+    }
+    let range = match range {
+        Some(range) => range,
+        None => {
+            // As `normalize_threshold`: the threshold first, then the values.
+            check_threshold(threshold)?;
+            match range_in_chunks(values, tasks, kernel) {
+                Some(range) => range,
+                // Not finite: the one pass names the offender.
+                None => return normalize_threshold(values, threshold),
+            }
+        }
+    };
+    values
+        .par_chunks_mut(values.len().div_ceil(tasks))
+        .try_for_each(|chunk| {
+            kernel.dispatch(NormalizeOp {
+                values: chunk,
+                threshold,
+                range: Some(range),
+            })
+        })
+}
+
 /// A block of a single pixel has no entropy (0/0) and no contrast (always
 /// 0): both images need at least two pixels per block.
 fn check_two_pixels(block: Block, what: &'static str) -> Result<(), EntropyError> {
@@ -192,11 +269,7 @@ impl IeiConfig {
     ) -> Result<PixelMap, EntropyError> {
         self.validate()?;
         crate::entropy::block_entropy_with(src, self.block, self.model, par, kernel, out)?;
-        kernel.dispatch(NormalizeOp {
-            values: out,
-            threshold: self.threshold,
-            range: None,
-        })?;
+        normalize_with(out, self.threshold, None, par, kernel)?;
         Ok(self.block.map(src.width(), src.height()))
     }
 }
@@ -361,7 +434,7 @@ impl CeiConfig {
     ) -> Result<PixelMap, EntropyError> {
         let (contrast_size, size) = self.sizes(src.width() as usize, src.height() as usize)?;
         check_out_len(out, size)?;
-        let range = kernel.dispatch(crate::scan::ScanOp(src))?;
+        let range = scan_with(src, par, kernel)?;
         let stage = ContrastStage::new(self.contrast, range);
         match self.model {
             EntropyModel::Proportional => {
@@ -378,11 +451,7 @@ impl CeiConfig {
                     out,
                 );
                 match out_range {
-                    Some(range) => kernel.dispatch(NormalizeOp {
-                        values: out,
-                        threshold: self.threshold,
-                        range: Some(range),
-                    })?,
+                    Some(range) => normalize_with(out, self.threshold, Some(range), par, kernel)?,
                     None => normalize_threshold(out, self.threshold)?,
                 }
             }

@@ -101,6 +101,19 @@ impl pulp::WithSimd for ScanOp<'_> {
     }
 }
 
+/// [`finite_range`] of one slice as a pulp operation (one chunk of a split
+/// scan).
+pub(crate) struct RangeOp<'a>(pub(crate) &'a [f32]);
+
+impl pulp::WithSimd for RangeOp<'_> {
+    type Output = Option<Range>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        finite_range(self.0)
+    }
+}
+
 /// Check that a plane has no negative sample.
 pub(crate) fn check_non_negative(plane: &Plane, range: Range) -> Result<(), EntropyError> {
     if range.min >= 0.0 {

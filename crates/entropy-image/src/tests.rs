@@ -548,6 +548,38 @@ fn sequential_and_parallel_are_bit_identical() {
     }
 }
 
+#[test]
+fn whole_plane_passes_split_on_large_planes_with_the_same_bits() {
+    // Large enough (≥ 2 × 65536 values in and out) that the range scan and
+    // the normalisation run in chunks on rayon.
+    let p = textured(420, 700, 11);
+    let cei = CeiConfig::paper();
+    let iei = IeiConfig::paper();
+    let seq_cei = cei.apply(&p, Par::Seq).unwrap();
+    let seq_iei = iei.apply(&p, Par::Seq).unwrap();
+    assert!(seq_cei.plane.as_raw().iter().any(|&v| v > 0.0));
+    for par in [Par::Rayon(2), Par::Rayon(3), Par::Rayon(7)] {
+        assert_eq!(seq_cei, cei.apply(&p, par).unwrap());
+        assert_eq!(seq_iei, iei.apply(&p, par).unwrap());
+    }
+    // A non-finite sample is the same error either way, naming the pixel.
+    let mut bad = p.clone();
+    bad.put_pixel(333, 555, image::Luma([f32::NAN]));
+    for par in [Par::Seq, Par::Rayon(3)] {
+        let expected = Err(EntropyError::NonFinite { x: 333, y: 555 });
+        assert_eq!(cei.apply(&bad, par), expected);
+        assert_eq!(iei.apply(&bad, par), expected);
+    }
+    // A threshold out of range too.
+    let iei_bad = IeiConfig {
+        threshold: 1.5,
+        ..IeiConfig::paper()
+    };
+    let seq = iei_bad.apply(&p, Par::Seq).unwrap_err();
+    let par = iei_bad.apply(&p, Par::Rayon(3)).unwrap_err();
+    assert_eq!(format!("{seq:?}"), format!("{par:?}"));
+}
+
 // ---- property tests ----
 
 /// A plane of `w × h` with values in [0, 1], some exact zeros and some
