@@ -146,6 +146,67 @@ impl Appearance {
         Ok(())
     }
 
+    /// The standard normal deviates [`Appearance::apply_into`] draws for an
+    /// image of `len` samples and `seed`, in row-major order, into `out`
+    /// (cleared first; its allocation is reused): with them,
+    /// [`Appearance::apply_with_noise_into`] gives the bytes of
+    /// [`Appearance::apply_into`] without drawing them again, so images that
+    /// share a seed and a size (the live images of one step under several
+    /// aligners) can share one draw.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use entropy_image::Plane;
+    /// use nav_scene::Appearance;
+    ///
+    /// let image = Plane::from_fn(32, 32, |x, y| [((x + y) % 7) as f32 / 7.0].into());
+    /// let appearance = Appearance { noise_sigma: 0.01, ..Appearance::neutral() };
+    /// let mut noise = Vec::new();
+    /// Appearance::standard_noise_into(7, 32 * 32, &mut noise);
+    /// let mut shared = Plane::new(0, 0);
+    /// appearance.apply_with_noise_into(&image, &noise, &mut shared)?;
+    /// assert_eq!(shared, appearance.apply(&image, 7)?);
+    /// # Ok::<(), nav_scene::SceneError>(())
+    /// ```
+    pub fn standard_noise_into(seed: u64, len: usize, out: &mut Vec<f32>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut noise = NormalStream::new(&mut rng);
+        out.clear();
+        out.extend((0..len).map(|_| noise.sample() as f32));
+        noise.finish();
+    }
+
+    /// [`Appearance::apply_into`] with the sensor noise's standard normal
+    /// deviates given (one per sample, row-major; unused without noise):
+    /// with those of [`Appearance::standard_noise_into`] for `seed`, the
+    /// bytes of `apply_into(image, seed, out)`.
+    ///
+    /// # Errors
+    /// As [`Appearance::apply`]; [`SceneError::InvalidParameter`] when the
+    /// image has noise and `noise` is not one deviate per sample.
+    pub fn apply_with_noise_into(
+        &self,
+        image: &Plane,
+        noise: &[f32],
+        out: &mut Plane,
+    ) -> Result<(), SceneError> {
+        let Some(source) = self.prepare(image)? else {
+            out.clone_from(image);
+            return Ok(());
+        };
+        if self.noise_sigma > 0.0 && noise.len() != source.as_raw().len() {
+            return Err(SceneError::InvalidParameter {
+                name: "noise",
+                value: noise.len() as f64,
+                reason: "needs one deviate per image sample",
+            });
+        }
+        resize(out, image.width(), image.height());
+        self.map_samples(source.as_raw(), out.as_mut(), |n| n.copy_from_slice(noise));
+        Ok(())
+    }
+
     /// [`Appearance::apply`] drawing the noise from a caller's generator (a
     /// simulator can keep one stream for a whole run).
     ///
@@ -325,6 +386,42 @@ mod tests {
             a.apply_into(&image, seed, &mut out).unwrap();
             prop_assert_eq!(bits(&out), expected);
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// Shared deviates give the bytes of drawing them in place.
+        #[test]
+        fn given_noise_matches_drawn_noise(
+            gain in 0.0..2.0_f64,
+            gamma in prop_oneof![Just(1.0_f64), 0.3..3.0_f64],
+            noise_sigma in prop_oneof![Just(0.0_f64), 0.0..0.2_f64],
+            blur_sigma_px in prop_oneof![Just(0.0_f64), 0.0..2.0_f64],
+            seed in any::<u64>(),
+            w in 1_u32..40,
+            h in 1_u32..40,
+        ) {
+            let a = Appearance { gain, offset: 0.02, gamma, noise_sigma, blur_sigma_px };
+            let image = texture(w, h);
+            let mut noise = vec![1.0; 3];
+            Appearance::standard_noise_into(seed, (w * h) as usize, &mut noise);
+            let mut out = texture(2, 2);
+            a.apply_with_noise_into(&image, &noise, &mut out).unwrap();
+            prop_assert_eq!(bits(&out), bits(&a.apply(&image, seed).unwrap()));
+        }
+    }
+
+    #[test]
+    fn noise_of_the_wrong_length_is_an_error() {
+        let a = Appearance {
+            noise_sigma: 0.01,
+            ..Appearance::neutral()
+        };
+        let mut out = Plane::new(0, 0);
+        assert!(matches!(
+            a.apply_with_noise_into(&texture(4, 4), &[0.0; 15], &mut out),
+            Err(SceneError::InvalidParameter { name: "noise", .. })
+        ));
     }
 
     #[test]

@@ -66,29 +66,9 @@ impl Scene for MapScene {
         let pose = *pose;
         match role {
             Role::Reference => Ok(self.reference.render(&self.map, pose)?),
-            Role::Live => {
-                if !self.world_covers(pose)
-                    && let Some(world) = &self.world
-                {
-                    return Err(NavError::FootprintOffGround {
-                        ground: "world",
-                        what: "live pose",
-                        at: Box::new(crate::error::Footprint {
-                            pose,
-                            footprint_m: self.live.footprint_m(pose)?,
-                            bounds_m: world.coverage_m,
-                        }),
-                    });
-                }
-                let image = self.live.render(self.live_ground(), pose)?;
-                if self.appearance == Appearance::neutral() {
-                    Ok(image)
-                } else {
-                    Ok(self
-                        .appearance
-                        .apply(&image, self.seed.wrapping_add(step as u64))?)
-                }
-            }
+            Role::Live => self.live_image(pose, |appearance, image, out| {
+                appearance.apply_into(image, self.noise_seed(step), out)
+            }),
         }
     }
 
@@ -102,6 +82,59 @@ impl Scene for MapScene {
 }
 
 impl MapScene {
+    /// The seed of the appearance noise of step `step`'s live image
+    /// (`seed + step`).
+    #[must_use]
+    pub fn noise_seed(&self, step: usize) -> u64 {
+        self.seed.wrapping_add(step as u64)
+    }
+
+    /// [`Scene::render`] of a live image with the appearance's sensor noise
+    /// given: `noise` holds the standard normal deviates
+    /// ([`Appearance::standard_noise_into`]) of seed
+    /// [`MapScene::noise_seed`]`(step)` for the camera's `N²` samples, and the
+    /// result is then `render(pose, Role::Live, step)` bit for bit — so the
+    /// runs of several aligners over one scenario can draw each step's noise
+    /// once.
+    ///
+    /// # Errors
+    /// As [`Scene::render`]; a `noise` of the wrong length when the
+    /// appearance has noise.
+    pub fn render_live_with_noise(&self, pose: &Pose, noise: &[f32]) -> Result<Plane, NavError> {
+        self.live_image(*pose, |appearance, image, out| {
+            appearance.apply_with_noise_into(image, noise, out)
+        })
+    }
+
+    /// The live image at `pose`: the live camera over the live ground, then
+    /// the appearance change by `apply` (skipped when neutral).
+    fn live_image(
+        &self,
+        pose: Pose,
+        apply: impl FnOnce(&Appearance, &Plane, &mut Plane) -> Result<(), nav_scene::SceneError>,
+    ) -> Result<Plane, NavError> {
+        if !self.world_covers(pose)
+            && let Some(world) = &self.world
+        {
+            return Err(NavError::FootprintOffGround {
+                ground: "world",
+                what: "live pose",
+                at: Box::new(crate::error::Footprint {
+                    pose,
+                    footprint_m: self.live.footprint_m(pose)?,
+                    bounds_m: world.coverage_m,
+                }),
+            });
+        }
+        let image = self.live.render(self.live_ground(), pose)?;
+        if self.appearance == Appearance::neutral() {
+            return Ok(image);
+        }
+        let mut out = Plane::new(0, 0);
+        apply(&self.appearance, &image, &mut out)?;
+        Ok(out)
+    }
+
     /// The ground of the live images.
     fn live_ground(&self) -> &Map {
         self.world.as_ref().map_or(&self.map, |w| &w.ground)

@@ -6,12 +6,12 @@
 
 use std::collections::BTreeMap;
 use std::ops::Range;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use entropy_image::{Par, Plane};
 use motion_model::{Aligner, MemoTransform, TransformMemo};
-use nav_scene::{Imager, Map};
+use nav_scene::{Appearance, Imager, Map};
 use nav_sim::{
     AlignerSpec, Ground, ImageMeasure, MapScene, NavError, Pose, Role, RunResult, Scenario, Scene,
     StepStatus, TransformKind, navigate,
@@ -88,6 +88,14 @@ struct References {
     images: Vec<(Pose, Option<Arc<Plane>>)>,
     /// One memo per transform that two or more of the run's variants share.
     memos: Vec<(AlignerSpec, Arc<TransformMemo>)>,
+    /// The live images' sensor noise: the scene's noise seed, the deviates
+    /// per image, and per step the deviates of that step, drawn on first use
+    /// (every procedural variant of a run has the run's seed and camera, so
+    /// all of them draw the same deviates at a step; exact: they are served
+    /// only to a scene of that seed and image size).
+    noise_seed: u64,
+    noise_len: usize,
+    noise: Vec<OnceLock<Vec<f32>>>,
 }
 
 impl References {
@@ -115,11 +123,30 @@ impl References {
                 Some((spec, Arc::new(TransformMemo::new(transform, sources))))
             })
             .collect();
+        let side = scene.live.size() as usize;
         Some(Self {
             imager: scene.reference.clone(),
+            noise: images.iter().map(|_| OnceLock::new()).collect(),
             images,
             memos,
+            noise_seed: scene.seed,
+            noise_len: side * side,
         })
+    }
+
+    /// The deviates of step `step`'s live-image noise for `scene`, when it
+    /// has the run's noise seed and camera size.
+    fn noise(&self, scene: &MapScene, step: usize) -> Option<&[f32]> {
+        let side = scene.live.size() as usize;
+        if scene.seed != self.noise_seed || side * side != self.noise_len {
+            return None;
+        }
+        let deviates = self.noise.get(step)?.get_or_init(|| {
+            let mut deviates = Vec::new();
+            Appearance::standard_noise_into(scene.noise_seed(step), self.noise_len, &mut deviates);
+            deviates
+        });
+        Some(deviates)
     }
 
     /// The aligner of `spec`: over the memo of its transform when there is
@@ -158,7 +185,8 @@ fn shared_transforms(variants: &[&Variant]) -> Vec<AlignerSpec> {
 }
 
 /// A [`MapScene`] that hands out the run's pre-rendered references where
-/// the request matches (same imager, the plan's pose of that step) and
+/// the request matches (same imager, the plan's pose of that step), renders
+/// live images with the run's shared noise deviates of the step, and
 /// renders everything else: the same images, bit for bit.
 struct SharedReferences {
     scene: MapScene,
@@ -174,6 +202,13 @@ impl Scene for SharedReferences {
             && planned == pose
         {
             return Ok(Plane::clone(image));
+        }
+        if role == Role::Live
+            && self.scene.appearance.noise_sigma > 0.0
+            && let Some(refs) = &self.references
+            && let Some(noise) = refs.noise(&self.scene, step)
+        {
+            return self.scene.render_live_with_noise(pose, noise);
         }
         self.scene.render(pose, role, step)
     }
