@@ -318,10 +318,6 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
     let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
     let ln_n = (n as f64).ln();
     let inv_norm = 1.0 / (n.min(bins) as f64).ln();
-    // Counts below `first_term` add exactly ±0 to the sum (`0 ln 0` and
-    // `1 ln 1`), which leaves every partial sum, and so the result, as it
-    // is: they are skipped, the others added in bin order as before.
-    let first_term = (1..=n).find(|&c| g[c] != 0.0).unwrap_or(n + 1) as u32;
     run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
         // Column histograms over the window rows, and the bins of those rows.
         let mut column_hist = vec![0u32; width * bins];
@@ -363,34 +359,11 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                         add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
                     }
                 }
-                let sum_c_ln_c = sum_of_terms(&window, &g, first_term);
+                let sum_c_ln_c: f64 = window.iter().map(|&c| g[c as usize]).sum();
                 *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
             }
         }
     });
-}
-
-/// `Σ g[c]` over the bins' counts `c`, in bin order, skipping the counts
-/// below `first_term` (whose `g` is ±0, so the sum is the full one bit for
-/// bit): the bins that matter are found 64 at a time by a branch-free mask,
-/// so a window spread over a few bins costs a few dependent adds, not one
-/// per bin.
-#[inline]
-fn sum_of_terms(window: &[u32], g: &[f64], first_term: u32) -> f64 {
-    let mut sum = 0.0_f64;
-    for (chunk_index, chunk) in window.chunks(64).enumerate() {
-        let mut mask = 0u64;
-        for (b, &c) in chunk.iter().enumerate() {
-            mask |= u64::from(c >= first_term) << b;
-        }
-        let base = chunk_index * 64;
-        while mask != 0 {
-            let b = mask.trailing_zeros() as usize;
-            sum += g[window[base + b] as usize];
-            mask &= mask - 1;
-        }
-    }
-    sum
 }
 
 #[inline]
@@ -404,44 +377,5 @@ fn add_counts(window: &mut [u32], column: &[u32]) {
 fn sub_counts(window: &mut [u32], column: &[u32]) {
     for (w, c) in window.iter_mut().zip(column) {
         *w -= c;
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use proptest::prelude::*;
-
-    use super::{sum_of_terms, x_ln_x};
-
-    proptest! {
-        /// The masked sum is the plain sum over every bin in bin order (the
-        /// skipped terms are ±0, so only the sign of an all-zero sum may
-        /// differ, and `==` counts ±0 as equal; any other value is compared
-        /// bit for bit by `==`).
-        #[test]
-        fn the_masked_sum_is_the_plain_sum(
-            counts in proptest::collection::vec(
-                prop_oneof![Just(0u32), Just(1u32), 0u32..400],
-                2..300,
-            ),
-        ) {
-            let n = counts.iter().sum::<u32>() as usize;
-            let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
-            let first_term = (1..=n).find(|&c| g[c] != 0.0).unwrap_or(n + 1) as u32;
-            let plain: f64 = counts.iter().map(|&c| g[c as usize]).sum();
-            let masked = sum_of_terms(&counts, &g, first_term);
-            prop_assert_eq!(masked, plain);
-            prop_assert!(plain != 0.0 || masked == 0.0);
-        }
-    }
-
-    /// `0 ln 0` and `1 ln 1` are the only zero terms, so the mask skips
-    /// exactly the counts 0 and 1.
-    #[test]
-    fn only_counts_zero_and_one_are_skipped() {
-        let g: Vec<f64> = (0..=81).map(|c| x_ln_x(f64::from(c))).collect();
-        assert_eq!((1..=81).find(|&c| g[c] != 0.0), Some(2));
-        assert_eq!(g[0], 0.0);
-        assert_eq!(g[1], 0.0);
     }
 }
