@@ -350,7 +350,15 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                 add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
             }
             for (j, o) in out_row.iter_mut().enumerate() {
-                if j > 0 {
+                if j > 0 && stride_x == 1 {
+                    // one pass: the column leaving and the one entering
+                    let (gone, new) = (j - 1, j - 1 + block_w);
+                    slide_counts(
+                        &mut window,
+                        &column_hist[gone * bins..(gone + 1) * bins],
+                        &column_hist[new * bins..(new + 1) * bins],
+                    );
+                } else if j > 0 {
                     let x0 = j * stride_x;
                     for x in x0 - stride_x..x0 {
                         sub_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
@@ -370,6 +378,14 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
 fn add_counts(window: &mut [u32], column: &[u32]) {
     for (w, c) in window.iter_mut().zip(column) {
         *w += c;
+    }
+}
+
+/// `window += entering − leaving` (exact: the counts stay non-negative).
+#[inline]
+fn slide_counts(window: &mut [u32], leaving: &[u32], entering: &[u32]) {
+    for ((w, l), e) in window.iter_mut().zip(leaving).zip(entering) {
+        *w = *w + e - l;
     }
 }
 
