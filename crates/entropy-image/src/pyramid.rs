@@ -287,8 +287,14 @@ impl Level {
             mapped.plane.height() as usize,
         );
         let stride = width + 2 * pad;
-        self.data.clear();
-        self.data.resize(stride * (height + 2 * pad), 0.0);
+        let len = stride * (height + 2 * pad);
+        // Every sample is written below (the plane, then the replicated
+        // border) unless the plane is empty: only then, or on a size
+        // change, is the storage zeroed first.
+        if self.data.len() != len || width == 0 || height == 0 {
+            self.data.clear();
+            self.data.resize(len, 0.0);
+        }
         if width > 0 {
             for (y, row) in mapped
                 .plane
@@ -330,9 +336,16 @@ impl Level {
     /// storage: the same levels, bit for bit.
     pub fn central_gradients_into(&self, scale: [f32; 2], gx: &mut Level, gy: &mut Level) {
         let [sx, sy] = scale;
+        let (len, stride) = (self.data.len(), self.stride);
+        let rows = len.checked_div(stride).unwrap_or(0);
         for g in [&mut *gx, &mut *gy] {
-            g.data.clear();
-            g.data.resize(self.data.len(), 0.0);
+            if g.data.len() == len && rows >= 2 && stride >= 2 {
+                // the stencil writes every sample but the outermost ring
+                zero_ring(&mut g.data, stride);
+            } else {
+                g.data.clear();
+                g.data.resize(len, 0.0);
+            }
             (g.width, g.height, g.pad, g.stride, g.map) =
                 (self.width, self.height, self.pad, self.stride, self.map);
         }
@@ -404,6 +417,18 @@ impl Level {
                 (ox[x], oy[x]) = at(up, mid, down, x);
             }
         }
+    }
+}
+
+/// Zero the outermost ring (first and last row, first and last column) of
+/// `data`, rows of `stride ≥ 2` samples.
+fn zero_ring(data: &mut [f32], stride: usize) {
+    let len = data.len();
+    data[..stride].fill(0.0);
+    data[len - stride..].fill(0.0);
+    for row in data.chunks_exact_mut(stride) {
+        row[0] = 0.0;
+        row[stride - 1] = 0.0;
     }
 }
 
@@ -640,6 +665,31 @@ mod tests {
                     level.central_gradients([0.5, 0.25])
                 );
             }
+        }
+    }
+
+    /// Storage of the right size is overwritten, not zeroed first: what it
+    /// held before (another plane of the same size) must not show.
+    #[test]
+    fn same_sized_reuse_leaves_nothing_of_the_former_content() {
+        let samples = |w: usize, h: usize, salt: usize| -> Vec<f32> {
+            (0..w * h)
+                .map(|k| ((k * 7919 + salt * 104_729) % 997) as f32 / 996.0 + 1.0)
+                .collect()
+        };
+        for (w, h, pad) in [(9, 7, 0), (9, 7, 2), (2, 2, 1), (1, 5, 0), (16, 3, 3)] {
+            let (a, b) = (level(&samples(w, h, 1), w, h, pad), level(&samples(w, h, 2), w, h, pad));
+            let (mut gx, mut gy) = a.central_gradients([0.5, 0.5]);
+            b.central_gradients_into([0.5, 0.5], &mut gx, &mut gy);
+            assert_eq!((gx, gy), b.central_gradients([0.5, 0.5]), "{w}x{h} pad {pad}");
+            let mut reused = a.clone();
+            let plane = plane_from_vec(w as u32, h as u32, samples(w, h, 2)).unwrap();
+            let mapped = Mapped {
+                plane,
+                map: PixelMap::identity(w as u32, h as u32),
+            };
+            reused.assign_mapped(&mapped, pad);
+            assert_eq!(reused, Level::from_mapped(&mapped, pad), "{w}x{h} pad {pad}");
         }
     }
 
