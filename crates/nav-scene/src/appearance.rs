@@ -207,6 +207,51 @@ impl Appearance {
         Ok(())
     }
 
+    /// [`Appearance::apply_with_noise_into`] into a new plane, written once
+    /// (not zeroed first): the same bytes.
+    ///
+    /// # Errors
+    /// As [`Appearance::apply_with_noise_into`].
+    pub fn apply_with_noise(&self, image: &Plane, noise: &[f32]) -> Result<Plane, SceneError> {
+        let Some(source) = self.prepare(image)? else {
+            return Ok(image.clone());
+        };
+        let src = source.as_raw();
+        let noisy = self.noise_sigma > 0.0;
+        if noisy && noise.len() != src.len() {
+            return Err(SceneError::InvalidParameter {
+                name: "noise",
+                value: noise.len() as f64,
+                reason: "needs one deviate per image sample",
+            });
+        }
+        let (gain, offset, gamma) = (self.gain as f32, self.offset as f32, self.gamma as f32);
+        let sigma = self.noise_sigma as f32;
+        // The expressions of `map_samples`, sample for sample.
+        let samples: Vec<f32> = match (self.gamma == 1.0, noisy) {
+            (true, true) => src
+                .iter()
+                .zip(noise)
+                .map(|(&v, &n)| clamp01((gain * v + offset) + sigma * n))
+                .collect(),
+            (true, false) => src.iter().map(|&v| clamp01(gain * v + offset)).collect(),
+            (false, true) => src
+                .iter()
+                .zip(noise)
+                .map(|(&v, &n)| clamp01((gain * v.max(0.0).powf(gamma) + offset) + sigma * n))
+                .collect(),
+            (false, false) => src
+                .iter()
+                .map(|&v| clamp01(gain * v.max(0.0).powf(gamma) + offset))
+                .collect(),
+        };
+        Plane::from_raw(image.width(), image.height(), samples).ok_or(SceneError::BufferSize {
+            width: image.width(),
+            height: image.height(),
+            expected: image.width(),
+        })
+    }
+
     /// [`Appearance::apply`] drawing the noise from a caller's generator (a
     /// simulator can keep one stream for a whole run).
     ///
@@ -407,7 +452,9 @@ mod tests {
             Appearance::standard_noise_into(seed, (w * h) as usize, &mut noise);
             let mut out = texture(2, 2);
             a.apply_with_noise_into(&image, &noise, &mut out).unwrap();
-            prop_assert_eq!(bits(&out), bits(&a.apply(&image, seed).unwrap()));
+            let expected = bits(&a.apply(&image, seed).unwrap());
+            prop_assert_eq!(bits(&out), expected.clone());
+            prop_assert_eq!(bits(&a.apply_with_noise(&image, &noise).unwrap()), expected);
         }
     }
 
@@ -420,6 +467,10 @@ mod tests {
         let mut out = Plane::new(0, 0);
         assert!(matches!(
             a.apply_with_noise_into(&texture(4, 4), &[0.0; 15], &mut out),
+            Err(SceneError::InvalidParameter { name: "noise", .. })
+        ));
+        assert!(matches!(
+            a.apply_with_noise(&texture(4, 4), &[0.0; 17]),
             Err(SceneError::InvalidParameter { name: "noise", .. })
         ));
     }

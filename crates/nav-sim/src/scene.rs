@@ -8,6 +8,13 @@ use nav_scene::{Appearance, Camera, Imager, Map};
 
 use crate::{NavError, Pose};
 
+thread_local! {
+    /// Each thread's camera image of its last live render under an
+    /// appearance change (read by the appearance, which makes the returned
+    /// plane), reused by the next one.
+    static CAMERA_IMAGE: std::cell::RefCell<Plane> = std::cell::RefCell::new(Plane::new(0, 0));
+}
+
 /// Which image of a step is asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {
@@ -66,8 +73,8 @@ impl Scene for MapScene {
         let pose = *pose;
         match role {
             Role::Reference => Ok(self.reference.render(&self.map, pose)?),
-            Role::Live => self.live_image(pose, |appearance, image, out| {
-                appearance.apply_into(image, self.noise_seed(step), out)
+            Role::Live => self.live_image(pose, |appearance, image| {
+                appearance.apply(image, self.noise_seed(step))
             }),
         }
     }
@@ -101,17 +108,19 @@ impl MapScene {
     /// As [`Scene::render`]; a `noise` of the wrong length when the
     /// appearance has noise.
     pub fn render_live_with_noise(&self, pose: &Pose, noise: &[f32]) -> Result<Plane, NavError> {
-        self.live_image(*pose, |appearance, image, out| {
-            appearance.apply_with_noise_into(image, noise, out)
+        self.live_image(*pose, |appearance, image| {
+            appearance.apply_with_noise(image, noise)
         })
     }
 
     /// The live image at `pose`: the live camera over the live ground, then
-    /// the appearance change by `apply` (skipped when neutral).
+    /// the appearance change by `apply` (skipped when neutral). The camera
+    /// image under an appearance change is rendered into the thread's
+    /// reused buffer ([`CAMERA_IMAGE`]), not a new plane.
     fn live_image(
         &self,
         pose: Pose,
-        apply: impl FnOnce(&Appearance, &Plane, &mut Plane) -> Result<(), nav_scene::SceneError>,
+        apply: impl FnOnce(&Appearance, &Plane) -> Result<Plane, nav_scene::SceneError>,
     ) -> Result<Plane, NavError> {
         if !self.world_covers(pose)
             && let Some(world) = &self.world
@@ -126,13 +135,24 @@ impl MapScene {
                 }),
             });
         }
-        let image = self.live.render(self.live_ground(), pose)?;
         if self.appearance == Appearance::neutral() {
-            return Ok(image);
+            return Ok(self.live.render(self.live_ground(), pose)?);
         }
-        let mut out = Plane::new(0, 0);
-        apply(&self.appearance, &image, &mut out)?;
-        Ok(out)
+        CAMERA_IMAGE.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut image) => {
+                let n = self.live.size();
+                if image.dimensions() != (n, n) {
+                    *image = Plane::new(n, n);
+                }
+                self.live.render_into(self.live_ground(), pose, &mut image)?;
+                Ok(apply(&self.appearance, &image)?)
+            }
+            // (not reentrant today; a nested render would get its own)
+            Err(_) => {
+                let image = self.live.render(self.live_ground(), pose)?;
+                Ok(apply(&self.appearance, &image)?)
+            }
+        })
     }
 
     /// The ground of the live images.
