@@ -678,10 +678,17 @@ mod tests {
                 .collect()
         };
         for (w, h, pad) in [(9, 7, 0), (9, 7, 2), (2, 2, 1), (1, 5, 0), (16, 3, 3)] {
-            let (a, b) = (level(&samples(w, h, 1), w, h, pad), level(&samples(w, h, 2), w, h, pad));
+            let (a, b) = (
+                level(&samples(w, h, 1), w, h, pad),
+                level(&samples(w, h, 2), w, h, pad),
+            );
             let (mut gx, mut gy) = a.central_gradients([0.5, 0.5]);
             b.central_gradients_into([0.5, 0.5], &mut gx, &mut gy);
-            assert_eq!((gx, gy), b.central_gradients([0.5, 0.5]), "{w}x{h} pad {pad}");
+            assert_eq!(
+                (gx, gy),
+                b.central_gradients([0.5, 0.5]),
+                "{w}x{h} pad {pad}"
+            );
             let mut reused = a.clone();
             let plane = plane_from_vec(w as u32, h as u32, samples(w, h, 2)).unwrap();
             let mapped = Mapped {
@@ -689,7 +696,11 @@ mod tests {
                 map: PixelMap::identity(w as u32, h as u32),
             };
             reused.assign_mapped(&mapped, pad);
-            assert_eq!(reused, Level::from_mapped(&mapped, pad), "{w}x{h} pad {pad}");
+            assert_eq!(
+                reused,
+                Level::from_mapped(&mapped, pad),
+                "{w}x{h} pad {pad}"
+            );
         }
     }
 

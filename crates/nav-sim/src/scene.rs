@@ -144,7 +144,8 @@ impl MapScene {
                 if image.dimensions() != (n, n) {
                     *image = Plane::new(n, n);
                 }
-                self.live.render_into(self.live_ground(), pose, &mut image)?;
+                self.live
+                    .render_into(self.live_ground(), pose, &mut image)?;
                 Ok(apply(&self.appearance, &image)?)
             }
             // (not reentrant today; a nested render would get its own)
