@@ -367,7 +367,7 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                         add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
                     }
                 }
-                let sum_c_ln_c: f64 = window.iter().map(|&c| g[c as usize]).sum();
+                let sum_c_ln_c = sum_of_terms(&window, &g);
                 *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
             }
         }
@@ -379,6 +379,28 @@ fn add_counts(window: &mut [u32], column: &[u32]) {
     for (w, c) in window.iter_mut().zip(column) {
         *w += c;
     }
+}
+
+/// `Σ g[c]` over the window's counts in bin order, a group of 8 bins whose
+/// counts are all 0 or 1 skipped: their terms are `0 ln 0 = 1 ln 1 = ±0`,
+/// which leave every partial sum of these non-negative terms as it is (at
+/// most the sign of a zero sum changes, which `ln n − Σ/n` does not see),
+/// so the result is the plain sum's bit for bit.
+#[inline]
+fn sum_of_terms(window: &[u32], g: &[f64]) -> f64 {
+    let mut sum = 0.0_f64;
+    let mut groups = window.chunks_exact(8);
+    for group in &mut groups {
+        if group.iter().fold(0u32, |any, &c| any | (c >> 1)) != 0 {
+            for &c in group {
+                sum += g[c as usize];
+            }
+        }
+    }
+    for &c in groups.remainder() {
+        sum += g[c as usize];
+    }
+    sum
 }
 
 /// `window += entering − leaving` (exact: the counts stay non-negative).
@@ -393,5 +415,39 @@ fn slide_counts(window: &mut [u32], leaving: &[u32], entering: &[u32]) {
 fn sub_counts(window: &mut [u32], column: &[u32]) {
     for (w, c) in window.iter_mut().zip(column) {
         *w -= c;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::{sum_of_terms, x_ln_x};
+
+    proptest! {
+        /// The sum with the all-0-or-1 groups skipped is the plain sum over
+        /// every bin in bin order (`==` compares any non-zero value bit for
+        /// bit; only the sign of a zero sum may differ, which the entropy
+        /// `ln n − Σ/n` cannot see).
+        #[test]
+        fn the_grouped_sum_is_the_plain_sum(
+            counts in proptest::collection::vec(
+                prop_oneof![4 => 0u32..2, 1 => 0u32..100],
+                2..80,
+            ),
+        ) {
+            let n = counts.iter().sum::<u32>() as usize;
+            let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
+            let plain: f64 = counts.iter().map(|&c| g[c as usize]).sum();
+            prop_assert_eq!(sum_of_terms(&counts, &g), plain);
+        }
+    }
+
+    /// The skipped terms are zeros: `0 ln 0` and `1 ln 1`.
+    #[test]
+    fn counts_zero_and_one_have_zero_terms() {
+        assert_eq!(x_ln_x(0.0), 0.0);
+        assert_eq!(x_ln_x(1.0), 0.0);
+        assert!(x_ln_x(2.0) > 0.0);
     }
 }
