@@ -56,7 +56,7 @@
 //! marginalised), mapped to the six affine parameters by `P·Cov·Pᵀ`.
 
 use entropy_image::pyramid::{Level, box_pyramid};
-use entropy_image::sample::FixedPointWalk;
+use entropy_image::sample::{FixedPointWalk, RowCorners};
 use entropy_image::{Mapped, Par, PlaneTransform};
 use rayon::prelude::*;
 
@@ -65,6 +65,8 @@ use crate::direct::warp::PlaneWarp;
 use crate::direct::{check_pair, finite_estimate};
 use crate::linalg::SpdFactor;
 use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion};
+
+mod lanes;
 
 /// The motion model the ECC estimator fits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -375,33 +377,25 @@ impl RefSide {
         side
     }
 
-    /// Moments of columns `a..b` of row `i` (f32 within the row, f64 out).
+    /// Moments of columns `a..b` of row `i` (f32 within the row in
+    /// [`lanes::PARTIALS`] partial sums, [`lanes::RowMoments`]; f64 out).
     fn columns(&self, i: usize, a: usize, b: usize) -> [f64; N_MOMENTS] {
-        let mut m = [0.0_f32; N_MOMENTS];
-        let w = self.level.width();
-        let rows = i * w..(i + 1) * w;
-        let (gx_row, gy_row) = (&self.gx.data()[rows.clone()], &self.gy.data()[rows.clone()]);
-        let r_row = &self.level.data()[rows];
-        for j in a..b {
-            let (gx, gy, r, x) = (gx_row[j], gy_row[j], r_row[j], self.cx32[j]);
-            for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
-                m[3 * q] += p;
-                m[3 * q + 1] += p * x;
-                m[3 * q + 2] += p * x * x;
-            }
-            m[M_GXR] += gx * r;
-            m[M_GXR + 1] += gx * r * x;
-            m[M_GYR] += gy * r;
-            m[M_GYR + 1] += gy * r * x;
-            m[M_GX] += gx;
-            m[M_GX + 1] += gx * x;
-            m[M_GY] += gy;
-            m[M_GY + 1] += gy * x;
-            m[M_RR] += r * r;
-            m[M_R] += r;
+        let mut out = [0.0_f64; N_MOMENTS];
+        if b <= a {
+            return out;
         }
-        let mut out = m.map(f64::from);
-        out[M_N] = b.saturating_sub(a) as f64;
+        let w = self.level.width();
+        let row = i * w + a..i * w + b;
+        let sums = pulp::Arch::new().dispatch(lanes::RowMoments {
+            gx: &self.gx.data()[row.clone()],
+            gy: &self.gy.data()[row.clone()],
+            r: &self.level.data()[row],
+            x: &self.cx32[a..b],
+        });
+        for (o, v) in out.iter_mut().zip(sums) {
+            *o = f64::from(v);
+        }
+        out[M_N] = (b - a) as f64;
         out
     }
 
@@ -461,6 +455,7 @@ struct Evaluation {
 struct Work {
     intervals: Vec<(usize, usize)>,
     chunks: Vec<ChunkSums>,
+    scratch: PassScratch,
 }
 
 /// What one level returns.
@@ -897,7 +892,26 @@ impl Work {
         Self {
             intervals: vec![(0, 0); height],
             chunks: vec![ChunkSums::default(); height.div_ceil(CHUNK_ROWS)],
+            scratch: PassScratch::default(),
         }
+    }
+}
+
+/// The columns of each row whose warped cells lie inside `live` (empty
+/// for the outermost rows).
+fn fill_intervals(
+    side: &RefSide,
+    live: &Level,
+    warp: &PlaneWarp,
+    intervals: &mut [(usize, usize)],
+) {
+    let (w, h) = (side.level.width(), side.level.height());
+    for (i, interval) in intervals.iter_mut().enumerate() {
+        *interval = if i == 0 || i + 1 >= h || w < 3 {
+            (0, 0)
+        } else {
+            warp.row_interval(i, (1, w - 2), (live.width(), live.height()))
+        };
     }
 }
 
@@ -911,16 +925,9 @@ fn evaluate(
     work: &mut Work,
     par: Par,
 ) -> Evaluation {
-    let (w, h) = (side.level.width(), side.level.height());
     let centre = side.level.map().source_centre();
     let warp = PlaneWarp::new(affine, side.level.map(), live.map(), centre);
-    for (i, interval) in work.intervals.iter_mut().enumerate() {
-        *interval = if i == 0 || i + 1 >= h || w < 3 {
-            (0, 0)
-        } else {
-            warp.row_interval(i, (1, w - 2), (live.width(), live.height()))
-        };
-    }
+    fill_intervals(side, live, &warp, &mut work.intervals);
     // the augmented 8×8 matrix from the row moments
     let mut full = [0.0_f64; 64];
     let mut moment_total = [0.0_f64; N_MOMENTS];
@@ -1011,59 +1018,58 @@ fn evaluate(
     }
 }
 
-/// Lanes of the per-row sums: independent `f32` accumulators (two SSE
-/// registers per quantity). Fixed, so the order of the additions does not
-/// depend on the instruction set.
-const LANES: usize = 8;
-
-/// `Σ_j q_j·l_j` for each of the `N` rows `q` of `inputs`, and `Σ l`,
-/// `Σ l²`, in [`LANES`] lanes: one fused loop the compiler vectorises
-/// (`2·(N + 2)` accumulator registers). All slices have the length of `l`.
-#[inline(always)]
-fn weighted_sums<const N: usize>(inputs: [&[f32]; N], l: &[f32]) -> ([f32; N], f32, f32) {
-    let n = l.len();
-    let (l_blocks, l_tail) = l.as_chunks::<LANES>();
-    let blocks = inputs.map(|q| q[..n].as_chunks::<LANES>());
-    let mut acc = [[0.0_f32; LANES]; N];
-    let (mut acc_l, mut acc_ll) = ([0.0_f32; LANES], [0.0_f32; LANES]);
-    for (k, lb) in l_blocks.iter().enumerate() {
-        for (a, (qb, _)) in acc.iter_mut().zip(&blocks) {
-            let qb = &qb[k];
-            for lane in 0..LANES {
-                a[lane] += qb[lane] * lb[lane];
-            }
-        }
-        for lane in 0..LANES {
-            acc_l[lane] += lb[lane];
-            acc_ll[lane] += lb[lane] * lb[lane];
-        }
-    }
-    for (lane, &lv) in l_tail.iter().enumerate() {
-        for (a, (_, tail)) in acc.iter_mut().zip(&blocks) {
-            a[lane] += tail[lane] * lv;
-        }
-        acc_l[lane] += lv;
-        acc_ll[lane] += lv * lv;
-    }
-    let total = |a: [f32; LANES]| a.iter().sum::<f32>();
-    (acc.map(total), total(acc_l), total(acc_ll))
+/// The row buffers of one chunk of the pass (kept by [`Work`] for
+/// [`Par::Seq`], one per task for [`Par::Rayon`]).
+#[derive(Default)]
+struct PassScratch {
+    samples: Vec<f32>,
+    corners: RowCorners,
 }
 
 /// The bilinear pass: per chunk of rows, `Σ L·[J_aff R 1]` and `Σ L²`.
 /// Each row is sampled first into a scratch row (a 32.32 fixed-point walk,
-/// [`FixedPointWalk::sample_row`]), then its seven sums run as one fused
-/// loop of dot products in [`LANES`] lanes ([`weighted_sums`]).
+/// the lerps in SIMD lanes: [`FixedPointWalk::sample_row_lanes`]; a row
+/// with a cell outside the live view is sampled by
+/// [`FixedPointWalk::sample_row_or_nan`]), then its seven sums run as one
+/// fused loop of dot products in SIMD lanes ([`lanes::WeightedSums`]).
+///
+/// The lanes' lerps take the positions' fractions truncated to 23 bits
+/// rather than rounded to `f32`, so a sample differs from
+/// [`FixedPointWalk::sample`]'s by at most `2⁻²³·(|b − a| + |d − c| +
+/// |bottom − top|)` of its cell plus an ulp or two (entropy-image's property
+/// tests); the sums then move by at most `Σ|q|·|Δl|` beside their own `f32`
+/// rounding (test `pass_matches_the_scalar_sampler_within_the_lerp_bound`).
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Par) {
-    let intervals = &work.intervals;
+    pass_with(side, live, warp, work, par, true);
+}
+
+/// [`pass`], with the lanes' sampler or (`lanes` false, the tests'
+/// reference) the scalar [`FixedPointWalk::sample_row_or_nan`].
+#[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
+fn pass_with(
+    side: &RefSide,
+    live: &Level,
+    warp: &PlaneWarp,
+    work: &mut Work,
+    par: Par,
+    use_lanes: bool,
+) {
+    let Work {
+        intervals,
+        chunks,
+        scratch,
+    } = work;
+    let intervals = &*intervals;
     let h = side.level.height();
     let w = side.level.width();
+    let arch = pulp::Arch::new();
     // inside the live plane by construction of the intervals (the walk's
     // cell clamp never moves a point by more than its rounding)
     let view = live.view();
-    let run = |(c, out): (usize, &mut ChunkSums)| {
+    let run = |scratch: &mut PassScratch, (c, out): (usize, &mut ChunkSums)| {
         let mut sums = ChunkSums::default();
-        let mut samples = vec![0.0_f32; w];
+        scratch.samples.resize(w, 0.0);
         for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
             let (j0, j1) = intervals[i];
             if j1 <= j0 {
@@ -1075,19 +1081,21 @@ fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Pa
                 (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
                 (warp.xx, warp.yx),
             );
-            let l_row = &mut samples[..j1 - j0];
-            walk.sample_row_or_nan(&view, l_row);
+            let l_row = &mut scratch.samples[..j1 - j0];
+            if !(use_lanes && walk.sample_row_lanes(&view, &mut scratch.corners, l_row)) {
+                walk.sample_row_or_nan(&view, l_row);
+            }
             // f32 within a row (at most a few thousand terms), f64 across rows
-            let ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll) = weighted_sums(
-                [
+            let ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll) = arch.dispatch(lanes::WeightedSums {
+                inputs: [
                     &side.gx.data()[row.clone()],
                     &side.gx_x[row.clone()],
                     &side.gy.data()[row.clone()],
                     &side.gy_x[row.clone()],
                     &side.level.data()[row],
                 ],
-                l_row,
-            );
+                l: l_row,
+            });
             let y = side.cy[i];
             let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
             let b = &mut sums.b;
@@ -1104,8 +1112,14 @@ fn pass(side: &RefSide, live: &Level, warp: &PlaneWarp, work: &mut Work, par: Pa
         *out = sums;
     };
     match par {
-        Par::Seq => work.chunks.iter_mut().enumerate().for_each(run),
-        Par::Rayon(_) => work.chunks.par_iter_mut().enumerate().for_each(run),
+        Par::Seq => chunks
+            .iter_mut()
+            .enumerate()
+            .for_each(|chunk| run(scratch, chunk)),
+        Par::Rayon(_) => chunks
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(PassScratch::default, run),
     }
 }
 
@@ -1227,5 +1241,100 @@ impl<T: PlaneTransform> Aligner for EccAligner<T> {
     ) -> Result<MotionEstimate, MotionError> {
         let start = prior.copied().unwrap_or_else(Affine::identity);
         EccAligner::align_from(self, reference, live, &start, par)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use entropy_image::{PixelMap, plane_from_vec};
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// A smooth texture of `n × n` samples, shifted by `phase`.
+    fn level(n: usize, phase: f32) -> Level {
+        let data = (0..n * n)
+            .map(|k| {
+                let (x, y) = ((k % n) as f32, (k / n) as f32);
+                (0.31 * x + phase).sin() * (0.17 * y - 0.4 * phase).cos()
+                    + 0.5 * (0.05 * (x + 2.0 * y) + phase).sin()
+            })
+            .collect();
+        let side = u32::try_from(n).unwrap_or(u32::MAX);
+        let plane =
+            plane_from_vec(side, side, data).unwrap_or_else(|_| entropy_image::Plane::new(1, 1));
+        let map = PixelMap::identity(side, side);
+        Level::from_mapped(&Mapped { plane, map }, 0)
+    }
+
+    proptest! {
+        /// The pass with the lanes' sampler against the scalar sampler
+        /// (`sample_row_or_nan`, the pass before the lanes): every sum within
+        /// `2⁻¹⁶·Σ|q|·max|L|` (the lerp bound `2⁻²⁰·max|L|` per sample plus
+        /// both sides' `f32` roundings, generously), and the lanes' pass the
+        /// same bit for bit sequential and parallel.
+        #[test]
+        fn pass_matches_the_scalar_sampler_within_the_lerp_bound(
+            n in 8_usize..80,
+            phase in 0.0_f32..6.0,
+            (scale, angle, tx, ty) in (0.9..1.1, -0.2..0.2, -6.0..6.0, -6.0..6.0),
+        ) {
+            let reference = level(n, 0.0);
+            let live = level(n, phase);
+            let centre = reference.map().source_centre();
+            let side = RefSide::new(reference, centre, 0);
+            let affine = Affine::from_similarity(scale, angle, tx, ty);
+            let warp = PlaneWarp::new(&affine, side.level.map(), live.map(), centre);
+            let h = side.level.height();
+            let w = side.level.width();
+            let run = |use_lanes: bool, par: Par| {
+                let mut work = Work::new(h);
+                fill_intervals(&side, &live, &warp, &mut work.intervals);
+                pass_with(&side, &live, &warp, &mut work, par, use_lanes);
+                (work.chunks, work.intervals)
+            };
+            let (lanes, intervals) = run(true, Par::Seq);
+            let (scalar, _) = run(false, Par::Seq);
+            let (parallel, _) = run(true, Par::Rayon(2));
+            let max_l = live.data().iter().fold(0.0_f32, |m, v| m.max(v.abs()));
+            // Σ|q| per quantity over the overlap
+            let mut weight = [0.0_f64; 9];
+            for (i, &(j0, j1)) in intervals.iter().enumerate() {
+                let y = side.cy[i].abs();
+                for j in j0..j1 {
+                    let k = i * w + j;
+                    let (gx, gy) = (f64::from(side.gx.data()[k].abs()), f64::from(side.gy.data()[k].abs()));
+                    let terms = [
+                        f64::from(side.gx_x[k].abs()), y * gx, gx,
+                        f64::from(side.gy_x[k].abs()), y * gy, gy,
+                        f64::from(side.level.data()[k].abs()), 1.0, 2.0 * f64::from(max_l),
+                    ];
+                    for (s, t) in weight.iter_mut().zip(terms) {
+                        *s += t;
+                    }
+                }
+            }
+            let total = |chunks: &[ChunkSums]| {
+                let mut t = [0.0_f64; 9];
+                for c in chunks {
+                    for (s, v) in t.iter_mut().zip(c.b.iter().chain([&c.ll])) {
+                        *s += v;
+                    }
+                }
+                t
+            };
+            let (got, want) = (total(&lanes), total(&scalar));
+            for q in 0..9 {
+                let bound = 2f64.powi(-16) * weight[q] * f64::from(max_l) + 1e-30;
+                prop_assert!(
+                    (got[q] - want[q]).abs() <= bound,
+                    "sum {q}: {} vs {} (bound {bound})", got[q], want[q]
+                );
+            }
+            for (a, b) in lanes.iter().zip(&parallel) {
+                prop_assert_eq!(a.b.map(f64::to_bits), b.b.map(f64::to_bits));
+                prop_assert_eq!(a.ll.to_bits(), b.ll.to_bits());
+            }
+        }
     }
 }
