@@ -131,20 +131,83 @@ fn squared_gradient_row(d: &[f32], w: usize, h: usize, i: usize, out: &mut [f32]
     }
 }
 
+/// Independent running sums of [`prefix_sums`] (so that the additions of a
+/// row overlap instead of waiting for each other).
+const PREFIX_CHAINS: usize = 4;
+
+/// `prefix[j + 1] = Σ column[..=j]`, `prefix[0] = 0`: the row cut into
+/// [`PREFIX_CHAINS`] segments summed side by side, then each segment offset by
+/// the total before it (`f64`; the same value as a serial sum to a few ulps).
+fn prefix_sums(column: &[f64], prefix: &mut [f64]) {
+    let w = column.len();
+    prefix[0] = 0.0;
+    let q = w / PREFIX_CHAINS;
+    if q < 8 {
+        let mut running = 0.0;
+        for (p, c) in prefix[1..].iter_mut().zip(column) {
+            running += c;
+            *p = running;
+        }
+        return;
+    }
+    let body = &mut prefix[1..=w];
+    let (s0, rest) = body.split_at_mut(q);
+    let (s1, rest) = rest.split_at_mut(q);
+    let (s2, s3) = rest.split_at_mut(q);
+    let (c0, rest) = column.split_at(q);
+    let (c1, rest) = rest.split_at(q);
+    let (c2, c3) = rest.split_at(q);
+    let mut r = [0.0_f64; PREFIX_CHAINS];
+    for k in 0..q {
+        r[0] += c0[k];
+        s0[k] = r[0];
+        r[1] += c1[k];
+        s1[k] = r[1];
+        r[2] += c2[k];
+        s2[k] = r[2];
+        r[3] += c3[k];
+        s3[k] = r[3];
+    }
+    for (p, c) in s3[q..].iter_mut().zip(&c3[q..]) {
+        r[3] += c;
+        *p = r[3];
+    }
+    let mut offset = s0[q - 1];
+    for segment in [s1, s2, s3] {
+        for p in segment.iter_mut() {
+            *p += offset;
+        }
+        offset = segment[segment.len() - 1];
+    }
+}
+
 /// The plane of [`GradientMagnitude`] in `O(1)` per pixel: the squared
 /// gradient once (`f32`, exactly the naive values), box sums of the clipped
 /// `(2r + 1)²` windows by column sums over a sliding window of rows and a
 /// row prefix (both `f64`, so a sum of up to millions of `f32` squares keeps
-/// ~1e-12 relative precision), and the ratio in `f64` rounded once to `f32`.
-/// Agrees with the naive integral-image form (kept in the tests) within a
-/// relative `1e-5` (the property test's documented tolerance).
+/// ~1e-12 relative precision), the box mean times its area's reciprocal plus
+/// the floor in `f64`, rounded once to `f32`, and the ratio's square root in
+/// `f32` (within 2 ulps of the `f64` ratio's, property test
+/// `sweep_is_within_a_few_ulps_of_the_f64_ratio`). Agrees with the naive
+/// integral-image form (kept in the tests) within a relative `1e-5` (the
+/// property test's documented tolerance).
 fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut squared = vec![0.0_f32; w * h];
-    let mut total = 0.0_f64;
+    // the total in PREFIX_CHAINS running sums (the floor's mean)
+    let mut chains = [0.0_f64; PREFIX_CHAINS];
     for (i, row) in squared.chunks_exact_mut(w).enumerate() {
         squared_gradient_row(d, w, h, i, row);
-        total += row.iter().map(|v| f64::from(*v)).sum::<f64>();
+        let (blocks, tail) = row.as_chunks::<PREFIX_CHAINS>();
+        for block in blocks {
+            for (c, v) in chains.iter_mut().zip(block) {
+                *c += f64::from(*v);
+            }
+        }
+        for (c, v) in chains.iter_mut().zip(tail) {
+            *c += f64::from(*v);
+        }
     }
+    let total = (chains[0] + chains[1]) + (chains[2] + chains[3]);
     let floor = GRADIENT_FLOOR_REL * total / (w * h) as f64;
     let mut column = vec![0.0_f64; w];
     let mut prefix = vec![0.0_f64; w + 1];
@@ -162,6 +225,9 @@ fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let counts: Vec<f64> = (0..w)
         .map(|j| ((j + r + 1).min(w) - j.saturating_sub(r)) as f64)
         .collect();
+    // the reciprocal of each box's area, recomputed when the row count changes
+    let mut inverse_area = vec![0.0_f64; w];
+    let mut area_rows = 0.0;
     for i in 0..h {
         if i + r < h {
             add_row(&mut column, i + r, 1.0);
@@ -170,11 +236,13 @@ fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
             add_row(&mut column, i - r - 1, -1.0);
         }
         let rows = ((i + r + 1).min(h) - i.saturating_sub(r)) as f64;
-        let mut running = 0.0;
-        for (p, c) in prefix[1..].iter_mut().zip(&column) {
-            running += c;
-            *p = running;
+        if rows != area_rows {
+            for (a, &count) in inverse_area.iter_mut().zip(&counts) {
+                *a = 1.0 / (rows * count);
+            }
+            area_rows = rows;
         }
+        prefix_sums(&column, &mut prefix);
         // box sums: the clipped columns near the sides, the rest by slices
         let inner = if w > 2 * r { r..w - r } else { w..w };
         for j in (0..inner.start).chain(inner.end..w) {
@@ -191,15 +259,15 @@ fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
             }
         }
         let row = &squared[i * w..(i + 1) * w];
-        for (((o, &s), &sum), &count) in out[i * w..(i + 1) * w]
+        for (((o, &s), &sum), &inverse) in out[i * w..(i + 1) * w]
             .iter_mut()
             .zip(row)
             .zip(&sums)
-            .zip(&counts)
+            .zip(&inverse_area)
         {
-            let mean = sum / (rows * count);
-            let value = (f64::from(s) / (mean.max(0.0) + floor)).sqrt();
-            *o = if value.is_finite() { value as f32 } else { 0.0 };
+            let denominator = ((sum * inverse).max(0.0) + floor) as f32;
+            let value = (s / denominator).sqrt();
+            *o = if value.is_finite() { value } else { 0.0 };
         }
     }
     out
@@ -277,6 +345,54 @@ mod tests {
                 prop_assert!(
                     (g - n).abs() <= TOLERANCE * (1.0 + n.abs()),
                     "pixel {k}: {g} vs {n} ({w}×{h}, r {r})"
+                );
+            }
+        }
+    }
+
+    /// Ulps (`2⁻²³` relative) by which [`normalised_gradient`] may differ
+    /// from the square root of the `f64` ratio rounded once: the
+    /// denominator's rounding to `f32`, the `f32` division's and the square
+    /// root's (half an ulp each, the square root halving what it is given),
+    /// the box sums' order.
+    const F32_RATIO_ULPS: f32 = 2.0;
+
+    proptest! {
+        #[test]
+        fn sweep_is_within_a_few_ulps_of_the_f64_ratio(
+            (w, h, data) in (1_usize..70, 1_usize..40).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(-3.0_f32..3.0, w * h))
+            }),
+            r in 1_usize..20,
+        ) {
+            let got = normalised_gradient(&data, w, h, r);
+            let want = naive(&data, w, h, r);
+            for (k, (g, n)) in got.iter().zip(&want).enumerate() {
+                // ulps of the f64 ratio's f32 (the naive form's result)
+                let ulp = f32::EPSILON * n.abs().max(f32::MIN_POSITIVE);
+                prop_assert!(
+                    (g - n).abs() <= F32_RATIO_ULPS * ulp,
+                    "pixel {k}: {g} vs {n} ({w}×{h}, r {r})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn prefix_sums_are_the_serial_sums_to_a_few_ulps() {
+        for w in [0_usize, 1, 7, 31, 32, 33, 100, 257] {
+            let column: Vec<f64> = (0..w)
+                .map(|j| ((j * 37 % 11) as f64).mul_add(0.3, 1.0))
+                .collect();
+            let mut prefix = vec![f64::NAN; w + 1];
+            prefix_sums(&column, &mut prefix);
+            let mut running = 0.0;
+            assert_eq!(prefix[0], 0.0);
+            for (j, c) in column.iter().enumerate() {
+                running += c;
+                assert!(
+                    (prefix[j + 1] - running).abs() <= 1e-13 * running,
+                    "{w}: {j}"
                 );
             }
         }

@@ -69,20 +69,25 @@ impl WithSimd for WeightedSums<'_> {
         let n = l.len();
         let whole = n - n % PARTIALS;
         let (lv, _) = S::as_simd_f32s(&l[..whole]);
-        let qv = inputs.map(|q| S::as_simd_f32s(&q[..whole]).0);
+        let [q0, q1, q2, q3, q4] = inputs.map(|q| S::as_simd_f32s(&q[..whole]).0);
         let zero = simd.splat_f32s(0.0);
         // acc[v] holds partials v·lanes .. (v + 1)·lanes
         let mut acc = [[zero; N_WEIGHTS + 2]; PARTIALS];
-        for (g, lg) in lv.chunks_exact(per).enumerate() {
-            let qg = qv.map(|q| &q[g * per..(g + 1) * per]);
-            for (v, &l) in lg.iter().enumerate() {
-                let a = &mut acc[v];
-                for (s, q) in a.iter_mut().zip(&qg) {
-                    *s = simd.add_f32s(*s, simd.mul_f32s(q[v], l));
-                }
-                a[N_WEIGHTS] = simd.add_f32s(a[N_WEIGHTS], l);
-                a[N_WEIGHTS + 1] = simd.add_f32s(a[N_WEIGHTS + 1], simd.mul_f32s(l, l));
+        for (k, (((((&l, &a), &b), &c), &d), &e)) in lv
+            .iter()
+            .zip(q0)
+            .zip(q1)
+            .zip(q2)
+            .zip(q3)
+            .zip(q4)
+            .enumerate()
+        {
+            let s = &mut acc[k % per];
+            for (s, q) in s.iter_mut().zip([a, b, c, d, e]) {
+                *s = simd.add_f32s(*s, simd.mul_f32s(q, l));
             }
+            s[N_WEIGHTS] = simd.add_f32s(s[N_WEIGHTS], l);
+            s[N_WEIGHTS + 1] = simd.add_f32s(s[N_WEIGHTS + 1], simd.mul_f32s(l, l));
         }
         let mut partials = [[0.0_f32; PARTIALS]; N_WEIGHTS + 2];
         for (v, a) in acc.iter().enumerate().take(per) {
@@ -176,7 +181,12 @@ impl WithSimd for RowMoments<'_> {
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> [f32; N_SUMS] {
         let lanes = S::F32_LANES;
-        if lanes == 0 || lanes > PARTIALS || !PARTIALS.is_multiple_of(lanes) {
+        // a short segment (the columns an iteration trims) has no whole vector
+        if lanes == 0
+            || lanes > PARTIALS
+            || !PARTIALS.is_multiple_of(lanes)
+            || self.gx.len() < PARTIALS
+        {
             return row_moments_reference(&self);
         }
         let per = PARTIALS / lanes;
