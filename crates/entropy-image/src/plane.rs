@@ -37,7 +37,18 @@ pub fn plane_from_vec(width: u32, height: u32, data: Vec<f32>) -> Result<Plane, 
 /// [`EntropyError::NonFinite`] with the offending pixel's position.
 pub fn check_finite(plane: &Plane) -> Result<(), EntropyError> {
     let width = plane.width() as usize;
-    match plane.as_raw().iter().position(|v| !v.is_finite()) {
+    let samples = plane.as_raw();
+    // the common all-finite case by a branch-free test per block (which the
+    // compiler vectorises), the first bad sample only when there is one
+    let all_finite = samples.chunks(FINITE_BLOCK).all(|block| {
+        block
+            .iter()
+            .fold(true, |finite, v| finite & (v.abs() < f32::INFINITY))
+    });
+    if all_finite {
+        return Ok(());
+    }
+    match samples.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
         Some(index) => Err(EntropyError::NonFinite {
             x: (index % width) as u32,
@@ -45,6 +56,9 @@ pub fn check_finite(plane: &Plane) -> Result<(), EntropyError> {
         }),
     }
 }
+
+/// Samples tested per block by [`check_finite`]'s fast path.
+const FINITE_BLOCK: usize = 64;
 
 /// An affine, axis-aligned map from the pixels of a transformed plane back to
 /// the pixels of the source image it was computed from:
@@ -159,6 +173,29 @@ impl Par {
             Par::Seq => 1,
             Par::Rayon(0) => rayon::current_num_threads().max(1),
             Par::Rayon(n) => n,
+        }
+    }
+}
+
+#[cfg(test)]
+mod finite_tests {
+    use super::*;
+
+    #[test]
+    fn check_finite_finds_the_first_bad_sample_in_any_block() {
+        let (w, h) = (13_u32, 11_u32);
+        assert!(check_finite(&Plane::new(w, h)).is_ok());
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for at in [0_usize, 63, 64, 100, 142] {
+                let mut data = vec![0.5_f32; (w * h) as usize];
+                data[at] = bad;
+                let plane = plane_from_vec(w, h, data).unwrap_or_else(|_| Plane::new(1, 1));
+                let want = ((at % 13) as u32, (at / 13) as u32);
+                assert!(
+                    matches!(check_finite(&plane), Err(EntropyError::NonFinite { x, y }) if (x, y) == want),
+                    "{bad} at {at}"
+                );
+            }
         }
     }
 }

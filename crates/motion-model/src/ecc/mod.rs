@@ -454,6 +454,8 @@ struct Evaluation {
 /// Work buffers of one level (allocated once per level).
 struct Work {
     intervals: Vec<(usize, usize)>,
+    /// The moments of each row at the interval they were last computed for.
+    moments: Vec<Option<((usize, usize), [f64; N_MOMENTS])>>,
     chunks: Vec<ChunkSums>,
     scratch: PassScratch,
 }
@@ -891,6 +893,7 @@ impl Work {
     fn new(height: usize) -> Self {
         Self {
             intervals: vec![(0, 0); height],
+            moments: vec![None; height],
             chunks: vec![ChunkSums::default(); height.div_ceil(CHUNK_ROWS)],
             scratch: PassScratch::default(),
         }
@@ -931,11 +934,20 @@ fn evaluate(
     // the augmented 8×8 matrix from the row moments
     let mut full = [0.0_f64; 64];
     let mut moment_total = [0.0_f64; N_MOMENTS];
-    for (i, &interval) in work.intervals.iter().enumerate() {
+    for (i, (&interval, cached)) in work.intervals.iter().zip(&mut work.moments).enumerate() {
         if interval.1 <= interval.0 {
             continue;
         }
-        let m = side.interval(i, interval);
+        // a row whose interval did not move since the last iteration keeps
+        // its moments (the same computation, so the same bits)
+        let m = match cached {
+            Some((at, m)) if *at == interval => *m,
+            _ => {
+                let m = side.interval(i, interval);
+                *cached = Some((interval, m));
+                m
+            }
+        };
         let y = side.cy[i];
         let y_pows = [1.0, y, y * y];
         for c1 in 0..8 {
@@ -1059,6 +1071,7 @@ fn pass_with(
         intervals,
         chunks,
         scratch,
+        ..
     } = work;
     let intervals = &*intervals;
     let h = side.level.height();
