@@ -275,7 +275,7 @@ impl FixedPointWalk {
 
 /// The four samples of each cell along a row, kept by the caller of
 /// [`FixedPointWalk::sample_row_lanes`] so that a row costs no allocation.
-/// Stored in blocks of [`CORNER_BLOCK`] cells: the block's top-left samples,
+/// Stored in blocks of eight (`CORNER_BLOCK`) cells: the block's top-left samples,
 /// then its top-right, bottom-left and bottom-right ones, so that the
 /// gathering loop writes through one pointer and the lanes read whole
 /// vectors.

@@ -254,6 +254,7 @@ impl WithSimd for RowMoments<'_> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index arithmetic over parallel test vectors
 mod tests {
     use proptest::prelude::*;
 

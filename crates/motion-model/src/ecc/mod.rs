@@ -451,11 +451,14 @@ struct Evaluation {
     variances: (f64, f64),
 }
 
+/// A row's moments and the column interval they are of.
+type CachedMoments = ((usize, usize), [f64; N_MOMENTS]);
+
 /// Work buffers of one level (allocated once per level).
 struct Work {
     intervals: Vec<(usize, usize)>,
     /// The moments of each row at the interval they were last computed for.
-    moments: Vec<Option<((usize, usize), [f64; N_MOMENTS])>>,
+    moments: Vec<Option<CachedMoments>>,
     chunks: Vec<ChunkSums>,
     scratch: PassScratch,
 }
@@ -1258,6 +1261,7 @@ impl<T: PlaneTransform> Aligner for EccAligner<T> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index arithmetic over parallel test vectors
 mod tests {
     use entropy_image::{PixelMap, plane_from_vec};
     use proptest::prelude::*;
