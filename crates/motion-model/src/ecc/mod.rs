@@ -35,12 +35,31 @@
 //!
 //! Per level, the reference side (smoothing, gradients, and per row the 20
 //! moments `Σ Rx²·(1, x, x²)`, …, `Σ R`, `n` from which the normal matrix of
-//! any column interval is assembled) is computed once. Per iteration: one
-//! bilinear pass over the overlap with seven sums per pixel, the normal
-//! matrix from the row moments (only columns that left the overlap are
-//! re-summed), and a Cholesky solve of at most 8×8 on the stack — no
-//! allocation. [`Par::Rayon`] splits the pass into fixed chunks of rows
-//! whose sums are added in order, so it equals [`Par::Seq`] bit for bit.
+//! any column interval is assembled) is computed once, the row moments in
+//! SIMD lanes (`pulp`, eight fixed partial sums per moment, so the same bits
+//! on every instruction set). Per iteration: one bilinear pass over the
+//! overlap with seven sums per pixel (the lerps and the sums in SIMD lanes),
+//! the normal matrix from the row moments (only the rows whose interval
+//! moved since the last iteration are re-summed, and of those only the
+//! columns that left the overlap), and a Cholesky solve of at most 8×8 on
+//! the stack — no allocation. [`Par::Rayon`] splits the pass into fixed
+//! chunks of rows whose sums are added in order, so it equals [`Par::Seq`]
+//! bit for bit.
+//!
+//! # Numerical tolerance of the lanes
+//!
+//! Against the scalar pass (serial `f32` row moments, the scalar
+//! fixed-point sampler), which this replaced: the row moments' eight
+//! partials folded in a tree err by at most `(n/8 + 4)·2⁻²⁴·Σ|term|` per row
+//! (below the serial sum's bound; test
+//! `row_moments_are_within_the_f32_bound_of_the_f64_sum`); a lane sample
+//! differs from the scalar one by at most `2⁻²³·(|b − a| + |d − c| +
+//! |bottom − top|)` of its cell plus an ulp or two (the fractions truncated
+//! to 23 bits), so each pass sum moves by at most about `2⁻²⁰·Σ|q|·max|L|`
+//! (test `pass_matches_the_scalar_sampler_within_the_lerp_bound`, which
+//! allows `2⁻¹⁶`). Measured: the default aligner's estimates move by
+//! ≈ 1e-7 px on the bench pair, and `cargo xtask align-real`'s counts do
+//! not move.
 //!
 //! # Reported model
 //!
