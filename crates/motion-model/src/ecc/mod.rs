@@ -365,11 +365,19 @@ impl RefSide {
         let cy = (0..h)
             .map(|i| map.to_source(0.0, i as f64).1 - centre.1)
             .collect();
+        // row by row into a buffer of the plane's size (the compiler
+        // vectorises the products; a flattened iterator would not)
         let times_x = |g: &Level| -> Vec<f32> {
-            g.data()
-                .chunks_exact(w.max(1))
-                .flat_map(|row| row.iter().zip(&cx32).map(|(v, x)| v * x))
-                .collect()
+            let mut out = vec![0.0_f32; g.data().len()];
+            for (o_row, row) in out
+                .chunks_exact_mut(w.max(1))
+                .zip(g.data().chunks_exact(w.max(1)))
+            {
+                for ((o, v), x) in o_row.iter_mut().zip(row).zip(&cx32) {
+                    *o = v * x;
+                }
+            }
+            out
         };
         let (gx_x, gy_x) = (times_x(&gx), times_x(&gy));
         let mut side = Self {
