@@ -207,49 +207,15 @@ impl Appearance {
         Ok(())
     }
 
-    /// [`Appearance::apply_with_noise_into`] into a new plane, written once
-    /// (not zeroed first): the same bytes.
+    /// [`Appearance::apply_with_noise_into`] into a new plane: the same
+    /// bytes.
     ///
     /// # Errors
     /// As [`Appearance::apply_with_noise_into`].
     pub fn apply_with_noise(&self, image: &Plane, noise: &[f32]) -> Result<Plane, SceneError> {
-        let Some(source) = self.prepare(image)? else {
-            return Ok(image.clone());
-        };
-        let src = source.as_raw();
-        let noisy = self.noise_sigma > 0.0;
-        if noisy && noise.len() != src.len() {
-            return Err(SceneError::InvalidParameter {
-                name: "noise",
-                value: noise.len() as f64,
-                reason: "needs one deviate per image sample",
-            });
-        }
-        let (gain, offset, gamma) = (self.gain as f32, self.offset as f32, self.gamma as f32);
-        let sigma = self.noise_sigma as f32;
-        // The expressions of `map_samples`, sample for sample.
-        let samples: Vec<f32> = match (self.gamma == 1.0, noisy) {
-            (true, true) => src
-                .iter()
-                .zip(noise)
-                .map(|(&v, &n)| clamp01((gain * v + offset) + sigma * n))
-                .collect(),
-            (true, false) => src.iter().map(|&v| clamp01(gain * v + offset)).collect(),
-            (false, true) => src
-                .iter()
-                .zip(noise)
-                .map(|(&v, &n)| clamp01((gain * v.max(0.0).powf(gamma) + offset) + sigma * n))
-                .collect(),
-            (false, false) => src
-                .iter()
-                .map(|&v| clamp01(gain * v.max(0.0).powf(gamma) + offset))
-                .collect(),
-        };
-        Plane::from_raw(image.width(), image.height(), samples).ok_or(SceneError::BufferSize {
-            width: image.width(),
-            height: image.height(),
-            expected: image.width(),
-        })
+        let mut out = Plane::new(0, 0);
+        self.apply_with_noise_into(image, noise, &mut out)?;
+        Ok(out)
     }
 
     /// [`Appearance::apply`] drawing the noise from a caller's generator (a
@@ -279,17 +245,13 @@ impl Appearance {
     /// when there is a blur).
     fn prepare<'a>(&self, image: &'a Plane) -> Result<Option<Cow<'a, Plane>>, SceneError> {
         self.validate()?;
-        let width = image.width() as usize;
-        // a vectorised check first, the position only on failure
-        let all_finite = image
-            .as_raw()
-            .iter()
-            .fold(true, |finite, v| finite & v.is_finite());
-        if !all_finite && let Some(index) = image.as_raw().iter().position(|v| !v.is_finite()) {
+        if let Err(entropy_image::EntropyError::NonFinite { x, y }) =
+            entropy_image::check_finite(image)
+        {
             return Err(SceneError::NonFinite {
                 what: "image",
-                x: (index % width) as u32,
-                y: (index / width) as u32,
+                x,
+                y,
             });
         }
         if image.is_empty() {
