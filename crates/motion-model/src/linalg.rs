@@ -103,3 +103,25 @@ impl SpdFactor {
         out
     }
 }
+
+/// `J·C·Jᵀ` of a covariance `C` (`n × n`) under a linear map `J` (`m × n`):
+/// the covariance of `J·x` for `x` of covariance `C`. Each entry is the sum
+/// of `J[r][p]·C[p][q]·J[c][q]` over `p`, then `q`, in index order.
+pub(crate) fn congruence<const M: usize, const N: usize>(
+    j: &[[f64; N]; M],
+    c: &[[f64; N]; N],
+) -> [[f64; M]; M] {
+    let mut out = [[0.0; M]; M];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (col, value) in row.iter_mut().enumerate() {
+            let mut sum = 0.0;
+            for (p, c_row) in c.iter().enumerate() {
+                for (q, entry) in c_row.iter().enumerate() {
+                    sum += j[r][p] * entry * j[col][q];
+                }
+            }
+            *value = sum;
+        }
+    }
+    out
+}

@@ -190,19 +190,7 @@ pub fn pose_offset_with_covariance(
         });
     }
     let jacobian = pose_jacobian(affine, &offset, sampling);
-    let mut out = [[0.0; 4]; 4];
-    for (r, row) in out.iter_mut().enumerate() {
-        for (c, value) in row.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for p in 0..6 {
-                for q in 0..6 {
-                    s += jacobian[r][p] * covariance[p][q] * jacobian[c][q];
-                }
-            }
-            *value = s;
-        }
-    }
-    Ok((offset, out))
+    Ok((offset, crate::linalg::congruence(&jacobian, covariance)))
 }
 
 /// `∂(dx, dy, z, ψ)/∂(a1 … a6)` at `affine` (whose pose is `offset`).

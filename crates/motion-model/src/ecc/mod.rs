@@ -883,20 +883,7 @@ fn nearest_similarity(mut estimate: MotionEstimate) -> MotionEstimate {
         [0.5, 0.0, 0.0, 0.0, 0.5, 0.0],
         [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
     ];
-    let cov = estimate.covariance;
-    let mut out = [[0.0; 6]; 6];
-    for (r, row) in out.iter_mut().enumerate() {
-        for (q, value) in row.iter_mut().enumerate() {
-            let mut sum = 0.0;
-            for (i, cov_row) in cov.iter().enumerate() {
-                for (j, c) in cov_row.iter().enumerate() {
-                    sum += p[r][i] * c * p[q][j];
-                }
-            }
-            *value = sum;
-        }
-    }
-    estimate.covariance = out;
+    estimate.covariance = crate::linalg::congruence(&p, &estimate.covariance);
     estimate.model = ModelKind::Similarity;
     estimate
 }
