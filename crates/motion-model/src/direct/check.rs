@@ -1,6 +1,6 @@
 //! The checks on the estimator's input pair and on its result.
 
-use entropy_image::Mapped;
+use entropy_image::{EntropyError, Mapped, check_finite};
 
 use crate::{MotionError, MotionEstimate};
 
@@ -57,48 +57,41 @@ pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), Motion
         });
     }
     for (which, m) in [("reference", reference), ("live", live)] {
-        let samples = m.plane.as_raw();
-        if all_finite(samples) {
-            continue;
-        }
-        if let Some(index) = samples.iter().position(|v| !v.is_finite()) {
-            return Err(MotionError::NonFinitePlane {
-                which,
-                x: (index % rw as usize) as u32,
-                y: (index / rw as usize) as u32,
-            });
+        if let Err(EntropyError::NonFinite { x, y }) = check_finite(&m.plane) {
+            return Err(MotionError::NonFinitePlane { which, x, y });
         }
     }
     Ok(())
 }
 
-/// Samples tested per block by [`all_finite`].
-const FINITE_BLOCK: usize = 64;
-
-/// Every sample is finite: a branch-free test per block of
-/// [`FINITE_BLOCK`] samples (the compiler vectorises it), so that the
-/// common all-finite case costs a fraction of a search for the first bad
-/// sample.
-fn all_finite(samples: &[f32]) -> bool {
-    samples.chunks(FINITE_BLOCK).all(|block| {
-        block
-            .iter()
-            .fold(true, |finite, v| finite & (v.abs() < f32::INFINITY))
-    })
-}
-
 #[cfg(test)]
 mod tests {
-    use super::all_finite;
+    use entropy_image::{PixelMap, plane_from_vec};
+
+    use super::*;
 
     #[test]
-    fn all_finite_finds_any_bad_sample() {
-        let mut samples = vec![1.0_f32; 200];
-        assert!(all_finite(&samples));
+    fn check_pair_finds_any_bad_sample() {
+        let (w, h) = (20_u32, 10_u32);
+        let mapped = |samples: Vec<f32>| Mapped {
+            plane: plane_from_vec(w, h, samples)
+                .unwrap_or_else(|_| entropy_image::Plane::new(w, h)),
+            map: PixelMap::identity(w, h),
+        };
+        let mut samples = vec![1.0_f32; (w * h) as usize];
+        let good = mapped(samples.clone());
+        assert!(check_pair(&good, &good).is_ok());
         for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
             for at in [0, 63, 64, 199] {
                 samples[at] = bad;
-                assert!(!all_finite(&samples), "{bad} at {at}");
+                let want = ((at % 20) as u32, (at / 20) as u32);
+                assert!(
+                    matches!(
+                        check_pair(&good, &mapped(samples.clone())),
+                        Err(MotionError::NonFinitePlane { which: "live", x, y }) if (x, y) == want
+                    ),
+                    "{bad} at {at}"
+                );
                 samples[at] = 1.0;
             }
         }
