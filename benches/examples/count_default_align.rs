@@ -1,7 +1,9 @@
 //! One call of the default aligner (`AlignerSpec::default()`, one thread) on
 //! bench_ecc's texture pair, for instruction counts under callgrind:
 //! `valgrind --tool=callgrind --toggle-collect='*GlobalEccAligner*align_from*' \
-//!  target/release/examples/count_default_align 256 [prior|none] [calls]`.
+//!  target/release/examples/count_default_align 256 [prior|none] [calls] [spec]`,
+//! `spec` an optional TOML text of an `AlignerSpec` (what differs from the
+//! default, e.g. `'intensity_refine = { enabled = false }'`).
 //! With `calls` > 1 the aligner is called that many times (the criterion
 //! bench's warm state: the global stage's plans and tables kept); the count
 //! of one warm call is the difference of the counts for `calls` and
@@ -26,7 +28,10 @@ fn main() {
         wave_texture(n, &truth),
     );
     let prior = Affine::from_similarity(1.015, 0.025, 2.5, -1.5);
-    let aligner = AlignerSpec::default().build().unwrap();
+    let spec: AlignerSpec = args
+        .get(4)
+        .map_or_else(AlignerSpec::default, |text| toml::from_str(text).unwrap());
+    let aligner = spec.build().unwrap();
     let mut estimate = None;
     for _ in 0..calls.max(1) {
         estimate = Some(

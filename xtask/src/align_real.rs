@@ -92,6 +92,7 @@ const FAR_SHIFT: (f64, f64) = (0.25, 0.40);
 enum Column {
     CrossBand,
     CrossSensor,
+    CrossResolution,
     AnyYaw,
     FarOffset,
     Inverted,
@@ -101,9 +102,10 @@ enum Column {
 }
 
 impl Column {
-    const ALL: [Column; 8] = [
+    const ALL: [Column; 9] = [
         Column::CrossBand,
         Column::CrossSensor,
+        Column::CrossResolution,
         Column::AnyYaw,
         Column::FarOffset,
         Column::Inverted,
@@ -116,6 +118,7 @@ impl Column {
         match self {
             Column::CrossBand => "cross-band",
             Column::CrossSensor => "cross-sensor/year",
+            Column::CrossResolution => "cross-resolution",
             Column::AnyYaw => "any yaw",
             Column::FarOffset => "far offset",
             Column::Inverted => "inverted",
@@ -491,6 +494,185 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
         options.seed ^ 0xFA2_0FF,
     ));
     out.extend(consecutive_cases(&photos));
+    // (its own stream, so the columns above keep their cases)
+    out.extend(cross_resolution_cases(
+        &landsat,
+        &olinda,
+        n,
+        options.seed ^ 0x2E5_0A7,
+    )?);
+    Ok(out)
+}
+
+/// A band read with its georeference (for resampling onto another grid).
+fn read_geo(path: &Path) -> Result<geo_raster::GeoRaster, String> {
+    geo_raster::read(path, 1).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn geo_gray(raster: &geo_raster::GeoRaster) -> Gray {
+    Gray {
+        width: raster.width as usize,
+        height: raster.height as usize,
+        data: raster.data.clone(),
+    }
+}
+
+/// `coarse` on the grid of `fine` (same CRS, nested grids), either
+/// area-weighted — each coarse pixel a uniform square, the blocky map a
+/// GIS tool makes by nearest or area resampling — or bilinear between the
+/// coarse pixel centres (a smooth upsampling).
+fn onto_grid(
+    coarse: &geo_raster::GeoRaster,
+    fine: &geo_raster::GeoRaster,
+    bilinear: bool,
+) -> Result<Gray, String> {
+    let target = fine.georef.ok_or("fine grid without georeference")?.transform;
+    if !bilinear {
+        let resampled = coarse
+            .resample_onto(&target, fine.width, fine.height)
+            .map_err(|e| e.to_string())?;
+        if resampled.data.iter().any(|v| !v.is_finite()) {
+            return Err("the coarse band does not cover the fine grid".into());
+        }
+        return Ok(geo_gray(&resampled));
+    }
+    let source = coarse.georef.ok_or("coarse band without georeference")?.transform;
+    let grid = geo_gray(coarse);
+    let mut data = Vec::with_capacity(fine.data.len());
+    for row in 0..fine.height {
+        for col in 0..fine.width {
+            let (e, n) = target.pixel_to_map(f64::from(col) + 0.5, f64::from(row) + 0.5);
+            let (x, y) = source.map_to_pixel(e, n);
+            data.push(grid.at(x - 0.5, y - 0.5));
+        }
+    }
+    Ok(Gray {
+        width: fine.width as usize,
+        height: fine.height as usize,
+        data,
+    })
+}
+
+/// `band` degraded to `ratio` times its pixel size (exact area average)
+/// and brought back onto its own grid, area-weighted or bilinear.
+fn degraded(band: &Gray, ratio: f64, bilinear: bool) -> Result<Gray, String> {
+    use geo_raster::{GeoRaster, GeoReference, GeoTransform, SampleFormat};
+    let transform = GeoTransform::new(0.0, 0.0, 1.0, 1.0).map_err(|e| e.to_string())?;
+    let fine = GeoRaster::new(
+        band.width as u32,
+        band.height as u32,
+        band.data.clone(),
+        SampleFormat::F32,
+        Some(GeoReference {
+            transform,
+            crs: None,
+        }),
+    )
+    .map_err(|e| e.to_string())?;
+    let coarse_transform = GeoTransform::new(0.0, 0.0, ratio, ratio).map_err(|e| e.to_string())?;
+    // whole coarse pixels inside the fine grid only
+    let cw = (band.width as f64 / ratio).floor() as u32;
+    let ch = (band.height as f64 / ratio).floor() as u32;
+    let coarse = fine
+        .resample_onto(&coarse_transform, cw, ch)
+        .map_err(|e| e.to_string())?;
+    // the fine grid that the coarse one covers
+    let covered = GeoRaster::new(
+        (f64::from(cw) * ratio).floor() as u32,
+        (f64::from(ch) * ratio).floor() as u32,
+        vec![0.0; ((f64::from(cw) * ratio).floor() * (f64::from(ch) * ratio).floor()) as usize],
+        SampleFormat::F32,
+        Some(GeoReference {
+            transform,
+            crs: None,
+        }),
+    )
+    .map_err(|e| e.to_string())?;
+    onto_grid(&coarse, &covered, bilinear)
+}
+
+/// The cross-resolution column: a map at about twice the live view's pixel
+/// size (or the reverse) from the same acquisition, so the grid truth is
+/// exact — Landsat 8 and 7 panchromatic (15 m) against their own 30 m
+/// bands resampled onto the 15 m grid, and Olinda bands against another
+/// band degraded to 2.2× its pixel size (28.5 → 63 m).
+fn cross_resolution_cases(
+    landsat: &Path,
+    olinda: &[Gray],
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Case>, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let l78 = landsat.join("l7-2001-l8-2013");
+    let l8 = |b: &str| {
+        read_geo(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")))
+    };
+    let l7 = |b: &str| {
+        read_geo(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")))
+    };
+    // (what, sharp, coarse-on-the-sharp-grid, window)
+    let mut pairs: Vec<(String, Gray, Gray, usize)> = Vec::new();
+    let (p8, p7) = (l8("8")?, l7("8")?);
+    for (sensor, pan, band, name) in [
+        ("L8", &p8, l8("4")?, "B4 red"),
+        ("L8", &p8, l8("3")?, "B3 green"),
+        ("L7", &p7, l7("3")?, "B3 red"),
+        ("L7", &p7, l7("2")?, "B2 green"),
+    ] {
+        for bilinear in [false, true] {
+            let how = if bilinear { "bilinear" } else { "area" };
+            pairs.push((
+                format!("{sensor} B8 15 m vs {name} 30 m ({how})"),
+                geo_gray(pan).normalised(),
+                onto_grid(&band, pan, bilinear)?.normalised(),
+                64,
+            ));
+        }
+    }
+    for (a, b, what) in [(2, 1, "3 vs 2"), (4, 5, "5 vs 7"), (2, 3, "3 vs 4")] {
+        for bilinear in [false, true] {
+            let how = if bilinear { "bilinear" } else { "area" };
+            let coarse = degraded(&olinda[b], 2.2, bilinear)?.normalised();
+            let sharp = Gray {
+                width: coarse.width,
+                height: coarse.height,
+                data: (0..coarse.height)
+                    .flat_map(|i| {
+                        olinda[a].data[i * olinda[a].width..i * olinda[a].width + coarse.width]
+                            .iter()
+                            .copied()
+                    })
+                    .collect(),
+            }
+            .normalised();
+            pairs.push((
+                format!("olinda band {what} at 2.2x pixels ({how})"),
+                sharp,
+                coarse,
+                128,
+            ));
+        }
+    }
+    // every pair both ways at least once
+    let round = 2 * pairs.len();
+    let mut out = Vec::new();
+    for k in 0..n.div_ceil(round) * round {
+        let (what, sharp, coarse, size) = &pairs[k % pairs.len()];
+        // the stored map is the coarse one in even cases, the live view in odd
+        let (reference, live, side) = if (k / pairs.len()) % 2 == 0 {
+            (coarse, sharp, "map coarse")
+        } else {
+            (sharp, coarse, "live coarse")
+        };
+        out.push(pair_case(
+            Column::CrossResolution,
+            format!("{what}, {side}"),
+            reference,
+            live,
+            *size,
+            &mut rng,
+        )?);
+    }
     Ok(out)
 }
 
@@ -604,8 +786,8 @@ fn methods() -> Vec<Method> {
                 format!("{name} / {label}"),
                 Box::new(EccAligner {
                     transform: t.clone(),
+                    assess: AssessConfig::for_ecc(&estimator.config),
                     estimator,
-                    assess: AssessConfig::defaults(),
                 }),
                 t,
             ));
@@ -652,6 +834,36 @@ fn methods() -> Vec<Method> {
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
+    // the default without each of its last two additions: the refinement
+    // on the intensities, the cluster-robust covariance (before/after)
+    for (label, refine, cluster) in [
+        (
+            "default without intensity refinement",
+            motion_model::IntensityRefine::off(),
+            motion_model::DEFAULT_CLUSTER_PX,
+        ),
+        (
+            "default with the classic covariance",
+            motion_model::IntensityRefine::defaults(),
+            0,
+        ),
+    ] {
+        let spec = AlignerSpec {
+            intensity_refine: refine,
+            ecc: EccConfig {
+                cluster_px: cluster,
+                ..EccConfig::defaults()
+            },
+            ..AlignerSpec::default()
+        };
+        match spec.build() {
+            Ok(aligner) => {
+                let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+                out.push(local(label.to_string(), aligner, &gradient));
+            }
+            Err(e) => eprintln!("align-real: {label} does not build: {e}"),
+        }
+    }
     // the previous default, ECC affine reported with its shear, and ECC
     // similarity fitted as such, after the same global stage (before/after)
     for (label, model) in [
@@ -670,7 +882,7 @@ fn methods() -> Vec<Method> {
                 nearest_similarity: false,
                 ..EccConfig::defaults()
             }),
-            AssessConfig::defaults(),
+            AssessConfig::for_ecc(&EccConfig::defaults()),
         ) {
             Ok(aligner) => {
                 let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
@@ -902,19 +1114,20 @@ pub fn run(options: &Options) -> Result<(), String> {
         "# Real imagery (seed {})\n\n\
          Data: `../shared/data` beside the repository (Landsat: USGS, public domain; Brighton \
          Beach drone frames: BSD-2). Cases per column: {} cross-band, {} cross-sensor/year, {} \
-         any yaw, {} far offset, {} inverted, {} consecutive, {} same sensor, {} gain-gamma.\n\n\
+         cross-resolution, {} any yaw, {} far offset, {} inverted, {} consecutive, {} same sensor, {} gain-gamma.\n\n\
          Cell: median max-corner error px / failures / failures flagged / false alarms of the \
          good ones (good but status not ok). A failure is an error > {FAILURE_PX} px or an \
          error return; *consecutive frames: the truth is OpenCV SIFT + RANSAC's estimate (a \
          feature-based estimate with tree parallax, not exact), failure > \
          {CONSECUTIVE_TOLERANCE_PX} px. Small-warp columns (cross-band, cross-sensor/year, \
-         inverted, same sensor, gain-gamma): shift ≤ 3 px, yaw ≤ 5°, zoom 0.95–1.05. Any yaw: \
+         cross-resolution, inverted, same sensor, gain-gamma): shift ≤ 3 px, yaw ≤ 5°, zoom 0.95–1.05. Any yaw: \
          {POSE_SIDE}² windows, yaw 0–360°, zoom 0.8–1.25, shift ≤ {:.0} % of the side per \
          component; far offset: shift {:.0}–{:.0} % of the side; both with the live view \
          unchanged, inverted, gain-gamma in turn.\n",
         options.seed,
         count(Column::CrossBand),
         count(Column::CrossSensor),
+        count(Column::CrossResolution),
         count(Column::AnyYaw),
         count(Column::FarOffset),
         count(Column::Inverted),

@@ -419,6 +419,21 @@ impl From<GlobalArg> for GlobalMode {
     }
 }
 
+/// A switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    /// On.
+    On,
+    /// Off.
+    Off,
+}
+
+impl From<bool> for OnOff {
+    fn from(on: bool) -> Self {
+        if on { OnOff::On } else { OnOff::Off }
+    }
+}
+
 /// The ECC estimator's motion model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum EccModelArg {
@@ -465,6 +480,15 @@ pub struct EccFlags {
     /// the shear judged by the status only).
     #[arg(long)]
     pub ecc_keep_shear: bool,
+    /// Side of the clusters of ECC's cluster-robust covariance, plane
+    /// pixels; 0 for the classic σ²·(XᵀX)⁻¹.
+    #[arg(long, default_value_t = defaults().ecc.cluster_px)]
+    pub ecc_cluster: usize,
+    /// After ECC on the gradient (or entropy) plane, refine on the raw
+    /// intensities and keep that estimate only when it agrees within its
+    /// uncertainty (default on; `off` reports the plane's estimate alone).
+    #[arg(long, value_enum, default_value_t = OnOff::from(defaults().intensity_refine.enabled))]
+    pub intensity_refine: OnOff,
     /// Half-side of the gradient plane's normalisation box, pixels, >= 1.
     #[arg(long, default_value_t = defaults().gradient_radius)]
     pub gradient_radius: usize,
@@ -489,7 +513,9 @@ impl EccFlags {
             smoothing_sigma_px: self.ecc_smoothing,
             sign_invariant: !self.ecc_no_inversion,
             nearest_similarity: !self.ecc_keep_shear,
+            cluster_px: self.ecc_cluster,
         };
+        spec.intensity_refine.enabled = self.intensity_refine == OnOff::On;
     }
 }
 

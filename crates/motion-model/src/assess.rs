@@ -21,10 +21,15 @@
 //! column): `|ρ| ≥ 0.3` flags every failure of identity/ECC that a lower
 //! bound would miss (0.25 lets 3 through) at the cost of 5 false alarms in
 //! 20 good cross-band cases on the gradient-magnitude plane; the corner
-//! standard deviation bound 0.5 px is above every good ECC estimate there.
+//! standard deviation bound 0.5 px (classic covariance; 0.75 px for ECC's
+//! cluster-robust one, [`AssessConfig::for_ecc`]) is above every good ECC
+//! estimate there.
 //! **Known gap**: on smooth planes (IEI, CEI) wrong local optima keep a high
 //! `ρ` and a small covariance (the residuals are spatially correlated, so
-//! `σ²·N⁻¹` is optimistic) and pass; see `target/align-real/cases.csv`.
+//! `σ²·N⁻¹` is optimistic) and pass; see `target/align-real/real.csv`. ECC
+//! reports a cluster-robust covariance by default, which accounts for that
+//! correlation (`crate::ecc`, section Covariance); the direct and flow-fit
+//! estimators keep the classic one.
 
 use entropy_image::Mapped;
 use entropy_image::sample::PlaneView;
@@ -155,8 +160,15 @@ pub struct AssessConfig {
 pub const DEFAULT_MIN_ABS_ZNCC: f64 = 0.3;
 /// Default [`AssessConfig::min_overlap`].
 pub const DEFAULT_MIN_OVERLAP: f64 = 0.5;
-/// Default [`AssessConfig::max_corner_std_px`].
+/// Default [`AssessConfig::max_corner_std_px`] for an estimator with the
+/// classic covariance `σ²·(XᵀX)⁻¹` (the direct and flow-fit estimators).
 pub const DEFAULT_MAX_CORNER_STD_PX: f64 = 0.5;
+/// [`AssessConfig::max_corner_std_px`] of [`AssessConfig::for_ecc`] when
+/// ECC reports its cluster-robust covariance (larger than the classic one
+/// by 1.5–2× on real pairs, `crate::ecc` module docs): measured with `cargo
+/// xtask align-real`, 0.5 flags 3 more good cross-resolution estimates
+/// (errors 0.4–1.4 px) and no more failures.
+pub const DEFAULT_MAX_CORNER_STD_CLUSTERED_PX: f64 = 0.75;
 /// Default [`AssessConfig::scale_range`].
 pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
 /// Default [`AssessConfig::max_anisotropy`].
@@ -173,6 +185,22 @@ impl AssessConfig {
             max_corner_std_px: DEFAULT_MAX_CORNER_STD_PX,
             scale_range: DEFAULT_SCALE_RANGE,
             max_anisotropy: DEFAULT_MAX_ANISOTROPY,
+        }
+    }
+
+    /// The defaults for the ECC estimator of `config`: the corner bound
+    /// [`DEFAULT_MAX_CORNER_STD_CLUSTERED_PX`] when it reports the
+    /// cluster-robust covariance (`cluster_px > 0`), else
+    /// [`DEFAULT_MAX_CORNER_STD_PX`].
+    #[must_use]
+    pub fn for_ecc(config: &crate::EccConfig) -> Self {
+        Self {
+            max_corner_std_px: if config.cluster_px > 0 {
+                DEFAULT_MAX_CORNER_STD_CLUSTERED_PX
+            } else {
+                DEFAULT_MAX_CORNER_STD_PX
+            },
+            ..Self::defaults()
         }
     }
 

@@ -25,6 +25,34 @@
 //! when the global stage was unreliable and no refinement is `Ok`, the
 //! result is [`Status::Unreliable`].
 //!
+//! # Refinement on the intensities
+//!
+//! The gradient-magnitude plane is what makes the first estimate robust
+//! across bands, sensors and inversion; where the raw intensities of the
+//! two images are in fact related linearly (same band at another
+//! resolution, a gain and gamma, an inversion), ECC on the intensities
+//! themselves is the more accurate. So, when the estimate is `Ok` and
+//! [`IntensityRefine::enabled`], ECC runs once more on the raw images
+//! ([`Identity`], the same [`EccConfig`](crate::EccConfig) with
+//! [`IntensityRefine::levels`] levels) from it, and that estimate replaces
+//! the first only when it is `Ok` itself and the two **agree**: their
+//! largest corner difference is at most
+//! [`IntensityRefine::max_disagreement_sigmas`] times
+//! `sqrt(σ₁² + σ₂²)`, the two corner standard deviations of their
+//! covariances. A disagreement means the intensities carry a bias the
+//! gradients do not (measured: Landsat 5 March vs December, where shading
+//! moves the intensity optimum by ≈ 0.5–1 px), and the first estimate is
+//! kept. The stage never changes a status: it only replaces an `Ok`
+//! estimate by an `Ok` one that agrees with it. [`GlobalEccOutcome`] says
+//! whether it did.
+//!
+//! Measured with `cargo xtask align-real` (the README's table, rows
+//! "default" and "default without intensity refinement"): the medians fall
+//! (cross-resolution 0.49 → 0.26 px, cross-sensor/year 0.45 → 0.41, far
+//! offset 0.073 → 0.036, same sensor 0.016 → 0.007, gain-gamma 0.019 →
+//! 0.009; cross-band 0.141 → 0.149), with the same failures, flags and
+//! false alarms.
+//!
 //! # The FFT plans
 //!
 //! The global stage plans its FFTs per image size. The aligner keeps one
@@ -34,12 +62,12 @@
 
 use std::sync::Mutex;
 
-use entropy_image::{Mapped, Par, Plane, PlaneTransform};
+use entropy_image::{Identity, Mapped, Par, Plane, PlaneTransform};
 use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
-use crate::assess::{AssessConfig, Status};
+use crate::assess::{AssessConfig, Status, corner_std};
 use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
 
 /// Default [`GlobalEccAligner::candidates`]: the rotation–scale peaks
@@ -64,6 +92,95 @@ pub enum GlobalMode {
     Always,
 }
 
+/// The refinement on the raw intensities after the plane's estimate (see
+/// the module docs; the `[intensity_refine]` table of an
+/// [`AlignerSpec`](crate::AlignerSpec), every key optional).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IntensityRefine {
+    /// Run it (default true). Ignored when the plane is the intensities.
+    pub enabled: bool,
+    /// Pyramid levels of the refinement at most (it starts within the
+    /// first estimate's accuracy, so 2 suffice).
+    pub levels: usize,
+    /// Largest corner difference of the two estimates accepted, in units of
+    /// `sqrt(σ₁² + σ₂²)` of their corner standard deviations.
+    pub max_disagreement_sigmas: f64,
+}
+
+impl IntensityRefine {
+    /// On, 2 levels, 1.5 σ. Measured on `cargo xtask align-real` (default
+    /// aligner, medians in px; cross-sensor/year, cross-resolution, any
+    /// yaw): 1 σ accepts almost nothing (0.450, 0.491, 0.065, as without the
+    /// stage); 1.5 σ gives 0.413, 0.263, 0.062; 2 σ lets part of the Landsat
+    /// 5 cross-season intensity bias through (0.487, 0.263, 0.043); 3 σ most
+    /// of it (0.779, 0.270, 0.033) and one more cross-resolution failure.
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            enabled: true,
+            levels: 2,
+            max_disagreement_sigmas: 1.5,
+        }
+    }
+
+    /// Off.
+    #[must_use]
+    pub fn off() -> Self {
+        Self {
+            enabled: false,
+            ..Self::defaults()
+        }
+    }
+
+    /// Check every field.
+    ///
+    /// # Errors
+    /// [`MotionError::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), MotionError> {
+        if self.levels == 0 {
+            return Err(MotionError::InvalidParameter {
+                name: "levels",
+                value: 0.0,
+                why: "need at least one level",
+            });
+        }
+        if !(self.max_disagreement_sigmas.is_finite() && self.max_disagreement_sigmas >= 0.0) {
+            return Err(MotionError::InvalidParameter {
+                name: "max_disagreement_sigmas",
+                value: self.max_disagreement_sigmas,
+                why: "must be finite and non-negative",
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether `refined` may replace `first` (both estimates of the same
+    /// `width × height` pair): both `Ok`, and their largest corner
+    /// difference within the agreement bound.
+    #[must_use]
+    pub fn accepts(&self, first: &MotionEstimate, refined: &MotionEstimate, width: u32, height: u32) -> bool {
+        if !(first.status.is_ok() && refined.status.is_ok()) {
+            return false;
+        }
+        let (half_w, half_h) = (f64::from(width) / 2.0, f64::from(height) / 2.0);
+        let difference = Affine {
+            a: std::array::from_fn(|k| refined.affine.a[k] - first.affine.a[k]),
+        }
+        .max_corner_flow(half_w, half_h);
+        let sigma1 = corner_std(&first.covariance, half_w, half_h);
+        let sigma2 = corner_std(&refined.covariance, half_w, half_h);
+        let bound = self.max_disagreement_sigmas * sigma1.hypot(sigma2);
+        difference.is_finite() && bound.is_finite() && difference <= bound
+    }
+}
+
+impl Default for IntensityRefine {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
 /// The estimate of [`GlobalEccAligner::align_detailed`] and how it was
 /// reached.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +194,9 @@ pub struct GlobalEccOutcome {
     pub global_ran: bool,
     /// Whether the estimate kept is the refinement from the global stage.
     pub from_global: bool,
+    /// Whether the estimate is the refinement on the raw intensities
+    /// ([`IntensityRefine`]).
+    pub intensity_refined: bool,
 }
 
 /// Global similarity, then ECC refinement; see the module docs.
@@ -92,6 +212,9 @@ pub struct GlobalEccAligner<T> {
     /// Global candidates refined at most, strongest first, until one is
     /// `Ok` ([`DEFAULT_GLOBAL_CANDIDATES`]; 1 = the strongest only).
     pub candidates: usize,
+    /// The refinement on the raw intensities ([`IntensityRefine::defaults`]:
+    /// on).
+    pub intensity_refine: IntensityRefine,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -104,6 +227,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("estimator", &self.estimator)
             .field("assess", &self.assess)
             .field("candidates", &self.candidates)
+            .field("intensity_refine", &self.intensity_refine)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -117,6 +241,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             estimator: self.estimator,
             assess: self.assess,
             candidates: self.candidates,
+            intensity_refine: self.intensity_refine,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -173,6 +298,7 @@ impl<T> GlobalEccAligner<T> {
             estimator,
             assess,
             candidates: DEFAULT_GLOBAL_CANDIDATES,
+            intensity_refine: IntensityRefine::defaults(),
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -259,6 +385,35 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         prior: Option<&Affine>,
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
+        let mut outcome = self.plane_stages(reference, live, prior, par)?;
+        let refine = self.intensity_refine;
+        if refine.enabled && self.transform.name() != Identity.name() && outcome.estimate.status.is_ok() {
+            refine.validate()?;
+            let estimator = EccEstimator::new(crate::EccConfig {
+                levels: refine.levels,
+                ..self.estimator.config
+            });
+            let (r, l) = transform_pair(&Identity, reference, live, par)?;
+            if let Ok(refined) =
+                estimator.estimate_assessed(&r, &l, &outcome.estimate.affine, &self.assess, par)
+                && refine.accepts(&outcome.estimate, &refined, reference.width(), reference.height())
+            {
+                outcome.estimate = refined;
+                outcome.intensity_refined = true;
+            }
+        }
+        Ok(outcome)
+    }
+
+    /// The global stage and ECC on the transformed planes (every stage but
+    /// the intensity refinement).
+    fn plane_stages(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        prior: Option<&Affine>,
+        par: Par,
+    ) -> Result<GlobalEccOutcome, MotionError> {
         check_images(reference, live)?;
         let (r, l) = transform_pair(&self.transform, reference, live, par)?;
         let identity = Affine::identity();
@@ -268,6 +423,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             global,
             global_ran,
             from_global,
+            intensity_refined: false,
         };
         let local = match (self.mode, prior) {
             (GlobalMode::Never, _) => {

@@ -92,13 +92,15 @@ pub use aligners::{
 };
 pub use assess::{AssessConfig, Assessment, Status, Unreliable, assess_estimate, assess_planes};
 pub use direct::{DirectConfig, DirectEstimator};
-pub use ecc::{EccAligner, EccConfig, EccEstimator, EccModel};
+pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use global_align::{GlobalConfig, SimilarityEstimate};
-pub use global_ecc::{DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode};
+pub use global_ecc::{
+    DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode, IntensityRefine,
+};
 pub use linalg::MAX_CONDITION;
 pub use memo::{MemoTransform, TransformMemo};
 pub use pose::{

@@ -28,6 +28,7 @@
 //! | `[retransform]` | [`RetransformConfig`] | [`RetransformConfig::defaults`] |
 //! | `[ecc]` | [`EccConfig`] | [`EccConfig::defaults`] |
 //! | `global` | `never`, `auto`, `always`: the global stage before ECC ([`GlobalMode`]; `ecc` only) | `auto` |
+//! | `[intensity_refine]` | [`IntensityRefine`]: ECC once more on the raw intensities, kept when it agrees (`ecc` on a non-identity plane only) | [`IntensityRefine::defaults`] (on) |
 //!
 //! **Two defaults.** [`AlignerSpec::default`] is the method measured best
 //! on real imagery across bands, sensors and contrast inversion (`cargo
@@ -83,7 +84,7 @@ use serde::{Deserialize, Serialize};
 use crate::{
     AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator, EccConfig,
     EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner, GlobalMode,
-    ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
+    IntensityRefine, ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
     assess::AssessConfig,
 };
 
@@ -196,6 +197,9 @@ pub struct AlignerSpec {
     pub ecc: EccConfig,
     /// When the global stage runs (`ecc`; ignored by the other estimators).
     pub global: GlobalMode,
+    /// The refinement on the raw intensities after ECC (`ecc` on a
+    /// non-identity plane; ignored otherwise).
+    pub intensity_refine: IntensityRefine,
 }
 
 impl Default for AlignerSpec {
@@ -223,6 +227,7 @@ impl Default for AlignerSpec {
             gradient_radius: DEFAULT_GRADIENT_RADIUS,
             ecc: EccConfig::defaults(),
             global: GlobalMode::default(),
+            intensity_refine: IntensityRefine::defaults(),
         }
     }
 }
@@ -343,6 +348,9 @@ impl AlignerSpec {
             .validate()
             .map_err(section("retransform"))?;
         self.ecc.validate().map_err(section("ecc"))?;
+        self.intensity_refine
+            .validate()
+            .map_err(section("intensity_refine"))?;
         if self.gradient_radius == 0 {
             return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
         }
@@ -520,13 +528,15 @@ impl AlignerSpec {
         );
         let similar = self.motion_model == ModelKind::Similarity;
         if kind == EstimatorKind::Ecc {
-            return Ok(Box::new(GlobalEccAligner::new(
+            let mut aligner = GlobalEccAligner::new(
                 transform,
                 self.global,
                 GlobalConfig::default(),
                 EccEstimator::new(self.ecc),
-                AssessConfig::defaults(),
-            )?));
+                AssessConfig::for_ecc(&self.ecc),
+            )?;
+            aligner.intensity_refine = self.intensity_refine;
+            return Ok(Box::new(aligner));
         }
         if self.estimator != EstimatorKind::Retransform {
             return Ok(match (kind, similar) {

@@ -5,7 +5,8 @@ use entropy_flow::LkConfig;
 use entropy_image::{Block, DEFAULT_HISTOGRAM_BINS, Par, plane_from_vec};
 use motion_model::{
     AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EntropyModelKind,
-    EstimatorKind, GlobalMode, ModelKind, MotionError, RetransformConfig, TransformKind,
+    EstimatorKind, GlobalMode, IntensityRefine, ModelKind, MotionError, RetransformConfig,
+    TransformKind,
 };
 
 /// A spec with every field away from its default.
@@ -47,9 +48,15 @@ fn unusual() -> AlignerSpec {
         ecc: EccConfig {
             model: EccModel::Similarity,
             smoothing_sigma_px: Some(1.5),
+            cluster_px: 0,
             ..EccConfig::defaults()
         },
         global: GlobalMode::Always,
+        intensity_refine: IntensityRefine {
+            enabled: false,
+            levels: 3,
+            max_disagreement_sigmas: 2.5,
+        },
     }
 }
 
@@ -129,6 +136,28 @@ fn field_of(spec: &AlignerSpec) -> (String, String) {
 fn validate_names_the_bad_field() {
     let d = AlignerSpec::default;
     let cases: Vec<(AlignerSpec, &str, &str)> = vec![
+        (
+            AlignerSpec {
+                intensity_refine: IntensityRefine {
+                    levels: 0,
+                    ..IntensityRefine::defaults()
+                },
+                ..d()
+            },
+            "intensity_refine.levels",
+            "0",
+        ),
+        (
+            AlignerSpec {
+                intensity_refine: IntensityRefine {
+                    max_disagreement_sigmas: f64::NAN,
+                    ..IntensityRefine::defaults()
+                },
+                ..d()
+            },
+            "intensity_refine.max_disagreement_sigmas",
+            "NaN",
+        ),
         (
             AlignerSpec {
                 histogram_bins: 1,

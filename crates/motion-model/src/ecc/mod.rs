@@ -70,9 +70,29 @@
 //!
 //! # Covariance
 //!
-//! From the final system: `Cov(q, g, b) = σ²·N⁻¹` with
-//! `σ² = SSE/(n − k − 2)`, and `Cov(Δp) = Cov(q)/g²` (the gain and bias
-//! marginalised), mapped to the six affine parameters by `P·Cov·Pᵀ`.
+//! From the final system `N = XᵀX` (`X` the rows `[J R 1]`, `θ = (q, g,
+//! b)`), two forms ([`EccConfig::cluster_px`]):
+//!
+//! - **cluster-robust** (the default, 16 px clusters, smaller ones when the
+//!   plane has room for fewer than 64): the sandwich
+//!   `Cov(θ) = N⁻¹·(G/(G − 1)·Σ_c s_c s_cᵀ)·N⁻¹` over the `G` square clusters
+//!   of the reference plane, `s_c = Σ_{p∈c} x_p·e_p` the cluster's score at
+//!   the estimate (White 1980; Liang & Zeger 1986 for clusters), or the
+//!   classic form below when that has the larger trace over the motion
+//!   parameters (so it is never the more optimistic of the two). The
+//!   residuals of a real pair are spatially correlated (an edge that differs
+//!   between the sensors, parallax, a wrong local optimum that fits part of
+//!   the window), so the classic form, which counts every pixel as an
+//!   independent sample, is optimistic. Measured on `cargo xtask
+//!   align-real` (default aligner): the median of error / corner σ drops
+//!   from 2.5–4.2 to 1.4–2.9 over the Landsat and any-yaw columns, and the
+//!   one silent cross-resolution failure of the classic form (2.2 px, corner
+//!   σ 0.28 px) is flagged. It costs one scalar pass over the overlap per
+//!   estimate.
+//! - **classic** (`cluster_px = 0`): `Cov(θ) = σ²·N⁻¹`, `σ² = SSE/(n − k − 2)`.
+//!
+//! Then `Cov(Δp) = Cov(q)/g²` (the gain and bias marginalised), mapped to
+//! the six affine parameters by `P·Cov·Pᵀ`.
 
 use entropy_image::pyramid::{Level, box_pyramid};
 use entropy_image::sample::{FixedPointWalk, RowCorners};
@@ -178,6 +198,10 @@ pub struct EccConfig {
     /// status keeps the affine model's shear check
     /// ([`AssessConfig::max_anisotropy`]). No effect on the other models.
     pub nearest_similarity: bool,
+    /// Side of the square clusters of the **cluster-robust** ("sandwich")
+    /// covariance, finest-level plane pixels; 0 for the classic
+    /// `σ²·(XᵀX)⁻¹` (see [`EccEstimator`]'s covariance section).
+    pub cluster_px: usize,
 }
 
 impl EccConfig {
@@ -208,6 +232,7 @@ impl EccConfig {
             smoothing_sigma_px: None,
             sign_invariant: true,
             nearest_similarity: true,
+            cluster_px: DEFAULT_CLUSTER_PX,
         }
     }
 
@@ -267,6 +292,21 @@ impl Default for EccConfig {
 
 /// Largest pre-smoothing accepted, plane pixels.
 const MAX_SMOOTHING_SIGMA_PX: f64 = 16.0;
+/// Default [`EccConfig::cluster_px`]: 16 px clusters. Measured with `cargo
+/// xtask align-real` (default aligner): 8 and 16 give the same counts, 32
+/// lets the one silent cross-resolution failure (2.2 px, classic corner σ
+/// 0.28 px) through again, as the classic covariance does; 16 keeps at least
+/// 16 clusters in a 64² window.
+pub const DEFAULT_CLUSTER_PX: usize = 16;
+/// Fewest clusters of the cluster-robust covariance: a plane too small for
+/// this many clusters of [`EccConfig::cluster_px`] gets smaller clusters
+/// (down to [`MIN_CLUSTER_PX`]). The scores of `G` clusters sum to zero, so
+/// their outer products have rank `G − 1` at most; with few clusters the
+/// sandwich is singular in some directions and optimistic (measured: 4
+/// clusters of a 32² navigation camera gave a wrong step `Ok`).
+const MIN_CLUSTERS: usize = 64;
+/// Smallest cluster side, plane pixels.
+const MIN_CLUSTER_PX: usize = 2;
 /// Rows per chunk of the parallel pass (fixed, so the sums do not depend on
 /// the thread count).
 const CHUNK_ROWS: usize = 16;
@@ -694,8 +734,28 @@ impl EccEstimator {
         let variance = sse / (eval.n as f64 - size as f64).max(1.0);
         let inverse = factor.inverse();
         let basis = model.basis();
+        // the reduced covariance of θ: classic σ²·(XᵀX)⁻¹, or the sandwich
+        // (XᵀX)⁻¹·(Σ_c s_c s_cᵀ)·(XᵀX)⁻¹ over the clusters' scores
+        let classic: Vec<f64> = inverse.iter().map(|v| v * variance).collect();
+        let reduced = if self.config.cluster_px == 0 {
+            classic
+        } else {
+            // at least MIN_CLUSTERS clusters (a small window gets smaller
+            // ones), and never below the classic form
+            let pixels = (side.level.width() * side.level.height()) as f64;
+            let side_px = ((pixels / MIN_CLUSTERS as f64).sqrt().floor() as usize)
+                .clamp(MIN_CLUSTER_PX, self.config.cluster_px.max(MIN_CLUSTER_PX));
+            let scores = cluster_scores(side, live, &result.affine, model, &theta, side_px);
+            let robust = sandwich(&inverse, &scores, size);
+            let trace = |m: &[f64]| (0..k).map(|p| m[p * size + p]).sum::<f64>();
+            if trace(&robust) >= trace(&classic) {
+                robust
+            } else {
+                classic
+            }
+        };
         let scale = if gain.abs() > 0.0 {
-            variance / (gain * gain)
+            1.0 / (gain * gain)
         } else {
             f64::INFINITY
         };
@@ -705,7 +765,7 @@ impl EccEstimator {
                 let mut s = 0.0;
                 for p in 0..k {
                     for q in 0..k {
-                        s += basis[p][r] * inverse[p * size + q] * basis[q][c];
+                        s += basis[p][r] * reduced[p * size + q] * basis[q][c];
                     }
                 }
                 *value = scale * s;
@@ -1045,6 +1105,165 @@ fn evaluate(
         gradient_energy: (moment_total[0] + moment_total[6]) / nf,
         variances,
     }
+}
+
+/// The cluster-robust middle of the sandwich: `(XᵀX)⁻¹·M·(XᵀX)⁻¹` with
+/// `M = G/(G − 1)·Σ_c s_c s_cᵀ` over the `G` clusters' scores (the small-
+/// sample factor of the usual cluster-robust estimator), `size × size`.
+fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
+    let mut meat = vec![0.0; size * size];
+    for s in scores {
+        for p in 0..size {
+            for q in 0..size {
+                meat[p * size + q] += s[p] * s[q];
+            }
+        }
+    }
+    let g = scores.len() as f64;
+    let small_sample = if g > 1.0 { g / (g - 1.0) } else { 1.0 };
+    let mut half = vec![0.0; size * size];
+    for p in 0..size {
+        for q in 0..size {
+            half[p * size + q] = (0..size).map(|a| inverse[p * size + a] * meat[a * size + q]).sum();
+        }
+    }
+    let mut out = vec![0.0; size * size];
+    for p in 0..size {
+        for q in 0..size {
+            out[p * size + q] = small_sample
+                * (0..size).map(|b| half[p * size + b] * inverse[b * size + q]).sum::<f64>();
+        }
+    }
+    out
+}
+
+/// Per `cluster × cluster` square of the reference plane (clusters with no
+/// pixel in the overlap left out), the score `s_c = Σ_{p∈c} x_p·e_p` of the
+/// reduced regression `L ≈ Xθ` at the final estimate: `x_p` the reduced
+/// row `[J·basis, R, 1]` of pixel `p`, `e_p = L(p) − x_p·θ`. The pixels and
+/// the live samples are the pass's (the same intervals and sampler); the
+/// residuals and each cluster's part of a row are summed in `f32` (at most
+/// `cluster` terms), the parts in `f64` — a statistic, so `f32` rounding
+/// is far below its own sampling error.
+#[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
+fn cluster_scores(
+    side: &RefSide,
+    live: &Level,
+    affine: &Affine,
+    model: EccModel,
+    theta: &[f64],
+    cluster: usize,
+) -> Vec<[f64; 8]> {
+    let centre = side.level.map().source_centre();
+    let warp = PlaneWarp::new(affine, side.level.map(), live.map(), centre);
+    let (w, h) = (side.level.width(), side.level.height());
+    let mut intervals = vec![(0, 0); h];
+    fill_intervals(side, live, &warp, &mut intervals);
+    let basis = model.basis();
+    let k = basis.len();
+    // θ over the full eight columns [J_aff R 1], so a pixel needs no basis
+    let mut t = [0.0_f64; 8];
+    for p in 0..k {
+        for c in 0..6 {
+            t[c] += theta[p] * basis[p][c];
+        }
+    }
+    t[6] = theta[k];
+    t[7] = theta[k + 1];
+    let columns = w.div_ceil(cluster);
+    // per cluster: Σ e·(Rx·x, Rx·y, Rx, Ry·x, Ry·y, Ry, R, 1)
+    let mut full_scores = vec![[0.0_f64; 8]; columns * h.div_ceil(cluster)];
+    let mut used = vec![false; full_scores.len()];
+    let view = live.view();
+    let mut corners = RowCorners::default();
+    let mut l_row = vec![0.0_f32; w];
+    let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
+    for i in 0..h {
+        let (j0, j1) = intervals[i];
+        if j1 <= j0 {
+            continue;
+        }
+        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+        let walk = FixedPointWalk::new(
+            (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
+            (warp.xx, warp.yx),
+        );
+        let l = &mut l_row[..j1 - j0];
+        if !walk.sample_row_lanes(&view, &mut corners, l) {
+            walk.sample_row_or_nan(&view, l);
+        }
+        let y = side.cy[i];
+        // e = L − t0·Rx·x − (t1·y + t2)·Rx − t3·Ry·x − (t4·y + t5)·Ry − t6·R − t7
+        let coefficients = [
+            t[0] as f32,
+            (t[1] * y + t[2]) as f32,
+            t[3] as f32,
+            (t[4] * y + t[5]) as f32,
+            t[6] as f32,
+            t[7] as f32,
+        ];
+        let mut j = j0;
+        while j < j1 {
+            let c = (i / cluster) * columns + j / cluster;
+            let end = ((j / cluster + 1) * cluster).min(j1);
+            let seg = i * w + j..i * w + end;
+            // Σ e·(Rx·x, Rx, Ry·x, Ry, R, 1) over the segment, f32
+            let mut acc = [0.0_f32; 6];
+            for (((((&lv, &u), &ux), &v), &vx), &rv) in l[j - j0..end - j0]
+                .iter()
+                .zip(&gx[seg.clone()])
+                .zip(&side.gx_x[seg.clone()])
+                .zip(&gy[seg.clone()])
+                .zip(&side.gy_x[seg.clone()])
+                .zip(&r[seg])
+            {
+                // a sample outside the live view (NaN) contributes nothing
+                if !lv.is_finite() {
+                    continue;
+                }
+                let e = lv
+                    - (coefficients[0] * ux
+                        + coefficients[1] * u
+                        + coefficients[2] * vx
+                        + coefficients[3] * v
+                        + coefficients[4] * rv
+                        + coefficients[5]);
+                acc[0] += e * ux;
+                acc[1] += e * u;
+                acc[2] += e * vx;
+                acc[3] += e * v;
+                acc[4] += e * rv;
+                acc[5] += e;
+            }
+            let score = &mut full_scores[c];
+            let (s_gx, s_gy) = (f64::from(acc[1]), f64::from(acc[3]));
+            score[0] += f64::from(acc[0]);
+            score[1] += y * s_gx;
+            score[2] += s_gx;
+            score[3] += f64::from(acc[2]);
+            score[4] += y * s_gy;
+            score[5] += s_gy;
+            score[6] += f64::from(acc[4]);
+            score[7] += f64::from(acc[5]);
+            used[c] = true;
+            j = end;
+        }
+    }
+    // reduce to the model's columns: s_p = Σ_c basis[p][c]·s_c, then R and 1
+    full_scores
+        .into_iter()
+        .zip(used)
+        .filter(|(_, u)| *u)
+        .map(|(f, _)| {
+            let mut out = [0.0_f64; 8];
+            for p in 0..k {
+                out[p] = (0..6).map(|c| basis[p][c] * f[c]).sum();
+            }
+            out[k] = f[6];
+            out[k + 1] = f[7];
+            out
+        })
+        .collect()
 }
 
 /// The row buffers of one chunk of the pass (kept by [`Work`] for
