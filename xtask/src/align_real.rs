@@ -526,7 +526,10 @@ fn onto_grid(
     fine: &geo_raster::GeoRaster,
     bilinear: bool,
 ) -> Result<Gray, String> {
-    let target = fine.georef.ok_or("fine grid without georeference")?.transform;
+    let target = fine
+        .georef
+        .ok_or("fine grid without georeference")?
+        .transform;
     if !bilinear {
         let resampled = coarse
             .resample_onto(&target, fine.width, fine.height)
@@ -536,7 +539,10 @@ fn onto_grid(
         }
         return Ok(geo_gray(&resampled));
     }
-    let source = coarse.georef.ok_or("coarse band without georeference")?.transform;
+    let source = coarse
+        .georef
+        .ok_or("coarse band without georeference")?
+        .transform;
     let grid = geo_gray(coarse);
     let mut data = Vec::with_capacity(fine.data.len());
     for row in 0..fine.height {
@@ -604,12 +610,10 @@ fn cross_resolution_cases(
 ) -> Result<Vec<Case>, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let l78 = landsat.join("l7-2001-l8-2013");
-    let l8 = |b: &str| {
-        read_geo(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")))
-    };
-    let l7 = |b: &str| {
-        read_geo(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")))
-    };
+    let l8 =
+        |b: &str| read_geo(&l78.join(format!("LC08_L1TP_195025_20130707_20170503_01_T1_B{b}.TIF")));
+    let l7 =
+        |b: &str| read_geo(&l78.join(format!("LE07_L1TP_195025_20010730_20170204_01_T1_B{b}.TIF")));
     // (what, sharp, coarse-on-the-sharp-grid, window)
     let mut pairs: Vec<(String, Gray, Gray, usize)> = Vec::new();
     let (p8, p7) = (l8("8")?, l7("8")?);

@@ -39,7 +39,9 @@
 //! largest corner difference is at most
 //! [`IntensityRefine::max_disagreement_sigmas`] times
 //! `sqrt(σ₁² + σ₂²)`, the two corner standard deviations of their
-//! covariances. A disagreement means the intensities carry a bias the
+//! covariances, and `σ₂ ≤ σ₁` (an imprecise intensity estimate, e.g. under
+//! shading that does not move with the scene, agrees easily because its σ
+//! is large, and must not replace a precise one). A disagreement means the intensities carry a bias the
 //! gradients do not (measured: Landsat 5 March vs December, where shading
 //! moves the intensity optimum by ≈ 0.5–1 px), and the first estimate is
 //! kept. The stage never changes a status: it only replaces an `Ok`
@@ -48,10 +50,10 @@
 //!
 //! Measured with `cargo xtask align-real` (the README's table, rows
 //! "default" and "default without intensity refinement"): the medians fall
-//! (cross-resolution 0.49 → 0.26 px, cross-sensor/year 0.45 → 0.41, far
-//! offset 0.073 → 0.036, same sensor 0.016 → 0.007, gain-gamma 0.019 →
-//! 0.009; cross-band 0.141 → 0.149), with the same failures, flags and
-//! false alarms.
+//! on the exact-truth columns (cross-resolution 0.491 → 0.263 px, any yaw
+//! 0.067 → 0.043, far offset 0.073 → 0.035, same sensor 0.016 → 0.007,
+//! gain-gamma 0.019 → 0.008; cross-band 0.141 → 0.149; cross-sensor/year
+//! unchanged), with the same failures, flags and false alarms.
 //!
 //! # The FFT plans
 //!
@@ -109,18 +111,20 @@ pub struct IntensityRefine {
 }
 
 impl IntensityRefine {
-    /// On, 2 levels, 1.5 σ. Measured on `cargo xtask align-real` (default
+    /// On, 2 levels, 2 σ. Measured on `cargo xtask align-real` (default
     /// aligner, medians in px; cross-sensor/year, cross-resolution, any
-    /// yaw): 1 σ accepts almost nothing (0.450, 0.491, 0.065, as without the
-    /// stage); 1.5 σ gives 0.413, 0.263, 0.062; 2 σ lets part of the Landsat
-    /// 5 cross-season intensity bias through (0.487, 0.263, 0.043); 3 σ most
-    /// of it (0.779, 0.270, 0.033) and one more cross-resolution failure.
+    /// yaw), with the precision condition `σ₂ ≤ σ₁`: 2 σ gives 0.450, 0.263,
+    /// 0.043 (without the stage 0.450, 0.491, 0.067); 3 σ 0.450, 0.270,
+    /// 0.033 with one more cross-resolution failure, and it silent. Without
+    /// the precision condition 2 σ let the Landsat 5 cross-season intensity
+    /// bias through (cross-sensor/year 0.487) and, on shaded test pairs, an
+    /// imprecise intensity estimate replace a precise one.
     #[must_use]
     pub fn defaults() -> Self {
         Self {
             enabled: true,
             levels: 2,
-            max_disagreement_sigmas: 1.5,
+            max_disagreement_sigmas: 2.0,
         }
     }
 
@@ -156,10 +160,17 @@ impl IntensityRefine {
     }
 
     /// Whether `refined` may replace `first` (both estimates of the same
-    /// `width × height` pair): both `Ok`, and their largest corner
-    /// difference within the agreement bound.
+    /// `width × height` pair): both `Ok`, their largest corner difference
+    /// within the agreement bound, and `refined` at least as precise (its
+    /// corner standard deviation at most `first`'s).
     #[must_use]
-    pub fn accepts(&self, first: &MotionEstimate, refined: &MotionEstimate, width: u32, height: u32) -> bool {
+    pub fn accepts(
+        &self,
+        first: &MotionEstimate,
+        refined: &MotionEstimate,
+        width: u32,
+        height: u32,
+    ) -> bool {
         if !(first.status.is_ok() && refined.status.is_ok()) {
             return false;
         }
@@ -171,7 +182,8 @@ impl IntensityRefine {
         let sigma1 = corner_std(&first.covariance, half_w, half_h);
         let sigma2 = corner_std(&refined.covariance, half_w, half_h);
         let bound = self.max_disagreement_sigmas * sigma1.hypot(sigma2);
-        difference.is_finite() && bound.is_finite() && difference <= bound
+        // and only a more precise estimate replaces the first
+        difference.is_finite() && bound.is_finite() && difference <= bound && sigma2 <= sigma1
     }
 }
 
@@ -387,7 +399,10 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
     ) -> Result<GlobalEccOutcome, MotionError> {
         let mut outcome = self.plane_stages(reference, live, prior, par)?;
         let refine = self.intensity_refine;
-        if refine.enabled && self.transform.name() != Identity.name() && outcome.estimate.status.is_ok() {
+        if refine.enabled
+            && self.transform.name() != Identity.name()
+            && outcome.estimate.status.is_ok()
+        {
             refine.validate()?;
             let estimator = EccEstimator::new(crate::EccConfig {
                 levels: refine.levels,
@@ -396,7 +411,12 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             let (r, l) = transform_pair(&Identity, reference, live, par)?;
             if let Ok(refined) =
                 estimator.estimate_assessed(&r, &l, &outcome.estimate.affine, &self.assess, par)
-                && refine.accepts(&outcome.estimate, &refined, reference.width(), reference.height())
+                && refine.accepts(
+                    &outcome.estimate,
+                    &refined,
+                    reference.width(),
+                    reference.height(),
+                )
             {
                 outcome.estimate = refined;
                 outcome.intensity_refined = true;

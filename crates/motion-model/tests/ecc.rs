@@ -305,3 +305,85 @@ fn the_nearest_similarity_is_reported_and_the_shear_still_judged() -> Result<(),
     assert!(corner_error(&similarity.affine, &shear, 64.0) > 2.0);
     Ok(())
 }
+
+/// A live view with a smooth structured difference that does not move with
+/// the scene (a second sensor's pattern): the residuals are spatially
+/// correlated, which the classic covariance ignores.
+fn correlated_pair(seed: u64, n: u32) -> (Plane, Plane) {
+    let texture = Texture::detailed(seed);
+    let pattern = Texture::smooth(1000 + seed).reference(n);
+    let live = texture.warped(n, &truth(), 0.02, seed);
+    let data = live
+        .as_raw()
+        .iter()
+        .zip(pattern.as_raw())
+        .map(|(v, p)| v + 0.6 * (p - 0.5))
+        .collect();
+    (
+        texture.reference(n),
+        entropy_image::plane_from_vec(n, n, data).unwrap_or(live),
+    )
+}
+
+/// Largest corner standard deviation of a covariance (half-side `half`).
+fn corner_sigma(c: &[[f64; 6]; 6], half: f64) -> f64 {
+    [(-half, -half), (half, -half), (-half, half), (half, half)]
+        .iter()
+        .map(|&(x, y)| {
+            let phi = [x, y, 1.0];
+            let mut var = 0.0;
+            for base in [0, 3] {
+                for p in 0..3 {
+                    for q in 0..3 {
+                        var += phi[p] * phi[q] * c[base + p][base + q];
+                    }
+                }
+            }
+            var.max(0.0).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_cluster_robust_covariance_covers_correlated_residuals() -> Result<(), MotionError> {
+    let n = 96;
+    let half = f64::from(n) / 2.0;
+    let (mut beyond_classic, mut beyond_clustered) = (0, 0);
+    let seeds = 0..16u64;
+    for seed in seeds.clone() {
+        let (reference, live) = correlated_pair(seed, n);
+        let run = |cluster_px: usize| {
+            EccEstimator::new(EccConfig {
+                cluster_px,
+                ..EccConfig::defaults()
+            })
+            .estimate(&mapped(&reference), &mapped(&live), Par::Seq)
+        };
+        let (classic, clustered) = (run(0)?, run(16)?);
+        // the same estimate; only its covariance differs
+        assert_eq!(classic.affine, clustered.affine);
+        let error = corner_error(&clustered.affine, &truth(), half);
+        let (s0, s1) = (
+            corner_sigma(&classic.covariance, half),
+            corner_sigma(&clustered.covariance, half),
+        );
+        eprintln!("seed {seed}: error {error:.4} classic σ {s0:.4} clustered σ {s1:.4}");
+        assert!(
+            s1 >= s0 * 0.999,
+            "seed {seed}: clustered σ {s1} below classic {s0}"
+        );
+        beyond_classic += usize::from(error > 3.0 * s0);
+        beyond_clustered += usize::from(error > 3.0 * s1);
+    }
+    // the classic form is optimistic here (the test's premise), the
+    // cluster-robust one covers the errors
+    assert!(
+        beyond_classic >= 8,
+        "classic: {beyond_classic} of 16 beyond 3σ"
+    );
+    assert!(
+        beyond_clustered <= 2,
+        "clustered: {beyond_clustered} of 16 beyond 3σ"
+    );
+    Ok(())
+}

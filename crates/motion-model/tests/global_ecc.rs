@@ -6,7 +6,7 @@
 use entropy_image::{GradientMagnitude, Par, Plane};
 use motion_model::{
     Affine, Aligner, AlignerSpec, AssessConfig, EccEstimator, EstimatorKind, GlobalConfig,
-    GlobalEccAligner, GlobalMode, MotionError, Status, TransformKind,
+    GlobalEccAligner, GlobalMode, IntensityRefine, MotionError, Status, TransformKind,
 };
 use test_kit::photometric;
 
@@ -244,5 +244,114 @@ fn far_offsets_are_recovered_or_flagged_and_candidates_help() -> Result<(), Moti
     }
     assert!(recovered[1] >= recovered[0], "{recovered:?}");
     assert!(recovered[1] >= 3, "{recovered:?}");
+    Ok(())
+}
+
+/// `pair`'s live view plus a smooth structured field that does not move with
+/// the scene (shading, a second sensor's pattern): it biases ECC on the raw
+/// intensities much more than on the gradient plane.
+fn shaded_pair(truth: &Affine, seed: u64) -> (Plane, Plane) {
+    let (reference, live) = pair(truth, seed);
+    let c = f64::from(N) / 2.0;
+    let data = live
+        .as_raw()
+        .iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let (x, y) = ((k as u32 % N) as f64 - c, (k as u32 / N) as f64 - c);
+            v + (0.35 * ((x * 0.09 + seed as f64).sin() * (y * 0.07).cos())) as f32
+        })
+        .collect();
+    (
+        reference,
+        entropy_image::plane_from_vec(N, N, data).unwrap_or(live),
+    )
+}
+
+#[test]
+fn the_intensity_refinement_is_kept_only_when_it_agrees() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.03, 4f64.to_radians(), 2.6, -1.9);
+    let mut on = aligner(GlobalMode::Auto)?;
+    on.assess = AssessConfig::for_ecc(&on.estimator.config);
+    let mut off = on.clone();
+    off.intensity_refine = IntensityRefine::off();
+    for seed in 0..4 {
+        // a gain and gamma: the intensities are still related monotonically,
+        // ECC on them is kept and at least as accurate
+        let (reference, live) = pair(&truth, seed);
+        let live = photometric(&live, 0.7, 0.1, 0.8);
+        let (with, without) = (
+            on.align_detailed(&reference, &live, None, Par::Seq)?,
+            off.align_detailed(&reference, &live, None, Par::Seq)?,
+        );
+        assert!(!without.intensity_refined);
+        assert_eq!(with.estimate.status, Status::Ok, "seed {seed}");
+        assert!(with.intensity_refined, "seed {seed}: not refined");
+        let (e_with, e_without) = (
+            corner_error(&with.estimate.affine, &truth),
+            corner_error(&without.estimate.affine, &truth),
+        );
+        eprintln!("gain-gamma seed {seed}: {e_without:.4} -> {e_with:.4}");
+        assert!(
+            e_with <= e_without + 0.02,
+            "seed {seed}: {e_without} -> {e_with}"
+        );
+        // shading that does not move with the scene: the intensity estimate
+        // is biased and imprecise (its clustered σ says so), so it is not kept
+        // — or, if kept, no worse
+        let (reference, live) = shaded_pair(&truth, seed);
+        let (with, without) = (
+            on.align_detailed(&reference, &live, None, Par::Seq)?,
+            off.align_detailed(&reference, &live, None, Par::Seq)?,
+        );
+        let (e_with, e_without) = (
+            corner_error(&with.estimate.affine, &truth),
+            corner_error(&without.estimate.affine, &truth),
+        );
+        eprintln!(
+            "shaded seed {seed}: {e_without:.4} -> {e_with:.4} (refined {})",
+            with.intensity_refined
+        );
+        if with.intensity_refined {
+            assert!(
+                e_with <= e_without + 0.05,
+                "shaded seed {seed}: {e_without} -> {e_with}"
+            );
+        } else {
+            assert_eq!(with.estimate, without.estimate);
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn the_agreement_gate_needs_two_ok_estimates_within_the_bound() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.0, 0.0, 1.5, -0.5);
+    let (reference, live) = pair(&truth, 7);
+    let first = aligner(GlobalMode::Auto)?.align(&reference, &live, Par::Seq)?;
+    assert_eq!(first.status, Status::Ok);
+    let gate = IntensityRefine::defaults();
+    assert!(gate.accepts(&first, &first, N, N));
+    // moved by far more than 2 σ of either: refused
+    let mut moved = first.clone();
+    moved.affine.a[2] += 5.0;
+    assert!(!gate.accepts(&first, &moved, N, N));
+    // an unreliable estimate is never accepted
+    let mut flagged = first.clone();
+    flagged.status = Status::Unreliable(motion_model::Unreliable::LowCorrelation {
+        zncc: 0.1,
+        min: 0.3,
+    });
+    assert!(!gate.accepts(&first, &flagged, N, N));
+    assert!(!gate.accepts(&flagged, &first, N, N));
+    // a bound of 0 σ accepts only the identical estimate
+    let strict = IntensityRefine {
+        max_disagreement_sigmas: 0.0,
+        ..gate
+    };
+    assert!(strict.accepts(&first, &first, N, N));
+    let mut nudged = first.clone();
+    nudged.affine.a[2] += 1e-3;
+    assert!(!strict.accepts(&first, &nudged, N, N));
     Ok(())
 }

@@ -1124,14 +1124,18 @@ fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
     let mut half = vec![0.0; size * size];
     for p in 0..size {
         for q in 0..size {
-            half[p * size + q] = (0..size).map(|a| inverse[p * size + a] * meat[a * size + q]).sum();
+            half[p * size + q] = (0..size)
+                .map(|a| inverse[p * size + a] * meat[a * size + q])
+                .sum();
         }
     }
     let mut out = vec![0.0; size * size];
     for p in 0..size {
         for q in 0..size {
             out[p * size + q] = small_sample
-                * (0..size).map(|b| half[p * size + b] * inverse[b * size + q]).sum::<f64>();
+                * (0..size)
+                    .map(|b| half[p * size + b] * inverse[b * size + q])
+                    .sum::<f64>();
         }
     }
     out
