@@ -103,7 +103,7 @@ pub struct IntensityRefine {
     /// Run it (default true). Ignored when the plane is the intensities.
     pub enabled: bool,
     /// Pyramid levels of the refinement at most (it starts within the
-    /// first estimate's accuracy, so 2 suffice).
+    /// first estimate's accuracy, so 1 suffices).
     pub levels: usize,
     /// Largest corner difference of the two estimates accepted, in units of
     /// `sqrt(σ₁² + σ₂²)` of their corner standard deviations.
@@ -111,19 +111,22 @@ pub struct IntensityRefine {
 }
 
 impl IntensityRefine {
-    /// On, 2 levels, 2 σ. Measured on `cargo xtask align-real` (default
+    /// On, 1 level, 2 σ. Measured on `cargo xtask align-real` (default
     /// aligner, medians in px; cross-sensor/year, cross-resolution, any
     /// yaw), with the precision condition `σ₂ ≤ σ₁`: 2 σ gives 0.450, 0.263,
     /// 0.043 (without the stage 0.450, 0.491, 0.067); 3 σ 0.450, 0.270,
     /// 0.033 with one more cross-resolution failure, and it silent. Without
     /// the precision condition 2 σ let the Landsat 5 cross-season intensity
     /// bias through (cross-sensor/year 0.487) and, on shaded test pairs, an
-    /// imprecise intensity estimate replace a precise one.
+    /// imprecise intensity estimate replace a precise one. One level (the
+    /// start is within the first estimate's accuracy) measures as 2 (cross-
+    /// resolution 0.270 vs 0.263, any yaw 0.039 vs 0.043) at 2.3 M fewer
+    /// instructions per 256² call.
     #[must_use]
     pub fn defaults() -> Self {
         Self {
             enabled: true,
-            levels: 2,
+            levels: 1,
             max_disagreement_sigmas: 2.0,
         }
     }

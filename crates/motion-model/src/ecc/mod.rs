@@ -1145,10 +1145,10 @@ fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
 /// pixel in the overlap left out), the score `s_c = Σ_{p∈c} x_p·e_p` of the
 /// reduced regression `L ≈ Xθ` at the final estimate: `x_p` the reduced
 /// row `[J·basis, R, 1]` of pixel `p`, `e_p = L(p) − x_p·θ`. The pixels and
-/// the live samples are the pass's (the same intervals and sampler); the
-/// residuals and each cluster's part of a row are summed in `f32` (at most
-/// `cluster` terms), the parts in `f64` — a statistic, so `f32` rounding
-/// is far below its own sampling error.
+/// the live samples are the pass's (the same intervals and sampler); each
+/// column's products are summed in `f32` over the cluster's rows (at most
+/// `cluster` terms), then the columns of a cluster in `f64` — a statistic,
+/// so `f32` rounding is far below its own sampling error.
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn cluster_scores(
     side: &RefSide,
@@ -1181,76 +1181,72 @@ fn cluster_scores(
     let view = live.view();
     let mut corners = RowCorners::default();
     let mut l_row = vec![0.0_f32; w];
+    // per column, the eight products summed over the rows of the current
+    // band of clusters (element-wise, so the loop vectorises)
+    let mut band = vec![[0.0_f32; 8]; w];
     let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
     for i in 0..h {
         let (j0, j1) = intervals[i];
-        if j1 <= j0 {
-            continue;
-        }
-        let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-        let walk = FixedPointWalk::new(
-            (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
-            (warp.xx, warp.yx),
-        );
-        let l = &mut l_row[..j1 - j0];
-        if !walk.sample_row_lanes(&view, &mut corners, l) {
-            walk.sample_row_or_nan(&view, l);
-        }
-        let y = side.cy[i];
-        // e = L − t0·Rx·x − (t1·y + t2)·Rx − t3·Ry·x − (t4·y + t5)·Ry − t6·R − t7
-        let coefficients = [
-            t[0] as f32,
-            (t[1] * y + t[2]) as f32,
-            t[3] as f32,
-            (t[4] * y + t[5]) as f32,
-            t[6] as f32,
-            t[7] as f32,
-        ];
-        let mut j = j0;
-        while j < j1 {
-            let c = (i / cluster) * columns + j / cluster;
-            let end = ((j / cluster + 1) * cluster).min(j1);
-            let seg = i * w + j..i * w + end;
-            // Σ e·(Rx·x, Rx, Ry·x, Ry, R, 1) over the segment, f32
-            let mut acc = [0.0_f32; 6];
-            for (((((&lv, &u), &ux), &v), &vx), &rv) in l[j - j0..end - j0]
-                .iter()
-                .zip(&gx[seg.clone()])
-                .zip(&side.gx_x[seg.clone()])
-                .zip(&gy[seg.clone()])
-                .zip(&side.gy_x[seg.clone()])
-                .zip(&r[seg])
-            {
-                // a sample outside the live view (NaN) contributes nothing
-                if !lv.is_finite() {
-                    continue;
-                }
-                let e = lv
-                    - (coefficients[0] * ux
-                        + coefficients[1] * u
-                        + coefficients[2] * vx
-                        + coefficients[3] * v
-                        + coefficients[4] * rv
-                        + coefficients[5]);
-                acc[0] += e * ux;
-                acc[1] += e * u;
-                acc[2] += e * vx;
-                acc[3] += e * v;
-                acc[4] += e * rv;
-                acc[5] += e;
+        if j1 > j0 {
+            let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+            let walk = FixedPointWalk::new(
+                (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
+                (warp.xx, warp.yx),
+            );
+            let l = &mut l_row[..j1 - j0];
+            if !walk.sample_row_lanes(&view, &mut corners, l) {
+                walk.sample_row_or_nan(&view, l);
             }
-            let score = &mut full_scores[c];
-            let (s_gx, s_gy) = (f64::from(acc[1]), f64::from(acc[3]));
-            score[0] += f64::from(acc[0]);
-            score[1] += y * s_gx;
-            score[2] += s_gx;
-            score[3] += f64::from(acc[2]);
-            score[4] += y * s_gy;
-            score[5] += s_gy;
-            score[6] += f64::from(acc[4]);
-            score[7] += f64::from(acc[5]);
-            used[c] = true;
-            j = end;
+            let y = side.cy[i];
+            // e = L − t0·Rx·x − (t1·y + t2)·Rx − t3·Ry·x − (t4·y + t5)·Ry − t6·R − t7
+            let c = [
+                t[0] as f32,
+                (t[1] * y + t[2]) as f32,
+                t[3] as f32,
+                (t[4] * y + t[5]) as f32,
+                t[6] as f32,
+                t[7] as f32,
+            ];
+            let y32 = y as f32;
+            let row = i * w + j0..i * w + j1;
+            for ((((((acc, &lv), &u), &ux), &v), &vx), &rv) in band[j0..j1]
+                .iter_mut()
+                .zip(l.iter())
+                .zip(&gx[row.clone()])
+                .zip(&side.gx_x[row.clone()])
+                .zip(&gy[row.clone()])
+                .zip(&side.gy_x[row.clone()])
+                .zip(&r[row])
+            {
+                let e = lv - (c[0] * ux + c[1] * u + c[2] * vx + c[3] * v + c[4] * rv + c[5]);
+                // a sample outside the live view (NaN) contributes nothing
+                let e = if e.is_nan() { 0.0 } else { e };
+                let (eu, ev) = (e * u, e * v);
+                acc[0] += e * ux;
+                acc[1] += eu * y32;
+                acc[2] += eu;
+                acc[3] += e * vx;
+                acc[4] += ev * y32;
+                acc[5] += ev;
+                acc[6] += e * rv;
+                acc[7] += e;
+            }
+            for cell in j0 / cluster..=(j1 - 1) / cluster {
+                used[(i / cluster) * columns + cell] = true;
+            }
+        }
+        // the band's last row: fold its columns into the clusters
+        if (i + 1) % cluster == 0 || i + 1 == h {
+            let base = (i / cluster) * columns;
+            for (cell, chunk) in band.chunks_mut(cluster).enumerate() {
+                let score = &mut full_scores[base + cell];
+                for acc in chunk.iter_mut() {
+                    for (s, a) in score.iter_mut().zip(acc.iter()) {
+                        *s += f64::from(*a);
+                    }
+                    *acc = [0.0; 8];
+                }
+            }
         }
     }
     // reduce to the model's columns: s_p = Σ_c basis[p][c]·s_c, then R and 1
