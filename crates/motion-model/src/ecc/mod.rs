@@ -528,6 +528,10 @@ struct Work {
     moments: Vec<Option<CachedMoments>>,
     chunks: Vec<ChunkSums>,
     scratch: PassScratch,
+    /// The live samples of the last pass, row-major over the reference
+    /// plane (row `i` at `i·w + j0 .. i·w + j1` of its interval; the rest
+    /// stale): the cluster-robust covariance reads them back.
+    samples: Vec<f32>,
 }
 
 /// What one level returns.
@@ -536,6 +540,10 @@ struct LevelResult {
     /// The system at the last accepted point (within the tolerance of
     /// `affine` when converged), which gives the covariance.
     last: Option<Evaluation>,
+    /// Where `last` was evaluated, and its pass's live samples
+    /// ([`Work::samples`]).
+    last_at: Affine,
+    last_samples: Vec<f32>,
     converged: bool,
     iterations: usize,
     last_step_px: f64,
@@ -703,16 +711,13 @@ impl EccEstimator {
     ) -> Result<MotionEstimate, MotionError> {
         let model = self.config.model;
         let k = model.dof();
-        let eval = match result.last {
-            Some(eval) if result.converged => eval,
-            _ => evaluate(
-                side,
-                live,
-                &result.affine,
-                model,
-                &mut Work::new(side.level.height()),
-                par,
-            ),
+        let mut fresh = Work::new(side.level.height());
+        let (eval, at, samples) = match result.last {
+            Some(eval) if result.converged => (eval, result.last_at, &result.last_samples),
+            _ => {
+                let eval = evaluate(side, live, &result.affine, model, &mut fresh, par);
+                (eval, result.affine, &fresh.samples)
+            }
         };
         let size = k + 2;
         let needed = 4 * size;
@@ -745,7 +750,7 @@ impl EccEstimator {
             let pixels = (side.level.width() * side.level.height()) as f64;
             let side_px = ((pixels / MIN_CLUSTERS as f64).sqrt().floor() as usize)
                 .clamp(MIN_CLUSTER_PX, self.config.cluster_px.max(MIN_CLUSTER_PX));
-            let scores = cluster_scores(side, live, &result.affine, model, &theta, side_px);
+            let scores = cluster_scores(side, live, &at, samples, model, &theta, side_px);
             let robust = sandwich(&inverse, &scores, size);
             let trace = |m: &[f64]| (0..k).map(|p| m[p * size + p]).sum::<f64>();
             if trace(&robust) >= trace(&classic) {
@@ -834,6 +839,7 @@ impl EccEstimator {
         // the last accepted point: estimate, criterion, its step, its length
         let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
         let mut last: Option<Evaluation> = None;
+        let (mut last_at, mut last_samples) = (start, Vec::new());
         let mut fraction = 1.0;
         let mut backtracks = 0;
         let mut converged = false;
@@ -906,6 +912,10 @@ impl EccEstimator {
             }
             previous = Some((affine, criterion, delta, length));
             last = Some(eval);
+            // keep this pass's samples with it (the next pass writes the
+            // other buffer)
+            last_at = affine;
+            std::mem::swap(&mut last_samples, &mut work.samples);
             fraction = 1.0;
             affine = compose_inverse(&affine, &Affine { a: delta })?;
             last_step_px = length;
@@ -917,6 +927,8 @@ impl EccEstimator {
         Ok(LevelResult {
             affine,
             last,
+            last_at,
+            last_samples,
             converged,
             iterations,
             last_step_px,
@@ -973,6 +985,7 @@ impl Work {
             moments: vec![None; height],
             chunks: vec![ChunkSums::default(); height.div_ceil(CHUNK_ROWS)],
             scratch: PassScratch::default(),
+            samples: Vec::new(),
         }
     }
 }
@@ -1144,8 +1157,9 @@ fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
 /// Per `cluster × cluster` square of the reference plane (clusters with no
 /// pixel in the overlap left out), the score `s_c = Σ_{p∈c} x_p·e_p` of the
 /// reduced regression `L ≈ Xθ` at the final estimate: `x_p` the reduced
-/// row `[J·basis, R, 1]` of pixel `p`, `e_p = L(p) − x_p·θ`. The pixels and
-/// the live samples are the pass's (the same intervals and sampler); each
+/// row `[J·basis, R, 1]` of pixel `p`, `e_p = L(p) − x_p·θ`, at the affine
+/// of the evaluation that gave `θ`: its intervals and its pass's live
+/// `samples` ([`Work::samples`], no second sampling); each
 /// column's products are summed in `f32` over the cluster's rows (at most
 /// `cluster` terms), then the columns of a cluster in `f64` — a statistic,
 /// so `f32` rounding is far below its own sampling error.
@@ -1154,6 +1168,7 @@ fn cluster_scores(
     side: &RefSide,
     live: &Level,
     affine: &Affine,
+    samples: &[f32],
     model: EccModel,
     theta: &[f64],
     cluster: usize,
@@ -1178,25 +1193,16 @@ fn cluster_scores(
     // per cluster: Σ e·(Rx·x, Rx·y, Rx, Ry·x, Ry·y, Ry, R, 1)
     let mut full_scores = vec![[0.0_f64; 8]; columns * h.div_ceil(cluster)];
     let mut used = vec![false; full_scores.len()];
-    let view = live.view();
-    let mut corners = RowCorners::default();
-    let mut l_row = vec![0.0_f32; w];
     // per column, the eight products summed over the rows of the current
-    // band of clusters (element-wise, so the loop vectorises)
-    let mut band = vec![[0.0_f32; 8]; w];
+    // band of clusters: one array per product, so every loop below is
+    // element-wise and vectorises
+    let mut band = vec![vec![0.0_f32; w]; 8];
+    let mut e_row = vec![0.0_f32; w];
     let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
     for i in 0..h {
         let (j0, j1) = intervals[i];
         if j1 > j0 {
-            let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-            let walk = FixedPointWalk::new(
-                (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
-                (warp.xx, warp.yx),
-            );
-            let l = &mut l_row[..j1 - j0];
-            if !walk.sample_row_lanes(&view, &mut corners, l) {
-                walk.sample_row_or_nan(&view, l);
-            }
+            let l = &samples[i * w + j0..i * w + j1];
             let y = side.cy[i];
             // e = L − t0·Rx·x − (t1·y + t2)·Rx − t3·Ry·x − (t4·y + t5)·Ry − t6·R − t7
             let c = [
@@ -1207,29 +1213,45 @@ fn cluster_scores(
                 t[6] as f32,
                 t[7] as f32,
             ];
-            let y32 = y as f32;
             let row = i * w + j0..i * w + j1;
-            for ((((((acc, &lv), &u), &ux), &v), &vx), &rv) in band[j0..j1]
-                .iter_mut()
-                .zip(l.iter())
-                .zip(&gx[row.clone()])
-                .zip(&side.gx_x[row.clone()])
-                .zip(&gy[row.clone()])
-                .zip(&side.gy_x[row.clone()])
-                .zip(&r[row])
-            {
-                let e = lv - (c[0] * ux + c[1] * u + c[2] * vx + c[3] * v + c[4] * rv + c[5]);
+            let (u, ux, v, vx, rv) = (
+                &gx[row.clone()],
+                &side.gx_x[row.clone()],
+                &gy[row.clone()],
+                &side.gy_x[row.clone()],
+                &r[row],
+            );
+            let e = &mut e_row[..j1 - j0];
+            for (k, e) in e.iter_mut().enumerate() {
+                let value = l[k]
+                    - (c[0] * ux[k]
+                        + c[1] * u[k]
+                        + c[2] * vx[k]
+                        + c[3] * v[k]
+                        + c[4] * rv[k]
+                        + c[5]);
                 // a sample outside the live view (NaN) contributes nothing
-                let e = if e.is_nan() { 0.0 } else { e };
-                let (eu, ev) = (e * u, e * v);
-                acc[0] += e * ux;
-                acc[1] += eu * y32;
-                acc[2] += eu;
-                acc[3] += e * vx;
-                acc[4] += ev * y32;
-                acc[5] += ev;
-                acc[6] += e * rv;
-                acc[7] += e;
+                *e = if value.is_nan() { 0.0 } else { value };
+            }
+            let e = &e_row[..j1 - j0];
+            let y32 = y as f32;
+            let accumulate = |acc: &mut [f32], by: &[f32], factor: f32| {
+                for ((a, &e), &q) in acc.iter_mut().zip(e).zip(by) {
+                    *a += e * q * factor;
+                }
+            };
+            let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut band[..] else {
+                unreachable!("eight bands")
+            };
+            accumulate(&mut b0[j0..j1], ux, 1.0);
+            accumulate(&mut b1[j0..j1], u, y32);
+            accumulate(&mut b2[j0..j1], u, 1.0);
+            accumulate(&mut b3[j0..j1], vx, 1.0);
+            accumulate(&mut b4[j0..j1], v, y32);
+            accumulate(&mut b5[j0..j1], v, 1.0);
+            accumulate(&mut b6[j0..j1], rv, 1.0);
+            for (a, &e) in b7[j0..j1].iter_mut().zip(e) {
+                *a += e;
             }
             for cell in j0 / cluster..=(j1 - 1) / cluster {
                 used[(i / cluster) * columns + cell] = true;
@@ -1238,13 +1260,11 @@ fn cluster_scores(
         // the band's last row: fold its columns into the clusters
         if (i + 1) % cluster == 0 || i + 1 == h {
             let base = (i / cluster) * columns;
-            for (cell, chunk) in band.chunks_mut(cluster).enumerate() {
-                let score = &mut full_scores[base + cell];
-                for acc in chunk.iter_mut() {
-                    for (s, a) in score.iter_mut().zip(acc.iter()) {
-                        *s += f64::from(*a);
-                    }
-                    *acc = [0.0; 8];
+            for (product, values) in band.iter_mut().enumerate() {
+                for (cell, chunk) in values.chunks_mut(cluster).enumerate() {
+                    full_scores[base + cell][product] +=
+                        chunk.iter().map(|&v| f64::from(v)).sum::<f64>();
+                    chunk.fill(0.0);
                 }
             }
         }
@@ -1266,11 +1286,10 @@ fn cluster_scores(
         .collect()
 }
 
-/// The row buffers of one chunk of the pass (kept by [`Work`] for
+/// The per-row scratch of one chunk of the pass (kept by [`Work`] for
 /// [`Par::Seq`], one per task for [`Par::Rayon`]).
 #[derive(Default)]
 struct PassScratch {
-    samples: Vec<f32>,
     corners: RowCorners,
 }
 
@@ -1307,18 +1326,20 @@ fn pass_with(
         intervals,
         chunks,
         scratch,
+        samples,
         ..
     } = work;
     let intervals = &*intervals;
     let h = side.level.height();
     let w = side.level.width();
+    samples.resize(w * h, 0.0);
     let arch = pulp::Arch::new();
     // inside the live plane by construction of the intervals (the walk's
     // cell clamp never moves a point by more than its rounding)
     let view = live.view();
-    let run = |scratch: &mut PassScratch, (c, out): (usize, &mut ChunkSums)| {
+    let run = |scratch: &mut PassScratch,
+               (c, (out, rows)): (usize, (&mut ChunkSums, &mut [f32]))| {
         let mut sums = ChunkSums::default();
-        scratch.samples.resize(w, 0.0);
         for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
             let (j0, j1) = intervals[i];
             if j1 <= j0 {
@@ -1330,7 +1351,8 @@ fn pass_with(
                 (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
                 (warp.xx, warp.yx),
             );
-            let l_row = &mut scratch.samples[..j1 - j0];
+            let first = (i - c * CHUNK_ROWS) * w;
+            let l_row = &mut rows[first + j0..first + j1];
             if !(use_lanes && walk.sample_row_lanes(&view, &mut scratch.corners, l_row)) {
                 walk.sample_row_or_nan(&view, l_row);
             }
@@ -1363,10 +1385,12 @@ fn pass_with(
     match par {
         Par::Seq => chunks
             .iter_mut()
+            .zip(samples.chunks_mut(CHUNK_ROWS * w))
             .enumerate()
             .for_each(|chunk| run(scratch, chunk)),
         Par::Rayon(_) => chunks
             .par_iter_mut()
+            .zip(samples.par_chunks_mut(CHUNK_ROWS * w))
             .enumerate()
             .for_each_init(PassScratch::default, run),
     }
