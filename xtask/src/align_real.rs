@@ -27,7 +27,27 @@
 //!   gain-gamma changed in turn;
 //! - *consecutive*: neighbouring frames within a strip at 500×281; the truth
 //!   is OpenCV SIFT + RANSAC's estimate (a feature-based estimate with tree
-//!   parallax, not exact), so a failure there is > 5 px.
+//!   parallax, not exact), so a failure there is > 5 px;
+//! - *cross-resolution* (small warp, its own seeded stream after the other
+//!   columns, so they keep their cases): a map at about twice the live
+//!   view's pixel size or the reverse, from **one acquisition**, so the grid
+//!   truth is exact — Landsat 8 and 7 panchromatic (15 m) against their own
+//!   30 m red and green bands resampled onto the 15 m grid (area-weighted by
+//!   `geo_raster::GeoRaster::resample_onto`, or bilinear between the 30 m
+//!   centres), and Olinda bands 3/5/3 against bands 2/7/4 degraded to 2.2×
+//!   their pixel size (28.5 → 63 m, exact area average) and brought back;
+//!   each pair both ways (map coarse, live coarse).
+//!
+//! **The cross-sensor/year truth is not exact below a pixel.** The tiles
+//! share one grid, but their geolocation does not agree to the sub-pixel:
+//! whole-tile estimates (`beenav align` on the full tiles, and OpenCV
+//! `findTransformECC` translation on the intensities and on Sobel gradient
+//! magnitudes) put Landsat 5 2010 at (0.1–0.2, 0.3–0.5) px from 2000 on the
+//! gradients and (−0.35–0.16, 0.75–1.1) px on the intensities (dry vs wet
+//! season shading), Landsat 8 at ≈ (0.1–0.2, −0.2–0.1) px from Landsat 7,
+//! consistently over the bands. A median of ≈ 0.4 px there is mostly the
+//! data's own offset; the cross-resolution column is the exact-truth
+//! measure of accuracy across sensors and resolutions.
 //!
 //! Error = the largest displacement error over the window's corners.
 
@@ -1088,6 +1108,16 @@ pub fn data_present(data: &Path) -> bool {
     data.join("landsat").is_dir() && data.join("brighton-beach").is_dir()
 }
 
+/// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line
+/// break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}
+
 /// The table, into `options.out`: `real.md`, `real.json`, `real.csv`.
 pub fn run(options: &Options) -> Result<(), String> {
     if !data_present(&options.data) {
@@ -1182,9 +1212,9 @@ pub fn run(options: &Options) -> Result<(), String> {
                 let _ = writeln!(
                     csv,
                     "{},{},{},{}",
-                    method.name,
-                    column.name(),
-                    case.what,
+                    csv_field(&method.name),
+                    csv_field(column.name()),
+                    csv_field(&case.what),
                     outcome.line
                 );
                 times.push(outcome.time_ms);
@@ -1245,4 +1275,19 @@ pub fn run(options: &Options) -> Result<(), String> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::csv_field;
+
+    #[test]
+    fn csv_fields_with_commas_or_quotes_are_quoted() {
+        assert_eq!(csv_field("plain"), "plain");
+        assert_eq!(
+            csv_field("default: a, nearest similarity"),
+            "\"default: a, nearest similarity\""
+        );
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
 }
