@@ -1,6 +1,7 @@
 //! The entropy images: IEI and CEI, normalised to [0, 1] and thresholded.
 
 use crate::contrast::{ContrastStage, contrast_checked};
+use crate::fixed::{FastLanes, FixedBox, FixedScale, fast_lanes, fixed_scale};
 use crate::entropy::{
     EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
     proportional_quantity,
@@ -448,6 +449,7 @@ impl CeiConfig {
                     contrast_size,
                     par,
                     kernel,
+                    true,
                     out,
                 );
                 match out_range {
@@ -502,6 +504,9 @@ impl PlaneTransform for CeiConfig {
 /// stage's masses lie in [0, 1] and its finish runs in f32 lanes; the empty
 /// threshold is converted to the same units, and `floor_unit` (the contrast
 /// floor, a fraction of the half-range) is added to every contrast value.
+/// With `allow_fixed` and a floor large enough for the block
+/// ([`crate::fixed::fixed_scale`]), the entropy stage sums in fixed point
+/// (`crate::fixed`; tolerance in its docs), else in f64.
 /// Returns the range of `out`,
 /// taken row by row while each row is in cache so that normalising needs no
 /// second scan (`None` if a value were not finite, which the clamped finish
@@ -516,6 +521,7 @@ pub(crate) fn cei_proportional(
     contrast_size: [usize; 2],
     par: Par,
     kernel: Kernel,
+    allow_fixed: bool,
     out: &mut [f32],
 ) -> Option<Range> {
     let width = src.width() as usize;
@@ -541,6 +547,11 @@ pub(crate) fn cei_proportional(
         floor_unit,
         empty_unit,
         inv_ln_n,
+        fixed: if allow_fixed {
+            fixed_scale(entropy, floor_unit)
+        } else {
+            None
+        },
     };
     let ranges = run_strips(
         out,
@@ -586,11 +597,16 @@ struct CeiStrip<'a> {
     floor_unit: f32,
     empty_unit: f32,
     inv_ln_n: f32,
+    /// The fixed-point entropy stage's scale, if it is used.
+    fixed: Option<FixedScale>,
 }
 
 impl CeiStrip<'_> {
     /// One strip by the portable loops ([`Kernel::Scalar`], the reference).
     fn reference(&self, first: usize, rows: &mut [f32]) -> Option<Range> {
+        if let Some(fixed) = self.fixed {
+            return self.fixed_point(pulp::Scalar::new(), None, fixed, first, rows);
+        }
         let CeiStrip {
             data,
             width,
@@ -601,6 +617,7 @@ impl CeiStrip<'_> {
             floor_unit,
             empty_unit,
             inv_ln_n,
+            fixed: _,
         } = *self;
         let contrast_rows = stage.block.size[1];
         let mut contrast = SlidingBox::new(width, stage.block, false);
@@ -652,6 +669,9 @@ impl CeiStrip<'_> {
     /// were no longer compiled inside the dispatched instruction set.
     #[inline(always)]
     fn simd<S: Simd>(&self, simd: S, first: usize, rows: &mut [f32]) -> Option<Range> {
+        if let Some(fixed) = self.fixed {
+            return self.fixed_point(simd, fast_lanes(), fixed, first, rows);
+        }
         let CeiStrip {
             data,
             width,
@@ -662,6 +682,7 @@ impl CeiStrip<'_> {
             floor_unit,
             empty_unit,
             inv_ln_n,
+            fixed: _,
         } = *self;
         let contrast_rows = stage.block.size[1];
         let mut contrast = SlidingBox::new(width, stage.block, false);
@@ -699,6 +720,73 @@ impl CeiStrip<'_> {
             proportional_finish_row(simd, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
             // The row is still in L1: its range costs a fraction of a
             // second pass over the output.
+            range = merge(range, finite_range(out_row));
+        }
+        range
+    }
+}
+
+impl CeiStrip<'_> {
+    /// One strip with the fixed-point entropy stage (`crate::fixed`): the
+    /// contrast stage as in [`CeiStrip::simd`], then per contrast row
+    /// `f ln f` in `simd`'s lanes and the exact integer box sums, in AVX2
+    /// lanes when `fast` is given, else by scalar loops (the same
+    /// integers), and the f32 finish in `simd`'s lanes. With
+    /// `pulp::Scalar` and no `fast` it is the reference; every combination
+    /// gives the same bits.
+    #[inline(always)]
+    fn fixed_point<S: Simd>(
+        &self,
+        simd: S,
+        fast: Option<FastLanes>,
+        fixed: FixedScale,
+        first: usize,
+        rows: &mut [f32],
+    ) -> Option<Range> {
+        let CeiStrip {
+            data,
+            width,
+            stage,
+            entropy,
+            contrast_w,
+            out_width,
+            floor_unit,
+            empty_unit,
+            inv_ln_n,
+            fixed: _,
+        } = *self;
+        let contrast_rows = stage.block.size[1];
+        let mut contrast = SlidingBox::new(width, stage.block, false);
+        let mut entropy_sums = FixedBox::new(contrast_w, entropy);
+        let mut contrast_row = vec![0.0f32; contrast_w];
+        let mut t_row = vec![0.0f32; contrast_w];
+        let mut sum_f = vec![0.0f32; out_width];
+        let mut sum_t = vec![0.0f32; out_width];
+        let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
+        let mut range = Some(EMPTY_RANGE);
+        for out_row in rows.chunks_exact_mut(out_width) {
+            loop {
+                loop {
+                    let new = &data[next_row * width..(next_row + 1) * width];
+                    let old = contrast.full().then(|| {
+                        let r = next_row - contrast_rows;
+                        &data[r * width..(r + 1) * width]
+                    });
+                    next_row += 1;
+                    if contrast.push(new, old, |v| stage.quantities(v)) {
+                        break;
+                    }
+                }
+                contrast.finish(&mut contrast_row, |s, q| {
+                    stage.finish_unit(s, q) + floor_unit
+                });
+                x_ln_x_row(simd, &contrast_row, &mut t_row);
+                if entropy_sums.push(fast, &contrast_row, &t_row, fixed.scale) {
+                    break;
+                }
+            }
+            entropy_sums.sums(fast, &mut sum_f, &mut sum_t, fixed.inv_scale);
+            proportional_finish_row(simd, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
             range = merge(range, finite_range(out_row));
         }
         range

@@ -111,6 +111,7 @@ mod contrast;
 mod entropy;
 mod error;
 mod fastmath;
+mod fixed;
 mod gradient;
 mod images;
 mod plane;

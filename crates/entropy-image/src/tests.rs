@@ -668,6 +668,7 @@ proptest! {
             [cw, ch],
             Par::Seq,
             crate::Kernel::default(),
+            true,
             &mut ours,
         );
         let (cw2, ch2, naive_c) = naive_blocks(&p, contrast, naive_std);

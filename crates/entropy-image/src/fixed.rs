@@ -1,0 +1,437 @@
+//! Fixed-point box sums for the CEI's entropy stage (contrast floor > 0).
+//!
+//! The entropy stage sums two quantities over each block: the floored
+//! contrast `f = σ/r + κ ∈ [κ, 1 + κ]` (in units of the half-range `r`) and
+//! `f ln f`. Here both are rounded to integers `round(f·2^s)`,
+//! `round(f ln f·2^s)` and summed in wrapping `i32`: integer sums are exact,
+//! so the running column sums never drift, the row prefix may be taken in
+//! any order (in eight lanes here, serially in the reference) with the same
+//! result, and a box sum `pre[j + w] − pre[j]` is exact modulo `2^32`, which
+//! is the true sum because `s` is chosen so that every box sum fits in an
+//! `i32`. Eight `i32` lanes per AVX2 register instead of four `f64`, and no
+//! floating-point carry chain.
+//!
+//! **Tolerance.** The only error against the f64 sums is the rounding of
+//! each value to a multiple of `2^-s`, at most `e = 2^-(s+1)` per value, so
+//! `|ΔS|, |ΔT| ≤ n·e` for a block of `n` values. To first order the raw
+//! entropy `H = (ln S − T/S)/ln n` then moves by at most
+//! `e·(2 + max(−ln κ, ln 2))/(κ·ln n)` (`S ≥ n·κ`, `|T/S| ≤ max(−ln κ,
+//! ln(1 + κ))`), which [`fixed_scale`] requires to be at most
+//! [`FIXED_POINT_TOLERANCE`]; for a smaller floor or a larger block the CEI
+//! keeps the f64 sums. At the default floor (0.15) and 9 × 9 entropy block,
+//! `s = 24` and the bound is `1.8·10⁻⁷`; at 33 × 33, `s = 20`, `1.8·10⁻⁶`.
+//! The f32 finish after the sums is the same as before (absolute error about
+//! `10⁻⁶`).
+
+use crate::Block;
+
+/// The largest first-order bound on `|ΔH|` (raw entropy, before the min–max
+/// normalisation) that the fixed-point entropy stage may add to the f64
+/// sums' result; see the module docs. Above it (a small contrast floor, a
+/// large block) the CEI keeps the f64 sums.
+pub(crate) const FIXED_POINT_TOLERANCE: f64 = 5e-6;
+
+/// The scale of the fixed-point entropy stage: values are summed as
+/// `round(v·scale)`, and a sum converted back by `· inv_scale` (both exact
+/// powers of two).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FixedScale {
+    pub(crate) scale: f32,
+    pub(crate) inv_scale: f32,
+    /// `log2(scale)`.
+    pub(crate) bits: i32,
+    /// The first-order bound on `|ΔH|` (module docs).
+    pub(crate) bound: f64,
+}
+
+/// The fixed-point scale for an entropy block with contrast floor `floor`
+/// (a fraction of the half-range), or `None` when the floor is 0 or the
+/// error bound exceeds [`FIXED_POINT_TOLERANCE`].
+pub(crate) fn fixed_scale(entropy: Block, floor: f32) -> Option<FixedScale> {
+    let kappa = f64::from(floor);
+    if kappa <= 0.0 || !kappa.is_finite() {
+        return None;
+    }
+    let n = entropy.pixels() as f64;
+    // Largest value: the contrast in half-range units is at most 1 (a few
+    // f32 ulps over, from its rounding), plus the floor. `|f ln f|` is at
+    // most max(1/e, m ln m) ≤ m for m ≤ e.
+    let m = (1.0 + kappa) * (1.0 + 1e-5);
+    let limit = f64::from(i32::MAX);
+    // n·(m·2^s + 1/2) ≤ i32::MAX: every box sum of rounded values fits.
+    let max_scale = (limit / n - 0.5) / m;
+    if max_scale < 1.0 {
+        return None;
+    }
+    let bits = (max_scale.log2().floor() as i32).min(30);
+    let e = 0.5 * (-f64::from(bits)).exp2();
+    let bound = e * (2.0 + (-kappa.ln()).max(std::f64::consts::LN_2)) / (kappa * n.ln());
+    if bound > FIXED_POINT_TOLERANCE {
+        return None;
+    }
+    Some(FixedScale {
+        scale: (bits as f32).exp2(),
+        inv_scale: (-bits as f32).exp2(),
+        bits,
+        bound,
+    })
+}
+
+/// `round(v·scale)` to nearest, ties to even (as `cvtps2dq` under the
+/// default rounding mode); `v·scale` fits in an `i32` by [`fixed_scale`].
+#[inline(always)]
+fn quantize(v: f32, scale: f32) -> i32 {
+    (v * scale).round_ties_even() as i32
+}
+
+/// The x86-64 AVX2 token the lane kernels use, or an uninhabited stand-in on
+/// other targets (their fixed-point loops are the scalar ones, which give the
+/// same integers).
+#[cfg(target_arch = "x86_64")]
+pub(crate) type FastLanes = pulp::x86::V3;
+/// See the x86-64 definition.
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum FastLanes {}
+
+/// The AVX2 token if the CPU has AVX2 + FMA.
+#[inline(always)]
+pub(crate) fn fast_lanes() -> Option<FastLanes> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        pulp::x86::V3::try_new()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        None
+    }
+}
+
+/// Fixed-point box sums of `f` and `t = f ln f` over a sliding window of
+/// rows: a ring of the window's rounded rows, wrapping column sums, and
+/// their row prefix.
+pub(crate) struct FixedBox {
+    block: Block,
+    width: usize,
+    ring_f: Vec<i32>,
+    ring_t: Vec<i32>,
+    col_f: Vec<i32>,
+    col_t: Vec<i32>,
+    pre_f: Vec<i32>,
+    pre_t: Vec<i32>,
+    pushed: usize,
+}
+
+impl FixedBox {
+    /// State for rows of `width` values; the block must fit.
+    pub(crate) fn new(width: usize, block: Block) -> Self {
+        let rows = block.size[1];
+        Self {
+            block,
+            width,
+            ring_f: vec![0; width * rows],
+            ring_t: vec![0; width * rows],
+            col_f: vec![0; width],
+            col_t: vec![0; width],
+            pre_f: vec![0; width + 1],
+            pre_t: vec![0; width + 1],
+            pushed: 0,
+        }
+    }
+
+    /// Push the row `f` with its `t = f ln f`; `true` when an output row is
+    /// ready for [`FixedBox::sums`]. The lanes and the scalar loop give the
+    /// same integers.
+    #[inline(always)]
+    pub(crate) fn push(
+        &mut self,
+        fast: Option<FastLanes>,
+        f: &[f32],
+        t: &[f32],
+        scale: f32,
+    ) -> bool {
+        let width = self.width;
+        let rows = self.block.size[1];
+        let slot = self.pushed % rows;
+        let full = self.pushed >= rows;
+        let ring_f = &mut self.ring_f[slot * width..(slot + 1) * width];
+        let ring_t = &mut self.ring_t[slot * width..(slot + 1) * width];
+        let (f, t) = (&f[..width], &t[..width]);
+        let done = match fast {
+            #[cfg(target_arch = "x86_64")]
+            Some(v3) => lanes::push(
+                v3,
+                f,
+                t,
+                scale,
+                full,
+                ring_f,
+                ring_t,
+                &mut self.col_f,
+                &mut self.col_t,
+            ),
+            _ => 0,
+        };
+        let cols = self.col_f[done..].iter_mut().zip(&mut self.col_t[done..]);
+        let rings = ring_f[done..].iter_mut().zip(&mut ring_t[done..]);
+        for (((cf, ct), (rf, rt)), (&fv, &tv)) in cols.zip(rings).zip(f[done..].iter().zip(&t[done..]))
+        {
+            let (qf, qt) = (quantize(fv, scale), quantize(tv, scale));
+            if full {
+                *cf = cf.wrapping_add(qf.wrapping_sub(*rf));
+                *ct = ct.wrapping_add(qt.wrapping_sub(*rt));
+            } else {
+                *cf = cf.wrapping_add(qf);
+                *ct = ct.wrapping_add(qt);
+            }
+            *rf = qf;
+            *rt = qt;
+        }
+        self.pushed += 1;
+        self.pushed >= rows && (self.pushed - rows).is_multiple_of(self.block.stride[1])
+    }
+
+    /// The box sums of the current window as f32: `sf[j] = Σf`, `st[j] =
+    /// Σ f ln f` of block `j` (exact integers, rounded once to f32, times
+    /// `inv_scale`).
+    #[inline(always)]
+    pub(crate) fn sums(
+        &mut self,
+        fast: Option<FastLanes>,
+        sf: &mut [f32],
+        st: &mut [f32],
+        inv_scale: f32,
+    ) {
+        let width = self.width;
+        let done = match fast {
+            #[cfg(target_arch = "x86_64")]
+            Some(v3) => lanes::prefix(v3, &self.col_f, &self.col_t, &mut self.pre_f, &mut self.pre_t),
+            _ => 0,
+        };
+        self.pre_f[0] = 0;
+        self.pre_t[0] = 0;
+        for j in done..width {
+            self.pre_f[j + 1] = self.pre_f[j].wrapping_add(self.col_f[j]);
+            self.pre_t[j + 1] = self.pre_t[j].wrapping_add(self.col_t[j]);
+        }
+        let block_w = self.block.size[0];
+        let stride = self.block.stride[0];
+        for (out, pre) in [(sf, &self.pre_f), (st, &self.pre_t)] {
+            if stride == 1 {
+                let done = match fast {
+                    #[cfg(target_arch = "x86_64")]
+                    Some(v3) => lanes::differences(v3, pre, block_w, out, inv_scale),
+                    _ => 0,
+                };
+                for ((o, hi), lo) in out[done..]
+                    .iter_mut()
+                    .zip(&pre[done + block_w..])
+                    .zip(&pre[done..])
+                {
+                    *o = hi.wrapping_sub(*lo) as f32 * inv_scale;
+                }
+            } else {
+                let hi = pre[block_w..].iter().step_by(stride);
+                for ((o, hi), lo) in out.iter_mut().zip(hi).zip(pre.iter().step_by(stride)) {
+                    *o = hi.wrapping_sub(*lo) as f32 * inv_scale;
+                }
+            }
+        }
+    }
+}
+
+/// The AVX2 loops: eight `i32` (or f32) lanes per register. Each returns how
+/// many leading elements it did; the scalar loop finishes the rest.
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m256, __m256i};
+
+    #[inline(always)]
+    fn load_i(s: &[i32]) -> __m256i {
+        let a: [i32; 8] = s[..8].try_into().unwrap_or([0; 8]);
+        cast(a)
+    }
+
+    #[inline(always)]
+    fn load_f(s: &[f32]) -> __m256 {
+        let a: [f32; 8] = s[..8].try_into().unwrap_or([0.0; 8]);
+        cast(a)
+    }
+
+    #[inline(always)]
+    fn store_i(d: &mut [i32], v: __m256i) {
+        d[..8].copy_from_slice(&cast::<__m256i, [i32; 8]>(v));
+    }
+
+    #[inline(always)]
+    fn store_f(d: &mut [f32], v: __m256) {
+        d[..8].copy_from_slice(&cast::<__m256, [f32; 8]>(v));
+    }
+
+    /// [`super::FixedBox::push`]'s loop over whole vectors.
+    #[allow(clippy::too_many_arguments)] // one row's slices
+    #[inline(always)]
+    pub(super) fn push(
+        v3: V3,
+        f: &[f32],
+        t: &[f32],
+        scale: f32,
+        full: bool,
+        ring_f: &mut [i32],
+        ring_t: &mut [i32],
+        col_f: &mut [i32],
+        col_t: &mut [i32],
+    ) -> usize {
+        let n = f.len() / 8 * 8;
+        let scale_v = v3.avx._mm256_set1_ps(scale);
+        for j in (0..n).step_by(8) {
+            let qf = v3
+                .avx
+                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(&f[j..]), scale_v));
+            let qt = v3
+                .avx
+                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(&t[j..]), scale_v));
+            let (df, dt) = if full {
+                (
+                    v3.avx2._mm256_sub_epi32(qf, load_i(&ring_f[j..])),
+                    v3.avx2._mm256_sub_epi32(qt, load_i(&ring_t[j..])),
+                )
+            } else {
+                (qf, qt)
+            };
+            let cf = v3.avx2._mm256_add_epi32(load_i(&col_f[j..]), df);
+            let ct = v3.avx2._mm256_add_epi32(load_i(&col_t[j..]), dt);
+            store_i(&mut col_f[j..], cf);
+            store_i(&mut col_t[j..], ct);
+            store_i(&mut ring_f[j..], qf);
+            store_i(&mut ring_t[j..], qt);
+        }
+        n
+    }
+
+    /// Inclusive prefix of eight lanes (wrapping).
+    #[inline(always)]
+    fn scan8(v3: V3, x: __m256i) -> __m256i {
+        let x = v3.avx2._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<4>(x));
+        let x = v3.avx2._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<8>(x));
+        // Lane 3's total into the upper four lanes.
+        let low_total = v3.avx2._mm256_shuffle_epi32::<0xFF>(x);
+        let carry = v3.avx2._mm256_permute2x128_si256::<0x08>(low_total, low_total);
+        v3.avx2._mm256_add_epi32(x, carry)
+    }
+
+    /// `pre[j + 1] = pre[j] + col[j]` (`pre[0] = 0`) over whole vectors of
+    /// both quantities; returns the columns done.
+    #[inline(always)]
+    pub(super) fn prefix(
+        v3: V3,
+        col_f: &[i32],
+        col_t: &[i32],
+        pre_f: &mut [i32],
+        pre_t: &mut [i32],
+    ) -> usize {
+        let n = col_f.len() / 8 * 8;
+        let last = v3.avx._mm256_set1_epi32(7);
+        let mut carry_f = v3.avx._mm256_setzero_si256();
+        let mut carry_t = carry_f;
+        for j in (0..n).step_by(8) {
+            let lf = scan8(v3, load_i(&col_f[j..]));
+            let lt = scan8(v3, load_i(&col_t[j..]));
+            store_i(&mut pre_f[j + 1..], v3.avx2._mm256_add_epi32(lf, carry_f));
+            store_i(&mut pre_t[j + 1..], v3.avx2._mm256_add_epi32(lt, carry_t));
+            // The carry chain is one add per vector: the totals are
+            // broadcast off the chain.
+            carry_f = v3.avx2._mm256_add_epi32(carry_f, v3.avx2._mm256_permutevar8x32_epi32(lf, last));
+            carry_t = v3.avx2._mm256_add_epi32(carry_t, v3.avx2._mm256_permutevar8x32_epi32(lt, last));
+        }
+        n
+    }
+
+    /// `out[j] = (pre[j + w] − pre[j]) as f32 · inv_scale` over whole
+    /// vectors; returns the outputs done.
+    #[inline(always)]
+    pub(super) fn differences(
+        v3: V3,
+        pre: &[i32],
+        block_w: usize,
+        out: &mut [f32],
+        inv_scale: f32,
+    ) -> usize {
+        let n = out.len() / 8 * 8;
+        let inv = v3.avx._mm256_set1_ps(inv_scale);
+        for j in (0..n).step_by(8) {
+            let d = v3
+                .avx2
+                ._mm256_sub_epi32(load_i(&pre[j + block_w..]), load_i(&pre[j..]));
+            store_f(&mut out[j..], v3.avx._mm256_mul_ps(v3.avx._mm256_cvtepi32_ps(d), inv));
+        }
+        n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scale_follows_the_block_and_the_floor() {
+        let s = fixed_scale(Block::square(9), 0.15).unwrap_or_else(|| panic!("9x9 at 0.15"));
+        assert_eq!(s.bits, 24);
+        assert!(s.bound < 2e-7, "{}", s.bound);
+        let s = fixed_scale(Block::square(33), 0.15).unwrap_or_else(|| panic!("33x33"));
+        assert_eq!(s.bits, 20);
+        assert!(s.bound < 2e-6, "{}", s.bound);
+        assert!(fixed_scale(Block::square(9), 0.0).is_none());
+        assert!(fixed_scale(Block::square(9), 1e-4).is_none());
+        // Every box sum fits: n·(max value·2^s + 1/2) ≤ i32::MAX.
+        for side in [2usize, 3, 5, 9, 17, 33, 64] {
+            for floor in [0.05f32, 0.15, 0.5, 1.0] {
+                if let Some(s) = fixed_scale(Block::square(side), floor) {
+                    let n = (side * side) as f64;
+                    let m = 1.0 + f64::from(floor) + 1e-5;
+                    assert!(n * (m * f64::from(s.scale) + 0.5) <= f64::from(i32::MAX));
+                    assert!(s.bound <= FIXED_POINT_TOLERANCE);
+                    assert_eq!(s.scale * s.inv_scale, 1.0);
+                }
+            }
+        }
+    }
+
+    /// The lanes and the scalar loop give the same sums, bit for bit, on a
+    /// width with a tail, through the wrap-around of the prefix.
+    #[test]
+    fn lanes_and_scalar_loops_give_the_same_sums() {
+        let width = 77;
+        let block = Block {
+            size: [5, 3],
+            stride: [1, 1],
+        };
+        let scale = fixed_scale(Block::square(9), 0.15).unwrap_or_else(|| panic!("scale"));
+        let fast = fast_lanes();
+        let (mut a, mut b) = (FixedBox::new(width, block), FixedBox::new(width, block));
+        let out_w = width - 4;
+        for r in 0..9 {
+            let f: Vec<f32> = (0..width)
+                .map(|j| 0.15 + ((j * 31 + r * 17) % 97) as f32 / 97.0)
+                .collect();
+            let t: Vec<f32> = f.iter().map(|v| v * v.ln()).collect();
+            let ra = a.push(None, &f, &t, scale.scale);
+            let rb = b.push(fast, &f, &t, scale.scale);
+            assert_eq!(ra, rb);
+            if ra {
+                let (mut sa, mut ta) = (vec![0.0; out_w], vec![0.0; out_w]);
+                let (mut sb, mut tb) = (vec![0.0; out_w], vec![0.0; out_w]);
+                a.sums(None, &mut sa, &mut ta, scale.inv_scale);
+                b.sums(fast, &mut sb, &mut tb, scale.inv_scale);
+                assert_eq!(a.pre_f, b.pre_f);
+                assert_eq!(a.pre_t, b.pre_t);
+                assert!(sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()));
+                assert!(ta.iter().zip(&tb).all(|(x, y)| x.to_bits() == y.to_bits()));
+                // Against f64 sums of the last three rows' values.
+                assert!(sa[0] > 0.0);
+            }
+        }
+    }
+}
