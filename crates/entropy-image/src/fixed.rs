@@ -250,27 +250,28 @@ mod lanes {
 
     #[inline(always)]
     fn load_i(s: &[i32]) -> __m256i {
-        let a: [i32; 8] = s[..8].try_into().unwrap_or([0; 8]);
+        let a: [i32; 8] = s.try_into().unwrap_or([0; 8]);
         cast(a)
     }
 
     #[inline(always)]
     fn load_f(s: &[f32]) -> __m256 {
-        let a: [f32; 8] = s[..8].try_into().unwrap_or([0.0; 8]);
+        let a: [f32; 8] = s.try_into().unwrap_or([0.0; 8]);
         cast(a)
     }
 
     #[inline(always)]
     fn store_i(d: &mut [i32], v: __m256i) {
-        d[..8].copy_from_slice(&cast::<__m256i, [i32; 8]>(v));
+        d.copy_from_slice(&cast::<__m256i, [i32; 8]>(v));
     }
 
     #[inline(always)]
     fn store_f(d: &mut [f32], v: __m256) {
-        d[..8].copy_from_slice(&cast::<__m256, [f32; 8]>(v));
+        d.copy_from_slice(&cast::<__m256, [f32; 8]>(v));
     }
 
-    /// [`super::FixedBox::push`]'s loop over whole vectors.
+    /// [`super::FixedBox::push`]'s loop over whole vectors (all slices of
+    /// the row's length).
     #[allow(clippy::too_many_arguments)] // one row's slices
     #[inline(always)]
     pub(super) fn push(
@@ -286,27 +287,28 @@ mod lanes {
     ) -> usize {
         let n = f.len() / 8 * 8;
         let scale_v = v3.avx._mm256_set1_ps(scale);
-        for j in (0..n).step_by(8) {
-            let qf = v3
-                .avx
-                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(&f[j..]), scale_v));
-            let qt = v3
-                .avx
-                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(&t[j..]), scale_v));
+        let quantize = |v: &[f32]| v3.avx._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(v), scale_v));
+        let values = f[..n].chunks_exact(8).zip(t[..n].chunks_exact(8));
+        let rings = ring_f[..n].chunks_exact_mut(8).zip(ring_t[..n].chunks_exact_mut(8));
+        let cols = col_f[..n].chunks_exact_mut(8).zip(col_t[..n].chunks_exact_mut(8));
+        for (((fv, tv), (rf, rt)), (cf, ct)) in values.zip(rings).zip(cols) {
+            let (qf, qt) = (quantize(fv), quantize(tv));
             let (df, dt) = if full {
                 (
-                    v3.avx2._mm256_sub_epi32(qf, load_i(&ring_f[j..])),
-                    v3.avx2._mm256_sub_epi32(qt, load_i(&ring_t[j..])),
+                    v3.avx2._mm256_sub_epi32(qf, load_i(rf)),
+                    v3.avx2._mm256_sub_epi32(qt, load_i(rt)),
                 )
             } else {
                 (qf, qt)
             };
-            let cf = v3.avx2._mm256_add_epi32(load_i(&col_f[j..]), df);
-            let ct = v3.avx2._mm256_add_epi32(load_i(&col_t[j..]), dt);
-            store_i(&mut col_f[j..], cf);
-            store_i(&mut col_t[j..], ct);
-            store_i(&mut ring_f[j..], qf);
-            store_i(&mut ring_t[j..], qt);
+            let (sf, st) = (
+                v3.avx2._mm256_add_epi32(load_i(cf), df),
+                v3.avx2._mm256_add_epi32(load_i(ct), dt),
+            );
+            store_i(cf, sf);
+            store_i(ct, st);
+            store_i(rf, qf);
+            store_i(rt, qt);
         }
         n
     }
@@ -336,15 +338,21 @@ mod lanes {
         let last = v3.avx._mm256_set1_epi32(7);
         let mut carry_f = v3.avx._mm256_setzero_si256();
         let mut carry_t = carry_f;
-        for j in (0..n).step_by(8) {
-            let lf = scan8(v3, load_i(&col_f[j..]));
-            let lt = scan8(v3, load_i(&col_t[j..]));
-            store_i(&mut pre_f[j + 1..], v3.avx2._mm256_add_epi32(lf, carry_f));
-            store_i(&mut pre_t[j + 1..], v3.avx2._mm256_add_epi32(lt, carry_t));
+        let cols = col_f[..n].chunks_exact(8).zip(col_t[..n].chunks_exact(8));
+        let pres = pre_f[1..=n].chunks_exact_mut(8).zip(pre_t[1..=n].chunks_exact_mut(8));
+        for ((cf, ct), (pf, pt)) in cols.zip(pres) {
+            let lf = scan8(v3, load_i(cf));
+            let lt = scan8(v3, load_i(ct));
+            store_i(pf, v3.avx2._mm256_add_epi32(lf, carry_f));
+            store_i(pt, v3.avx2._mm256_add_epi32(lt, carry_t));
             // The carry chain is one add per vector: the totals are
             // broadcast off the chain.
-            carry_f = v3.avx2._mm256_add_epi32(carry_f, v3.avx2._mm256_permutevar8x32_epi32(lf, last));
-            carry_t = v3.avx2._mm256_add_epi32(carry_t, v3.avx2._mm256_permutevar8x32_epi32(lt, last));
+            carry_f = v3
+                .avx2
+                ._mm256_add_epi32(carry_f, v3.avx2._mm256_permutevar8x32_epi32(lf, last));
+            carry_t = v3
+                .avx2
+                ._mm256_add_epi32(carry_t, v3.avx2._mm256_permutevar8x32_epi32(lt, last));
         }
         n
     }
@@ -361,11 +369,10 @@ mod lanes {
     ) -> usize {
         let n = out.len() / 8 * 8;
         let inv = v3.avx._mm256_set1_ps(inv_scale);
-        for j in (0..n).step_by(8) {
-            let d = v3
-                .avx2
-                ._mm256_sub_epi32(load_i(&pre[j + block_w..]), load_i(&pre[j..]));
-            store_f(&mut out[j..], v3.avx._mm256_mul_ps(v3.avx._mm256_cvtepi32_ps(d), inv));
+        let pres = pre[block_w..block_w + n].chunks_exact(8).zip(pre[..n].chunks_exact(8));
+        for (o, (hi, lo)) in out[..n].chunks_exact_mut(8).zip(pres) {
+            let d = v3.avx2._mm256_sub_epi32(load_i(hi), load_i(lo));
+            store_f(o, v3.avx._mm256_mul_ps(v3.avx._mm256_cvtepi32_ps(d), inv));
         }
         n
     }
