@@ -797,3 +797,62 @@ fn contrast_floor_adds_a_constant_before_the_entropy_stage() {
         ));
     }
 }
+
+/// The raw proportional CEI (no normalisation) by `cei_proportional`, with
+/// or without the fixed-point entropy stage.
+fn raw_cei(p: &Plane, contrast: Block, entropy: Block, floor: f32, fixed: bool) -> Vec<f32> {
+    let (w, h) = (p.width() as usize, p.height() as usize);
+    let [cw, ch] = contrast.output_size("c", w, h).unwrap();
+    let [ow, oh] = entropy.output_size("e", cw, ch).unwrap();
+    let range = scan(p).unwrap();
+    let mut out = vec![0.0; ow * oh];
+    crate::images::cei_proportional(
+        p,
+        crate::contrast::ContrastStage::new(contrast, range),
+        entropy,
+        range.half_width(),
+        floor,
+        [cw, ch],
+        Par::Seq,
+        Kernel::default(),
+        fixed,
+        &mut out,
+    );
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The fixed-point entropy stage (`crate::fixed`) against the f64 sums
+    /// and against the brute-force loop: within its documented first-order
+    /// bound plus the f32 finish's `1e-6`, and within the crate's `1e-5` of
+    /// the naive entropy of (brute-force contrast + floor).
+    #[test]
+    fn fixed_point_entropy_stage_is_within_its_bound(
+        (w, h, seed) in (24usize..70, 20usize..50, 0u32..1000),
+        (cs, es) in (2usize..6, 2usize..12),
+        floor in prop_oneof![Just(crate::DEFAULT_CONTRAST_FLOOR), 0.02f32..1.0],
+        gain in 0.01f32..100.0,
+    ) {
+        let p = textured(w, h, seed);
+        let p = plane(w, h, p.as_raw().iter().map(|v| v * gain).collect());
+        let (contrast, entropy) = (Block::square(cs), Block::square(es));
+        prop_assume!(cs + es <= w.min(h));
+        let Some(scale) = crate::fixed::fixed_scale(entropy, floor) else {
+            // Only a small floor with a large block falls back.
+            prop_assert!(f64::from(floor) < 0.05 || es > 9);
+            return Ok(());
+        };
+        let fixed = raw_cei(&p, contrast, entropy, floor, true);
+        let float = raw_cei(&p, contrast, entropy, floor, false);
+        let float64: Vec<f64> = float.iter().map(|v| f64::from(*v)).collect();
+        prop_assert!(max_abs_diff(&fixed, &float64) <= scale.bound + 1e-6);
+        let range = scan(&p).unwrap();
+        let shift = f64::from(floor) * range.half_width();
+        let (cw, ch, naive_c) = naive_blocks(&p, contrast, naive_std);
+        let floored = plane(cw, ch, naive_c.iter().map(|v| (v + shift) as f32).collect());
+        let (_, _, naive) = naive_blocks(&floored, entropy, |v| naive_proportional(v, 0.0));
+        prop_assert!(max_abs_diff(&fixed, &naive) <= 1e-5);
+    }
+}
