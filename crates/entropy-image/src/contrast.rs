@@ -44,11 +44,6 @@ impl ContrastStage {
         }
     }
 
-    /// The midpoint `c` and `1/r` (0 for a constant plane).
-    pub(crate) fn offset_and_inv_half(&self) -> (f64, f64) {
-        (self.offset, self.inv_half)
-    }
-
     /// `x = (I − c)/r` and its square.
     #[inline(always)]
     pub(crate) fn quantities(&self, v: f32) -> (f64, f64) {

@@ -44,11 +44,10 @@ pub(crate) struct FixedScale {
     pub(crate) bound: f64,
 }
 
-/// The fixed-point scale for an entropy block over contrasts of a
-/// `contrast` block with floor `floor` (a fraction of the half-range), or
-/// `None` when the floor is 0 or the error bound (module docs) exceeds
-/// [`FIXED_POINT_TOLERANCE`].
-pub(crate) fn fixed_scale(contrast: Block, entropy: Block, floor: f32) -> Option<FixedScale> {
+/// The fixed-point scale for an entropy block with contrast floor `floor`
+/// (a fraction of the half-range), or `None` when the floor is 0 or the
+/// error bound exceeds [`FIXED_POINT_TOLERANCE`].
+pub(crate) fn fixed_scale(entropy: Block, floor: f32) -> Option<FixedScale> {
     let kappa = f64::from(floor);
     if kappa <= 0.0 || !kappa.is_finite() {
         return None;
@@ -65,15 +64,8 @@ pub(crate) fn fixed_scale(contrast: Block, entropy: Block, floor: f32) -> Option
         return None;
     }
     let bits = (max_scale.log2().floor() as i32).min(30);
-    // |T/S| and |d(f ln f)/df| = |1 + ln f| over f ∈ [κ, 1 + κ].
-    let ratio = (-kappa.ln()).max((1.0 + kappa).ln());
-    let slope = (1.0 + kappa.ln()).abs().max(1.0 + (1.0 + kappa).ln());
-    let denominator = kappa * n.ln();
     let e = 0.5 * (-f64::from(bits)).exp2();
-    let contrast_bits = contrast_scale(contrast, 0.0, 1.0).bits;
-    let contrast_error = 0.5 * (-f64::from(contrast_bits)).exp2() + CONTRAST_F32_ERROR;
-    let bound =
-        (e * (2.0 + ratio) + contrast_error * (1.0 + ratio + slope)) / denominator;
+    let bound = e * (2.0 + (-kappa.ln()).max(std::f64::consts::LN_2)) / (kappa * n.ln());
     if bound > FIXED_POINT_TOLERANCE {
         return None;
     }
@@ -84,13 +76,6 @@ pub(crate) fn fixed_scale(contrast: Block, entropy: Block, floor: f32) -> Option
         bound,
     })
 }
-
-/// Bound on a contrast's error (in half-range units) from the f32
-/// arithmetic of `q = (I − c)·scale`: the rounding of `scale = 2^bits/r`
-/// scales every `x`, so `σ`, by `1 + ε` (`|ε| ≤ 2^-24`, `σ ≤ 1`), and the
-/// difference and the product round each `x` by at most `2^-24·|x|` twice
-/// (`|x| ≤ 1`): `3·2^-24`.
-const CONTRAST_F32_ERROR: f64 = 3.0 * 5.960_464_477_539_063e-8;
 
 /// `round(v·scale)` to nearest, ties to even (as `cvtps2dq` under the
 /// default rounding mode); `v·scale` fits in an `i32` by [`fixed_scale`].
@@ -255,182 +240,13 @@ impl FixedBox {
     }
 }
 
-/// Fixed-point contrast scale: samples become `q = round(x·2^bits)` with
-/// `x = (I − c)/r ∈ [−1, 1]`, the block sums `Σq` (i32) and `Σq²` (i64) are
-/// exact, and every box's `Σq² < 2^51` (so that it converts to f64 exactly).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct ContrastScale {
-    /// `(I − c)·scale = x·2^bits`, in f32: `2^bits / r` rounded once.
-    pub(crate) offset: f32,
-    pub(crate) scale: f32,
-    /// `2^(−2·bits)`: a box's variance in `q²` units back to `x²` units.
-    pub(crate) inv_scale_sq: f64,
-    pub(crate) inv_n: f64,
-    pub(crate) bits: i32,
-}
-
-/// Most bits of the contrast quantisation (`2^-24` of the half-range).
-const CONTRAST_MAX_BITS: i32 = 23;
-
-/// The contrast scale for a contrast block over samples of midpoint
-/// `offset` and inverse half-range `inv_half` (0 for a constant plane).
-pub(crate) fn contrast_scale(block: Block, offset: f64, inv_half: f64) -> ContrastScale {
-    let n = block.pixels() as f64;
-    // n·(2^bits + 1)² < 2^51 (|x| ≤ 1 plus rounding).
-    let bits = (((2f64.powi(51) / n).sqrt() - 2.0).log2().floor() as i32).min(CONTRAST_MAX_BITS);
-    ContrastScale {
-        offset: offset as f32,
-        scale: (inv_half * f64::from(bits).exp2()) as f32,
-        inv_scale_sq: (-2.0 * f64::from(bits)).exp2(),
-        inv_n: 1.0 / n,
-        bits,
-    }
-}
-
-impl ContrastScale {
-    /// `round((v − c)·scale)` in f32, ties to even; within `±(2^bits + 1)`.
-    #[inline(always)]
-    pub(crate) fn quantize(&self, v: f32) -> i32 {
-        ((v - self.offset) * self.scale).round_ties_even() as i32
-    }
-
-    /// `σ/r` from a box's exact `Σq`, `Σq²` (as f64): `mean(x²) − mean(x)²`
-    /// with the variance floor, as [`crate::contrast::ContrastStage`]'s
-    /// unit finish.
-    #[inline(always)]
-    pub(crate) fn finish_unit(&self, a: f64, b: f64) -> f32 {
-        let mean = a * self.inv_n;
-        let var = (b * self.inv_n - mean * mean) * self.inv_scale_sq;
-        let var = if var > crate::contrast::VARIANCE_FLOOR_REL {
-            var
-        } else {
-            0.0
-        };
-        (var as f32).sqrt()
-    }
-}
-
-/// Exact box sums of `q` and `q²` over a sliding window of rows (the
-/// contrast stage of the fixed-point CEI).
-pub(crate) struct FixedContrast {
-    block: Block,
-    width: usize,
-    ring: Vec<i32>,
-    col_a: Vec<i32>,
-    col_b: Vec<i64>,
-    pre_a: Vec<i32>,
-    pre_b: Vec<i64>,
-    pushed: usize,
-}
-
-impl FixedContrast {
-    /// State for rows of `width` samples; the block must fit.
-    pub(crate) fn new(width: usize, block: Block) -> Self {
-        Self {
-            block,
-            width,
-            ring: vec![0; width * block.size[1]],
-            col_a: vec![0; width],
-            col_b: vec![0; width],
-            pre_a: vec![0; width + 1],
-            pre_b: vec![0; width + 1],
-            pushed: 0,
-        }
-    }
-
-    /// Push a row of samples; `true` when an output row is ready.
-    #[inline(always)]
-    pub(crate) fn push(&mut self, fast: Option<FastLanes>, row: &[f32], scale: &ContrastScale) -> bool {
-        let width = self.width;
-        let rows = self.block.size[1];
-        let slot = self.pushed % rows;
-        let full = self.pushed >= rows;
-        let ring = &mut self.ring[slot * width..(slot + 1) * width];
-        let row = &row[..width];
-        let done = match fast {
-            #[cfg(target_arch = "x86_64")]
-            Some(v3) => lanes::push_contrast(
-                v3,
-                row,
-                scale.offset,
-                scale.scale,
-                full,
-                ring,
-                &mut self.col_a,
-                &mut self.col_b,
-            ),
-            _ => 0,
-        };
-        let cols = self.col_a[done..].iter_mut().zip(&mut self.col_b[done..]);
-        for ((ca, cb), (r, &v)) in cols.zip(ring[done..].iter_mut().zip(&row[done..])) {
-            let q = scale.quantize(v);
-            let sq = i64::from(q) * i64::from(q);
-            if full {
-                let old = i64::from(*r);
-                *ca = ca.wrapping_add(q.wrapping_sub(*r));
-                *cb = cb.wrapping_add(sq.wrapping_sub(old * old));
-            } else {
-                *ca = ca.wrapping_add(q);
-                *cb = cb.wrapping_add(sq);
-            }
-            *r = q;
-        }
-        self.pushed += 1;
-        self.pushed >= rows && (self.pushed - rows).is_multiple_of(self.block.stride[1])
-    }
-
-    /// The box sums of the current window as f64 (exact): `sa[j] = Σq`,
-    /// `sb[j] = Σq²` of block `j`.
-    #[inline(always)]
-    pub(crate) fn sums(&mut self, fast: Option<FastLanes>, sa: &mut [f64], sb: &mut [f64]) {
-        let width = self.width;
-        let done = match fast {
-            #[cfg(target_arch = "x86_64")]
-            Some(v3) => lanes::prefix_contrast(
-                v3,
-                &self.col_a,
-                &self.col_b,
-                &mut self.pre_a,
-                &mut self.pre_b,
-            ),
-            _ => 0,
-        };
-        self.pre_a[0] = 0;
-        self.pre_b[0] = 0;
-        for j in done..width {
-            self.pre_a[j + 1] = self.pre_a[j].wrapping_add(self.col_a[j]);
-            self.pre_b[j + 1] = self.pre_b[j].wrapping_add(self.col_b[j]);
-        }
-        let block_w = self.block.size[0];
-        let stride = self.block.stride[0];
-        let (pa, pb) = (&self.pre_a, &self.pre_b);
-        if stride == 1 {
-            let done = match fast {
-                #[cfg(target_arch = "x86_64")]
-                Some(v3) => lanes::differences_contrast(v3, pa, pb, block_w, sa, sb),
-                _ => 0,
-            };
-            for (j, (a, b)) in sa.iter_mut().zip(sb.iter_mut()).enumerate().skip(done) {
-                *a = f64::from(pa[j + block_w].wrapping_sub(pa[j]));
-                *b = pb[j + block_w].wrapping_sub(pb[j]) as f64;
-            }
-        } else {
-            for (j, (a, b)) in sa.iter_mut().zip(sb.iter_mut()).enumerate() {
-                let lo = j * stride;
-                *a = f64::from(pa[lo + block_w].wrapping_sub(pa[lo]));
-                *b = pb[lo + block_w].wrapping_sub(pb[lo]) as f64;
-            }
-        }
-    }
-}
-
 /// The AVX2 loops: eight `i32` (or f32) lanes per register. Each returns how
 /// many leading elements it did; the scalar loop finishes the rest.
 #[cfg(target_arch = "x86_64")]
 mod lanes {
     use pulp::bytemuck::cast;
     use pulp::x86::V3;
-    use std::arch::x86_64::{__m256, __m256d, __m256i};
+    use std::arch::x86_64::{__m256, __m256i};
 
     #[inline(always)]
     fn load_i(s: &[i32]) -> __m256i {
@@ -541,156 +357,6 @@ mod lanes {
         n
     }
 
-    #[inline(always)]
-    fn load_i64(s: &[i64]) -> __m256i {
-        let a: [i64; 4] = s.try_into().unwrap_or([0; 4]);
-        cast(a)
-    }
-
-    #[inline(always)]
-    fn store_i64(d: &mut [i64], v: __m256i) {
-        d.copy_from_slice(&cast::<__m256i, [i64; 4]>(v));
-    }
-
-    #[inline(always)]
-    fn store_f64(d: &mut [f64], v: __m256d) {
-        d.copy_from_slice(&cast::<__m256d, [f64; 4]>(v));
-    }
-
-    /// The squares of eight i32 lanes as two vectors of four i64.
-    #[inline(always)]
-    fn squares(v3: V3, q: __m256i) -> (__m256i, __m256i) {
-        let lo = v3.avx2._mm256_cvtepi32_epi64(v3.avx._mm256_castsi256_si128(q));
-        let hi = v3.avx2._mm256_cvtepi32_epi64(v3.avx2._mm256_extracti128_si256::<1>(q));
-        (v3.avx2._mm256_mul_epi32(lo, lo), v3.avx2._mm256_mul_epi32(hi, hi))
-    }
-
-    /// [`super::FixedContrast::push`]'s loop over whole vectors.
-    #[allow(clippy::too_many_arguments)] // one row's slices
-    #[inline(always)]
-    pub(super) fn push_contrast(
-        v3: V3,
-        row: &[f32],
-        offset: f32,
-        scale: f32,
-        full: bool,
-        ring: &mut [i32],
-        col_a: &mut [i32],
-        col_b: &mut [i64],
-    ) -> usize {
-        let n = row.len() / 8 * 8;
-        let (offset, scale) = (v3.avx._mm256_set1_ps(offset), v3.avx._mm256_set1_ps(scale));
-        let rows = row[..n].chunks_exact(8).zip(ring[..n].chunks_exact_mut(8));
-        let cols = col_a[..n].chunks_exact_mut(8).zip(col_b[..n].chunks_exact_mut(8));
-        for ((v, r), (ca, cb)) in rows.zip(cols) {
-            let q = v3
-                .avx
-                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(v3.avx._mm256_sub_ps(load_f(v), offset), scale));
-            let (sq_lo, sq_hi) = squares(v3, q);
-            let (da, db_lo, db_hi) = if full {
-                let old = load_i(r);
-                let (old_lo, old_hi) = squares(v3, old);
-                (
-                    v3.avx2._mm256_sub_epi32(q, old),
-                    v3.avx2._mm256_sub_epi64(sq_lo, old_lo),
-                    v3.avx2._mm256_sub_epi64(sq_hi, old_hi),
-                )
-            } else {
-                (q, sq_lo, sq_hi)
-            };
-            let sa = v3.avx2._mm256_add_epi32(load_i(ca), da);
-            store_i(ca, sa);
-            let (cb_lo, cb_hi) = cb.split_at_mut(4);
-            let b_lo = v3.avx2._mm256_add_epi64(load_i64(cb_lo), db_lo);
-            let b_hi = v3.avx2._mm256_add_epi64(load_i64(cb_hi), db_hi);
-            store_i64(cb_lo, b_lo);
-            store_i64(cb_hi, b_hi);
-            store_i(r, q);
-        }
-        n
-    }
-
-    /// Inclusive prefix of four i64 lanes (wrapping).
-    #[inline(always)]
-    fn scan4(v3: V3, x: __m256i) -> __m256i {
-        let x = v3.avx2._mm256_add_epi64(x, v3.avx2._mm256_slli_si256::<8>(x));
-        // Lane 1's total into the upper two lanes.
-        let low_total = v3.avx2._mm256_shuffle_epi32::<0xEE>(x);
-        let carry = v3.avx2._mm256_permute2x128_si256::<0x08>(low_total, low_total);
-        v3.avx2._mm256_add_epi64(x, carry)
-    }
-
-    /// The row prefixes of the contrast's column sums over whole vectors of
-    /// eight columns; returns the columns done.
-    #[inline(always)]
-    pub(super) fn prefix_contrast(
-        v3: V3,
-        col_a: &[i32],
-        col_b: &[i64],
-        pre_a: &mut [i32],
-        pre_b: &mut [i64],
-    ) -> usize {
-        let n = col_a.len() / 8 * 8;
-        let last = v3.avx._mm256_set1_epi32(7);
-        let mut carry_a = v3.avx._mm256_setzero_si256();
-        let mut carry_b = carry_a;
-        let cols = col_a[..n].chunks_exact(8).zip(col_b[..n].chunks_exact(8));
-        let pres = pre_a[1..=n].chunks_exact_mut(8).zip(pre_b[1..=n].chunks_exact_mut(8));
-        for ((ca, cb), (pa, pb)) in cols.zip(pres) {
-            let la = scan8(v3, load_i(ca));
-            store_i(pa, v3.avx2._mm256_add_epi32(la, carry_a));
-            carry_a = v3
-                .avx2
-                ._mm256_add_epi32(carry_a, v3.avx2._mm256_permutevar8x32_epi32(la, last));
-            let (cb_lo, cb_hi) = cb.split_at(4);
-            let (pb_lo, pb_hi) = pb.split_at_mut(4);
-            let lo = scan4(v3, load_i64(cb_lo));
-            let hi = scan4(v3, load_i64(cb_hi));
-            store_i64(pb_lo, v3.avx2._mm256_add_epi64(lo, carry_b));
-            carry_b = v3
-                .avx2
-                ._mm256_add_epi64(carry_b, v3.avx2._mm256_permute4x64_epi64::<0xFF>(lo));
-            store_i64(pb_hi, v3.avx2._mm256_add_epi64(hi, carry_b));
-            carry_b = v3
-                .avx2
-                ._mm256_add_epi64(carry_b, v3.avx2._mm256_permute4x64_epi64::<0xFF>(hi));
-        }
-        n
-    }
-
-    /// The contrast's box sums as f64 over whole vectors of four outputs;
-    /// `Σq²` is non-negative and below `2^51`, so `2^52 + b` holds it
-    /// exactly in its mantissa. Returns the outputs done.
-    #[inline(always)]
-    pub(super) fn differences_contrast(
-        v3: V3,
-        pre_a: &[i32],
-        pre_b: &[i64],
-        block_w: usize,
-        sa: &mut [f64],
-        sb: &mut [f64],
-    ) -> usize {
-        let n = sa.len() / 4 * 4;
-        let magic_bits = v3.avx._mm256_set1_epi64x(0x4330_0000_0000_0000);
-        let magic = v3.avx._mm256_set1_pd(4_503_599_627_370_496.0);
-        let a_rows = pre_a[block_w..block_w + n].chunks_exact(4).zip(pre_a[..n].chunks_exact(4));
-        let b_rows = pre_b[block_w..block_w + n].chunks_exact(4).zip(pre_b[..n].chunks_exact(4));
-        let outs = sa[..n].chunks_exact_mut(4).zip(sb[..n].chunks_exact_mut(4));
-        for (((a_hi, a_lo), (b_hi, b_lo)), (oa, ob)) in a_rows.zip(b_rows).zip(outs) {
-            let a_hi: [i32; 4] = a_hi.try_into().unwrap_or([0; 4]);
-            let a_lo: [i32; 4] = a_lo.try_into().unwrap_or([0; 4]);
-            let a = v3.sse2._mm_sub_epi32(cast(a_hi), cast(a_lo));
-            store_f64(oa, v3.avx._mm256_cvtepi32_pd(a));
-            let b = v3.avx2._mm256_sub_epi64(load_i64(b_hi), load_i64(b_lo));
-            let b = v3.avx._mm256_sub_pd(
-                v3.avx._mm256_castsi256_pd(v3.avx2._mm256_or_si256(b, magic_bits)),
-                magic,
-            );
-            store_f64(ob, b);
-        }
-        n
-    }
-
     /// `out[j] = (pre[j + w] − pre[j]) as f32 · inv_scale` over whole
     /// vectors; returns the outputs done.
     #[inline(always)]
@@ -718,20 +384,18 @@ mod tests {
 
     #[test]
     fn scale_follows_the_block_and_the_floor() {
-        let c = Block::square(5);
-        assert_eq!(contrast_scale(c, 0.0, 1.0).bits, 23);
-        let s = fixed_scale(c, Block::square(9), 0.15).unwrap_or_else(|| panic!("9x9 at 0.15"));
+        let s = fixed_scale(Block::square(9), 0.15).unwrap_or_else(|| panic!("9x9 at 0.15"));
         assert_eq!(s.bits, 24);
-        assert!(s.bound < 2.1e-6, "{}", s.bound);
-        let s = fixed_scale(c, Block::square(33), 0.15).unwrap_or_else(|| panic!("33x33"));
+        assert!(s.bound < 2e-7, "{}", s.bound);
+        let s = fixed_scale(Block::square(33), 0.15).unwrap_or_else(|| panic!("33x33"));
         assert_eq!(s.bits, 20);
-        assert!(s.bound < 3e-6, "{}", s.bound);
-        assert!(fixed_scale(c, Block::square(9), 0.0).is_none());
-        assert!(fixed_scale(c, Block::square(9), 1e-4).is_none());
+        assert!(s.bound < 2e-6, "{}", s.bound);
+        assert!(fixed_scale(Block::square(9), 0.0).is_none());
+        assert!(fixed_scale(Block::square(9), 1e-4).is_none());
         // Every box sum fits: n·(max value·2^s + 1/2) ≤ i32::MAX.
         for side in [2usize, 3, 5, 9, 17, 33, 64] {
             for floor in [0.05f32, 0.15, 0.5, 1.0] {
-                if let Some(s) = fixed_scale(Block::square(3), Block::square(side), floor) {
+                if let Some(s) = fixed_scale(Block::square(side), floor) {
                     let n = (side * side) as f64;
                     let m = 1.0 + f64::from(floor) + 1e-5;
                     assert!(n * (m * f64::from(s.scale) + 0.5) <= f64::from(i32::MAX));
@@ -751,8 +415,7 @@ mod tests {
             size: [5, 3],
             stride: [1, 1],
         };
-        let scale = fixed_scale(Block::square(5), Block::square(9), 0.15)
-            .unwrap_or_else(|| panic!("scale"));
+        let scale = fixed_scale(Block::square(9), 0.15).unwrap_or_else(|| panic!("scale"));
         let fast = fast_lanes();
         let (mut a, mut b) = (FixedBox::new(width, block), FixedBox::new(width, block));
         let out_w = width - 4;

@@ -1,10 +1,7 @@
 //! The entropy images: IEI and CEI, normalised to [0, 1] and thresholded.
 
 use crate::contrast::{ContrastStage, contrast_checked};
-use crate::fixed::{
-    ContrastScale, FastLanes, FixedBox, FixedContrast, FixedScale, contrast_scale, fast_lanes,
-    fixed_scale,
-};
+use crate::fixed::{FastLanes, FixedBox, FixedScale, fast_lanes, fixed_scale};
 use crate::entropy::{
     EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
     proportional_quantity,
@@ -551,10 +548,7 @@ pub(crate) fn cei_proportional(
         empty_unit,
         inv_ln_n,
         fixed: if allow_fixed {
-            fixed_scale(stage.block, entropy, floor_unit).map(|scale| {
-                let (offset, inv_half) = stage.offset_and_inv_half();
-                (contrast_scale(stage.block, offset, inv_half), scale)
-            })
+            fixed_scale(entropy, floor_unit)
         } else {
             None
         },
@@ -603,8 +597,8 @@ struct CeiStrip<'a> {
     floor_unit: f32,
     empty_unit: f32,
     inv_ln_n: f32,
-    /// The fixed-point stages' scales, if they are used.
-    fixed: Option<(ContrastScale, FixedScale)>,
+    /// The fixed-point entropy stage's scale, if it is used.
+    fixed: Option<FixedScale>,
 }
 
 impl CeiStrip<'_> {
@@ -745,7 +739,7 @@ impl CeiStrip<'_> {
         &self,
         simd: S,
         fast: Option<FastLanes>,
-        (cscale, fixed): (ContrastScale, FixedScale),
+        fixed: FixedScale,
         first: usize,
         rows: &mut [f32],
     ) -> Option<Range> {
@@ -761,12 +755,11 @@ impl CeiStrip<'_> {
             inv_ln_n,
             fixed: _,
         } = *self;
-        let mut contrast = FixedContrast::new(width, stage.block);
+        let contrast_rows = stage.block.size[1];
+        let mut contrast = SlidingBox::new(width, stage.block, false);
         let mut entropy_sums = FixedBox::new(contrast_w, entropy);
         let mut contrast_row = vec![0.0f32; contrast_w];
         let mut t_row = vec![0.0f32; contrast_w];
-        let mut sum_a = vec![0.0f64; contrast_w];
-        let mut sum_b = vec![0.0f64; contrast_w];
         let mut sum_f = vec![0.0f32; out_width];
         let mut sum_t = vec![0.0f32; out_width];
         let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
@@ -775,15 +768,18 @@ impl CeiStrip<'_> {
             loop {
                 loop {
                     let new = &data[next_row * width..(next_row + 1) * width];
+                    let old = contrast.full().then(|| {
+                        let r = next_row - contrast_rows;
+                        &data[r * width..(r + 1) * width]
+                    });
                     next_row += 1;
-                    if contrast.push(fast, new, &cscale) {
+                    if contrast.push(new, old, |v| stage.quantities(v)) {
                         break;
                     }
                 }
-                contrast.sums(fast, &mut sum_a, &mut sum_b);
-                for ((c, &a), &b) in contrast_row.iter_mut().zip(&sum_a).zip(&sum_b) {
-                    *c = cscale.finish_unit(a, b) + floor_unit;
-                }
+                contrast.finish(&mut contrast_row, |s, q| {
+                    stage.finish_unit(s, q) + floor_unit
+                });
                 x_ln_x_row(simd, &contrast_row, &mut t_row);
                 if entropy_sums.push(fast, &contrast_row, &t_row, fixed.scale) {
                     break;

@@ -839,9 +839,9 @@ proptest! {
         let p = plane(w, h, p.as_raw().iter().map(|v| v * gain).collect());
         let (contrast, entropy) = (Block::square(cs), Block::square(es));
         prop_assume!(cs + es <= w.min(h));
-        // A small floor or a small block (small ln n) may fall back to the
-        // f64 sums; `fixed::tests` checks the common cases do not.
-        let Some(scale) = crate::fixed::fixed_scale(contrast, entropy, floor) else {
+        let Some(scale) = crate::fixed::fixed_scale(entropy, floor) else {
+            // Only a small floor with a large block falls back.
+            prop_assert!(f64::from(floor) < 0.05 || es > 9);
             return Ok(());
         };
         let fixed = raw_cei(&p, contrast, entropy, floor, true);
