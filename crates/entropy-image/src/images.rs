@@ -327,6 +327,12 @@ pub struct CeiConfig {
     /// unchanged. Being relative to the range, it keeps the CEI invariant to
     /// `a·I + b`. 0 is the paper's CEI; the default is
     /// [`DEFAULT_CONTRAST_FLOOR`].
+    ///
+    /// A floor above 0 also lets the entropy stage sum in exact fixed point
+    /// when the error bound of the crate docs ("Fixed-point entropy stage")
+    /// is at most `5e-6` of the raw entropy (the paper's blocks at the
+    /// default floor: `1.8e-7`); the result stays within that bound (plus
+    /// the f32 finish's `1e-6`) of the f64 sums.
     pub contrast_floor: f32,
 }
 

@@ -52,6 +52,23 @@
 //! not depend on the unit), so its masses are at most `n` and its finish
 //! (`ln S`, `T/S`) runs in f32 lanes too (error of `H` against the naive f64
 //! loop below `1e-6` in the property tests).
+//!
+//! **Fixed-point entropy stage** (proportional CEI with a contrast floor
+//! `κ > 0`, e.g. the default [`DEFAULT_CONTRAST_FLOOR`]): the floored
+//! contrast `f ∈ [κ, 1 + κ]` and `f ln f` are rounded to multiples of
+//! `2^-s` and summed as exact wrapping `i32` integers (eight AVX2 lanes, no
+//! drift, any summation order gives the same bits), with `s` the largest
+//! scale at which every box sum fits an `i32` (`s = 24` for 9 × 9 blocks).
+//! **Tolerance**: against the f64 sums, the raw block entropy moves by at
+//! most `2^-(s+1)·(2 + max(−ln κ, ln 2))/(κ·ln n)` to first order, plus the
+//! f32 finish's rounding (about `1e-6`); the stage is used only when that
+//! bound is at most `5e-6` (`1.8e-7` at the paper's 5 × 5 / 9 × 9 blocks and
+//! κ = 0.15, `1.8e-6` at 33 × 33), else (κ = 0, a tiny κ with a large block)
+//! the f64 sums run as before. The normalised CEI moves by the bound divided
+//! by the raw entropy's range over the image. Property test
+//! `fixed_point_entropy_stage_is_within_its_bound` (against the f64 sums and
+//! the brute-force loop). The IEI keeps f64 sums: its masses have no floor,
+//! so fixed point would lose the relative precision of dark blocks.
 //! Work is cut into strips of output rows fixed by the image and the
 //! block, so [`Par::Seq`] and [`Par::Rayon`] give bit-identical results.
 //!
@@ -66,9 +83,10 @@
 //! `simd_kernels_equal_the_scalar_reference_bit_for_bit`). CEI 1024², 9 × 9
 //! entropy, one thread: about 92 (scalar) and 53 (SIMD) instructions per
 //! pixel (`benches/examples/cei_cycles.rs` under callgrind); the figures in
-//! time are in the README. What is left per pixel: two f32 logarithms, the
-//! f64 box sums of both stages (four lanes per AVX2 register) and their row
-//! prefixes, and two passes over memory that cannot be fused without
+//! time are in the README; with the fixed-point entropy stage, about 46.
+//! What is left per pixel: two f32 logarithms, the
+//! contrast stage's f64 box sums (four lanes per AVX2 register) and row
+//! prefix, and two passes over memory that cannot be fused without
 //! changing results (the scan before the contrast stage, which needs the
 //! plane's range, and the normalisation after, which needs the output's).
 //! AVX-512 is not enabled: pulp's `x86-v4` feature is shared with faer's
