@@ -174,7 +174,8 @@ impl FixedBox {
         };
         let cols = self.col_f[done..].iter_mut().zip(&mut self.col_t[done..]);
         let rings = ring_f[done..].iter_mut().zip(&mut ring_t[done..]);
-        for (((cf, ct), (rf, rt)), (&fv, &tv)) in cols.zip(rings).zip(f[done..].iter().zip(&t[done..]))
+        for (((cf, ct), (rf, rt)), (&fv, &tv)) in
+            cols.zip(rings).zip(f[done..].iter().zip(&t[done..]))
         {
             let (qf, qt) = (quantize(fv, scale), quantize(tv, scale));
             if full {
@@ -205,7 +206,13 @@ impl FixedBox {
         let width = self.width;
         let done = match fast {
             #[cfg(target_arch = "x86_64")]
-            Some(v3) => lanes::prefix(v3, &self.col_f, &self.col_t, &mut self.pre_f, &mut self.pre_t),
+            Some(v3) => lanes::prefix(
+                v3,
+                &self.col_f,
+                &self.col_t,
+                &mut self.pre_f,
+                &mut self.pre_t,
+            ),
             _ => 0,
         };
         self.pre_f[0] = 0;
@@ -287,10 +294,17 @@ mod lanes {
     ) -> usize {
         let n = f.len() / 8 * 8;
         let scale_v = v3.avx._mm256_set1_ps(scale);
-        let quantize = |v: &[f32]| v3.avx._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(v), scale_v));
+        let quantize = |v: &[f32]| {
+            v3.avx
+                ._mm256_cvtps_epi32(v3.avx._mm256_mul_ps(load_f(v), scale_v))
+        };
         let values = f[..n].chunks_exact(8).zip(t[..n].chunks_exact(8));
-        let rings = ring_f[..n].chunks_exact_mut(8).zip(ring_t[..n].chunks_exact_mut(8));
-        let cols = col_f[..n].chunks_exact_mut(8).zip(col_t[..n].chunks_exact_mut(8));
+        let rings = ring_f[..n]
+            .chunks_exact_mut(8)
+            .zip(ring_t[..n].chunks_exact_mut(8));
+        let cols = col_f[..n]
+            .chunks_exact_mut(8)
+            .zip(col_t[..n].chunks_exact_mut(8));
         for (((fv, tv), (rf, rt)), (cf, ct)) in values.zip(rings).zip(cols) {
             let (qf, qt) = (quantize(fv), quantize(tv));
             let (df, dt) = if full {
@@ -316,11 +330,17 @@ mod lanes {
     /// Inclusive prefix of eight lanes (wrapping).
     #[inline(always)]
     fn scan8(v3: V3, x: __m256i) -> __m256i {
-        let x = v3.avx2._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<4>(x));
-        let x = v3.avx2._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<8>(x));
+        let x = v3
+            .avx2
+            ._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<4>(x));
+        let x = v3
+            .avx2
+            ._mm256_add_epi32(x, v3.avx2._mm256_slli_si256::<8>(x));
         // Lane 3's total into the upper four lanes.
         let low_total = v3.avx2._mm256_shuffle_epi32::<0xFF>(x);
-        let carry = v3.avx2._mm256_permute2x128_si256::<0x08>(low_total, low_total);
+        let carry = v3
+            .avx2
+            ._mm256_permute2x128_si256::<0x08>(low_total, low_total);
         v3.avx2._mm256_add_epi32(x, carry)
     }
 
@@ -339,7 +359,9 @@ mod lanes {
         let mut carry_f = v3.avx._mm256_setzero_si256();
         let mut carry_t = carry_f;
         let cols = col_f[..n].chunks_exact(8).zip(col_t[..n].chunks_exact(8));
-        let pres = pre_f[1..=n].chunks_exact_mut(8).zip(pre_t[1..=n].chunks_exact_mut(8));
+        let pres = pre_f[1..=n]
+            .chunks_exact_mut(8)
+            .zip(pre_t[1..=n].chunks_exact_mut(8));
         for ((cf, ct), (pf, pt)) in cols.zip(pres) {
             let lf = scan8(v3, load_i(cf));
             let lt = scan8(v3, load_i(ct));
@@ -369,7 +391,9 @@ mod lanes {
     ) -> usize {
         let n = out.len() / 8 * 8;
         let inv = v3.avx._mm256_set1_ps(inv_scale);
-        let pres = pre[block_w..block_w + n].chunks_exact(8).zip(pre[..n].chunks_exact(8));
+        let pres = pre[block_w..block_w + n]
+            .chunks_exact(8)
+            .zip(pre[..n].chunks_exact(8));
         for (o, (hi, lo)) in out[..n].chunks_exact_mut(8).zip(pres) {
             let d = v3.avx2._mm256_sub_epi32(load_i(hi), load_i(lo));
             store_f(o, v3.avx._mm256_mul_ps(v3.avx._mm256_cvtepi32_ps(d), inv));

@@ -1,11 +1,11 @@
 //! The entropy images: IEI and CEI, normalised to [0, 1] and thresholded.
 
 use crate::contrast::{ContrastStage, contrast_checked};
-use crate::fixed::{FastLanes, FixedBox, FixedScale, fast_lanes, fixed_scale};
 use crate::entropy::{
     EntropyModel, check_out_len, empty_threshold, entropy_output_size, proportional_finish_f32,
     proportional_quantity,
 };
+use crate::fixed::{FastLanes, FixedBox, FixedScale, fast_lanes, fixed_scale};
 use crate::scan::{Range, RangeOp, ScanOp, check_non_negative, finite_range, scan};
 use crate::simd::{Kernel, proportional_finish_row, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
