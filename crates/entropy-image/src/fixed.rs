@@ -443,10 +443,12 @@ mod tests {
         let fast = fast_lanes();
         let (mut a, mut b) = (FixedBox::new(width, block), FixedBox::new(width, block));
         let out_w = width - 4;
+        let mut rows = Vec::new();
         for r in 0..9 {
             let f: Vec<f32> = (0..width)
                 .map(|j| 0.15 + ((j * 31 + r * 17) % 97) as f32 / 97.0)
                 .collect();
+            rows.push(f.clone());
             let t: Vec<f32> = f.iter().map(|v| v * v.ln()).collect();
             let ra = a.push(None, &f, &t, scale.scale);
             let rb = b.push(fast, &f, &t, scale.scale);
@@ -460,8 +462,17 @@ mod tests {
                 assert_eq!(a.pre_t, b.pre_t);
                 assert!(sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()));
                 assert!(ta.iter().zip(&tb).all(|(x, y)| x.to_bits() == y.to_bits()));
-                // Against f64 sums of the last three rows' values.
-                assert!(sa[0] > 0.0);
+                // Against f64 sums of the window's last three rows: within
+                // the rounding of 15 values and one f32 rounding.
+                for j in [0, 40, out_w - 1] {
+                    let exact: f64 = rows[r - 2..=r]
+                        .iter()
+                        .flat_map(|row| &row[j..j + 5])
+                        .map(|&v| f64::from(v))
+                        .sum();
+                    let tol = 15.0 * 0.5 * f64::from(scale.inv_scale) + exact * 1.2e-7;
+                    assert!((f64::from(sa[j]) - exact).abs() <= tol, "{j}");
+                }
             }
         }
     }
