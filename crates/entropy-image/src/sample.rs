@@ -403,11 +403,160 @@ fn lerp_row_scalar(row: LerpRow<'_>) {
     }
 }
 
+/// The gather of [`FixedPointWalk::sample_row_lanes`]: the four samples of
+/// each of the row's `n` cells into [`RowCorners`]' blocks. The cells' plane
+/// indices `⌊y⌋·stride + ⌊x⌋` are made in 32-bit lanes (the 32.32 positions
+/// as low and high words, the low words' carries added to the high ones:
+/// the same integers as the 64-bit walk), then the loads are scalar (no safe
+/// gather instruction). Only for a row whose cells are all unclamped and
+/// whose indices fit in 32 bits (the caller checks both). The same samples
+/// as [`gather_scalar`], so the same bits (property test
+/// `corner_gather_equals_the_scalar_gather`).
+struct CornerGather<'a> {
+    data: &'a [f32],
+    stride: usize,
+    /// The first cell's position, x then y, in 32.32 fixed point.
+    start: [i64; 2],
+    /// The step per cell, x then y.
+    step: [i64; 2],
+    /// Cells in the row.
+    n: usize,
+    /// `n.div_ceil(CORNER_BLOCK)` blocks of `4·CORNER_BLOCK` samples.
+    blocks: &'a mut [f32],
+}
+
+/// [`CornerGather`] one cell at a time with 64-bit positions (the reference
+/// of the lanes, and the path of a lane count that does not divide
+/// [`CORNER_BLOCK`]); `false` when a cell is outside `data`.
+fn gather_scalar(g: CornerGather<'_>) -> bool {
+    let CornerGather {
+        data,
+        stride,
+        start: [mut x, mut y],
+        step: [dx, dy],
+        n,
+        blocks,
+    } = g;
+    for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+        let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
+        for lane in 0..cells {
+            let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
+            let Some(q) = data.get(i..i + stride + 2) else {
+                return false;
+            };
+            block[lane] = q[0];
+            block[CORNER_BLOCK + lane] = q[1];
+            block[2 * CORNER_BLOCK + lane] = q[stride];
+            block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+            x += dx;
+            y += dy;
+        }
+    }
+    true
+}
+
+/// A 32.32 coordinate in lanes: low and high words.
+#[derive(Clone, Copy)]
+struct FixedLanes<S: pulp::Simd> {
+    lo: S::u32s,
+    hi: S::u32s,
+}
+
+impl<S: pulp::Simd> FixedLanes<S> {
+    /// Lane `l` at `start + l·step` (wrapping, as the 64-bit walk's bits).
+    #[inline(always)]
+    fn new(simd: S, start: i64, step: i64) -> Self {
+        let (mut lo, mut hi) = ([0_u32; CORNER_BLOCK], [0_u32; CORNER_BLOCK]);
+        for (k, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
+            let v = start.wrapping_add(step.wrapping_mul(k as i64));
+            *l = v as u32;
+            *h = (v >> FIXED_BITS) as u32;
+        }
+        let lanes = S::U32_LANES.min(CORNER_BLOCK);
+        Self {
+            lo: simd.partial_load_u32s(&lo[..lanes]),
+            hi: simd.partial_load_u32s(&hi[..lanes]),
+        }
+    }
+
+    /// Add `(lo, hi)`, a 64-bit step split in words: the low words wrap,
+    /// their carry goes into the high words.
+    #[inline(always)]
+    fn add(self, simd: S, step: Self) -> Self {
+        let lo = simd.add_u32s(self.lo, step.lo);
+        // a carry out of the low word: the sum wrapped below an addend
+        let carry = simd.select_u32s(
+            simd.less_than_u32s(lo, self.lo),
+            simd.splat_u32s(1),
+            simd.splat_u32s(0),
+        );
+        let hi = simd.add_u32s(simd.add_u32s(self.hi, step.hi), carry);
+        Self { lo, hi }
+    }
+}
+
+impl pulp::WithSimd for CornerGather<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> bool {
+        let lanes = S::U32_LANES;
+        if lanes == 0 || !CORNER_BLOCK.is_multiple_of(lanes) {
+            return gather_scalar(self);
+        }
+        let CornerGather {
+            data,
+            stride,
+            start,
+            step,
+            n,
+            blocks,
+        } = self;
+        // vectors per block
+        let per = CORNER_BLOCK / lanes;
+        let mut x = FixedLanes::new(simd, start[0], step[0]);
+        let mut y = FixedLanes::new(simd, start[1], step[1]);
+        let split = |v: i64| FixedLanes::<S> {
+            lo: simd.splat_u32s(v as u32),
+            hi: simd.splat_u32s((v >> FIXED_BITS) as u32),
+        };
+        let (step_x, step_y) = (
+            split(step[0].wrapping_mul(lanes as i64)),
+            split(step[1].wrapping_mul(lanes as i64)),
+        );
+        let stride_lanes = simd.splat_u32s(stride as u32);
+        let mut index = [0_u32; CORNER_BLOCK];
+        for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+            let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
+            for v in index.chunks_exact_mut(lanes).take(per) {
+                let i = simd.add_u32s(simd.mul_u32s(y.hi, stride_lanes), x.hi);
+                simd.partial_store_u32s(v, i);
+                x = x.add(simd, step_x);
+                y = y.add(simd, step_y);
+            }
+            for (lane, &i) in index.iter().enumerate().take(cells) {
+                let i = i as usize;
+                let Some(q) = data.get(i..i + stride + 2) else {
+                    return false;
+                };
+                block[lane] = q[0];
+                block[CORNER_BLOCK + lane] = q[1];
+                block[2 * CORNER_BLOCK + lane] = q[stride];
+                block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+            }
+        }
+        true
+    }
+}
+
 impl FixedPointWalk {
     /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
     /// (`pulp`, runtime dispatch; the same bits on every instruction set):
-    /// the four samples of each cell are gathered by a scalar loop into
-    /// `corners`, then the fractions and the lerps run eight to a vector
+    /// the cells' plane indices are made in 32-bit lanes and the four
+    /// samples of each cell loaded from them into `corners` (the same
+    /// samples as a 64-bit scalar walk: property test
+    /// `corner_gather_equals_the_scalar_gather`), then the fractions and the
+    /// lerps run eight to a vector
     /// (property test `sample_row_lanes_is_the_same_on_every_instruction_set`).
     /// The fractions are the positions' fixed-point fractions **truncated to
     /// 23 bits** (not rounded to an `f32` as in [`FixedPointWalk::sample`]),
@@ -458,28 +607,28 @@ impl FixedPointWalk {
         {
             return self.sample_row(view, out);
         }
-        let stride = view.stride;
-        let data = view.data;
         let blocks = &mut corners.blocks;
         blocks.resize(n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK, 0.0);
-        let (mut x, mut y) = (self.x, self.y);
-        for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
-            let cells = (n - b * CORNER_BLOCK).min(CORNER_BLOCK);
-            for lane in 0..CORNER_BLOCK {
-                if lane >= cells {
-                    break;
-                }
-                let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
-                let Some(q) = data.get(i..i + stride + 2) else {
-                    return self.sample_row(view, out);
-                };
-                block[lane] = q[0];
-                block[CORNER_BLOCK + lane] = q[1];
-                block[2 * CORNER_BLOCK + lane] = q[stride];
-                block[3 * CORNER_BLOCK + lane] = q[stride + 1];
-                x += self.dx;
-                y += self.dy;
-            }
+        let gather = CornerGather {
+            data: view.data,
+            stride: view.stride,
+            start: [self.x, self.y],
+            step: [self.dx, self.dy],
+            n,
+            blocks,
+        };
+        // the cells' indices in 32-bit lanes when every cell's fits
+        let fits = (max_y as u64)
+            .checked_mul(view.stride as u64)
+            .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
+            .is_some_and(|v| v <= u64::from(u32::MAX));
+        let gathered = if fits {
+            pulp::Arch::new().dispatch(gather)
+        } else {
+            gather_scalar(gather)
+        };
+        if !gathered {
+            return self.sample_row(view, out);
         }
         // the low 32 bits: the fraction of each position (the cells are unclamped)
         let low = |v: i64| v as u32;
@@ -752,6 +901,54 @@ mod tests {
                 lerp_row_scalar(LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut one_by_one });
                 prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
                 prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            }
+        }
+
+        #[test]
+        fn corner_gather_equals_the_scalar_gather(
+            w in 2_usize..40,
+            h in 2_usize..40,
+            pad in 0_usize..3,
+            u in (0.0_f64..1.0, 0.0_f64..1.0),
+            step in (-1.7_f64..1.7, -1.7_f64..1.7),
+            n in 1_usize..60,
+        ) {
+            let stride = w + pad;
+            let data: Vec<f32> = (0..stride * h).map(|k| k as f32).collect();
+            let view = PlaneView { data: &data, width: w, height: h, stride };
+            // a start that keeps the row's both ends unclamped (as the caller checks)
+            let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
+            let (dx, dy) = step;
+            let last = (n - 1) as f64;
+            let lo = |d: f64| (-d * last).max(0.0);
+            let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
+            let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
+            prop_assume!(x0 < x1 && y0 < y1);
+            let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
+            let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
+            let run = |lanes: bool, simd: Option<pulp::Scalar>| {
+                let mut blocks = vec![0.0_f32; len];
+                let gather = CornerGather {
+                    data: view.data,
+                    stride,
+                    start: [walk.x, walk.y],
+                    step: [walk.dx, walk.dy],
+                    n,
+                    blocks: &mut blocks,
+                };
+                let ok = match (lanes, simd) {
+                    (false, _) => gather_scalar(gather),
+                    (true, None) => pulp::Arch::new().dispatch(gather),
+                    (true, Some(s)) => pulp::WithSimd::with_simd(gather, s),
+                };
+                (ok, blocks)
+            };
+            let want = run(false, None);
+            prop_assert!(want.0);
+            let bits = |b: &[f32]| b.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            for got in [run(true, None), run(true, Some(pulp::Scalar::new()))] {
+                prop_assert_eq!(got.0, want.0);
+                prop_assert_eq!(bits(&got.1), bits(&want.1));
             }
         }
 
