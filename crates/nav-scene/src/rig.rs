@@ -179,22 +179,85 @@ impl ReferenceRig {
                 (i, (p - i as f64) as f32)
             })
             .collect();
-        let mut out = vec![0.0_f32; n * n];
-        for (out_row, &(iy, fy)) in out.chunks_exact_mut(n).zip(&taps) {
-            let top = &src[iy * sw..(iy + 1) * sw];
-            let bottom = &src[(iy + 1) * sw..(iy + 2) * sw];
-            for (pixel, &(ix, fx)) in out_row.iter_mut().zip(&taps) {
-                let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
-                let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
-                *pixel = upper + fy * (lower - upper);
-            }
-        }
+        let out = resample(src, sw, &taps);
         let side = n as u32;
         Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
             width: side,
             height: side,
             expected: side,
         })
+    }
+}
+
+/// The `n × n` (`n = taps.len()`) bilinear resampling of the square
+/// snapshot `src` (rows `sw` apart) at `taps` along both axes (left sample,
+/// fraction; the left samples nondecreasing). Each snapshot row is lerped
+/// along the taps once ([`crate::camera::LerpedRows`]) with the same
+/// operations as lerping both rows per output row, so the same bits (test
+/// `resample_equals_the_per_row_lerps`).
+fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+    let n = taps.len();
+    let mut out = vec![0.0_f32; n * n];
+    let lerp_row = |r: usize, row: &mut [f32]| {
+        let line = &src[r * sw..(r + 1) * sw];
+        for (value, &(ix, fx)) in row.iter_mut().zip(taps) {
+            *value = line[ix] + fx * (line[ix + 1] - line[ix]);
+        }
+    };
+    let mut lerped = crate::camera::LerpedRows::new(n);
+    for (out_row, &(iy, fy)) in out.chunks_exact_mut(n.max(1)).zip(taps) {
+        let (upper, lower) = lerped.at(iy, &lerp_row);
+        for ((pixel, &upper), &lower) in out_row.iter_mut().zip(upper).zip(lower) {
+            *pixel = upper + fy * (lower - upper);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The resampling as it was: both rows lerped per output pixel.
+    fn resample_per_row(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+        let n = taps.len();
+        let mut out = vec![0.0_f32; n * n];
+        for (out_row, &(iy, fy)) in out.chunks_exact_mut(n.max(1)).zip(taps) {
+            let top = &src[iy * sw..(iy + 1) * sw];
+            let bottom = &src[(iy + 1) * sw..(iy + 2) * sw];
+            for (pixel, &(ix, fx)) in out_row.iter_mut().zip(taps) {
+                let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
+                let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
+                *pixel = upper + fy * (lower - upper);
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #[test]
+        fn resample_equals_the_per_row_lerps(
+            sw in 2_usize..24,
+            seed in proptest::collection::vec(-3.0_f32..3.0, 24 * 24),
+            n in 0_usize..30,
+            centre in 0.0_f64..1.0,
+            ratio in 0.2_f64..2.5,
+        ) {
+            let src = &seed[..sw * sw];
+            let c = (n as f64 - 1.0) / 2.0;
+            let centre_s = centre * (sw as f64 - 1.0);
+            let taps: Vec<(usize, f32)> = (0..n)
+                .map(|k| {
+                    let p = centre_s + (k as f64 - c) * ratio;
+                    let i = (p.floor().max(0.0) as usize).min(sw - 2);
+                    (i, (p - i as f64) as f32)
+                })
+                .collect();
+            let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
+            prop_assert_eq!(bits(resample(src, sw, &taps)), bits(resample_per_row(src, sw, &taps)));
+        }
     }
 }
 
