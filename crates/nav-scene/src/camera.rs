@@ -230,48 +230,9 @@ impl Camera {
     }
 }
 
-/// The two table rows a corner row lerps between, each already lerped along
-/// the row at the corners' columns, kept from one corner row to the next:
-/// the corner rows' table rows only move down, so a table row is lerped
-/// once however many corner rows read it.
-pub(crate) struct LerpedRows<T> {
-    /// Table row of `upper` and of `lower` (`usize::MAX`: none yet).
-    rows: [usize; 2],
-    upper: Vec<T>,
-    lower: Vec<T>,
-}
-
-impl<T: Copy + Default> LerpedRows<T> {
-    pub(crate) fn new(len: usize) -> Self {
-        Self {
-            rows: [usize::MAX; 2],
-            upper: vec![T::default(); len],
-            lower: vec![T::default(); len],
-        }
-    }
-
-    /// Rows `iy` and `iy + 1` lerped by `lerp(row, out)`, reusing those
-    /// already lerped.
-    pub(crate) fn at(&mut self, iy: usize, mut lerp: impl FnMut(usize, &mut [T])) -> (&[T], &[T]) {
-        if self.rows != [iy, iy + 1] {
-            if self.rows[1] == iy {
-                std::mem::swap(&mut self.upper, &mut self.lower);
-            } else {
-                lerp(iy, &mut self.upper);
-            }
-            lerp(iy + 1, &mut self.lower);
-            self.rows = [iy, iy + 1];
-        }
-        (&self.upper, &self.lower)
-    }
-}
-
 /// Zero yaw: the pixel squares tile a regular grid of `(N+1)²` corners, so
 /// each corner's table value is computed once and each pixel is a
-/// four-corner difference. A corner's value is the lerp between two table
-/// rows of the lerps along them; each table row's lerps are computed once
-/// ([`LerpedRows`]) with the same operations as lerping both rows per corner
-/// row, so the same bits (test `axis_aligned_equals_the_per_corner_lerps`).
+/// four-corner difference.
 fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut [f32]) {
     let w = map.width() as usize;
     let h = map.height() as usize;
@@ -281,17 +242,13 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
         .map(|j| crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w))
         .collect();
     let sat = map.sat();
-    let lerp_row = |r: usize, row: &mut [f64]| {
-        let table = &sat[r * stride..(r + 1) * stride];
-        for (value, &(ix, fx)) in row.iter_mut().zip(&columns) {
-            *value = table[ix] + fx * (table[ix + 1] - table[ix]);
-        }
-    };
-    let mut lerped = LerpedRows::new(n + 1);
-    let mut corner_row = |i: usize, row: &mut [f64]| {
+    let corner_row = |i: usize, row: &mut [f64]| {
         let (iy, fy) = crate::map::split(v0 + 0.5 + g * (i as f64 - half_n), h);
-        let (upper, lower) = lerped.at(iy, &lerp_row);
-        for ((value, &upper), &lower) in row.iter_mut().zip(upper).zip(lower) {
+        let top = &sat[iy * stride..(iy + 1) * stride];
+        let bottom = &sat[(iy + 1) * stride..(iy + 2) * stride];
+        for (value, &(ix, fx)) in row.iter_mut().zip(&columns) {
+            let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
+            let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
             *value = upper + fy * (lower - upper);
         }
     };
@@ -376,75 +333,6 @@ fn render_rotated(map: &Map, u0: f64, v0: f64, g: f64, yaw: f64, n: usize, out: 
                     ev += dv;
                 }
             }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use proptest::prelude::*;
-
-    use super::*;
-
-    /// The axis-aligned render as it was: both table rows lerped per corner.
-    fn render_axis_aligned_per_corner(
-        map: &Map,
-        u0: f64,
-        v0: f64,
-        g: f64,
-        n: usize,
-        out: &mut [f32],
-    ) {
-        let w = map.width() as usize;
-        let h = map.height() as usize;
-        let stride = w + 1;
-        let half_n = n as f64 / 2.0;
-        let columns: Vec<(usize, f64)> = (0..=n)
-            .map(|j| crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w))
-            .collect();
-        let sat = map.sat();
-        let corner_row = |i: usize, row: &mut [f64]| {
-            let (iy, fy) = crate::map::split(v0 + 0.5 + g * (i as f64 - half_n), h);
-            let top = &sat[iy * stride..(iy + 1) * stride];
-            let bottom = &sat[(iy + 1) * stride..(iy + 2) * stride];
-            for (value, &(ix, fx)) in row.iter_mut().zip(&columns) {
-                let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
-                let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
-                *value = upper + fy * (lower - upper);
-            }
-        };
-        let inverse_area = 1.0 / (g * g);
-        let mut previous = vec![0.0_f64; n + 1];
-        let mut current = vec![0.0_f64; n + 1];
-        corner_row(0, &mut previous);
-        for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
-            corner_row(i + 1, &mut current);
-            for (j, pixel) in out_row.iter_mut().enumerate() {
-                let sum = current[j + 1] - current[j] - previous[j + 1] + previous[j];
-                *pixel = (sum * inverse_area) as f32;
-            }
-            std::mem::swap(&mut previous, &mut current);
-        }
-    }
-
-    proptest! {
-        #[test]
-        fn axis_aligned_equals_the_per_corner_lerps(
-            (w, h) in (2_u32..20, 2_u32..20),
-            values in proptest::collection::vec(-2.0_f32..2.0, 400),
-            n in 1_usize..24,
-            (cu, cv) in (0.0_f64..1.0, 0.0_f64..1.0),
-            g in 0.2_f64..2.5,
-        ) {
-            let plane = entropy_image::plane_from_vec(w, h, values[..(w * h) as usize].to_vec())
-                .map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let map = Map::from_plane(plane, 1.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let (u0, v0) = (cu * f64::from(w), cv * f64::from(h));
-            let (mut got, mut want) = (vec![0.0_f32; n * n], vec![1.0_f32; n * n]);
-            render_axis_aligned(&map, u0, v0, g, n, &mut got);
-            render_axis_aligned_per_corner(&map, u0, v0, g, n, &mut want);
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            prop_assert_eq!(bits(&got), bits(&want));
         }
     }
 }

@@ -189,27 +189,67 @@ impl ReferenceRig {
     }
 }
 
+/// The two snapshot rows an output row lerps between, each already lerped
+/// along the row at the taps, kept from one output row to the next: the
+/// output rows' snapshot rows only move down, so a snapshot row is lerped
+/// once however many output rows read it.
+struct LerpedRows<T> {
+    /// Snapshot row of `upper` and of `lower` (`usize::MAX`: none yet).
+    rows: [usize; 2],
+    upper: Vec<T>,
+    lower: Vec<T>,
+}
+
+impl<T: Copy + Default> LerpedRows<T> {
+    fn new(len: usize) -> Self {
+        Self {
+            rows: [usize::MAX; 2],
+            upper: vec![T::default(); len],
+            lower: vec![T::default(); len],
+        }
+    }
+
+    /// Rows `iy` and `iy + 1` lerped by `lerp(row, out)`, reusing those
+    /// already lerped.
+    fn at(&mut self, iy: usize, mut lerp: impl FnMut(usize, &mut [T])) -> (&[T], &[T]) {
+        if self.rows != [iy, iy + 1] {
+            if self.rows[1] == iy {
+                std::mem::swap(&mut self.upper, &mut self.lower);
+            } else {
+                lerp(iy, &mut self.upper);
+            }
+            lerp(iy + 1, &mut self.lower);
+            self.rows = [iy, iy + 1];
+        }
+        (&self.upper, &self.lower)
+    }
+}
+
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
 /// snapshot `src` (rows `sw` apart) at `taps` along both axes (left sample,
 /// fraction; the left samples nondecreasing). Each snapshot row is lerped
-/// along the taps once ([`crate::camera::LerpedRows`]) with the same
+/// along the taps once ([`LerpedRows`]) with the same
 /// operations as lerping both rows per output row, so the same bits (test
 /// `resample_equals_the_per_row_lerps`).
 fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
     let n = taps.len();
-    let mut out = vec![0.0_f32; n * n];
+    // (filled row by row: no zeroing first)
+    let mut out = Vec::with_capacity(n * n);
     let lerp_row = |r: usize, row: &mut [f32]| {
         let line = &src[r * sw..(r + 1) * sw];
         for (value, &(ix, fx)) in row.iter_mut().zip(taps) {
             *value = line[ix] + fx * (line[ix + 1] - line[ix]);
         }
     };
-    let mut lerped = crate::camera::LerpedRows::new(n);
-    for (out_row, &(iy, fy)) in out.chunks_exact_mut(n.max(1)).zip(taps) {
+    let mut lerped = LerpedRows::new(n);
+    for &(iy, fy) in taps {
         let (upper, lower) = lerped.at(iy, &lerp_row);
-        for ((pixel, &upper), &lower) in out_row.iter_mut().zip(upper).zip(lower) {
-            *pixel = upper + fy * (lower - upper);
-        }
+        out.extend(
+            upper
+                .iter()
+                .zip(lower)
+                .map(|(&upper, &lower)| upper + fy * (lower - upper)),
+        );
     }
     out
 }
