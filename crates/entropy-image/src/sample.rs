@@ -408,8 +408,10 @@ fn lerp_row_scalar(row: LerpRow<'_>) {
 /// indices `⌊y⌋·stride + ⌊x⌋` are made in 32-bit lanes (the 32.32 positions
 /// as low and high words, the low words' carries added to the high ones:
 /// the same integers as the 64-bit walk), then the loads are scalar (no safe
-/// gather instruction). Only for a row whose cells are all unclamped and
-/// whose indices fit in 32 bits (the caller checks both). The same samples
+/// gather instruction). Only for a row whose cells are all unclamped, whose
+/// indices fit in 32 bits and whose cells lie inside `data` (the caller
+/// checks all three: the lanes clamp an index to the last cell instead of
+/// checking it). The same samples
 /// as [`gather_scalar`], so the same bits (property test
 /// `corner_gather_equals_the_scalar_gather`).
 struct CornerGather<'a> {
@@ -514,6 +516,10 @@ impl pulp::WithSimd for CornerGather<'_> {
         } = self;
         // vectors per block
         let per = CORNER_BLOCK / lanes;
+        // the largest index whose cell is inside `data`
+        let Some(last) = data.len().checked_sub(stride + 2) else {
+            return false;
+        };
         let mut x = FixedLanes::new(simd, start[0], step[0]);
         let mut y = FixedLanes::new(simd, start[1], step[1]);
         let split = |v: i64| FixedLanes::<S> {
@@ -528,17 +534,17 @@ impl pulp::WithSimd for CornerGather<'_> {
         let mut index = [0_u32; CORNER_BLOCK];
         for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
             let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
-            for v in index.chunks_exact_mut(lanes).take(per) {
-                let i = simd.add_u32s(simd.mul_u32s(y.hi, stride_lanes), x.hi);
-                simd.partial_store_u32s(v, i);
+            let (vectors, _) = S::as_mut_simd_u32s(&mut index);
+            for v in vectors.iter_mut().take(per) {
+                *v = simd.add_u32s(simd.mul_u32s(y.hi, stride_lanes), x.hi);
                 x = x.add(simd, step_x);
                 y = y.add(simd, step_y);
             }
             for (lane, &i) in index.iter().enumerate().take(cells) {
-                let i = i as usize;
-                let Some(q) = data.get(i..i + stride + 2) else {
-                    return false;
-                };
+                // a no-op (every cell's index is at most `last`, checked by
+                // the caller) that lets the compiler drop the bounds checks
+                let i = (i as usize).min(last);
+                let q = &data[i..][..stride + 2];
                 block[lane] = q[0];
                 block[CORNER_BLOCK + lane] = q[1];
                 block[2 * CORNER_BLOCK + lane] = q[stride];
@@ -617,11 +623,12 @@ impl FixedPointWalk {
             n,
             blocks,
         };
-        // the cells' indices in 32-bit lanes when every cell's fits
+        // the cells' indices in 32-bit lanes when every cell's fits, and
+        // its cell lies inside the data (the lanes do not check)
         let fits = (max_y as u64)
             .checked_mul(view.stride as u64)
             .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
-            .is_some_and(|v| v <= u64::from(u32::MAX));
+            .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
         let gathered = if fits {
             pulp::Arch::new().dispatch(gather)
         } else {
