@@ -41,15 +41,12 @@ impl RowMoments {
         let w = rl.level.width();
         let mut s = [0.0_f64; 9];
         let mut n = 0usize;
-        for j in a..b {
-            let k = i * w + j;
-            if let Some(m) = mask
-                && !m[k]
-            {
-                continue;
-            }
-            let (gx, gy) = (f64::from(rl.gx.data()[k]), f64::from(rl.gy.data()[k]));
-            let x = rl.cx[j];
+        // the row's columns as slices (no per-pixel bounds checks); the
+        // same sums in the same order
+        let (k0, k1) = (i * w + a, i * w + b);
+        let (gxs, gys, cxs) = (&rl.gx.data()[k0..k1], &rl.gy.data()[k0..k1], &rl.cx[a..b]);
+        let mut add = |gx: f32, gy: f32, x: f64| {
+            let (gx, gy) = (f64::from(gx), f64::from(gy));
             let x2 = x * x;
             for (q, p) in [gx * gx, gx * gy, gy * gy].into_iter().enumerate() {
                 s[3 * q] += p;
@@ -57,6 +54,20 @@ impl RowMoments {
                 s[3 * q + 2] += p * x2;
             }
             n += 1;
+        };
+        match mask {
+            None => {
+                for ((&gx, &gy), &x) in gxs.iter().zip(gys).zip(cxs) {
+                    add(gx, gy, x);
+                }
+            }
+            Some(m) => {
+                for (((&gx, &gy), &x), &used) in gxs.iter().zip(gys).zip(cxs).zip(&m[k0..k1]) {
+                    if used {
+                        add(gx, gy, x);
+                    }
+                }
+            }
         }
         for (a, v) in acc.iter_mut().zip(s) {
             *a += sign * v;
