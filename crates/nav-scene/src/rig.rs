@@ -165,7 +165,30 @@ impl ReferenceRig {
             });
         }
         let (snapshot_pose, size, ratio) = self.snapshot(pose);
-        let snapshot = self.camera.with_size(size).render(map, snapshot_pose)?;
+        // the snapshot in this thread's buffer (no allocation and zeroing
+        // per image; a nested render gets its own)
+        SNAPSHOT.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut snapshot) => self.resample_snapshot(map, snapshot_pose, size, ratio, &mut snapshot),
+            Err(_) => self.resample_snapshot(map, snapshot_pose, size, ratio, &mut Plane::new(0, 0)),
+        })
+    }
+
+    /// [`ReferenceRig::render`] after the pose check: the snapshot of `size`
+    /// at `snapshot_pose` into `snapshot`, resampled at `ratio`.
+    fn resample_snapshot(
+        &self,
+        map: &Map,
+        snapshot_pose: Pose,
+        size: u32,
+        ratio: f64,
+        snapshot: &mut Plane,
+    ) -> Result<Plane, SceneError> {
+        if snapshot.dimensions() != (size, size) {
+            *snapshot = Plane::new(size, size);
+        }
+        self.camera
+            .with_size(size)
+            .render_into(map, snapshot_pose, snapshot)?;
         let n = self.camera.size() as usize;
         let c = (n as f64 - 1.0) / 2.0;
         let centre_s = (f64::from(size) - 1.0) / 2.0;
@@ -187,6 +210,11 @@ impl ReferenceRig {
             expected: side,
         })
     }
+}
+
+thread_local! {
+    /// [`ReferenceRig::render`]'s snapshot buffer.
+    static SNAPSHOT: std::cell::RefCell<Plane> = std::cell::RefCell::new(Plane::new(0, 0));
 }
 
 /// The two snapshot rows an output row lerps between, each already lerped
