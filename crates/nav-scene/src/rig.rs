@@ -168,8 +168,12 @@ impl ReferenceRig {
         // the snapshot in this thread's buffer (no allocation and zeroing
         // per image; a nested render gets its own)
         SNAPSHOT.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut snapshot) => self.resample_snapshot(map, snapshot_pose, size, ratio, &mut snapshot),
-            Err(_) => self.resample_snapshot(map, snapshot_pose, size, ratio, &mut Plane::new(0, 0)),
+            Ok(mut snapshot) => {
+                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut snapshot)
+            }
+            Err(_) => {
+                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut Plane::new(0, 0))
+            }
         })
     }
 
