@@ -683,7 +683,7 @@ fn cross_resolution_cases(
     for k in 0..n.div_ceil(round) * round {
         let (what, sharp, coarse, size) = &pairs[k % pairs.len()];
         // the stored map is the coarse one in even cases, the live view in odd
-        let (reference, live, side) = if (k / pairs.len()) % 2 == 0 {
+        let (reference, live, side) = if (k / pairs.len()).is_multiple_of(2) {
             (coarse, sharp, "map coarse")
         } else {
             (sharp, coarse, "live coarse")
