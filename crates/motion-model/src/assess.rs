@@ -146,8 +146,14 @@ pub struct AssessConfig {
     pub min_abs_zncc: f64,
     /// Smallest overlap fraction accepted.
     pub min_overlap: f64,
-    /// Largest corner standard deviation accepted, source pixels.
+    /// Largest corner standard deviation accepted, source pixels, of the
+    /// covariance the estimator reports.
     pub max_corner_std_px: f64,
+    /// Largest corner standard deviation of the **classic** covariance
+    /// `σ²·(XᵀX)⁻¹` accepted, for an estimator that reports another one
+    /// (ECC's cluster-robust covariance checks both); ignored by the others,
+    /// whose reported covariance is the classic one.
+    pub max_classic_corner_std_px: f64,
     /// Accepted similarity scale range (a camera's altitude change between
     /// map and view).
     pub scale_range: (f64, f64),
@@ -165,9 +171,16 @@ pub const DEFAULT_MIN_OVERLAP: f64 = 0.5;
 pub const DEFAULT_MAX_CORNER_STD_PX: f64 = 0.5;
 /// [`AssessConfig::max_corner_std_px`] of [`AssessConfig::for_ecc`] when
 /// ECC reports its cluster-robust covariance (larger than the classic one
-/// by 1.5–2× on real pairs, `crate::ecc` module docs): measured with `cargo
-/// xtask align-real`, 0.5 flags 3 more good cross-resolution estimates
-/// (errors 0.4–1.4 px) and no more failures.
+/// by 1.5–2× on real pairs, `crate::ecc` module docs), beside
+/// [`AssessConfig::max_classic_corner_std_px`] = 0.5 px on the classic one,
+/// so an estimate passes only when both are small. Measured: the clustered
+/// bound alone at 0.75 px let `cargo xtask reproduce`'s Olinda NIR → red
+/// flight accept 0.34 wrong steps per run (errors up to 450 m) that the
+/// classic bound flags; at 0.5 px alone it flagged 70 of 75 steps of the
+/// Landsat 7 → 8 flight (32 px camera) and 3 more good cross-resolution
+/// cases of `align-real`; both bounds together keep the classic
+/// behaviour there and flag the one cross-resolution failure (2.2 px,
+/// clustered σ 0.80 px, classic 0.28 px) that the classic bound passed.
 pub const DEFAULT_MAX_CORNER_STD_CLUSTERED_PX: f64 = 0.75;
 /// Default [`AssessConfig::scale_range`].
 pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
@@ -183,6 +196,7 @@ impl AssessConfig {
             min_abs_zncc: DEFAULT_MIN_ABS_ZNCC,
             min_overlap: DEFAULT_MIN_OVERLAP,
             max_corner_std_px: DEFAULT_MAX_CORNER_STD_PX,
+            max_classic_corner_std_px: DEFAULT_MAX_CORNER_STD_PX,
             scale_range: DEFAULT_SCALE_RANGE,
             max_anisotropy: DEFAULT_MAX_ANISOTROPY,
         }

@@ -565,20 +565,44 @@ impl EccEstimator {
         assess: &AssessConfig,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        let estimate = self.estimate_fitted(reference, live, initial, par)?;
-        if self.config.smoothing_sigma_px.is_some() {
-            let estimate = assess_estimate(estimate, reference, live, assess);
-            return Ok(self.reported(estimate));
+        let (estimate, classic) = self.estimate_fitted(reference, live, initial, par)?;
+        let estimate = if self.config.smoothing_sigma_px.is_some() {
+            assess_estimate(estimate, reference, live, assess)
+        } else {
+            let (w, h) = (
+                reference.plane.width() as usize,
+                reference.plane.height() as usize,
+            );
+            let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
+            let overlap = estimate.n_inliers as f64 / interior as f64;
+            let zncc = estimate.confidence;
+            assess_measured(estimate, zncc, overlap, reference.map.source_size, assess)
+        };
+        Ok(self.reported(self.classic_check(estimate, &classic, reference, assess)))
+    }
+
+    /// With the cluster-robust covariance, an `Ok` estimate must also pass
+    /// [`AssessConfig::max_classic_corner_std_px`] on the classic one (see
+    /// [`DEFAULT_MAX_CORNER_STD_CLUSTERED_PX`](crate::assess::DEFAULT_MAX_CORNER_STD_CLUSTERED_PX)).
+    fn classic_check(
+        &self,
+        mut estimate: MotionEstimate,
+        classic: &[[f64; 6]; 6],
+        reference: &Mapped,
+        assess: &AssessConfig,
+    ) -> MotionEstimate {
+        if self.config.cluster_px == 0 || !estimate.status.is_ok() {
+            return estimate;
         }
-        let (w, h) = (
-            reference.plane.width() as usize,
-            reference.plane.height() as usize,
-        );
-        let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
-        let overlap = estimate.n_inliers as f64 / interior as f64;
-        let zncc = estimate.confidence;
-        let estimate = assess_measured(estimate, zncc, overlap, reference.map.source_size, assess);
-        Ok(self.reported(estimate))
+        let [sw, sh] = reference.map.source_size;
+        let sigma = crate::assess::corner_std(classic, f64::from(sw) / 2.0, f64::from(sh) / 2.0);
+        if !(sigma <= assess.max_classic_corner_std_px) {
+            estimate.status = Status::Unreliable(Unreliable::IllConditioned {
+                corner_std_px: sigma,
+                max: assess.max_classic_corner_std_px,
+            });
+        }
+        estimate
     }
 
     /// The estimate as reported: its nearest similarity when
@@ -631,6 +655,7 @@ impl EccEstimator {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         self.estimate_fitted(reference, live, initial, par)
+            .map(|(estimate, _)| estimate)
             .map(|estimate| self.reported(estimate))
     }
 
@@ -642,7 +667,7 @@ impl EccEstimator {
         live: &Mapped,
         initial: &Affine,
         par: Par,
-    ) -> Result<MotionEstimate, MotionError> {
+    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
         let config = &self.config;
         config.validate()?;
         check_pair(reference, live)?;
@@ -701,14 +726,46 @@ impl EccEstimator {
         self.finish(&side, &live_levels[0], &result, par)
     }
 
-    /// The estimate, covariance and status at the end of the finest level.
+    /// A reduced `(q, g, b)` covariance as the six affine parameters' one:
+    /// `P·Cov(q)·Pᵀ / g²`.
+    fn affine_covariance(
+        &self,
+        reduced: &[f64],
+        k: usize,
+        size: usize,
+        gain: f64,
+    ) -> [[f64; 6]; 6] {
+        let basis = self.config.model.basis();
+        let scale = if gain.abs() > 0.0 {
+            1.0 / (gain * gain)
+        } else {
+            f64::INFINITY
+        };
+        let mut covariance = [[0.0; 6]; 6];
+        for (r, row) in covariance.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                let mut s = 0.0;
+                for p in 0..k {
+                    for q in 0..k {
+                        s += basis[p][r] * reduced[p * size + q] * basis[q][c];
+                    }
+                }
+                *value = scale * s;
+            }
+        }
+        covariance
+    }
+
+    /// The estimate, covariance and status at the end of the finest level,
+    /// with the classic covariance beside it (the same as the estimate's
+    /// when `cluster_px` is 0).
     fn finish(
         &self,
         side: &RefSide,
         live: &Level,
         result: &LevelResult,
         par: Par,
-    ) -> Result<MotionEstimate, MotionError> {
+    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
         let model = self.config.model;
         let k = model.dof();
         let mut fresh = Work::new(side.level.height());
@@ -738,10 +795,10 @@ impl EccEstimator {
         let sse = (eval.ll - fitted).max(0.0);
         let variance = sse / (eval.n as f64 - size as f64).max(1.0);
         let inverse = factor.inverse();
-        let basis = model.basis();
         // the reduced covariance of θ: classic σ²·(XᵀX)⁻¹, or the sandwich
         // (XᵀX)⁻¹·(Σ_c s_c s_cᵀ)·(XᵀX)⁻¹ over the clusters' scores
         let classic: Vec<f64> = inverse.iter().map(|v| v * variance).collect();
+        let classic_affine = self.affine_covariance(&classic, k, size, gain);
         let reduced = if self.config.cluster_px == 0 {
             classic
         } else {
@@ -759,23 +816,7 @@ impl EccEstimator {
                 classic
             }
         };
-        let scale = if gain.abs() > 0.0 {
-            1.0 / (gain * gain)
-        } else {
-            f64::INFINITY
-        };
-        let mut covariance = [[0.0; 6]; 6];
-        for (r, row) in covariance.iter_mut().enumerate() {
-            for (c, value) in row.iter_mut().enumerate() {
-                let mut s = 0.0;
-                for p in 0..k {
-                    for q in 0..k {
-                        s += basis[p][r] * reduced[p * size + q] * basis[q][c];
-                    }
-                }
-                *value = scale * s;
-            }
-        }
+        let covariance = self.affine_covariance(&reduced, k, size, gain);
         let rms = (sse / eval.n as f64).sqrt() / (gain.abs() * eval.gradient_energy.sqrt());
         let status = if !result.converged {
             Status::Unreliable(Unreliable::NotConverged {
@@ -807,6 +848,7 @@ impl EccEstimator {
             },
             "ecc",
         )
+        .map(|estimate| (estimate, classic_affine))
     }
 
     fn run_level(
