@@ -596,7 +596,7 @@ impl EccEstimator {
         }
         let [sw, sh] = reference.map.source_size;
         let sigma = crate::assess::corner_std(classic, f64::from(sw) / 2.0, f64::from(sh) / 2.0);
-        if !(sigma <= assess.max_classic_corner_std_px) {
+        if sigma.is_nan() || sigma > assess.max_classic_corner_std_px {
             estimate.status = Status::Unreliable(Unreliable::IllConditioned {
                 corner_std_px: sigma,
                 max: assess.max_classic_corner_std_px,
