@@ -40,12 +40,14 @@
 //!
 //! **The cross-sensor/year truth is not exact below a pixel.** The tiles
 //! share one grid, but their geolocation does not agree to the sub-pixel:
-//! whole-tile estimates (`beenav align` on the full tiles, and OpenCV
-//! `findTransformECC` translation on the intensities and on Sobel gradient
-//! magnitudes) put Landsat 5 2010 at (0.1–0.2, 0.3–0.5) px from 2000 on the
-//! gradients and (−0.35–0.16, 0.75–1.1) px on the intensities (dry vs wet
-//! season shading), Landsat 8 at ≈ (0.1–0.2, −0.2–0.1) px from Landsat 7,
-//! consistently over the bands. A median of ≈ 0.4 px there is mostly the
+//! whole-tile translations (OpenCV `findTransformECC` on the intensities and
+//! on Sobel gradient magnitudes, `xtask/scripts/landsat_tile_offsets.py`)
+//! put Landsat 5 2010 at (0.04–0.23, 0.27–0.51) px from 2000 on the
+//! gradients and (−0.35–0.16, 0.75–1.11) px on the intensities (dry vs wet
+//! season shading), Landsat 8 at (0.10–0.22, −0.20–0.10) px from Landsat 7
+//! on the intensities, consistently over the bands; `beenav align` on the
+//! whole Landsat 5 tiles agrees (default aligner, (0.12–0.24, 0.25–0.34)
+//! px). A median of ≈ 0.4 px there is mostly the
 //! data's own offset; the cross-resolution column is the exact-truth
 //! measure of accuracy across sensors and resolutions.
 //!
@@ -93,6 +95,11 @@ pub struct Options {
     pub dump_pairs: usize,
     /// Run only the methods whose name contains this text (exploration).
     pub only: Option<String>,
+    /// Extra rows: each an `AlignerSpec` as TOML (what differs from the
+    /// default), named `spec: TEXT` — how the sweeps quoted in the docs
+    /// (`[intensity_refine] max_disagreement_sigmas`, `[ecc] cluster_px`,
+    /// `[ecc] smoothing_sigma_px`, …) are rerun.
+    pub specs: Vec<String>,
 }
 
 /// A failure is an error above this, source pixels (max corner error).
@@ -924,6 +931,9 @@ struct Outcome {
     flagged: bool,
     line: String,
     time_ms: f64,
+    /// The estimate's own largest corner standard deviation (NaN when it
+    /// has no covariance).
+    corner_std_px: f64,
 }
 
 fn corner_error(estimate: &Affine, truth: &Affine, reference: &Plane) -> f64 {
@@ -948,8 +958,8 @@ fn status_text(status: &Status) -> String {
 
 fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome {
     let start = Instant::now();
-    // (affine, flagged, csv fields after the error)
-    let result: Result<(Affine, bool, String), String> = match &method.kind {
+    // (affine, flagged, csv fields after the error, corner σ)
+    let result: Result<(Affine, bool, String, f64), String> = match &method.kind {
         Kind::Local { aligner, transform } => aligner
             .align(&case.reference, &case.live, Par::Seq)
             .map_err(|e| e.to_string())
@@ -974,6 +984,11 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                     estimate.affine,
                     !estimate.status.is_ok(),
                     format!("{},{numbers},", status_text(&estimate.status)),
+                    motion_model::corner_std(
+                        &estimate.covariance,
+                        f64::from(case.reference.width()) / 2.0,
+                        f64::from(case.reference.height()) / 2.0,
+                    ),
                 )
             }),
         Kind::GlobalTranslation => global
@@ -989,6 +1004,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                         if reliable { "ok" } else { "low psr" },
                         t.confidence.psr
                     ),
+                    f64::NAN,
                 )
             }),
         Kind::GlobalSimilarity => global
@@ -1004,12 +1020,13 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                         if reliable { "ok" } else { "low psr" },
                         s.confidence.psr
                     ),
+                    f64::NAN,
                 )
             }),
     };
     let time_ms = start.elapsed().as_secs_f64() * 1e3;
     match result {
-        Ok((affine, flagged, fields)) => {
+        Ok((affine, flagged, fields, corner_std_px)) => {
             let error_px = corner_error(&affine, &case.truth, &case.reference);
             let error_px = if error_px.is_finite() {
                 error_px
@@ -1021,6 +1038,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                 flagged,
                 line: format!("{error_px:.4},{fields}"),
                 time_ms,
+                corner_std_px,
             }
         }
         Err(e) => Outcome {
@@ -1028,6 +1046,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
             flagged: true,
             line: format!("inf,error: {},,,,,,", e.replace(',', ";")),
             time_ms,
+            corner_std_px: f64::NAN,
         },
     }
 }
@@ -1101,6 +1120,9 @@ struct Cell {
     failures_flagged: usize,
     good: usize,
     false_alarms: usize,
+    /// Median of error / the estimate's own corner σ over the good cases
+    /// (how far the covariance can be trusted; ≈ 1–2 when honest).
+    median_error_over_sigma: Option<f64>,
 }
 
 /// Whether `data` holds what the task reads.
@@ -1135,6 +1157,19 @@ pub fn run(options: &Options) -> Result<(), String> {
         dump_pairs(&cases, options.dump_pairs, &options.out.join("pairs"))?;
     }
     let mut methods = methods();
+    for text in &options.specs {
+        let spec: AlignerSpec =
+            toml::from_str(text).map_err(|e| format!("--spec {text:?}: {e}"))?;
+        let built = |e: motion_model::MotionError| format!("--spec {text:?}: {e}");
+        let transform: Arc<dyn PlaneTransform> = Arc::from(spec.transform().map_err(built)?);
+        methods.push(Method {
+            name: format!("spec: {}", text.replace('\n', "; ")),
+            kind: Kind::Local {
+                aligner: spec.build().map_err(built)?,
+                transform,
+            },
+        });
+    }
     if let Some(only) = &options.only {
         methods.retain(|m| m.name.contains(only.as_str()));
     }
@@ -1182,6 +1217,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         "---|".repeat(Column::ALL.len())
     );
     let mut cells = Vec::new();
+    let mut calibration = String::new();
     for method in &methods {
         let method_start = Instant::now();
         let outcomes: Vec<Outcome> = cases
@@ -1195,14 +1231,18 @@ pub fn run(options: &Options) -> Result<(), String> {
                         flagged: true,
                         line: format!("inf,error: {e},,,,,,"),
                         time_ms: 0.0,
+                        corner_std_px: f64::NAN,
                     },
                 },
             )
             .collect();
         let _ = write!(table, "| {} |", method.name);
         let mut times = Vec::new();
+        let mut calibration_row = format!("| {} |", method.name);
+        let mut any_sigma = false;
         for column in Column::ALL {
             let mut errors = Vec::new();
+            let mut ratios = Vec::new();
             let (mut failures, mut flagged_failures, mut false_alarms, mut good) = (0, 0, 0, 0);
             for (case, outcome) in cases
                 .iter()
@@ -1225,9 +1265,15 @@ pub fn run(options: &Options) -> Result<(), String> {
                 } else {
                     good += 1;
                     false_alarms += usize::from(outcome.flagged);
+                    if outcome.corner_std_px > 0.0 {
+                        ratios.push(outcome.error_px / outcome.corner_std_px);
+                    }
                 }
             }
             let median_error = median(&mut errors);
+            let ratio = median(&mut ratios);
+            any_sigma |= ratio.is_finite();
+            let _ = write!(calibration_row, " {ratio:.2} |");
             let _ = write!(
                 table,
                 " {median_error:.3} / {failures} / {flagged_failures} / {false_alarms} of {good} |",
@@ -1242,7 +1288,11 @@ pub fn run(options: &Options) -> Result<(), String> {
                 failures_flagged: flagged_failures,
                 good,
                 false_alarms,
+                median_error_over_sigma: ratio.is_finite().then_some(ratio),
             });
+        }
+        if any_sigma {
+            let _ = writeln!(calibration, "{calibration_row}");
         }
         let median_ms = median(&mut times);
         let _ = writeln!(table, " {median_ms:.2} |");
@@ -1258,6 +1308,18 @@ pub fn run(options: &Options) -> Result<(), String> {
          (indicative only; the criterion benches are the reference).",
         rayon::current_num_threads()
     );
+    let _ = write!(
+        table,
+        "\n## Calibration of the covariance\n\nMedian over the good cases (error within the \
+         failure bound) of error / the estimate's own largest corner standard deviation: about \
+         1–2 when the covariance is honest, larger when it is optimistic (the \
+         consecutive column's truth is itself uncertain by pixels).\n\n| method |"
+    );
+    for column in Column::ALL {
+        let _ = write!(table, " {} |", column.name());
+    }
+    let _ = writeln!(table, "\n|---|{}", "---|".repeat(Column::ALL.len()));
+    table.push_str(&calibration);
     let json = serde_json::to_string_pretty(&cells).map_err(|e| e.to_string())?;
     for (name, bytes) in [
         ("real.md", table.as_bytes()),

@@ -40,7 +40,7 @@ const USAGE: &str = "usage:
   cargo xtask merge [--out DIR] PARTIAL_DIR...
   cargo xtask bench-report [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--data DIR] [--out DIR]
-  cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--only TEXT] [--out DIR]
+  cargo xtask align-real [--cases N] [--poses N] [--seed S] [--data DIR] [--dump-pairs N] [--only TEXT] [--spec TOML]... [--out DIR]
   cargo xtask check-reproduce DIR
   cargo xtask fuzz [--iterations N] [--seed S]";
 
@@ -72,6 +72,15 @@ impl Flags {
         raw.parse()
             .map(Some)
             .map_err(|_| format!("{name}: cannot parse `{raw}`"))
+    }
+
+    /// Every value of a flag that may repeat, in order.
+    fn values(&mut self, name: &str) -> Result<Vec<String>, String> {
+        let mut out = Vec::new();
+        while let Some(v) = self.value(name)? {
+            out.push(v);
+        }
+        Ok(out)
     }
 
     fn finish(self) -> Result<(), String> {
@@ -156,6 +165,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     out: options.out,
                     dump_pairs: 0,
                     only: None,
+                    specs: Vec::new(),
                 })
             } else {
                 println!(
@@ -179,6 +189,7 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                     .unwrap_or_else(|| target_dir().join("align-real")),
                 dump_pairs: flags.value("--dump-pairs")?.unwrap_or(0),
                 only: flags.value("--only")?,
+                specs: flags.values("--spec")?,
             };
             flags.finish()?;
             align_real::run(&options)

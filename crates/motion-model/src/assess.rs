@@ -174,13 +174,16 @@ pub const DEFAULT_MAX_CORNER_STD_PX: f64 = 0.5;
 /// by 1.5–2× on real pairs, `crate::ecc` module docs), beside
 /// [`AssessConfig::max_classic_corner_std_px`] = 0.5 px on the classic one,
 /// so an estimate passes only when both are small. Measured: the clustered
-/// bound alone at 0.75 px let `cargo xtask reproduce`'s Olinda NIR → red
-/// flight accept 0.34 wrong steps per run (errors up to 450 m) that the
-/// classic bound flags; at 0.5 px alone it flagged 70 of 75 steps of the
+/// bound alone at 0.75 px (`cargo xtask reproduce` at `dda1299`, before the
+/// classic bound) let the Olinda NIR → red flight accept 0.34 wrong steps
+/// per run (`real-olinda-nir-red-default`: 74.66 unreliable steps of 75,
+/// worst Y 450 m) that the classic bound flags; with this constant at
+/// 0.5 px alone (a temporary change) it flagged 70 of 75 steps of the
 /// Landsat 7 → 8 flight (32 px camera) and 3 more good cross-resolution
-/// cases of `align-real`; both bounds together keep the classic
-/// behaviour there and flag the one cross-resolution failure (2.2 px,
-/// clustered σ 0.80 px, classic 0.28 px) that the classic bound passed.
+/// cases of `align-real`. Both bounds together keep every Olinda step
+/// flagged, the Landsat 7 → 8 flight at 26 of 75, and flag the one
+/// cross-resolution failure (2.2 px, clustered σ 0.80 px, classic
+/// 0.28 px) that the classic bound alone passed.
 pub const DEFAULT_MAX_CORNER_STD_CLUSTERED_PX: f64 = 0.75;
 /// Default [`AssessConfig::scale_range`].
 pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
@@ -408,8 +411,21 @@ pub(crate) fn zncc_from_sums(s: &[f64; 5], n: usize) -> f64 {
     }
 }
 
-/// Largest corner standard deviation of the flow under `covariance`.
-pub(crate) fn corner_std(covariance: &[[f64; 6]; 6], half_w: f64, half_h: f64) -> f64 {
+/// Largest corner standard deviation of the flow under `covariance` (of
+/// `a1..a6`, centred pixel coordinates) over the corners `(±half_w,
+/// ±half_h)`: `max sqrt(φᵀC_uφ + φᵀC_vφ)`, `φ = (x, y, 1)` — the figure
+/// [`Assessment::corner_std_px`] holds and the status bounds.
+///
+/// ```
+/// // a translation-only uncertainty of 0.1 px per axis
+/// let mut c = [[0.0; 6]; 6];
+/// c[2][2] = 0.01;
+/// c[5][5] = 0.01;
+/// let sigma = motion_model::corner_std(&c, 64.0, 64.0);
+/// assert!((sigma - 0.02_f64.sqrt()).abs() < 1e-12);
+/// ```
+#[must_use]
+pub fn corner_std(covariance: &[[f64; 6]; 6], half_w: f64, half_h: f64) -> f64 {
     let mut worst = 0.0_f64;
     for (x, y) in [
         (-half_w, -half_h),

@@ -112,16 +112,17 @@ pub struct IntensityRefine {
 
 impl IntensityRefine {
     /// On, 1 level, 2 σ. Measured on `cargo xtask align-real` (default
-    /// aligner, medians in px; cross-sensor/year, cross-resolution, any
-    /// yaw), with the precision condition `σ₂ ≤ σ₁`: 2 σ gives 0.450, 0.263,
-    /// 0.043 (without the stage 0.450, 0.491, 0.067); 3 σ 0.450, 0.270,
-    /// 0.033 with one more cross-resolution failure, and it silent. Without
-    /// the precision condition 2 σ let the Landsat 5 cross-season intensity
-    /// bias through (cross-sensor/year 0.487) and, on shaded test pairs, an
-    /// imprecise intensity estimate replace a precise one. One level (the
-    /// start is within the first estimate's accuracy) measures as 2 (cross-
-    /// resolution 0.270 vs 0.263, any yaw 0.039 vs 0.043) at 2.3 M fewer
-    /// instructions per 256² call.
+    /// aligner, medians in px of cross-sensor/year, cross-resolution, any
+    /// yaw; the others by `--only spec: --spec 'intensity_refine = {
+    /// max_disagreement_sigmas = 3.0 }'` and so on): 2 σ gives 0.450, 0.270,
+    /// 0.039 (without the stage 0.450, 0.491, 0.067); 1 σ 0.450, 0.491,
+    /// 0.065 (it accepts almost nothing); 3 σ 0.450, 0.270, 0.033 with one
+    /// more cross-resolution failure, and it silent; `levels = 2` 0.450,
+    /// 0.263, 0.043 at 2.3 M more instructions per 256² call. Without the
+    /// precision condition `σ₂ ≤ σ₁` (a temporary change during development,
+    /// no switch) 2 σ let the Landsat 5 cross-season intensity bias through
+    /// (cross-sensor/year 0.487), and the shaded pairs of the test
+    /// `the_intensity_refinement_is_kept_only_when_it_agrees` got worse.
     #[must_use]
     pub fn defaults() -> Self {
         Self {

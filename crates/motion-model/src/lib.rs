@@ -90,7 +90,9 @@ pub use aligners::{
     CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner,
     RetransformConfig, valid_crop, warp_crop,
 };
-pub use assess::{AssessConfig, Assessment, Status, Unreliable, assess_estimate, assess_planes};
+pub use assess::{
+    AssessConfig, Assessment, Status, Unreliable, assess_estimate, assess_planes, corner_std,
+};
 pub use direct::{DirectConfig, DirectEstimator};
 pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel};
 pub use entropy_flow::FlowField;

@@ -325,23 +325,8 @@ fn correlated_pair(seed: u64, n: u32) -> (Plane, Plane) {
     )
 }
 
-/// Largest corner standard deviation of a covariance (half-side `half`).
 fn corner_sigma(c: &[[f64; 6]; 6], half: f64) -> f64 {
-    [(-half, -half), (half, -half), (-half, half), (half, half)]
-        .iter()
-        .map(|&(x, y)| {
-            let phi = [x, y, 1.0];
-            let mut var = 0.0;
-            for base in [0, 3] {
-                for p in 0..3 {
-                    for q in 0..3 {
-                        var += phi[p] * phi[q] * c[base + p][base + q];
-                    }
-                }
-            }
-            var.max(0.0).sqrt()
-        })
-        .fold(0.0, f64::max)
+    motion_model::corner_std(c, half, half)
 }
 
 #[test]

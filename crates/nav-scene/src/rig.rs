@@ -199,13 +199,7 @@ impl ReferenceRig {
         let sw = size as usize;
         let src = snapshot.as_raw();
         // Sample positions per axis (the same along rows and columns).
-        let taps: Vec<(usize, f32)> = (0..n)
-            .map(|k| {
-                let p = centre_s + (k as f64 - c) * ratio;
-                let i = (p.floor().max(0.0) as usize).min(sw - 2);
-                (i, (p - i as f64) as f32)
-            })
-            .collect();
+        let taps = taps(centre_s, c, ratio, n, sw);
         let out = resample(src, sw, &taps);
         let side = n as u32;
         Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
@@ -255,6 +249,19 @@ impl<T: Copy + Default> LerpedRows<T> {
         }
         (&self.upper, &self.lower)
     }
+}
+
+/// The `n` sample positions of one axis: the source cell `i` (kept inside
+/// a `sw`-pixel side) and the fraction within it of output pixel `k` at
+/// `centre_s + (k − c)·ratio`.
+fn taps(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize) -> Vec<(usize, f32)> {
+    (0..n)
+        .map(|k| {
+            let p = centre_s + (k as f64 - c) * ratio;
+            let i = (p.floor().max(0.0) as usize).min(sw - 2);
+            (i, (p - i as f64) as f32)
+        })
+        .collect()
 }
 
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
@@ -320,13 +327,7 @@ mod tests {
             let src = &seed[..sw * sw];
             let c = (n as f64 - 1.0) / 2.0;
             let centre_s = centre * (sw as f64 - 1.0);
-            let taps: Vec<(usize, f32)> = (0..n)
-                .map(|k| {
-                    let p = centre_s + (k as f64 - c) * ratio;
-                    let i = (p.floor().max(0.0) as usize).min(sw - 2);
-                    (i, (p - i as f64) as f32)
-                })
-                .collect();
+            let taps = taps(centre_s, c, ratio, n, sw);
             let bits = |v: Vec<f32>| v.into_iter().map(f32::to_bits).collect::<Vec<_>>();
             prop_assert_eq!(bits(resample(src, sw, &taps)), bits(resample_per_row(src, sw, &taps)));
         }

@@ -84,11 +84,12 @@
 //!   between the sensors, parallax, a wrong local optimum that fits part of
 //!   the window), so the classic form, which counts every pixel as an
 //!   independent sample, is optimistic. Measured on `cargo xtask
-//!   align-real` (default aligner): the median of error / corner σ drops
-//!   from 2.5–4.2 to 1.4–2.9 over the Landsat and any-yaw columns, and the
-//!   one silent cross-resolution failure of the classic form (2.2 px, corner
-//!   σ 0.28 px) is flagged. It costs one scalar pass over the overlap per
-//!   estimate.
+//!   align-real` (its calibration table: median error / corner σ over the
+//!   good cases, rows "default" and "default with the classic covariance"):
+//!   3.3–4.0 → 1.8–3.1 over the Landsat, any-yaw and far-offset columns, and
+//!   the one silent cross-resolution failure of the classic form (2.2 px,
+//!   corner σ 0.28 px) is flagged. It costs one pass over the overlap per
+//!   estimate, on the last pass's samples.
 //! - **classic** (`cluster_px = 0`): `Cov(θ) = σ²·N⁻¹`, `σ² = SSE/(n − k − 2)`.
 //!
 //! Then `Cov(Δp) = Cov(q)/g²` (the gain and bias marginalised), mapped to
@@ -99,7 +100,9 @@ use entropy_image::sample::{FixedPointWalk, RowCorners};
 use entropy_image::{Mapped, Par, PlaneTransform};
 use rayon::prelude::*;
 
-use crate::assess::{AssessConfig, Status, Unreliable, assess_estimate, assess_measured};
+use crate::assess::{
+    AssessConfig, Status, Unreliable, assess_estimate, assess_measured, corner_std,
+};
 use crate::direct::warp::PlaneWarp;
 use crate::direct::{check_pair, finite_estimate};
 use crate::linalg::SpdFactor;
@@ -293,10 +296,11 @@ impl Default for EccConfig {
 /// Largest pre-smoothing accepted, plane pixels.
 const MAX_SMOOTHING_SIGMA_PX: f64 = 16.0;
 /// Default [`EccConfig::cluster_px`]: 16 px clusters. Measured with `cargo
-/// xtask align-real` (default aligner): 8 and 16 give the same counts, 32
-/// lets the one silent cross-resolution failure (2.2 px, classic corner σ
-/// 0.28 px) through again, as the classic covariance does; 16 keeps at least
-/// 16 clusters in a 64² window.
+/// xtask align-real --only spec: --spec 'ecc = { cluster_px = 8 }' --spec
+/// 'ecc = { cluster_px = 32 }'` beside the default row: 8, 16 and 32 give
+/// the same failures, flags and false alarms in every column, any yaw
+/// 0.044 / 0.039 / 0.049 px; 0 (classic) lets the one cross-resolution
+/// failure (2.2 px) through with status `ok`.
 pub const DEFAULT_CLUSTER_PX: usize = 16;
 /// Fewest clusters of the cluster-robust covariance: a plane too small for
 /// this many clusters of [`EccConfig::cluster_px`] gets smaller clusters
@@ -595,7 +599,7 @@ impl EccEstimator {
             return estimate;
         }
         let [sw, sh] = reference.map.source_size;
-        let sigma = crate::assess::corner_std(classic, f64::from(sw) / 2.0, f64::from(sh) / 2.0);
+        let sigma = corner_std(classic, f64::from(sw) / 2.0, f64::from(sh) / 2.0);
         if sigma.is_nan() || sigma > assess.max_classic_corner_std_px {
             estimate.status = Status::Unreliable(Unreliable::IllConditioned {
                 corner_std_px: sigma,
