@@ -11,6 +11,7 @@ use crate::correlate::{
 };
 use crate::fft2::{Fft2, Planners, fast_len};
 use crate::logpolar::LogPolar;
+use crate::overlap::{OverlapEstimate, OverlapWork};
 use crate::prepare::{tukey, warp, windowed};
 
 /// Smallest accepted side of an input image and of its working copy, pixels.
@@ -418,6 +419,7 @@ pub struct GlobalAligner {
     config: GlobalConfig,
     planners: Planners,
     workspace: Option<Workspace>,
+    overlap: Option<OverlapWork>,
 }
 
 impl std::fmt::Debug for GlobalAligner {
@@ -439,6 +441,7 @@ impl GlobalAligner {
             config,
             planners: Planners::new(),
             workspace: None,
+            overlap: None,
         })
     }
 
@@ -516,6 +519,65 @@ impl GlobalAligner {
             inverted: peak.confidence.peak < 0.0,
             confidence: peak.confidence,
         })
+    }
+
+    /// Up to `count` translations from the strongest distinct peaks of the
+    /// overlap-normalised cross-correlation (module `overlap` of the crate
+    /// docs), strongest `|r|` first: no window, so shifts of a third of the
+    /// side and more are found as well as small ones; only shifts whose
+    /// overlap is at least `min_overlap` of the image area are searched
+    /// ([`crate::DEFAULT_MIN_OVERLAP`]). Peaks within
+    /// [`PEAK_EXCLUSION_RADIUS`] working pixels of a stronger one are
+    /// skipped. It does not see rotation or scale: it is meant for the
+    /// small-rotation case a similarity peak misses (consecutive frames,
+    /// far shifts). Cost: two forward and one inverse FFT of twice the
+    /// working size per axis, and a pass over the shifts.
+    ///
+    /// # Errors
+    /// As [`GlobalAligner::translation`], and
+    /// [`GlobalError::InvalidConfig`] for `min_overlap` outside `(0, 1]`.
+    pub fn overlap_candidates(
+        &mut self,
+        reference: &Plane,
+        live: &Plane,
+        count: usize,
+        min_overlap: f64,
+    ) -> Result<Vec<OverlapEstimate>, GlobalError> {
+        if !(min_overlap > 0.0 && min_overlap <= 1.0) {
+            return Err(GlobalError::InvalidConfig {
+                field: "min_overlap",
+                value: min_overlap,
+                expected: "above 0, at most 1",
+            });
+        }
+        self.load(reference, live)?;
+        let Some(ws) = self.workspace.as_ref() else {
+            return Err(GlobalError::Fft {
+                len: 0,
+                detail: "workspace missing".to_owned(),
+            });
+        };
+        let (ww, wh) = (ws.ww, ws.wh);
+        if self.overlap.as_ref().is_none_or(|o| !o.fits(ww, wh)) {
+            self.overlap = Some(OverlapWork::new(&mut self.planners, ww, wh));
+        }
+        let (Some(ws), Some(work)) = (self.workspace.as_ref(), self.overlap.as_mut()) else {
+            return Err(GlobalError::Fft {
+                len: 0,
+                detail: "workspace missing".to_owned(),
+            });
+        };
+        work.correlate(&ws.reference, &ws.live, min_overlap)?;
+        let identity = [[1.0, 0.0], [0.0, 1.0]];
+        Ok(work
+            .peaks(count, PEAK_EXCLUSION_RADIUS)
+            .into_iter()
+            .map(|(shift, ncc, overlap)| OverlapEstimate {
+                translation: ws.to_source(identity, shift),
+                ncc,
+                overlap,
+            })
+            .collect())
     }
 
     /// Similarity (any rotation, scale within the configured range, shift up

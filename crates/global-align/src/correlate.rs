@@ -75,7 +75,7 @@ fn circular_distance(a: usize, b: usize, n: usize) -> usize {
 }
 
 /// Three-point parabola vertex offset in `[−0.5, 0.5]` (0 when not a maximum).
-fn parabola(left: f64, centre: f64, right: f64) -> f64 {
+pub(crate) fn parabola(left: f64, centre: f64, right: f64) -> f64 {
     let curvature = left - 2.0 * centre + right;
     if curvature < 0.0 {
         (0.5 * (left - right) / curvature).clamp(-0.5, 0.5)

@@ -66,6 +66,21 @@
 //! with the stronger `|peak|` wins ([`SimilarityEstimate::twin_confidence`]
 //! reports the other); its peak `d` gives the translation `t = M·d`.
 //!
+//! **Far shifts without rotation: the overlap-normalised correlation.**
+//! [`GlobalAligner::overlap_candidates`] computes, at every integer shift,
+//! the zero-mean normalised correlation of the two images over their common
+//! rectangle only (Padfield 2012, "Masked object registration in the Fourier
+//! domain"; one zero-padded FFT correlation for `Σ f·g`, summed-area tables
+//! for the per-overlap means and variances), and returns its strongest
+//! distinct peaks ([`OverlapEstimate`]). It needs no window, so a shift of a
+//! third of the side does not push the common content into a taper. It does
+//! not see rotation or scale. On the Brighton Beach consecutive frames (≈ 105
+//! px of 281, test `the_overlap_correlation_finds_consecutive_frame_shifts`)
+//! the SIFT shift is within 12 px of one of its three peaks on the gradient
+//! planes in 13 of 15 pairs, against 10 of 15 for the windowed
+//! [`GlobalAligner::translation`] of the raw frames, which misses four of the
+//! five forest pairs.
+//!
 //! **Cost.** A [`GlobalAligner`] plans its FFTs (`realfft` rows, `rustfft`
 //! columns) and allocates its tables and buffers once per image size; further
 //! calls at that size allocate nothing but a few bytes. One similarity costs
@@ -127,6 +142,7 @@ mod correlate;
 mod error;
 mod fft2;
 mod logpolar;
+mod overlap;
 mod prepare;
 #[cfg(test)]
 mod tests;
@@ -138,3 +154,4 @@ pub use aligner::{
 pub use correlate::{Confidence, PEAK_EXCLUSION_RADIUS};
 pub use entropy_image::Plane;
 pub use error::GlobalError;
+pub use overlap::{DEFAULT_MIN_OVERLAP, OverlapEstimate};

@@ -436,3 +436,128 @@ fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
             .is_empty()
     );
 }
+
+/// The naive zero-mean NCC of `f` and `g` (`w × h`) over their overlap at
+/// the integer shift `(dx, dy)` (`g(x + d)` against `f(x)`).
+fn naive_overlap_ncc(f: &[f32], g: &[f32], w: usize, h: usize, dx: i64, dy: i64) -> f64 {
+    let mut pairs = Vec::new();
+    for y in 0..h as i64 {
+        for x in 0..w as i64 {
+            let (u, v) = (x + dx, y + dy);
+            if (0..w as i64).contains(&u) && (0..h as i64).contains(&v) {
+                pairs.push((
+                    f64::from(f[(y as usize) * w + x as usize]),
+                    f64::from(g[(v as usize) * w + u as usize]),
+                ));
+            }
+        }
+    }
+    let n = pairs.len() as f64;
+    let (mf, mg) = (
+        pairs.iter().map(|p| p.0).sum::<f64>() / n,
+        pairs.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let (mut sfg, mut sff, mut sgg) = (0.0, 0.0, 0.0);
+    for (a, b) in &pairs {
+        sfg += (a - mf) * (b - mg);
+        sff += (a - mf) * (a - mf);
+        sgg += (b - mg) * (b - mg);
+    }
+    sfg / (sff * sgg).sqrt()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// The overlap correlation (one FFT and summed-area tables) against the
+    /// naive NCC at every searched shift; the others are not searched.
+    #[test]
+    fn the_overlap_correlation_matches_the_naive_ncc(
+        w in 4usize..14, h in 4usize..11, min_overlap in 0.1f64..0.7, seed in 0u64..1000,
+    ) {
+        let mut state = seed;
+        let f: Vec<f32> = (0..w * h).map(|_| 5.0 + unit_random(&mut state) as f32).collect();
+        let g: Vec<f32> = (0..w * h).map(|_| 5.0 + unit_random(&mut state) as f32).collect();
+        let mut work = crate::overlap::OverlapWork::new(&mut Planners::new(), w, h);
+        work.correlate(&f, &g, min_overlap).unwrap();
+        let surface = work.surface_for_tests();
+        for dy in -(h as i64 - 1)..h as i64 {
+            for dx in -(w as i64 - 1)..w as i64 {
+                let (ox, oy) = (w - dx.unsigned_abs() as usize, h - dy.unsigned_abs() as usize);
+                let got = surface[(dy + h as i64 - 1) as usize * (2 * w - 1) + (dx + w as i64 - 1) as usize];
+                if (ox * oy) as f64 >= min_overlap * (w * h) as f64 && ox >= 2 && oy >= 2 {
+                    let want = naive_overlap_ncc(&f, &g, w, h, dx, dy);
+                    prop_assert!((got - want).abs() < 1e-4, "({dx}, {dy}): {got} vs {want}");
+                } else {
+                    prop_assert!(got.is_nan());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn overlap_candidates_find_far_shifts_and_inversion() {
+    let mut aligner = aligner();
+    // 40 % and 38 % of the side: 37 % of the image in common
+    for (tx, ty, inverted) in [
+        (64.3, -45.6, false),
+        (-60.0, 41.2, true),
+        (2.4, -1.0, false),
+    ] {
+        let truth = Similarity {
+            scale: 1.0,
+            rotation_rad: 0.0,
+            translation: [tx, ty],
+        };
+        let reference = texture(160, 120, &Similarity::identity(), 7);
+        let mut live = texture(160, 120, &truth, 7);
+        if inverted {
+            invert(&mut live);
+        }
+        let found = aligner
+            .overlap_candidates(&reference, &live, 3, DEFAULT_MIN_OVERLAP)
+            .unwrap();
+        assert_eq!(found.len(), 3);
+        let best = found[0];
+        assert!(
+            (best.translation[0] - tx).abs() < 1.0 && (best.translation[1] - ty).abs() < 1.0,
+            "{best:?}"
+        );
+        assert_eq!(best.ncc < 0.0, inverted, "{best:?}");
+        assert!(best.ncc.abs() > 0.9, "{best:?}");
+        let expected_overlap = (1.0 - tx.abs() / 160.0) * (1.0 - ty.abs() / 120.0);
+        assert!((best.overlap - expected_overlap).abs() < 0.02, "{best:?}");
+        // the others are weaker and distinct
+        for pair in found.windows(2) {
+            assert!(pair[0].ncc.abs() >= pair[1].ncc.abs());
+        }
+        assert!(found[1..].iter().all(|c| c.ncc.abs() < 0.5), "{found:?}");
+    }
+}
+
+#[test]
+fn overlap_candidates_check_their_input() {
+    let mut aligner = aligner();
+    let reference = texture(64, 48, &Similarity::identity(), 2);
+    for bad in [0.0, -0.1, 1.5, f64::NAN] {
+        assert!(matches!(
+            aligner.overlap_candidates(&reference, &reference, 2, bad),
+            Err(GlobalError::InvalidConfig {
+                field: "min_overlap",
+                ..
+            })
+        ));
+    }
+    let constant = Plane::from_fn(64, 48, |_, _| [0.5].into());
+    let found = aligner
+        .overlap_candidates(&constant, &constant, 2, 0.5)
+        .unwrap();
+    // a flat pair correlates nowhere: no candidate, never a NaN
+    assert!(found.is_empty(), "{found:?}");
+    let small = texture(8, 40, &Similarity::identity(), 2);
+    assert!(matches!(
+        aligner.overlap_candidates(&small, &small, 2, 0.5),
+        Err(GlobalError::TooSmall { .. })
+    ));
+}

@@ -9,7 +9,8 @@
 
 mod support;
 
-use global_align::{GlobalAligner, GlobalConfig, Similarity};
+use entropy_image::{GradientMagnitude, Par, PlaneTransform};
+use global_align::{DEFAULT_MIN_OVERLAP, GlobalAligner, GlobalConfig, Similarity};
 use support::{
     CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE, brighton_frames, errors, half,
     random_centre, random_pose, window_pair,
@@ -100,4 +101,43 @@ fn consecutive_frames_agree_with_sift_or_are_flagged() {
     }
     // Measured: 6/15 (strip 1, lawn and trees, fails everywhere and is flagged).
     assert!(agree >= 5, "{agree}/15");
+}
+
+/// The overlap-normalised correlation of the gradient planes finds the
+/// ≈ 105 px (37 % of the height) shift of consecutive frames more often
+/// than the windowed phase correlation of the raw frames: the SIFT shift
+/// lies within 12 px (3 working pixels) of one of its three strongest
+/// peaks.
+#[test]
+fn the_overlap_correlation_finds_consecutive_frame_shifts() {
+    let Some(frames) = brighton_frames() else {
+        return;
+    };
+    let small: Vec<_> = frames.iter().map(half).collect();
+    let mut aligner = GlobalAligner::new(GlobalConfig::default()).unwrap();
+    let gradient = GradientMagnitude::defaults();
+    let pairs = (18..23).chain(24..29).chain(30..35);
+    let (mut overlap_found, mut windowed_found) = (0, 0);
+    let near = |t: [f64; 2], sift: [f64; 4]| (t[0] - sift[2]).hypot(t[1] - sift[3]) <= 12.0;
+    for (n, sift) in pairs.zip(SIFT_REFERENCE) {
+        let (reference, live) = (&small[n - 18], &small[n - 17]);
+        let windowed = aligner.translation(reference, live).unwrap();
+        windowed_found += usize::from(near(windowed.translation, sift));
+        let (r, l) = (
+            gradient.apply(reference, Par::Seq).unwrap().plane,
+            gradient.apply(live, Par::Seq).unwrap().plane,
+        );
+        let found = aligner
+            .overlap_candidates(&r, &l, 3, DEFAULT_MIN_OVERLAP)
+            .unwrap();
+        overlap_found += usize::from(found.iter().any(|c| near(c.translation, sift)));
+    }
+    // Measured: 13/15 (the two misses, 24→25 and 30→31, rotate by 11° and
+    // 6°) against the windowed correlation's 10/15 (it misses four of the
+    // five forest pairs, 19→20 to 22→23, and 24→25).
+    assert!(overlap_found >= 12, "{overlap_found}/15");
+    assert!(
+        overlap_found > windowed_found,
+        "{overlap_found} vs {windowed_found}"
+    );
 }
