@@ -479,9 +479,17 @@ pub fn box_reduce(src: &PlaneView<'_>, factor: usize, out: &mut [f32]) {
     for (y, row_out) in rows {
         row_out.fill(0.0);
         for dy in 0..factor {
-            let row = src.row(y * factor + dy);
-            for (x, value) in row_out.iter_mut().enumerate() {
-                *value += row[x * factor..x * factor + factor].iter().sum::<f32>();
+            let row = &src.row(y * factor + dy)[..out_w * factor];
+            // the same left-to-right sums either way (`Sum` starts at −0.0,
+            // which adds exactly); the common factor 4 unrolled
+            if factor == 4 {
+                for (value, c) in row_out.iter_mut().zip(row.chunks_exact(4)) {
+                    *value += c[0] + c[1] + c[2] + c[3];
+                }
+            } else {
+                for (value, c) in row_out.iter_mut().zip(row.chunks_exact(factor)) {
+                    *value += c.iter().sum::<f32>();
+                }
             }
         }
         for value in row_out.iter_mut() {

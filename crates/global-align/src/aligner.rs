@@ -764,12 +764,14 @@ fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
         });
     }
     for (image, plane) in [("reference", reference), ("live", live)] {
-        if let Some(index) = plane.as_raw().iter().position(|v| !v.is_finite()) {
-            return Err(GlobalError::NonFinite {
-                image,
-                x: (index % width as usize) as u32,
-                y: (index / width as usize) as u32,
-            });
+        // the block-wise test of entropy-image (the first bad sample's
+        // position only when there is one)
+        if let Err(error) = entropy_image::check_finite(plane) {
+            let (x, y) = match error {
+                entropy_image::EntropyError::NonFinite { x, y } => (x, y),
+                _ => (0, 0),
+            };
+            return Err(GlobalError::NonFinite { image, x, y });
         }
     }
     Ok(())
