@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
-use global_align::{GlobalAligner, GlobalConfig, Plane};
+use global_align::{DEFAULT_MIN_OVERLAP, GlobalAligner, GlobalConfig, Plane};
 
 /// A rich deterministic texture (hashed value noise at three octaves),
 /// shifted by `(dx, dy)` and rotated by `angle` about the centre.
@@ -48,6 +48,14 @@ fn bench_global(c: &mut Criterion) {
         });
         group.bench_with_input(BenchmarkId::new("translation", n), &n, |b, _| {
             b.iter(|| aligner.translation(&reference, &live).unwrap());
+        });
+        // the overlap-normalised correlation, three peaks
+        group.bench_with_input(BenchmarkId::new("overlap_candidates", n), &n, |b, _| {
+            b.iter(|| {
+                aligner
+                    .overlap_candidates(&reference, &live, 3, DEFAULT_MIN_OVERLAP)
+                    .unwrap()
+            });
         });
     }
     group.finish();

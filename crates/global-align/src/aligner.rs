@@ -531,7 +531,10 @@ impl GlobalAligner {
     /// skipped. It does not see rotation or scale: it is meant for the
     /// small-rotation case a similarity peak misses (consecutive frames,
     /// far shifts). Cost: two forward and one inverse FFT of twice the
-    /// working size per axis, and a pass over the shifts.
+    /// working size per axis, and a pass over the shifts — measured with
+    /// `cargo bench -p benches --bench bench_global -- overlap` (one thread,
+    /// loaded 2-core machine): 1.65 ms at 256², 2.0 ms at 512², against
+    /// 0.19 and 0.52 ms for [`GlobalAligner::translation`].
     ///
     /// # Errors
     /// As [`GlobalAligner::translation`], and
