@@ -70,6 +70,15 @@ pub struct Level {
     map: PixelMap,
 }
 
+impl Default for Level {
+    /// The empty level (0 × 0, no border, the identity map of a 0 × 0
+    /// image): storage for [`Level::assign_mapped`] and the other `_into`
+    /// methods to fill.
+    fn default() -> Self {
+        Self::from_samples(&[], 0, 0, 0, PixelMap::identity(0, 0))
+    }
+}
+
 impl Level {
     /// The plane of `mapped` (with its map) inside a replicated border of
     /// `pad` pixels.
@@ -282,10 +291,13 @@ impl Level {
     /// [`Level::from_mapped`] into `self`, reusing its storage (no
     /// allocation once it is large enough): the same level, bit for bit.
     pub fn assign_mapped(&mut self, mapped: &Mapped, pad: usize) {
-        let (width, height) = (
-            mapped.plane.width() as usize,
-            mapped.plane.height() as usize,
-        );
+        self.assign_plane(&mapped.plane, mapped.map, pad);
+    }
+
+    /// [`Level::assign_mapped`] of `plane` with the map `map`, without a
+    /// [`Mapped`] to hold them (no copy of the plane but the level's own).
+    pub fn assign_plane(&mut self, plane: &Plane, map: PixelMap, pad: usize) {
+        let (width, height) = (plane.width() as usize, plane.height() as usize);
         let stride = width + 2 * pad;
         let len = stride * (height + 2 * pad);
         // Every sample is written below (the plane, then the replicated
@@ -296,19 +308,13 @@ impl Level {
             self.data.resize(len, 0.0);
         }
         if width > 0 {
-            for (y, row) in mapped
-                .plane
-                .as_raw()
-                .chunks_exact(width)
-                .take(height)
-                .enumerate()
-            {
+            for (y, row) in plane.as_raw().chunks_exact(width).take(height).enumerate() {
                 let start = (y + pad) * stride + pad;
                 self.data[start..start + width].copy_from_slice(row);
             }
         }
         (self.width, self.height, self.pad, self.stride, self.map) =
-            (width, height, pad, stride, mapped.map);
+            (width, height, pad, stride, map);
         self.replicate_border();
     }
 

@@ -412,16 +412,19 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
                 levels: refine.levels,
                 ..self.estimator.config
             });
-            let (r, l) = transform_pair(&Identity, reference, live, par)?;
-            if let Ok(refined) =
-                estimator.estimate_assessed(&r, &l, &outcome.estimate.affine, &self.assess, par)
-                && refine.accepts(
-                    &outcome.estimate,
-                    &refined,
-                    reference.width(),
-                    reference.height(),
-                )
-            {
+            // the raw images as they are (no copy into Identity planes)
+            if let Ok(refined) = estimator.estimate_assessed_raw(
+                reference,
+                live,
+                &outcome.estimate.affine,
+                &self.assess,
+                par,
+            )? && refine.accepts(
+                &outcome.estimate,
+                &refined,
+                reference.width(),
+                reference.height(),
+            ) {
                 outcome.estimate = refined;
                 outcome.intensity_refined = true;
             }

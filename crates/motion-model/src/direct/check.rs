@@ -1,6 +1,6 @@
 //! The checks on the estimator's input pair and on its result.
 
-use entropy_image::{EntropyError, Mapped, check_finite};
+use entropy_image::{EntropyError, Mapped, PixelMap, Plane, check_finite};
 
 use crate::{MotionError, MotionEstimate};
 
@@ -36,8 +36,22 @@ pub(crate) fn finite_estimate(
 
 /// Same size, same map, finite samples.
 pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), MotionError> {
-    let (rw, rh) = reference.plane.dimensions();
-    let (lw, lh) = live.plane.dimensions();
+    check_planes(
+        (&reference.plane, &reference.map),
+        (&live.plane, &live.map),
+        true,
+    )
+}
+
+/// [`check_pair`] of planes and maps held apart; the samples' finiteness
+/// only when `finite` (a caller that checked it already passes false).
+pub(crate) fn check_planes(
+    (reference, reference_map): (&Plane, &PixelMap),
+    (live, live_map): (&Plane, &PixelMap),
+    finite: bool,
+) -> Result<(), MotionError> {
+    let (rw, rh) = reference.dimensions();
+    let (lw, lh) = live.dimensions();
     if (rw, rh) != (lw, lh) {
         return Err(MotionError::SizeMismatch {
             reference_w: rw,
@@ -47,18 +61,20 @@ pub(crate) fn check_pair(reference: &Mapped, live: &Mapped) -> Result<(), Motion
             what: "planes",
         });
     }
-    if reference.map != live.map {
+    if reference_map != live_map {
         return Err(MotionError::SizeMismatch {
-            reference_w: reference.map.source_size[0],
-            reference_h: reference.map.source_size[1],
-            live_w: live.map.source_size[0],
-            live_h: live.map.source_size[1],
+            reference_w: reference_map.source_size[0],
+            reference_h: reference_map.source_size[1],
+            live_w: live_map.source_size[0],
+            live_h: live_map.source_size[1],
             what: "pixel maps",
         });
     }
-    for (which, m) in [("reference", reference), ("live", live)] {
-        if let Err(EntropyError::NonFinite { x, y }) = check_finite(&m.plane) {
-            return Err(MotionError::NonFinitePlane { which, x, y });
+    if finite {
+        for (which, plane) in [("reference", reference), ("live", live)] {
+            if let Err(EntropyError::NonFinite { x, y }) = check_finite(plane) {
+                return Err(MotionError::NonFinitePlane { which, x, y });
+            }
         }
     }
     Ok(())

@@ -51,7 +51,7 @@ thread_local! {
     /// (see [`Workspace`]).
     static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
 }
-pub(crate) use check::{check_pair, finite_estimate};
+pub(crate) use check::{check_pair, check_planes, finite_estimate};
 pub use config::DirectConfig;
 use pyramid::{RefLevel, Workspace};
 use residuals::trim_mask;

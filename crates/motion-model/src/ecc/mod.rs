@@ -95,16 +95,16 @@
 //! Then `Cov(Δp) = Cov(q)/g²` (the gain and bias marginalised), mapped to
 //! the six affine parameters by `P·Cov·Pᵀ`.
 
-use entropy_image::pyramid::{Level, box_pyramid};
+use entropy_image::pyramid::Level;
 use entropy_image::sample::{FixedPointWalk, RowCorners};
-use entropy_image::{Mapped, Par, PlaneTransform};
+use entropy_image::{EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform, check_finite};
 use rayon::prelude::*;
 
 use crate::assess::{
     AssessConfig, Status, Unreliable, assess_estimate, assess_measured, corner_std,
 };
 use crate::direct::warp::PlaneWarp;
-use crate::direct::{check_pair, finite_estimate};
+use crate::direct::{check_planes, finite_estimate};
 use crate::linalg::SpdFactor;
 use crate::{Affine, Aligner, ModelKind, MotionError, MotionEstimate, PlaneMotion};
 
@@ -396,56 +396,74 @@ fn entry_table() -> [[(usize, usize); 8]; 8] {
     table
 }
 
+/// `g·x` per pixel (`x` the centred column coordinate `cx32`) into `out`,
+/// row by row (the compiler vectorises the products; a flattened iterator
+/// would not); every sample of `out` is written.
+fn times_x_into(g: &Level, cx32: &[f32], out: &mut Vec<f32>) {
+    let w = g.width().max(1);
+    out.resize(g.data().len(), 0.0);
+    for (o_row, row) in out.chunks_exact_mut(w).zip(g.data().chunks_exact(w)) {
+        for ((o, v), x) in o_row.iter_mut().zip(row).zip(cx32) {
+            *o = v * x;
+        }
+    }
+}
+
 impl RefSide {
-    fn new(level: Level, centre: (f64, f64), index: usize) -> Self {
-        let (w, h) = (level.width(), level.height());
-        let map = *level.map();
-        let sx = (0.5 / map.step[0]) as f32;
-        let sy = (0.5 / map.step[1]) as f32;
-        let (gx, gy) = level.central_gradients([sx, sy]);
-        let cx32: Vec<f32> = (0..w)
-            .map(|j| (map.to_source(j as f64, 0.0).0 - centre.0) as f32)
-            .collect();
-        let cy = (0..h)
-            .map(|i| map.to_source(0.0, i as f64).1 - centre.1)
-            .collect();
-        // row by row into a buffer of the plane's size (the compiler
-        // vectorises the products; a flattened iterator would not)
-        let times_x = |g: &Level| -> Vec<f32> {
-            let mut out = vec![0.0_f32; g.data().len()];
-            for (o_row, row) in out
-                .chunks_exact_mut(w.max(1))
-                .zip(g.data().chunks_exact(w.max(1)))
-            {
-                for ((o, v), x) in o_row.iter_mut().zip(row).zip(&cx32) {
-                    *o = v * x;
-                }
-            }
-            out
-        };
-        let (gx_x, gy_x) = (times_x(&gx), times_x(&gy));
-        let mut side = Self {
-            level,
-            gx,
-            gy,
-            cx32,
-            gx_x,
-            gy_x,
-            cy,
+    /// Storage for [`RefSide::rebuild`] (nothing computed yet).
+    fn empty() -> Self {
+        Self {
+            level: Level::default(),
+            gx: Level::default(),
+            gy: Level::default(),
+            cx32: Vec::new(),
+            gx_x: Vec::new(),
+            gy_x: Vec::new(),
+            cy: Vec::new(),
             full: Vec::new(),
             table: entry_table(),
-            index,
-        };
-        side.full = (0..h)
-            .map(|i| {
-                if i == 0 || i + 1 >= h {
-                    [0.0; N_MOMENTS]
-                } else {
-                    side.columns(i, 1, w - 1)
-                }
-            })
-            .collect();
+            index: 0,
+        }
+    }
+
+    /// The reference side of `level`.
+    #[cfg(test)]
+    fn new(level: Level, centre: (f64, f64), index: usize) -> Self {
+        let mut side = Self::empty();
+        side.level = level;
+        side.rebuild(centre, index);
         side
+    }
+
+    /// Everything but the level itself recomputed from `self.level` (which
+    /// the caller assigned), in the storage already there: the same values,
+    /// bit for bit, as a side built afresh.
+    fn rebuild(&mut self, centre: (f64, f64), index: usize) {
+        let (w, h) = (self.level.width(), self.level.height());
+        let map = *self.level.map();
+        let sx = (0.5 / map.step[0]) as f32;
+        let sy = (0.5 / map.step[1]) as f32;
+        self.level
+            .central_gradients_into([sx, sy], &mut self.gx, &mut self.gy);
+        self.cx32.clear();
+        self.cx32
+            .extend((0..w).map(|j| (map.to_source(j as f64, 0.0).0 - centre.0) as f32));
+        self.cy.clear();
+        self.cy
+            .extend((0..h).map(|i| map.to_source(0.0, i as f64).1 - centre.1));
+        times_x_into(&self.gx, &self.cx32, &mut self.gx_x);
+        times_x_into(&self.gy, &self.cx32, &mut self.gy_x);
+        self.index = index;
+        let mut full = std::mem::take(&mut self.full);
+        full.clear();
+        full.extend((0..h).map(|i| {
+            if i == 0 || i + 1 >= h {
+                [0.0; N_MOMENTS]
+            } else {
+                self.columns(i, 1, w - 1)
+            }
+        }));
+        self.full = full;
     }
 
     /// Moments of columns `a..b` of row `i` (f32 within the row in
@@ -525,7 +543,8 @@ struct Evaluation {
 /// A row's moments and the column interval they are of.
 type CachedMoments = ((usize, usize), [f64; N_MOMENTS]);
 
-/// Work buffers of one level (allocated once per level).
+/// Work buffers of one level (kept in the [`Workspace`], reset per level).
+#[derive(Default)]
 struct Work {
     intervals: Vec<(usize, usize)>,
     /// The moments of each row at the interval they were last computed for.
@@ -534,8 +553,46 @@ struct Work {
     scratch: PassScratch,
     /// The live samples of the last pass, row-major over the reference
     /// plane (row `i` at `i·w + j0 .. i·w + j1` of its interval; the rest
-    /// stale): the cluster-robust covariance reads them back.
+    /// stale, and the buffer possibly longer): the cluster-robust
+    /// covariance reads them back.
     samples: Vec<f32>,
+}
+
+/// The buffers of one estimate, kept per thread across estimates so that
+/// an estimate does not allocate (nor zero) its planes: the reference
+/// sides and live levels of the pyramid (finest first), the pass's work
+/// buffers and the accepted pass's samples. Every value is recomputed per
+/// estimate; only the storage is kept.
+#[derive(Default)]
+struct Workspace {
+    sides: Vec<RefSide>,
+    live: Vec<Level>,
+    work: Work,
+    /// The live samples of the last accepted pass of the current level
+    /// (swapped with [`Work::samples`]).
+    last_samples: Vec<f32>,
+}
+
+thread_local! {
+    /// Each thread's [`Workspace`] of its last estimate, reused by the next.
+    static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
+}
+
+/// A plane and its pixel map, borrowed (a [`Mapped`]'s parts, or a raw
+/// image with the identity map).
+#[derive(Clone, Copy)]
+struct PlaneRef<'a> {
+    plane: &'a Plane,
+    map: PixelMap,
+}
+
+impl<'a> From<&'a Mapped> for PlaneRef<'a> {
+    fn from(mapped: &'a Mapped) -> Self {
+        Self {
+            plane: &mapped.plane,
+            map: mapped.map,
+        }
+    }
 }
 
 /// What one level returns.
@@ -544,13 +601,29 @@ struct LevelResult {
     /// The system at the last accepted point (within the tolerance of
     /// `affine` when converged), which gives the covariance.
     last: Option<Evaluation>,
-    /// Where `last` was evaluated, and its pass's live samples
-    /// ([`Work::samples`]).
+    /// Where `last` was evaluated (its pass's live samples are the
+    /// workspace's `last_samples`).
     last_at: Affine,
-    last_samples: Vec<f32>,
     converged: bool,
     iterations: usize,
     last_step_px: f64,
+}
+
+/// The assessment from what the estimator's last pass measured (ρ and the
+/// overlap on the interior pixels of these very planes).
+fn measured_assessment(
+    estimate: MotionEstimate,
+    reference: PlaneRef<'_>,
+    assess: &AssessConfig,
+) -> MotionEstimate {
+    let (w, h) = (
+        reference.plane.width() as usize,
+        reference.plane.height() as usize,
+    );
+    let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
+    let overlap = estimate.n_inliers as f64 / interior as f64;
+    let zncc = estimate.confidence;
+    assess_measured(estimate, zncc, overlap, reference.map.source_size, assess)
 }
 
 impl EccEstimator {
@@ -573,16 +646,67 @@ impl EccEstimator {
         let estimate = if self.config.smoothing_sigma_px.is_some() {
             assess_estimate(estimate, reference, live, assess)
         } else {
-            let (w, h) = (
-                reference.plane.width() as usize,
-                reference.plane.height() as usize,
-            );
-            let interior = (w.saturating_sub(2) * h.saturating_sub(2)).max(1);
-            let overlap = estimate.n_inliers as f64 / interior as f64;
-            let zncc = estimate.confidence;
-            assess_measured(estimate, zncc, overlap, reference.map.source_size, assess)
+            measured_assessment(estimate, reference.into(), assess)
         };
-        Ok(self.reported(self.classic_check(estimate, &classic, reference, assess)))
+        Ok(
+            self.reported(self.classic_check(
+                estimate,
+                &classic,
+                reference.map.source_size,
+                assess,
+            )),
+        )
+    }
+
+    /// [`EccEstimator::estimate_assessed`] on two raw images, as on their
+    /// [`Identity`](entropy_image::Identity) planes but without copying them
+    /// into planes first: the outer error is `Identity`'s (an empty or
+    /// non-finite image, as [`MotionError::Transform`]), the inner result
+    /// the estimate's.
+    ///
+    /// # Errors
+    /// `Identity`'s errors on either image.
+    pub(crate) fn estimate_assessed_raw(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        initial: &Affine,
+        assess: &AssessConfig,
+        par: Par,
+    ) -> Result<Result<MotionEstimate, MotionError>, MotionError> {
+        // Identity::apply's checks, image by image
+        for (which, image) in [("reference", reference), ("live", live)] {
+            if image.width() == 0 || image.height() == 0 {
+                return Err(MotionError::Transform {
+                    which,
+                    source: EntropyError::EmptyImage {
+                        width: image.width(),
+                        height: image.height(),
+                    },
+                });
+            }
+            check_finite(image).map_err(|source| MotionError::Transform { which, source })?;
+        }
+        if self.config.smoothing_sigma_px.is_some() {
+            // the assessment measures on the smoothed planes: the Mapped path
+            let (r, l) =
+                crate::aligners::transform_pair(&entropy_image::Identity, reference, live, par)?;
+            return Ok(self.estimate_assessed(&r, &l, initial, assess, par));
+        }
+        let r = PlaneRef {
+            plane: reference,
+            map: PixelMap::identity(reference.width(), reference.height()),
+        };
+        let l = PlaneRef {
+            plane: live,
+            map: PixelMap::identity(live.width(), live.height()),
+        };
+        Ok(self
+            .fitted_planes(r, l, initial, par, false)
+            .map(|(estimate, classic)| {
+                let estimate = measured_assessment(estimate, r, assess);
+                self.reported(self.classic_check(estimate, &classic, r.map.source_size, assess))
+            }))
     }
 
     /// With the cluster-robust covariance, an `Ok` estimate must also pass
@@ -592,13 +716,13 @@ impl EccEstimator {
         &self,
         mut estimate: MotionEstimate,
         classic: &[[f64; 6]; 6],
-        reference: &Mapped,
+        source_size: [u32; 2],
         assess: &AssessConfig,
     ) -> MotionEstimate {
         if self.config.cluster_px == 0 || !estimate.status.is_ok() {
             return estimate;
         }
-        let [sw, sh] = reference.map.source_size;
+        let [sw, sh] = source_size;
         let sigma = corner_std(classic, f64::from(sw) / 2.0, f64::from(sh) / 2.0);
         if sigma.is_nan() || sigma > assess.max_classic_corner_std_px {
             estimate.status = Status::Unreliable(Unreliable::IllConditioned {
@@ -672,9 +796,26 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
     ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
+        self.fitted_planes(reference.into(), live.into(), initial, par, true)
+    }
+
+    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
+    /// finiteness checked only when `check_samples` (false: the caller did).
+    fn fitted_planes(
+        &self,
+        reference: PlaneRef<'_>,
+        live: PlaneRef<'_>,
+        initial: &Affine,
+        par: Par,
+        check_samples: bool,
+    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
         let config = &self.config;
         config.validate()?;
-        check_pair(reference, live)?;
+        check_planes(
+            (reference.plane, &reference.map),
+            (live.plane, &live.map),
+            check_samples,
+        )?;
         if !initial.is_finite() {
             return Err(MotionError::BadAffine {
                 a: initial.a,
@@ -689,31 +830,78 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
-        let (mut ref_base, mut live_base) = (
-            Level::from_mapped(reference, 0),
-            Level::from_mapped(live, 0),
-        );
-        if let Some(sigma) = config.smoothing_sigma_px {
-            ref_base = ref_base.gaussian_blurred(sigma);
-            live_base = live_base.gaussian_blurred(sigma);
-        }
+        WORKSPACE.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut workspace) => self.fitted_in(&mut workspace, reference, live, initial, par),
+            // a nested estimate on this thread (rayon may run one while a
+            // pass waits) gets its own
+            Err(_) => self.fitted_in(&mut Workspace::default(), reference, live, initial, par),
+        })
+    }
+
+    /// [`EccEstimator::fitted_planes`] after the checks, its planes in
+    /// `workspace`.
+    fn fitted_in(
+        &self,
+        workspace: &mut Workspace,
+        reference: PlaneRef<'_>,
+        live: PlaneRef<'_>,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
+        let config = &self.config;
+        let Workspace {
+            sides,
+            live: live_levels,
+            work,
+            last_samples,
+        } = workspace;
+        // both box pyramids (finest first, as `box_pyramid` of the finest
+        // level, smoothed or not), the reference one in the sides' levels
         let min = config.min_level_size as usize;
-        let mut ref_levels = box_pyramid(ref_base, config.levels, min);
-        let live_levels = box_pyramid(live_base, config.levels, min);
+        let mut count = 0;
+        while count < config.levels {
+            if count > 0 {
+                let last = &sides[count - 1].level;
+                if (last.width() / 2).min(last.height() / 2) < min {
+                    break;
+                }
+            }
+            if sides.len() == count {
+                sides.push(RefSide::empty());
+            }
+            if live_levels.len() == count {
+                live_levels.push(Level::default());
+            }
+            if count == 0 {
+                sides[0]
+                    .level
+                    .assign_plane(reference.plane, reference.map, 0);
+                live_levels[0].assign_plane(live.plane, live.map, 0);
+                if let Some(sigma) = config.smoothing_sigma_px {
+                    sides[0].level = sides[0].level.gaussian_blurred(sigma);
+                    live_levels[0] = live_levels[0].gaussian_blurred(sigma);
+                }
+            } else {
+                let (done, rest) = sides.split_at_mut(count);
+                done[count - 1].level.box_down_into(&mut rest[0].level);
+                let (done, rest) = live_levels.split_at_mut(count);
+                done[count - 1].box_down_into(&mut rest[0]);
+            }
+            count += 1;
+        }
         let centre = reference.map.source_centre();
         let mut affine = *initial;
         let mut finest = None;
-        for index in (0..ref_levels.len()).rev() {
-            let Some(level) = ref_levels.pop() else {
-                break;
-            };
-            let side = RefSide::new(level, centre, index);
+        for index in (0..count).rev() {
+            let side = &mut sides[index];
+            side.rebuild(centre, index);
+            let side = &*side;
             let live_level = &live_levels[index];
-            match self.run_level(&side, live_level, affine, par) {
+            match self.run_level(side, live_level, affine, work, last_samples, par) {
                 Ok(result) => {
                     affine = result.affine;
                     if index == 0 {
-                        finest = Some((result, side));
+                        finest = Some(result);
                     }
                 }
                 // a coarse level without enough overlap or structure is skipped
@@ -721,13 +909,13 @@ impl EccEstimator {
                 Err(e) => return Err(e),
             }
         }
-        let Some((result, side)) = finest else {
+        let Some(result) = finest else {
             return Err(MotionError::BadAffine {
                 a: affine.a,
                 why: "finest level produced no estimate",
             });
         };
-        self.finish(&side, &live_levels[0], &result, par)
+        self.finish(&sides[0], &live_levels[0], &result, work, last_samples, par)
     }
 
     /// A reduced `(q, g, b)` covariance as the six affine parameters' one:
@@ -768,16 +956,19 @@ impl EccEstimator {
         side: &RefSide,
         live: &Level,
         result: &LevelResult,
+        work: &mut Work,
+        last_samples: &[f32],
         par: Par,
     ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
         let model = self.config.model;
         let k = model.dof();
-        let mut fresh = Work::new(side.level.height());
         let (eval, at, samples) = match result.last {
-            Some(eval) if result.converged => (eval, result.last_at, &result.last_samples),
+            Some(eval) if result.converged => (eval, result.last_at, last_samples),
             _ => {
-                let eval = evaluate(side, live, &result.affine, model, &mut fresh, par);
-                (eval, result.affine, &fresh.samples)
+                // a fresh evaluation (no cached moments)
+                work.reset(side.level.height());
+                let eval = evaluate(side, live, &result.affine, model, work, par);
+                (eval, result.affine, &work.samples[..])
             }
         };
         let size = k + 2;
@@ -860,6 +1051,8 @@ impl EccEstimator {
         side: &RefSide,
         live: &Level,
         start: Affine,
+        work: &mut Work,
+        last_samples: &mut Vec<f32>,
         par: Par,
     ) -> Result<LevelResult, MotionError> {
         let config = &self.config;
@@ -880,12 +1073,12 @@ impl EccEstimator {
         let max_step = config.max_step_px * level_step;
         let [sw, sh] = side.level.map().source_size;
         let (half_w, half_h) = (f64::from(sw) / 2.0, f64::from(sh) / 2.0);
-        let mut work = Work::new(side.level.height());
+        work.reset(side.level.height());
         let mut affine = start;
         // the last accepted point: estimate, criterion, its step, its length
         let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
         let mut last: Option<Evaluation> = None;
-        let (mut last_at, mut last_samples) = (start, Vec::new());
+        let mut last_at = start;
         let mut fraction = 1.0;
         let mut backtracks = 0;
         let mut converged = false;
@@ -893,7 +1086,7 @@ impl EccEstimator {
         let mut last_step_px = f64::INFINITY;
         for iteration in 0..config.max_iterations {
             iterations = iteration + 1;
-            let eval = evaluate(side, live, &affine, model, &mut work, par);
+            let eval = evaluate(side, live, &affine, model, work, par);
             if eval.n < needed {
                 return Err(MotionError::TooFewPoints {
                     found: eval.n,
@@ -961,7 +1154,7 @@ impl EccEstimator {
             // keep this pass's samples with it (the next pass writes the
             // other buffer)
             last_at = affine;
-            std::mem::swap(&mut last_samples, &mut work.samples);
+            std::mem::swap(last_samples, &mut work.samples);
             fraction = 1.0;
             affine = compose_inverse(&affine, &Affine { a: delta })?;
             last_step_px = length;
@@ -974,7 +1167,6 @@ impl EccEstimator {
             affine,
             last,
             last_at,
-            last_samples,
             converged,
             iterations,
             last_step_px,
@@ -1025,14 +1217,23 @@ fn compose_inverse(outer: &Affine, step: &Affine) -> Result<Affine, MotionError>
 }
 
 impl Work {
+    #[cfg(test)]
     fn new(height: usize) -> Self {
-        Self {
-            intervals: vec![(0, 0); height],
-            moments: vec![None; height],
-            chunks: vec![ChunkSums::default(); height.div_ceil(CHUNK_ROWS)],
-            scratch: PassScratch::default(),
-            samples: Vec::new(),
-        }
+        let mut work = Self::default();
+        work.reset(height);
+        work
+    }
+
+    /// Ready for a level of `height` rows: no cached moments (the samples'
+    /// storage kept).
+    fn reset(&mut self, height: usize) {
+        self.intervals.clear();
+        self.intervals.resize(height, (0, 0));
+        self.moments.clear();
+        self.moments.resize(height, None);
+        self.chunks.clear();
+        self.chunks
+            .resize(height.div_ceil(CHUNK_ROWS), ChunkSums::default());
     }
 }
 
@@ -1378,7 +1579,10 @@ fn pass_with(
     let intervals = &*intervals;
     let h = side.level.height();
     let w = side.level.width();
-    samples.resize(w * h, 0.0);
+    // grown when short, never shrunk (only the intervals' samples are read)
+    if samples.len() < w * h {
+        samples.resize(w * h, 0.0);
+    }
     let arch = pulp::Arch::new();
     // inside the live plane by construction of the intervals (the walk's
     // cell clamp never moves a point by more than its rounding)
