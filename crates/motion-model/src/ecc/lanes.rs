@@ -201,48 +201,46 @@ impl WithSimd for RowMoments<'_> {
         let (gyv, _) = S::as_simd_f32s(&self.gy[..whole]);
         let (rv, _) = S::as_simd_f32s(&self.r[..whole]);
         let (xv, _) = S::as_simd_f32s(&self.x[..whole]);
-        let zero = simd.splat_f32s(0.0);
-        let mut acc = [[zero; N_SUMS]; PARTIALS];
-        let (mul, add) = (
-            |a: S::f32s, b: S::f32s| simd.mul_f32s(a, b),
-            |a: S::f32s, b: S::f32s| simd.add_f32s(a, b),
-        );
-        for (k, (((&gx, &gy), &r), &x)) in gxv.iter().zip(gyv).zip(rv).zip(xv).enumerate() {
-            let a = &mut acc[k % per];
-            let (xx, xy, yy) = (mul(gx, gx), mul(gx, gy), mul(gy, gy));
-            let (xr, yr) = (mul(gx, r), mul(gy, r));
-            let (xx_x, xy_x, yy_x) = (mul(xx, x), mul(xy, x), mul(yy, x));
-            let terms = [
-                xx,
-                xx_x,
-                mul(xx_x, x),
-                xy,
-                xy_x,
-                mul(xy_x, x),
-                yy,
-                yy_x,
-                mul(yy_x, x),
-                xr,
-                mul(xr, x),
-                yr,
-                mul(yr, x),
-                gx,
-                mul(gx, x),
-                gy,
-                mul(gy, x),
-                mul(r, r),
-                r,
-            ];
-            for (s, t) in a.iter_mut().zip(terms) {
-                *s = add(*s, t);
-            }
-        }
+        let inputs = (gxv, gyv, rv, xv);
+        let mul = |a: S::f32s, b: S::f32s| simd.mul_f32s(a, b);
         let mut partials = [[0.0_f32; PARTIALS]; N_SUMS];
-        for (v, a) in acc.iter().enumerate().take(per) {
-            for (p, &s) in partials.iter_mut().zip(a) {
-                simd.partial_store_f32s(&mut p[v * lanes..(v + 1) * lanes], s);
-            }
-        }
+        // three sweeps over the row, each with few enough accumulators to
+        // stay in registers (all 19 at once spill); every term is the same
+        // product as in `moment_terms`, added to its partial in the same
+        // order, so the bits are those of one sweep
+        sweep(
+            simd,
+            per,
+            inputs,
+            [0, 1, 2, 3, 4, 5],
+            &mut partials,
+            |gx, gy, _, x| {
+                let (xx, xy) = (mul(gx, gx), mul(gx, gy));
+                let (xx_x, xy_x) = (mul(xx, x), mul(xy, x));
+                [xx, xx_x, mul(xx_x, x), xy, xy_x, mul(xy_x, x)]
+            },
+        );
+        sweep(
+            simd,
+            per,
+            inputs,
+            [6, 7, 8, 9, 10, 11, 12],
+            &mut partials,
+            |gx, gy, r, x| {
+                let yy = mul(gy, gy);
+                let yy_x = mul(yy, x);
+                let (xr, yr) = (mul(gx, r), mul(gy, r));
+                [yy, yy_x, mul(yy_x, x), xr, mul(xr, x), yr, mul(yr, x)]
+            },
+        );
+        sweep(
+            simd,
+            per,
+            inputs,
+            [13, 14, 15, 16, 17, 18],
+            &mut partials,
+            |gx, gy, r, x| [gx, mul(gx, x), gy, mul(gy, x), mul(r, r), r],
+        );
         for t in whole..n {
             let terms = moment_terms(self.gx[t], self.gy[t], self.r[t], self.x[t]);
             for (p, v) in partials.iter_mut().zip(terms) {
@@ -250,6 +248,34 @@ impl WithSimd for RowMoments<'_> {
             }
         }
         partials.map(|p| fold(&p))
+    }
+}
+
+/// One sweep of [`RowMoments`]: the `G` terms of `terms` per vector of
+/// `(gx, gy, r, x)`, vector `k` added to the accumulators of partials
+/// `(k % per)·lanes ..`, stored into `partials[index[t]]`.
+#[inline(always)]
+fn sweep<S: Simd, const G: usize>(
+    simd: S,
+    per: usize,
+    (gx, gy, r, x): (&[S::f32s], &[S::f32s], &[S::f32s], &[S::f32s]),
+    index: [usize; G],
+    partials: &mut [[f32; PARTIALS]; N_SUMS],
+    terms: impl Fn(S::f32s, S::f32s, S::f32s, S::f32s) -> [S::f32s; G],
+) {
+    let lanes = S::F32_LANES;
+    let zero = simd.splat_f32s(0.0);
+    let mut acc = [[zero; G]; PARTIALS];
+    for (k, (((&gx, &gy), &r), &x)) in gx.iter().zip(gy).zip(r).zip(x).enumerate() {
+        let a = &mut acc[k % per];
+        for (s, t) in a.iter_mut().zip(terms(gx, gy, r, x)) {
+            *s = simd.add_f32s(*s, t);
+        }
+    }
+    for (v, a) in acc.iter().enumerate().take(per) {
+        for (&q, &s) in index.iter().zip(a) {
+            simd.partial_store_f32s(&mut partials[q][v * lanes..(v + 1) * lanes], s);
+        }
     }
 }
 
