@@ -1444,7 +1444,6 @@ fn cluster_scores(
     // band of clusters: one array per product, so every loop below is
     // element-wise and vectorises
     let mut band = vec![vec![0.0_f32; w]; 8];
-    let mut e_row = vec![0.0_f32; w];
     let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
     for i in 0..h {
         let (j0, j1) = intervals[i];
@@ -1468,8 +1467,29 @@ fn cluster_scores(
                 &side.gy_x[row.clone()],
                 &r[row],
             );
-            let e = &mut e_row[..j1 - j0];
-            for (k, e) in e.iter_mut().enumerate() {
+            let y32 = y as f32;
+            let n = j1 - j0;
+            let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut band[..] else {
+                unreachable!("eight bands")
+            };
+            let (b0, b1, b2, b3) = (
+                &mut b0[j0..j1],
+                &mut b1[j0..j1],
+                &mut b2[j0..j1],
+                &mut b3[j0..j1],
+            );
+            let (b4, b5, b6, b7) = (
+                &mut b4[j0..j1],
+                &mut b5[j0..j1],
+                &mut b6[j0..j1],
+                &mut b7[j0..j1],
+            );
+            let (l, u, ux, v, vx, rv) = (&l[..n], &u[..n], &ux[..n], &v[..n], &vx[..n], &rv[..n]);
+            // one fused loop (the residual, then its eight products into
+            // the bands): each band's sum runs over the rows in the same
+            // order with the same products as separate loops would (a
+            // factor 1 is exact), so the same bits
+            for k in 0..n {
                 let value = l[k]
                     - (c[0] * ux[k]
                         + c[1] * u[k]
@@ -1478,27 +1498,15 @@ fn cluster_scores(
                         + c[4] * rv[k]
                         + c[5]);
                 // a sample outside the live view (NaN) contributes nothing
-                *e = if value.is_nan() { 0.0 } else { value };
-            }
-            let e = &e_row[..j1 - j0];
-            let y32 = y as f32;
-            let accumulate = |acc: &mut [f32], by: &[f32], factor: f32| {
-                for ((a, &e), &q) in acc.iter_mut().zip(e).zip(by) {
-                    *a += e * q * factor;
-                }
-            };
-            let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut band[..] else {
-                unreachable!("eight bands")
-            };
-            accumulate(&mut b0[j0..j1], ux, 1.0);
-            accumulate(&mut b1[j0..j1], u, y32);
-            accumulate(&mut b2[j0..j1], u, 1.0);
-            accumulate(&mut b3[j0..j1], vx, 1.0);
-            accumulate(&mut b4[j0..j1], v, y32);
-            accumulate(&mut b5[j0..j1], v, 1.0);
-            accumulate(&mut b6[j0..j1], rv, 1.0);
-            for (a, &e) in b7[j0..j1].iter_mut().zip(e) {
-                *a += e;
+                let e = if value.is_nan() { 0.0 } else { value };
+                b0[k] += e * ux[k];
+                b1[k] += e * u[k] * y32;
+                b2[k] += e * u[k];
+                b3[k] += e * vx[k];
+                b4[k] += e * v[k] * y32;
+                b5[k] += e * v[k];
+                b6[k] += e * rv[k];
+                b7[k] += e;
             }
             for cell in j0 / cluster..=(j1 - 1) / cluster {
                 used[(i / cluster) * columns + cell] = true;
