@@ -138,6 +138,7 @@ const PREFIX_CHAINS: usize = 4;
 /// `prefix[j + 1] = Σ column[..=j]`, `prefix[0] = 0`: the row cut into
 /// [`PREFIX_CHAINS`] segments summed side by side, then each segment offset by
 /// the total before it (`f64`; the same value as a serial sum to a few ulps).
+#[inline(always)]
 fn prefix_sums(column: &[f64], prefix: &mut [f64]) {
     let w = column.len();
     prefix[0] = 0.0;
@@ -191,7 +192,39 @@ fn prefix_sums(column: &[f64], prefix: &mut [f64]) {
 /// `sweep_is_within_a_few_ulps_of_the_f64_ratio`). Agrees with the naive
 /// integral-image form (kept in the tests) within a relative `1e-5` (the
 /// property test's documented tolerance).
+///
+/// Compiled for the instruction set dispatched at run time (`pulp`; AVX2
+/// on x86-64 where present) rather than the baseline target: the same
+/// operations in the same order (the compiler never fuses nor reorders
+/// them, and `f32` division and square root are correctly rounded on
+/// every set), so the same bits at twice the width (property test
+/// `dispatched_sweep_equals_the_baseline_one_bit_for_bit`).
 fn normalised_gradient(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+    pulp::Arch::new().dispatch(Sweep { d, w, h, r })
+}
+
+/// [`normalised_gradient`]'s arguments, as the `pulp` operation whose body
+/// ([`sweep`], inlined) is compiled for the dispatched instruction set.
+struct Sweep<'a> {
+    d: &'a [f32],
+    w: usize,
+    h: usize,
+    r: usize,
+}
+
+impl pulp::WithSimd for Sweep<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f32> {
+        sweep(self.d, self.w, self.h, self.r)
+    }
+}
+
+/// The body of [`normalised_gradient`] (on the baseline target when called
+/// directly, as the tests' reference does).
+#[inline(always)]
+fn sweep(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut squared = vec![0.0_f32; w * h];
     // the total in PREFIX_CHAINS running sums (the floor's mean)
     let mut chains = [0.0_f64; PREFIX_CHAINS];
@@ -374,6 +407,25 @@ mod tests {
                     (g - n).abs() <= F32_RATIO_ULPS * ulp,
                     "pixel {k}: {g} vs {n} ({w}×{h}, r {r})"
                 );
+            }
+        }
+    }
+
+    proptest! {
+        /// The sweep compiled for the dispatched instruction set against
+        /// the same code on the baseline target: the same plane, bit for bit.
+        #[test]
+        fn dispatched_sweep_equals_the_baseline_one_bit_for_bit(
+            (w, h, data) in (1_usize..90, 1_usize..40).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(-3.0_f32..3.0, w * h))
+            }),
+            r in 1_usize..20,
+        ) {
+            let got = normalised_gradient(&data, w, h, r);
+            let want = sweep(&data, w, h, r);
+            prop_assert_eq!(got.len(), want.len());
+            for (k, (g, n)) in got.iter().zip(&want).enumerate() {
+                prop_assert_eq!(g.to_bits(), n.to_bits(), "pixel {} ({}×{}, r {})", k, w, h, r);
             }
         }
     }
