@@ -33,7 +33,8 @@
 //! resolution, a gain and gamma, an inversion), ECC on the intensities
 //! themselves is the more accurate. So, when the estimate is `Ok` and
 //! [`IntensityRefine::enabled`], ECC runs once more on the raw images
-//! ([`Identity`], the same [`EccConfig`](crate::EccConfig) with
+//! ([`Identity`]'s planes, read in place rather than copied; the same
+//! [`EccConfig`](crate::EccConfig) with
 //! [`IntensityRefine::levels`] levels) from it, and that estimate replaces
 //! the first only when it is `Ok` itself and the two **agree**: their
 //! largest corner difference is at most

@@ -46,6 +46,17 @@
 //! chunks of rows whose sums are added in order, so it equals [`Par::Seq`]
 //! bit for bit.
 //!
+//! Per estimate, the planes and buffers (both pyramids, each level's
+//! reference side, the pass's work buffers and samples) live in a per-thread
+//! workspace kept for the next estimate: once warm, an estimate allocates
+//! and zeroes no plane (its values are all recomputed; about 2.5 MB per
+//! thread at 256², four times that at 512²). Measured on `cargo bench -p
+//! benches --bench bench_ecc -- default_align` (the default aligner calls ECC
+//! twice per pair, on the gradient plane and on the raw images): the
+//! allocations had cost a page fault per 4 kB touched each call, about a
+//! quarter of the time at 256² and more at 512² (see the README's speed
+//! notes).
+//!
 //! # Numerical tolerance of the lanes
 //!
 //! Against the scalar pass (serial `f32` row moments, the scalar
@@ -1797,6 +1808,96 @@ mod tests {
             plane_from_vec(side, side, data).unwrap_or_else(|_| entropy_image::Plane::new(1, 1));
         let map = PixelMap::identity(side, side);
         Level::from_mapped(&Mapped { plane, map }, 0)
+    }
+
+    /// An `n × n` texture plane (the phase shifts it), for whole estimates.
+    fn texture(n: u32, phase: f32) -> entropy_image::Plane {
+        let data = (0..n * n)
+            .map(|k| {
+                let (x, y) = ((k % n) as f32, (k / n) as f32);
+                (0.21 * x + phase).sin() * (0.13 * y - 0.3 * phase).cos()
+                    + 0.4 * (0.07 * (x - 1.5 * y) + 0.5 * phase).sin()
+            })
+            .collect();
+        plane_from_vec(n, n, data).unwrap_or_else(|_| entropy_image::Plane::new(n, n))
+    }
+
+    /// The estimate's numbers as bits (or the error's text), to compare
+    /// whole estimates exactly.
+    fn bits(result: &Result<MotionEstimate, MotionError>) -> String {
+        match result {
+            Ok(e) => format!(
+                "{:?} {:?} {:?} {} {} {:?}",
+                e.affine.a.map(f64::to_bits),
+                e.covariance.map(|row| row.map(f64::to_bits)),
+                e.status,
+                e.rms.to_bits(),
+                e.confidence.to_bits(),
+                (e.n_points, e.n_inliers)
+            ),
+            Err(error) => format!("error: {error}"),
+        }
+    }
+
+    /// The per-thread workspace keeps only storage: estimates of different
+    /// sizes, levels and models in turn on one thread give, bit for bit,
+    /// what each gives on a thread of its own (a fresh workspace), and the
+    /// raw-image entry what the `Identity` planes give.
+    #[test]
+    fn reused_workspace_and_raw_images_give_the_fresh_estimates() {
+        let assess = AssessConfig::default();
+        let start = Affine::from_similarity(1.01, 0.02, 1.5, -1.0);
+        // (side, reference phase, live phase, config): same-sized pairs of
+        // other content in turn (as the default aligner's two estimates),
+        // other sizes, levels and models
+        let one_level = EccConfig {
+            levels: 1,
+            ..EccConfig::defaults()
+        };
+        let similarity = EccConfig {
+            model: EccModel::Similarity,
+            cluster_px: 0,
+            ..EccConfig::defaults()
+        };
+        let cases: Vec<(u32, f32, f32, EccConfig)> = vec![
+            (96, 0.0, 0.4, EccConfig::defaults()),
+            (96, 1.0, 1.3, one_level),
+            (96, 2.0, 2.2, one_level),
+            (64, 0.0, 0.3, EccConfig::defaults()),
+            (80, 0.5, 0.7, similarity),
+            (96, 0.0, 0.4, EccConfig::defaults()),
+        ];
+        let run = move |n: u32, reference_phase: f32, phase: f32, config: EccConfig| {
+            let (reference, live) = (texture(n, reference_phase), texture(n, phase));
+            let estimator = EccEstimator::new(config);
+            let planes = crate::aligners::transform_pair(
+                &entropy_image::Identity,
+                &reference,
+                &live,
+                Par::Seq,
+            );
+            let Ok((r, l)) = planes else {
+                return ("no planes".to_string(), String::new());
+            };
+            let mapped = estimator.estimate_assessed(&r, &l, &start, &assess, Par::Seq);
+            let raw = estimator
+                .estimate_assessed_raw(&reference, &live, &start, &assess, Par::Seq)
+                .and_then(|inner| inner);
+            (bits(&mapped), bits(&raw))
+        };
+        let in_turn: Vec<_> = cases.iter().map(|&(n, q, p, c)| run(n, q, p, c)).collect();
+        for (k, &(n, q, p, c)) in cases.iter().enumerate() {
+            let fresh = std::thread::spawn(move || run(n, q, p, c))
+                .join()
+                .unwrap_or_default();
+            assert!(fresh.0.starts_with('['), "case {k}: {}", fresh.0);
+            assert_eq!(in_turn[k].0, fresh.0, "case {k}: reused vs fresh workspace");
+            assert_eq!(
+                in_turn[k].1, fresh.0,
+                "case {k}: raw images vs Identity planes"
+            );
+        }
+        assert_eq!(in_turn[0], in_turn[5]);
     }
 
     proptest! {
