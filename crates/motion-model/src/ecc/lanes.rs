@@ -201,7 +201,7 @@ impl WithSimd for RowMoments<'_> {
         let (gyv, _) = S::as_simd_f32s(&self.gy[..whole]);
         let (rv, _) = S::as_simd_f32s(&self.r[..whole]);
         let (xv, _) = S::as_simd_f32s(&self.x[..whole]);
-        let inputs = (gxv, gyv, rv, xv);
+        let inputs = [gxv, gyv, rv, xv];
         let mul = |a: S::f32s, b: S::f32s| simd.mul_f32s(a, b);
         let mut partials = [[0.0_f32; PARTIALS]; N_SUMS];
         // three sweeps over the row, each with few enough accumulators to
@@ -258,7 +258,7 @@ impl WithSimd for RowMoments<'_> {
 fn sweep<S: Simd, const G: usize>(
     simd: S,
     per: usize,
-    (gx, gy, r, x): (&[S::f32s], &[S::f32s], &[S::f32s], &[S::f32s]),
+    [gx, gy, r, x]: [&[S::f32s]; 4],
     index: [usize; G],
     partials: &mut [[f32; PARTIALS]; N_SUMS],
     terms: impl Fn(S::f32s, S::f32s, S::f32s, S::f32s) -> [S::f32s; G],
