@@ -245,7 +245,8 @@ fn sweep(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut column = vec![0.0_f64; w];
     let mut prefix = vec![0.0_f64; w + 1];
     let mut sums = vec![0.0_f64; w];
-    let mut out = vec![0.0_f32; w * h];
+    // filled row by row below (not zeroed first)
+    let mut out = Vec::with_capacity(w * h);
     let add_row = |column: &mut [f64], k: usize, sign: f64| {
         for (c, v) in column.iter_mut().zip(&squared[k * w..(k + 1) * w]) {
             *c += sign * f64::from(*v);
@@ -292,16 +293,16 @@ fn sweep(d: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
             }
         }
         let row = &squared[i * w..(i + 1) * w];
-        for (((o, &s), &sum), &inverse) in out[i * w..(i + 1) * w]
-            .iter_mut()
-            .zip(row)
-            .zip(&sums)
-            .zip(&inverse_area)
-        {
-            let denominator = ((sum * inverse).max(0.0) + floor) as f32;
-            let value = (s / denominator).sqrt();
-            *o = if value.is_finite() { value } else { 0.0 };
-        }
+        out.extend(
+            row.iter()
+                .zip(&sums)
+                .zip(&inverse_area)
+                .map(|((&s, &sum), &inverse)| {
+                    let denominator = ((sum * inverse).max(0.0) + floor) as f32;
+                    let value = (s / denominator).sqrt();
+                    if value.is_finite() { value } else { 0.0 }
+                }),
+        );
     }
     out
 }
