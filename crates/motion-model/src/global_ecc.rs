@@ -33,7 +33,8 @@
 //! resolution, a gain and gamma, an inversion), ECC on the intensities
 //! themselves is the more accurate. So, when the estimate is `Ok` and
 //! [`IntensityRefine::enabled`], ECC runs once more on the raw images
-//! ([`Identity`], the same [`EccConfig`](crate::EccConfig) with
+//! ([`Identity`]'s planes, read in place rather than copied; the same
+//! [`EccConfig`](crate::EccConfig) with
 //! [`IntensityRefine::levels`] levels) from it, and that estimate replaces
 //! the first only when it is `Ok` itself and the two **agree**: their
 //! largest corner difference is at most
@@ -412,16 +413,19 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
                 levels: refine.levels,
                 ..self.estimator.config
             });
-            let (r, l) = transform_pair(&Identity, reference, live, par)?;
-            if let Ok(refined) =
-                estimator.estimate_assessed(&r, &l, &outcome.estimate.affine, &self.assess, par)
-                && refine.accepts(
-                    &outcome.estimate,
-                    &refined,
-                    reference.width(),
-                    reference.height(),
-                )
-            {
+            // the raw images as they are (no copy into Identity planes)
+            if let Ok(refined) = estimator.estimate_assessed_raw(
+                reference,
+                live,
+                &outcome.estimate.affine,
+                &self.assess,
+                par,
+            )? && refine.accepts(
+                &outcome.estimate,
+                &refined,
+                reference.width(),
+                reference.height(),
+            ) {
                 outcome.estimate = refined;
                 outcome.intensity_refined = true;
             }
