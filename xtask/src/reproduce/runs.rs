@@ -355,6 +355,8 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
         .map(|k| &variants[k % n_variants])
         .collect();
     let grounds = real_grounds(&flown_variants);
+    let timing = std::env::var_os("BEENAV_REPRODUCE_TIMING")
+        .map(|_| std::sync::Mutex::new(BTreeMap::<String, u64>::new()));
     // Per run index: build its map once (when a procedural variant needs
     // it), fly the block's variants over it; real variants share the
     // grounds read once above.
@@ -365,6 +367,7 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
             let last = pairs.end.min((r + 1) * n_variants) - r * n_variants;
             let these = &variants[first..last];
             let procedural = these.iter().any(|v| v.real.is_none());
+            let setup_before = timing.as_ref().and_then(|_| thread_cpu_ns());
             let map = if procedural {
                 match scenario(&variants[0], r).procedural_map(Par::Seq) {
                     Ok(Some(map)) => Ok(Arc::new(map)),
@@ -383,9 +386,17 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
                     References::render(&scenario(&variants[0], r), map, &procedural_variants)
                 })
                 .map(Arc::new);
+            if let (Some(timing), Some(before), Some(after)) =
+                (&timing, setup_before, thread_cpu_ns())
+                && let Ok(mut t) = timing.lock()
+            {
+                *t.entry("(map + references)".to_string()).or_insert(0) +=
+                    after.saturating_sub(before);
+            }
             these
                 .par_iter()
                 .map(|v| {
+                    let cpu_before = timing.as_ref().and_then(|_| thread_cpu_ns());
                     let result = match &v.real {
                         Some(pair) => match grounds.get(pair.pair) {
                             Some(Ok(ground)) => fly(v, r, ground.clone(), None),
@@ -397,6 +408,12 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
                             Err(e) => Err(e.clone()),
                         },
                     };
+                    if let (Some(timing), Some(before), Some(after)) =
+                        (&timing, cpu_before, thread_cpu_ns())
+                        && let Ok(mut t) = timing.lock()
+                    {
+                        *t.entry(v.name.clone()).or_insert(0) += after.saturating_sub(before);
+                    }
                     done.fetch_add(1, Ordering::Relaxed);
                     progress.inc(1);
                     result
@@ -405,7 +422,43 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
         })
         .collect();
     progress.finish_and_clear();
+    if let Some(timing) = timing
+        && let Ok(t) = timing.into_inner()
+    {
+        print_timing(&t);
+    }
     Ok(flown.into_iter().flatten().collect())
+}
+
+/// The calling thread's CPU time so far, ns (Linux's
+/// `/proc/thread-self/schedstat`; `None` elsewhere).
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// With `BEENAV_REPRODUCE_TIMING` set: the CPU time each variant's runs
+/// took (the flight only), and the run indices' maps and shared references,
+/// on stderr, largest first.
+fn print_timing(cpu_ns: &BTreeMap<String, u64>) {
+    let total: u64 = cpu_ns.values().sum();
+    let mut rows: Vec<(&str, u64)> = cpu_ns.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    rows.sort_by(|a, b| b.1.cmp(&a.1));
+    eprintln!(
+        "reproduce timing: {:.1} CPU s in the flights",
+        total as f64 * 1e-9
+    );
+    for (name, ns) in rows {
+        eprintln!(
+            "  {name:<28} {:8.2} s {:5.1} %",
+            ns as f64 * 1e-9,
+            100.0 * ns as f64 / total.max(1) as f64
+        );
+    }
 }
 
 /// The rows of every variant by name, and the results of run 0 (the
