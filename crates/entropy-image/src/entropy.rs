@@ -323,7 +323,6 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
         let mut column_hist = vec![0u32; width * bins];
         let mut ring = vec![0usize; width * block_h];
         let mut window = vec![0u32; bins];
-        let mut lanes = vec![0u32; LANES * bins];
         let mut pushed = 0usize;
         let mut next_row = first * stride_y;
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -350,20 +349,6 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
             for x in 0..block_w {
                 add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
             }
-            if stride_x == 1 {
-                let finish = |s: f64| ((ln_n - s / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
-                row_in_lanes(
-                    &mut window,
-                    &mut lanes,
-                    &column_hist,
-                    bins,
-                    block_w,
-                    &g,
-                    out_row,
-                    finish,
-                );
-                continue;
-            }
             for (j, o) in out_row.iter_mut().enumerate() {
                 if j > 0 && stride_x == 1 {
                     // one pass: the column leaving and the one entering
@@ -387,86 +372,6 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
             }
         }
     });
-}
-
-/// Output pixels whose histogram sums [`row_in_lanes`] interleaves.
-const LANES: usize = 4;
-
-/// One output row of the histogram entropy at column stride 1: `window`
-/// holds the counts of the row's first block on entry; the windows of
-/// [`LANES`] consecutive pixels are slid into `lanes` (`LANES × bins`) and
-/// their `Σ c ln c` summed side by side, each lane in bin order with the
-/// groups of 8 bins whose counts are 0 or 1 in every lane skipped — per
-/// lane the sum of [`sum_of_terms`] bit for bit (the skipped terms are
-/// zeros, see there), but four independent chains of additions instead of
-/// one. `finish` turns a sum into the output value.
-#[allow(clippy::too_many_arguments)] // crate-internal: the histogram pass's state
-#[inline]
-fn row_in_lanes(
-    window: &mut [u32],
-    lanes: &mut [u32],
-    column_hist: &[u32],
-    bins: usize,
-    block_w: usize,
-    g: &[f64],
-    out_row: &mut [f32],
-    finish: impl Fn(f64) -> f32,
-) {
-    let column = |x: usize| &column_hist[x * bins..(x + 1) * bins];
-    let mut j = 0;
-    for outs in out_row.chunks_mut(LANES) {
-        let used = outs.len();
-        for k in 0..used {
-            if j + k > 0 {
-                let gone = j + k - 1;
-                slide_counts(window, column(gone), column(gone + block_w));
-            }
-            lanes[k * bins..(k + 1) * bins].copy_from_slice(window);
-        }
-        if used == LANES {
-            let sums = lane_sums(lanes, bins, g);
-            for (o, s) in outs.iter_mut().zip(sums) {
-                *o = finish(s);
-            }
-        } else {
-            for (k, o) in outs.iter_mut().enumerate() {
-                *o = finish(sum_of_terms(&lanes[k * bins..(k + 1) * bins], g));
-            }
-        }
-        j += used;
-    }
-}
-
-/// [`sum_of_terms`] of each of the [`LANES`] windows in `lanes`, side by
-/// side (the same bits per lane).
-#[inline]
-fn lane_sums(lanes: &[u32], bins: usize, g: &[f64]) -> [f64; LANES] {
-    let (w0, rest) = lanes.split_at(bins);
-    let (w1, rest) = rest.split_at(bins);
-    let (w2, w3) = rest.split_at(bins);
-    let w3 = &w3[..bins];
-    let mut s = [0.0_f64; LANES];
-    let mut add = |b: usize| {
-        s[0] += g[w0[b] as usize];
-        s[1] += g[w1[b] as usize];
-        s[2] += g[w2[b] as usize];
-        s[3] += g[w3[b] as usize];
-    };
-    let groups = bins / 8;
-    for q in 0..groups {
-        let r = q * 8..q * 8 + 8;
-        let any = w0[r.clone()]
-            .iter()
-            .chain(&w1[r.clone()])
-            .chain(&w2[r.clone()])
-            .chain(&w3[r.clone()])
-            .fold(0u32, |any, &c| any | (c >> 1));
-        if any != 0 {
-            r.for_each(&mut add);
-        }
-    }
-    (groups * 8..bins).for_each(&mut add);
-    s
 }
 
 #[inline]
@@ -538,28 +443,6 @@ mod tests {
         }
     }
 
-    proptest! {
-        /// The side-by-side sums are [`sum_of_terms`] of each lane, bit for
-        /// bit.
-        #[test]
-        fn the_lane_sums_are_the_grouped_sums(
-            bins in 1usize..70,
-            seed in proptest::collection::vec(
-                prop_oneof![4 => 0u32..2, 1 => 0u32..100],
-                4 * 70,
-            ),
-        ) {
-            let lanes = &seed[..4 * bins];
-            let n = lanes.iter().copied().max().unwrap_or(0) as usize;
-            let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
-            let sums = super::lane_sums(lanes, bins, &g);
-            for (k, s) in sums.iter().enumerate() {
-                let one = sum_of_terms(&lanes[k * bins..(k + 1) * bins], &g);
-                prop_assert_eq!(s.to_bits(), one.to_bits());
-            }
-        }
-    }
-
     /// The histogram entropy, block by block from the counts of each block
     /// on its own: the same formula and order as the sliding pass.
     fn per_block_histogram(
@@ -597,7 +480,7 @@ mod tests {
     }
 
     proptest! {
-        /// The sliding pass (column histograms, windows slid in lanes) is the
+        /// The sliding pass (column histograms, sliding windows) is the
         /// block-by-block entropy bit for bit, at any stride.
         #[test]
         fn the_sliding_histogram_is_the_per_block_one_bit_for_bit(
