@@ -118,9 +118,14 @@ impl TransformMemo {
     }
 }
 
-/// Whether two planes have the same size and the same bits: a few sampled
+/// Whether two planes have the same size and the same bits: the same
+/// address at once, else a few sampled
 /// pixels first (a different image almost always differs there), then all.
 fn same_bits(a: &Plane, b: &Plane) -> bool {
+    // one plane (a source handed back by address): the same bits
+    if std::ptr::eq(a, b) {
+        return true;
+    }
     if a.dimensions() != b.dimensions() {
         return false;
     }

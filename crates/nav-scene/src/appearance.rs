@@ -203,7 +203,11 @@ impl Appearance {
             });
         }
         resize(out, image.width(), image.height());
-        self.map_samples(source.as_raw(), out.as_mut(), |n| n.copy_from_slice(noise));
+        if self.noise_sigma > 0.0 {
+            self.map_samples_with_noise(source.as_raw(), noise, out.as_mut());
+        } else {
+            self.map_samples(source.as_raw(), out.as_mut(), |_| {});
+        }
         Ok(())
     }
 
@@ -302,6 +306,27 @@ impl Appearance {
                 for (o, &v) in out.iter_mut().zip(src) {
                     *o = clamp01(gain * v.max(0.0).powf(gamma) + offset);
                 }
+            }
+        }
+    }
+}
+
+impl Appearance {
+    /// [`Appearance::map_samples`] with noise (`σn > 0`) whose deviates are
+    /// given: the same operations on the same values, read from `noise`
+    /// instead of a copy of it in `out`, so the same bytes.
+    fn map_samples_with_noise(&self, src: &[f32], noise: &[f32], out: &mut [f32]) {
+        let gain = self.gain as f32;
+        let offset = self.offset as f32;
+        let gamma = self.gamma as f32;
+        let sigma = self.noise_sigma as f32;
+        if self.gamma == 1.0 {
+            for ((o, &v), &n) in out.iter_mut().zip(src).zip(noise) {
+                *o = clamp01((gain * v + offset) + sigma * n);
+            }
+        } else {
+            for ((o, &v), &n) in out.iter_mut().zip(src).zip(noise) {
+                *o = clamp01((gain * v.max(0.0).powf(gamma) + offset) + sigma * n);
             }
         }
     }

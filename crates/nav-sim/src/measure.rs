@@ -395,8 +395,8 @@ impl<S: Scene, A: Aligner> Measure for ImageMeasure<S, A> {
         step: usize,
         prior: Option<&PoseDelta>,
     ) -> Result<Measurement, NavError> {
-        let reference = self.scene.render(planned, Role::Reference, step)?;
-        let live = self.scene.render(truth, Role::Live, step)?;
+        let reference = self.scene.render_shared(planned, Role::Reference, step)?;
+        let live = self.scene.render_shared(truth, Role::Live, step)?;
         let prior = prior
             .filter(|p| p.is_finite())
             .and_then(|p| affine_between(planned, &planned.moved_by(p), &self.sampling).ok());

@@ -1,6 +1,7 @@
 //! What the loop needs from a renderer, and its implementation over
 //! `nav-scene`.
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use entropy_image::Plane;
@@ -32,6 +33,21 @@ pub trait Scene {
     /// # Errors
     /// The pose is off the map or invalid.
     fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError>;
+
+    /// [`Scene::render`], borrowed when the scene already holds the image
+    /// (a scene that keeps pre-rendered references hands them out without a
+    /// copy); the default renders it. The same image either way.
+    ///
+    /// # Errors
+    /// As [`Scene::render`].
+    fn render_shared(
+        &self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+    ) -> Result<Cow<'_, Plane>, NavError> {
+        self.render(pose, role, step).map(Cow::Owned)
+    }
 
     /// Whether [`Scene::render`] at `pose` stays on the map.
     fn contains(&self, pose: &Pose, role: Role) -> bool;

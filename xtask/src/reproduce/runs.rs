@@ -193,14 +193,38 @@ struct SharedReferences {
     references: Option<Arc<References>>,
 }
 
-impl Scene for SharedReferences {
-    fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
+impl SharedReferences {
+    /// The run's pre-rendered reference for this request, if it has one.
+    fn shared_reference(&self, pose: &Pose, role: Role, step: usize) -> Option<&Arc<Plane>> {
         if role == Role::Reference
             && let Some(refs) = &self.references
             && refs.imager == self.scene.reference
             && let Some((planned, Some(image))) = refs.images.get(step)
             && planned == pose
         {
+            return Some(image);
+        }
+        None
+    }
+}
+
+impl Scene for SharedReferences {
+    /// The shared reference borrowed, not copied (the memo then finds it by
+    /// address).
+    fn render_shared(
+        &self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+    ) -> Result<std::borrow::Cow<'_, Plane>, NavError> {
+        match self.shared_reference(pose, role, step) {
+            Some(image) => Ok(std::borrow::Cow::Borrowed(&**image)),
+            None => self.render(pose, role, step).map(std::borrow::Cow::Owned),
+        }
+    }
+
+    fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
+        if let Some(image) = self.shared_reference(pose, role, step) {
             return Ok(Plane::clone(image));
         }
         if role == Role::Live
