@@ -302,8 +302,88 @@ fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
 }
 
 /// Histogram block entropy: exact integer counts per bin, so every strip
-/// decomposition gives the same result.
+/// decomposition gives the same result. The counts are bytes when a block
+/// has at most 255 pixels (the paper's 9 × 9: a group of 8 bins is one
+/// word, and the windows slide 4× as many bins per vector), else `u32`:
+/// the same integers, so the same bits either way.
 fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out: &mut [f32]) {
+    if block.pixels() <= usize::from(u8::MAX) {
+        histogram_counting::<u8>(src, block, bins, range, par, out);
+    } else {
+        histogram_counting::<u32>(src, block, bins, range, par, out);
+    }
+}
+
+/// A bin count of [`histogram`]: exact while every count (at most the
+/// block's pixels) fits.
+trait Count: Copy + Default + Send + Sync {
+    fn one() -> Self;
+    fn index(self) -> usize;
+    fn add(self, other: Self) -> Self;
+    fn sub(self, other: Self) -> Self;
+    /// Whether one of the counts (a group of 8 bins) is 2 or more.
+    fn any_above_one(group: &[Self]) -> bool;
+}
+
+impl Count for u8 {
+    #[inline(always)]
+    fn one() -> Self {
+        1
+    }
+    #[inline(always)]
+    fn index(self) -> usize {
+        usize::from(self)
+    }
+    // wrapping: an intermediate `w + e` of `w + e − l` may pass 255, the
+    // result (a count of the block) does not
+    #[inline(always)]
+    fn add(self, other: Self) -> Self {
+        self.wrapping_add(other)
+    }
+    #[inline(always)]
+    fn sub(self, other: Self) -> Self {
+        self.wrapping_sub(other)
+    }
+    #[inline(always)]
+    fn any_above_one(group: &[Self]) -> bool {
+        let mut word = [0u8; 8];
+        word.copy_from_slice(group);
+        u64::from_le_bytes(word) & 0xFEFE_FEFE_FEFE_FEFE != 0
+    }
+}
+
+impl Count for u32 {
+    #[inline(always)]
+    fn one() -> Self {
+        1
+    }
+    #[inline(always)]
+    fn index(self) -> usize {
+        self as usize
+    }
+    #[inline(always)]
+    fn add(self, other: Self) -> Self {
+        self.wrapping_add(other)
+    }
+    #[inline(always)]
+    fn sub(self, other: Self) -> Self {
+        self.wrapping_sub(other)
+    }
+    #[inline(always)]
+    fn any_above_one(group: &[Self]) -> bool {
+        group.iter().fold(0u32, |any, &c| any | (c >> 1)) != 0
+    }
+}
+
+/// [`histogram`] with counts of type `C`.
+fn histogram_counting<C: Count>(
+    src: &Plane,
+    block: Block,
+    bins: usize,
+    range: Range,
+    par: Par,
+    out: &mut [f32],
+) {
     let width = src.width() as usize;
     let data = src.as_raw();
     let [block_w, block_h] = block.size;
@@ -320,9 +400,9 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
     let inv_norm = 1.0 / (n.min(bins) as f64).ln();
     run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
         // Column histograms over the window rows, and the bins of those rows.
-        let mut column_hist = vec![0u32; width * bins];
+        let mut column_hist = vec![C::default(); width * bins];
         let mut ring = vec![0usize; width * block_h];
-        let mut window = vec![0u32; bins];
+        let mut window = vec![C::default(); bins];
         let mut pushed = 0usize;
         let mut next_row = first * stride_y;
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -334,10 +414,10 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                 for (x, (&v, old)) in row.iter().zip(ring_row.iter_mut()).enumerate() {
                     let hist = &mut column_hist[x * bins..(x + 1) * bins];
                     if pushed >= block_h {
-                        hist[*old] -= 1;
+                        hist[*old] = hist[*old].sub(C::one());
                     }
                     let bin = bin_of(v, min, scale, last);
-                    hist[bin] += 1;
+                    hist[bin] = hist[bin].add(C::one());
                     *old = bin;
                 }
                 pushed += 1;
@@ -345,7 +425,7 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
                     break;
                 }
             }
-            window.fill(0);
+            window.fill(C::default());
             for x in 0..block_w {
                 add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
             }
@@ -375,9 +455,9 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
 }
 
 #[inline]
-fn add_counts(window: &mut [u32], column: &[u32]) {
-    for (w, c) in window.iter_mut().zip(column) {
-        *w += c;
+fn add_counts<C: Count>(window: &mut [C], column: &[C]) {
+    for (w, &c) in window.iter_mut().zip(column) {
+        *w = w.add(c);
     }
 }
 
@@ -387,34 +467,34 @@ fn add_counts(window: &mut [u32], column: &[u32]) {
 /// most the sign of a zero sum changes, which `ln n − Σ/n` does not see),
 /// so the result is the plain sum's bit for bit.
 #[inline]
-fn sum_of_terms(window: &[u32], g: &[f64]) -> f64 {
+fn sum_of_terms<C: Count>(window: &[C], g: &[f64]) -> f64 {
     let mut sum = 0.0_f64;
     let mut groups = window.chunks_exact(8);
     for group in &mut groups {
-        if group.iter().fold(0u32, |any, &c| any | (c >> 1)) != 0 {
+        if C::any_above_one(group) {
             for &c in group {
-                sum += g[c as usize];
+                sum += g[c.index()];
             }
         }
     }
     for &c in groups.remainder() {
-        sum += g[c as usize];
+        sum += g[c.index()];
     }
     sum
 }
 
-/// `window += entering − leaving` (exact: the counts stay non-negative).
+/// `window += entering − leaving` (exact: the counts stay within the block).
 #[inline]
-fn slide_counts(window: &mut [u32], leaving: &[u32], entering: &[u32]) {
-    for ((w, l), e) in window.iter_mut().zip(leaving).zip(entering) {
-        *w = *w + e - l;
+fn slide_counts<C: Count>(window: &mut [C], leaving: &[C], entering: &[C]) {
+    for ((w, &l), &e) in window.iter_mut().zip(leaving).zip(entering) {
+        *w = w.add(e).sub(l);
     }
 }
 
 #[inline]
-fn sub_counts(window: &mut [u32], column: &[u32]) {
-    for (w, c) in window.iter_mut().zip(column) {
-        *w -= c;
+fn sub_counts<C: Count>(window: &mut [C], column: &[C]) {
+    for (w, &c) in window.iter_mut().zip(column) {
+        *w = w.sub(c);
     }
 }
 
@@ -440,6 +520,10 @@ mod tests {
             let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
             let plain: f64 = counts.iter().map(|&c| g[c as usize]).sum();
             prop_assert_eq!(sum_of_terms(&counts, &g), plain);
+            // in bytes (where they fit), the same sum
+            if let Ok(bytes) = counts.iter().map(|&c| u8::try_from(c)).collect::<Result<Vec<u8>, _>>() {
+                prop_assert_eq!(sum_of_terms(&bytes, &g).to_bits(), sum_of_terms(&counts, &g).to_bits());
+            }
         }
     }
 
@@ -472,7 +556,7 @@ mod tests {
                         counts[super::bin_of(data[y * width + x], min, scale, bins - 1)] += 1;
                     }
                 }
-                let s = sum_of_terms(&counts, &g);
+                let s = sum_of_terms::<u32>(&counts, &g);
                 out.push(((ln_n - s / n as f64) * inv_norm).clamp(0.0, 1.0) as f32);
             }
         }
@@ -486,8 +570,8 @@ mod tests {
         fn the_sliding_histogram_is_the_per_block_one_bit_for_bit(
             w in 3u32..40,
             h in 3u32..30,
-            bw in 2usize..10,
-            bh in 1usize..10,
+            bw in 2usize..20,
+            bh in 1usize..20,
             sx in 1usize..3,
             sy in 1usize..3,
             bins in 2usize..40,
