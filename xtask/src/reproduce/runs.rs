@@ -471,7 +471,7 @@ fn thread_cpu_ns() -> Option<u64> {
 fn print_timing(cpu_ns: &BTreeMap<String, u64>) {
     let total: u64 = cpu_ns.values().sum();
     let mut rows: Vec<(&str, u64)> = cpu_ns.iter().map(|(k, v)| (k.as_str(), *v)).collect();
-    rows.sort_by(|a, b| b.1.cmp(&a.1));
+    rows.sort_by_key(|&(_, ns)| std::cmp::Reverse(ns));
     eprintln!(
         "reproduce timing: {:.1} CPU s in the flights",
         total as f64 * 1e-9
