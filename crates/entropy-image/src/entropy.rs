@@ -317,8 +317,13 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
 /// A bin count of [`histogram`]: exact while every count (at most the
 /// block's pixels) fits.
 trait Count: Copy + Default + Send + Sync {
+    /// The terms `g[c] = c ln c` by count, indexed by a count.
+    type Terms: Sync;
+    /// The table of `g` (`g[c]` for every count `c` of the block).
+    fn terms(g: &[f64]) -> Self::Terms;
+    /// `g[self]`.
+    fn term(self, terms: &Self::Terms) -> f64;
     fn one() -> Self;
-    fn index(self) -> usize;
     fn add(self, other: Self) -> Self;
     fn sub(self, other: Self) -> Self;
     /// Whether one of the counts (a group of 8 bins) is 2 or more.
@@ -326,13 +331,23 @@ trait Count: Copy + Default + Send + Sync {
 }
 
 impl Count for u8 {
+    /// Every byte has an entry (those above the block's pixels never
+    /// occur), so a lookup needs no bounds check.
+    type Terms = Box<[f64; 256]>;
+    fn terms(g: &[f64]) -> Self::Terms {
+        let mut terms = Box::new([0.0; 256]);
+        for (t, &v) in terms.iter_mut().zip(g) {
+            *t = v;
+        }
+        terms
+    }
+    #[inline(always)]
+    fn term(self, terms: &Self::Terms) -> f64 {
+        terms[usize::from(self)]
+    }
     #[inline(always)]
     fn one() -> Self {
         1
-    }
-    #[inline(always)]
-    fn index(self) -> usize {
-        usize::from(self)
     }
     // wrapping: an intermediate `w + e` of `w + e − l` may pass 255, the
     // result (a count of the block) does not
@@ -353,13 +368,17 @@ impl Count for u8 {
 }
 
 impl Count for u32 {
+    type Terms = Vec<f64>;
+    fn terms(g: &[f64]) -> Self::Terms {
+        g.to_vec()
+    }
+    #[inline(always)]
+    fn term(self, terms: &Self::Terms) -> f64 {
+        terms[self as usize]
+    }
     #[inline(always)]
     fn one() -> Self {
         1
-    }
-    #[inline(always)]
-    fn index(self) -> usize {
-        self as usize
     }
     #[inline(always)]
     fn add(self, other: Self) -> Self {
@@ -395,7 +414,7 @@ fn histogram_counting<C: Count>(
     let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
     let last = bins - 1;
     // g[c] = c ln c.
-    let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
+    let g = C::terms(&(0..=n).map(|c| x_ln_x(c as f64)).collect::<Vec<f64>>());
     let ln_n = (n as f64).ln();
     let inv_norm = 1.0 / (n.min(bins) as f64).ln();
     run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
@@ -467,18 +486,18 @@ fn add_counts<C: Count>(window: &mut [C], column: &[C]) {
 /// most the sign of a zero sum changes, which `ln n − Σ/n` does not see),
 /// so the result is the plain sum's bit for bit.
 #[inline]
-fn sum_of_terms<C: Count>(window: &[C], g: &[f64]) -> f64 {
+fn sum_of_terms<C: Count>(window: &[C], g: &C::Terms) -> f64 {
     let mut sum = 0.0_f64;
     let mut groups = window.chunks_exact(8);
     for group in &mut groups {
         if C::any_above_one(group) {
             for &c in group {
-                sum += g[c.index()];
+                sum += c.term(g);
             }
         }
     }
     for &c in groups.remainder() {
-        sum += g[c.index()];
+        sum += c.term(g);
     }
     sum
 }
@@ -502,7 +521,7 @@ fn sub_counts<C: Count>(window: &mut [C], column: &[C]) {
 mod tests {
     use proptest::prelude::*;
 
-    use super::{sum_of_terms, x_ln_x};
+    use super::{Count, sum_of_terms, x_ln_x};
 
     proptest! {
         /// The sum with the all-0-or-1 groups skipped is the plain sum over
@@ -519,10 +538,12 @@ mod tests {
             let n = counts.iter().sum::<u32>() as usize;
             let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
             let plain: f64 = counts.iter().map(|&c| g[c as usize]).sum();
-            prop_assert_eq!(sum_of_terms(&counts, &g), plain);
+            let words = sum_of_terms(&counts, &<u32 as Count>::terms(&g));
+            prop_assert_eq!(words, plain);
             // in bytes (where they fit), the same sum
             if let Ok(bytes) = counts.iter().map(|&c| u8::try_from(c)).collect::<Result<Vec<u8>, _>>() {
-                prop_assert_eq!(sum_of_terms(&bytes, &g).to_bits(), sum_of_terms(&counts, &g).to_bits());
+                let byte_sum = sum_of_terms(&bytes, &<u8 as Count>::terms(&g));
+                prop_assert_eq!(byte_sum.to_bits(), words.to_bits());
             }
         }
     }
