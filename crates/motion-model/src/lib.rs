@@ -86,6 +86,14 @@ pub mod pose;
 mod spec;
 
 pub use affine::Affine;
+
+/// The direct and ECC estimators keep each thread's planes, pyramids and
+/// buffers of its last estimate for the next one (no allocation nor zeroing
+/// per call; about 40 bytes per reference pixel). After an estimate whose
+/// reference plane has more pixels than this (1024², ≈ 40 MB kept), they are
+/// released instead: a one-off large pair does not pin its memory for the
+/// thread's life. Results do not depend on it (only storage is kept).
+pub const MAX_KEPT_WORKSPACE_PX: usize = 1024 * 1024;
 pub use aligners::{
     CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner,
     RetransformConfig, valid_crop, warp_crop,

@@ -841,8 +841,16 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
+        let pixels = reference.plane.width() as usize * reference.plane.height() as usize;
         WORKSPACE.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut workspace) => self.fitted_in(&mut workspace, reference, live, initial, par),
+            Ok(mut workspace) => {
+                let result = self.fitted_in(&mut workspace, reference, live, initial, par);
+                if pixels > crate::MAX_KEPT_WORKSPACE_PX {
+                    // a one-off large pair does not keep its planes
+                    *workspace = Workspace::default();
+                }
+                result
+            }
             // a nested estimate on this thread (rayon may run one while a
             // pass waits) gets its own
             Err(_) => self.fitted_in(&mut Workspace::default(), reference, live, initial, par),
