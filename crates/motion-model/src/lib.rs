@@ -94,6 +94,27 @@ pub use affine::Affine;
 /// released instead: a one-off large pair does not pin its memory for the
 /// thread's life. Results do not depend on it (only storage is kept).
 pub const MAX_KEPT_WORKSPACE_PX: usize = 1024 * 1024;
+
+/// Run `estimate` on this thread's kept workspace in `key` (a fresh one when
+/// it is in use: a nested estimate on the same thread), and release the kept
+/// one afterwards when the reference plane has more than
+/// [`MAX_KEPT_WORKSPACE_PX`] pixels.
+pub(crate) fn with_kept_workspace<W: Default + 'static, R>(
+    key: &'static std::thread::LocalKey<std::cell::RefCell<W>>,
+    pixels: usize,
+    estimate: impl FnOnce(&mut W) -> R,
+) -> R {
+    key.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut workspace) => {
+            let result = estimate(&mut workspace);
+            if pixels > MAX_KEPT_WORKSPACE_PX {
+                *workspace = W::default();
+            }
+            result
+        }
+        Err(_) => estimate(&mut W::default()),
+    })
+}
 pub use aligners::{
     CropRect, DirectAligner, FlowFitAligner, FlowThenFit, PlaneMotion, RetransformAligner,
     RetransformConfig, valid_crop, warp_crop,
@@ -247,5 +268,34 @@ impl<T: Aligner + ?Sized> Aligner for std::sync::Arc<T> {
 impl<T: MotionFit + ?Sized> MotionFit for Box<T> {
     fn fit(&self, flow: &FlowField) -> Result<MotionEstimate, MotionError> {
         (**self).fit(flow)
+    }
+}
+
+#[cfg(test)]
+mod kept_workspace_tests {
+    use super::{MAX_KEPT_WORKSPACE_PX, with_kept_workspace};
+    use std::cell::RefCell;
+
+    thread_local! {
+        static KEPT: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
+    }
+
+    #[test]
+    fn a_workspace_is_kept_up_to_the_bound_released_above_it_and_fresh_when_nested() {
+        // kept: the next estimate finds the storage (and the values) of the last
+        with_kept_workspace(&KEPT, MAX_KEPT_WORKSPACE_PX, |w| w.resize(1000, 7));
+        let seen = with_kept_workspace(&KEPT, 16, |w| (w.len(), w.capacity()));
+        assert_eq!(seen.0, 1000);
+        assert!(seen.1 >= 1000);
+        // nested: a fresh one, the kept one untouched
+        let nested = with_kept_workspace(&KEPT, 16, |_| {
+            with_kept_workspace(&KEPT, 16, |inner: &mut Vec<u8>| inner.len())
+        });
+        assert_eq!(nested, 0);
+        // above the bound: released after the estimate
+        let during = with_kept_workspace(&KEPT, MAX_KEPT_WORKSPACE_PX + 1, |w| w.len());
+        assert_eq!(during, 1000);
+        let after = with_kept_workspace(&KEPT, 16, |w| (w.len(), w.capacity()));
+        assert_eq!(after, (0, 0));
     }
 }

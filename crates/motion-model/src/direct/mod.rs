@@ -115,17 +115,9 @@ impl DirectEstimator {
             });
         }
         let pixels = reference.plane.width() as usize * reference.plane.height() as usize;
-        WORKSPACE.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut workspace) => {
-                let result = self.estimate_in(&mut workspace, reference, live, initial, par);
-                if pixels > crate::MAX_KEPT_WORKSPACE_PX {
-                    // a one-off large pair does not keep its planes
-                    *workspace = Workspace::default();
-                }
-                result
-            }
-            // (not reentrant today; a nested estimate would get its own)
-            Err(_) => self.estimate_in(&mut Workspace::default(), reference, live, initial, par),
+        // (not reentrant today; a nested estimate would get its own)
+        crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
+            self.estimate_in(workspace, reference, live, initial, par)
         })
     }
 

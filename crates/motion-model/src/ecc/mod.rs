@@ -842,18 +842,10 @@ impl EccEstimator {
             });
         }
         let pixels = reference.plane.width() as usize * reference.plane.height() as usize;
-        WORKSPACE.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut workspace) => {
-                let result = self.fitted_in(&mut workspace, reference, live, initial, par);
-                if pixels > crate::MAX_KEPT_WORKSPACE_PX {
-                    // a one-off large pair does not keep its planes
-                    *workspace = Workspace::default();
-                }
-                result
-            }
-            // a nested estimate on this thread (rayon may run one while a
-            // pass waits) gets its own
-            Err(_) => self.fitted_in(&mut Workspace::default(), reference, live, initial, par),
+        // a nested estimate on this thread (rayon may run one while a pass
+        // waits) gets its own workspace
+        crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
+            self.fitted_in(workspace, reference, live, initial, par)
         })
     }
 
