@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Why the forest strip of the consecutive-frames column fails (README "Real imagery"): for each
 consecutive Brighton Beach pair at 500x281 (INTER_AREA), the zero-mean NCC of the two frames over
-their overlap at the SIFT + RANSAC warp of `SIFT_REFERENCE` (crates/global-align/tests/support),
+their overlap at the SIFT + RANSAC warp of `SIFT_REFERENCE` (read from crates/global-align/tests/support/mod.rs),
 on the raw frames and on a normalised gradient magnitude (central differences, |grad I|^2 over its
 31x31 box mean, square root: entropy_image::GradientMagnitude's form), and where the raw frames'
 overlap-normalised correlation peaks (translation only, 2x-reduced frames):
@@ -10,15 +10,25 @@ overlap-normalised correlation peaks (translation only, 2x-reduced frames):
 
 (the venv of crates/beenav-py/scripts/test.sh has numpy and opencv-python-headless)."""
 import math
+import os
+import re
 import sys
 import numpy as np, cv2
 
 root = sys.argv[1] if len(sys.argv) > 1 else '../shared/data/brighton-beach'
-SIFT = [[0.992, 3.39, -13.8, 108.9], [1.018, -2.65, -7.1, 106.3], [1.012, -1.59, -2.5, 105.3],
-        [1.011, -0.20, -6.8, 103.2], [1.024, 1.58, -10.6, 104.9], [1.000, -11.11, -10.4, -118.5],
-        [1.005, -0.17, -7.3, -104.6], [1.010, 1.38, -7.6, -103.4], [1.005, 3.59, -4.7, -100.8],
-        [1.016, -0.14, -8.6, -100.6], [0.991, 5.98, -9.9, 108.7], [1.006, -0.47, -7.9, 99.7],
-        [1.006, -1.39, -10.4, 98.4], [1.015, -2.65, -3.9, 99.7], [1.011, -1.35, -3.9, 101.0]]
+SUPPORT = os.path.join(os.path.dirname(__file__), '../../crates/global-align/tests/support/mod.rs')
+
+
+def sift_reference():
+    """`SIFT_REFERENCE` as the Rust tests hold it: `[scale, rotation deg, tx, ty]` per pair."""
+    text = open(SUPPORT).read()
+    body = re.search(r'SIFT_REFERENCE: \[\[f64; 4\]; 15\] = \[(.*?)\];', text, re.S)
+    if body is None:
+        sys.exit(f'no SIFT_REFERENCE in {SUPPORT}')
+    return [[float(v) for v in row.split(',')] for row in re.findall(r'\[([^\[\]]+)\]', body.group(1))]
+
+
+SIFT = sift_reference()
 PAIRS = [n for strip in (range(18, 23), range(24, 29), range(30, 35)) for n in strip]
 
 

@@ -22,15 +22,26 @@ pub trait PlaneTransform: Send + Sync {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Identity;
 
-impl PlaneTransform for Identity {
-    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+impl Identity {
+    /// The checks of [`Identity`]'s `apply` without its copy: for a caller
+    /// that reads the source in place as its own plane (identity map).
+    ///
+    /// # Errors
+    /// [`EntropyError::EmptyImage`], [`EntropyError::NonFinite`].
+    pub fn check(src: &Plane) -> Result<(), EntropyError> {
         if src.width() == 0 || src.height() == 0 {
             return Err(EntropyError::EmptyImage {
                 width: src.width(),
                 height: src.height(),
             });
         }
-        crate::check_finite(src)?;
+        crate::check_finite(src)
+    }
+}
+
+impl PlaneTransform for Identity {
+    fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
+        Identity::check(src)?;
         Ok(Mapped {
             plane: src.clone(),
             map: PixelMap::identity(src.width(), src.height()),

@@ -12,7 +12,7 @@ use crate::correlate::{
 use crate::fft2::{Fft2, Planners, fast_len};
 use crate::logpolar::LogPolar;
 use crate::overlap::{OverlapEstimate, OverlapWork};
-use crate::prepare::{tukey, warp, windowed};
+use crate::prepare::{mean, tukey, warp, windowed};
 
 /// Smallest accepted side of an input image and of its working copy, pixels.
 pub const MIN_SIDE: u32 = 16;
@@ -561,15 +561,13 @@ impl GlobalAligner {
             });
         };
         let (ww, wh) = (ws.ww, ws.wh);
-        if self.overlap.as_ref().is_none_or(|o| !o.fits(ww, wh)) {
-            self.overlap = Some(OverlapWork::new(&mut self.planners, ww, wh));
+        if self.overlap.as_ref().is_some_and(|o| !o.fits(ww, wh)) {
+            self.overlap = None;
         }
-        let (Some(ws), Some(work)) = (self.workspace.as_ref(), self.overlap.as_mut()) else {
-            return Err(GlobalError::Fft {
-                len: 0,
-                detail: "workspace missing".to_owned(),
-            });
-        };
+        let planners = &mut self.planners;
+        let work = self
+            .overlap
+            .get_or_insert_with(|| OverlapWork::new(planners, ww, wh));
         work.correlate(&ws.reference, &ws.live, min_overlap)?;
         let identity = [[1.0, 0.0], [0.0, 1.0]];
         Ok(work
@@ -726,10 +724,6 @@ impl Workspace {
             twin_confidence: twin.confidence,
         })
     }
-}
-
-fn mean(values: &[f32]) -> f32 {
-    (values.iter().map(|v| f64::from(*v)).sum::<f64>() / values.len().max(1) as f64) as f32
 }
 
 /// An angle in `(−π, π]`.

@@ -75,7 +75,8 @@
 //! distinct peaks ([`OverlapEstimate`]). It needs no window, so a shift of a
 //! third of the side does not push the common content into a taper. It does
 //! not see rotation or scale. On the Brighton Beach consecutive frames (≈ 105
-//! px of 281, test `the_overlap_correlation_finds_consecutive_frame_shifts`)
+//! px of 281, test `the_overlap_correlation_finds_consecutive_frame_shifts`,
+//! which prints its counts with `--nocapture`)
 //! the SIFT shift is within 12 px of one of its three peaks on the gradient
 //! planes in 13 of 15 pairs, against 10 of 15 for the windowed
 //! [`GlobalAligner::translation`] of the raw frames, which misses four of the

@@ -36,6 +36,7 @@
 
 use crate::GlobalError;
 use crate::fft2::{Fft2, Planners, fast_len};
+use crate::prepare::mean;
 use realfft::num_complex::Complex32;
 
 /// Default [`crate::GlobalAligner::overlap_candidates`] minimum overlap:
@@ -251,10 +252,6 @@ impl OverlapWork {
         }
         out
     }
-}
-
-fn mean(values: &[f32]) -> f32 {
-    (values.iter().map(|v| f64::from(*v)).sum::<f64>() / values.len().max(1) as f64) as f32
 }
 
 /// Summed-area tables of `v` and `v²` over the top-left `w × h` of the

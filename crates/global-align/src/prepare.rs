@@ -5,6 +5,11 @@
 
 use entropy_image::sample::PlaneView;
 
+/// The mean of `values` (summed in `f64`; 0 for none).
+pub(crate) fn mean(values: &[f32]) -> f32 {
+    (values.iter().map(|v| f64::from(*v)).sum::<f64>() / values.len().max(1) as f64) as f32
+}
+
 /// A Tukey (tapered cosine) window of `n` samples: flat in the middle, a
 /// raised-cosine taper over the fraction `taper` of its length (`1` = Hann).
 pub(crate) fn tukey(n: usize, taper: f64) -> Vec<f32> {

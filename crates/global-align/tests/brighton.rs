@@ -118,11 +118,14 @@ fn the_overlap_correlation_finds_consecutive_frame_shifts() {
     let gradient = GradientMagnitude::defaults();
     let pairs = (18..23).chain(24..29).chain(30..35);
     let (mut overlap_found, mut windowed_found) = (0, 0);
+    // the forest strip, frames 18→19 to 22→23
+    let (mut forest_overlap, mut forest_windowed) = (0, 0);
     let near = |t: [f64; 2], sift: [f64; 4]| (t[0] - sift[2]).hypot(t[1] - sift[3]) <= 12.0;
     for (n, sift) in pairs.zip(SIFT_REFERENCE) {
         let (reference, live) = (&small[n - 18], &small[n - 17]);
         let windowed = aligner.translation(reference, live).unwrap();
-        windowed_found += usize::from(near(windowed.translation, sift));
+        let windowed_near = usize::from(near(windowed.translation, sift));
+        windowed_found += windowed_near;
         let (r, l) = (
             gradient.apply(reference, Par::Seq).unwrap().plane,
             gradient.apply(live, Par::Seq).unwrap().plane,
@@ -130,8 +133,19 @@ fn the_overlap_correlation_finds_consecutive_frame_shifts() {
         let found = aligner
             .overlap_candidates(&r, &l, 3, DEFAULT_MIN_OVERLAP)
             .unwrap();
-        overlap_found += usize::from(found.iter().any(|c| near(c.translation, sift)));
+        let overlap_near = usize::from(found.iter().any(|c| near(c.translation, sift)));
+        overlap_found += overlap_near;
+        if n < 23 {
+            forest_overlap += overlap_near;
+            forest_windowed += windowed_near;
+        }
     }
+    // the figures the docs quote (`cargo test -p global-align --test
+    // brighton overlap -- --nocapture`)
+    eprintln!(
+        "overlap correlation {overlap_found}/15 (forest {forest_overlap}/5), \
+         windowed phase correlation {windowed_found}/15 (forest {forest_windowed}/5)"
+    );
     // Measured: 13/15 (the two misses, 24→25 and 30→31, rotate by 11° and
     // 6°) against the windowed correlation's 10/15 (it misses four of the
     // five forest pairs, 19→20 to 22→23, and 24→25).

@@ -89,9 +89,10 @@ pub use affine::Affine;
 
 /// The direct and ECC estimators keep each thread's planes, pyramids and
 /// buffers of its last estimate for the next one (no allocation nor zeroing
-/// per call; about 40 bytes per reference pixel). After an estimate whose
-/// reference plane has more pixels than this (1024², ≈ 40 MB kept), they are
-/// released instead: a one-off large pair does not pin its memory for the
+/// per call). ECC's holds about ten `f32` per reference pixel (by its
+/// buffers: six planes of the finest level and its pyramid, two sample
+/// buffers), so some 40 MB at 1024². After an estimate whose reference plane
+/// has more pixels than this, they are released instead: a one-off large pair does not pin its memory for the
 /// thread's life. Results do not depend on it (only storage is kept).
 pub const MAX_KEPT_WORKSPACE_PX: usize = 1024 * 1024;
 

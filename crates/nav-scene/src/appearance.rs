@@ -309,9 +309,7 @@ impl Appearance {
             }
         }
     }
-}
 
-impl Appearance {
     /// [`Appearance::map_samples`] with noise (`σn > 0`) whose deviates are
     /// given: the same operations on the same values, read from `noise`
     /// instead of a copy of it in `out`, so the same bytes.

@@ -381,6 +381,16 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
     let grounds = real_grounds(&flown_variants);
     let timing = std::env::var_os("BEENAV_REPRODUCE_TIMING")
         .map(|_| std::sync::Mutex::new(BTreeMap::<String, u64>::new()));
+    // the thread's CPU time now, when timing
+    let now = || timing.as_ref().and_then(|_| thread_cpu_ns());
+    // add this thread's CPU time since `before` to `key`'s total
+    let record = |key: &str, before: Option<u64>| {
+        if let (Some(timing), Some(before), Some(after)) = (&timing, before, thread_cpu_ns())
+            && let Ok(mut t) = timing.lock()
+        {
+            *t.entry(key.to_string()).or_insert(0) += after.saturating_sub(before);
+        }
+    };
     // Per run index: build its map once (when a procedural variant needs
     // it), fly the block's variants over it; real variants share the
     // grounds read once above.
@@ -391,7 +401,7 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
             let last = pairs.end.min((r + 1) * n_variants) - r * n_variants;
             let these = &variants[first..last];
             let procedural = these.iter().any(|v| v.real.is_none());
-            let setup_before = timing.as_ref().and_then(|_| thread_cpu_ns());
+            let setup_before = now();
             let map = if procedural {
                 match scenario(&variants[0], r).procedural_map(Par::Seq) {
                     Ok(Some(map)) => Ok(Arc::new(map)),
@@ -410,17 +420,11 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
                     References::render(&scenario(&variants[0], r), map, &procedural_variants)
                 })
                 .map(Arc::new);
-            if let (Some(timing), Some(before), Some(after)) =
-                (&timing, setup_before, thread_cpu_ns())
-                && let Ok(mut t) = timing.lock()
-            {
-                *t.entry("(map + references)".to_string()).or_insert(0) +=
-                    after.saturating_sub(before);
-            }
+            record("(map + references)", setup_before);
             these
                 .par_iter()
                 .map(|v| {
-                    let cpu_before = timing.as_ref().and_then(|_| thread_cpu_ns());
+                    let cpu_before = now();
                     let result = match &v.real {
                         Some(pair) => match grounds.get(pair.pair) {
                             Some(Ok(ground)) => fly(v, r, ground.clone(), None),
@@ -432,12 +436,7 @@ pub(super) fn fly_pairs(variants: &[Variant], pairs: Range<usize>) -> Result<Vec
                             Err(e) => Err(e.clone()),
                         },
                     };
-                    if let (Some(timing), Some(before), Some(after)) =
-                        (&timing, cpu_before, thread_cpu_ns())
-                        && let Ok(mut t) = timing.lock()
-                    {
-                        *t.entry(v.name.clone()).or_insert(0) += after.saturating_sub(before);
-                    }
+                    record(&v.name, cpu_before);
                     done.fetch_add(1, Ordering::Relaxed);
                     progress.inc(1);
                     result

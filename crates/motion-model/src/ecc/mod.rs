@@ -108,7 +108,7 @@
 
 use entropy_image::pyramid::Level;
 use entropy_image::sample::{FixedPointWalk, RowCorners};
-use entropy_image::{EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform, check_finite};
+use entropy_image::{Identity, Mapped, Par, PixelMap, Plane, PlaneTransform};
 use rayon::prelude::*;
 
 use crate::assess::{
@@ -687,21 +687,11 @@ impl EccEstimator {
     ) -> Result<Result<MotionEstimate, MotionError>, MotionError> {
         // Identity::apply's checks, image by image
         for (which, image) in [("reference", reference), ("live", live)] {
-            if image.width() == 0 || image.height() == 0 {
-                return Err(MotionError::Transform {
-                    which,
-                    source: EntropyError::EmptyImage {
-                        width: image.width(),
-                        height: image.height(),
-                    },
-                });
-            }
-            check_finite(image).map_err(|source| MotionError::Transform { which, source })?;
+            Identity::check(image).map_err(|source| MotionError::Transform { which, source })?;
         }
         if self.config.smoothing_sigma_px.is_some() {
             // the assessment measures on the smoothed planes: the Mapped path
-            let (r, l) =
-                crate::aligners::transform_pair(&entropy_image::Identity, reference, live, par)?;
+            let (r, l) = crate::aligners::transform_pair(&Identity, reference, live, par)?;
             return Ok(self.estimate_assessed(&r, &l, initial, assess, par));
         }
         let r = PlaneRef {
