@@ -480,6 +480,11 @@ pub struct EccFlags {
     /// the shear judged by the status only).
     #[arg(long)]
     pub ecc_keep_shear: bool,
+    /// Refit the similarity from the affine's nearest one on the finest
+    /// level and report that (the affine's status kept when it is not ok;
+    /// default off: see motion-model's `EccConfig::refit_similarity`).
+    #[arg(long)]
+    pub ecc_refit_similarity: bool,
     /// Side of the clusters of ECC's cluster-robust covariance, plane
     /// pixels; 0 for the classic σ²·(XᵀX)⁻¹.
     #[arg(long, default_value_t = defaults().ecc.cluster_px)]
@@ -513,6 +518,7 @@ impl EccFlags {
             smoothing_sigma_px: self.ecc_smoothing,
             sign_invariant: !self.ecc_no_inversion,
             nearest_similarity: !self.ecc_keep_shear,
+            refit_similarity: self.ecc_refit_similarity,
             cluster_px: self.ecc_cluster,
         };
         spec.intensity_refine.enabled = self.intensity_refine == OnOff::On;

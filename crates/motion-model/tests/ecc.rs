@@ -306,6 +306,63 @@ fn the_nearest_similarity_is_reported_and_the_shear_still_judged() -> Result<(),
     Ok(())
 }
 
+/// `refit_similarity` (off by default): the similarity refitted on the
+/// finest level is reported — exactly a similarity, with its own
+/// covariance, at least as close to a similarity truth as the projection —
+/// and an affine that is not `Ok` keeps its status, so the shear check
+/// still flags a view no camera motion makes, and no refit is `Ok` where
+/// its affine was not.
+#[test]
+fn the_refitted_similarity_is_reported_and_the_affine_still_judged() -> Result<(), MotionError> {
+    let texture = Texture::detailed(11);
+    let n = 128;
+    assert!(!aligner().estimator.config.refit_similarity);
+    let mut refit = aligner();
+    refit.estimator.config.refit_similarity = true;
+    let truth = truth();
+    let (reference, live) = (texture.reference(n), texture.warped(n, &truth, 0.01, 5));
+    let projected = aligner().align(&reference, &live, Par::Seq)?;
+    let estimate = refit.align(&reference, &live, Par::Seq)?;
+    let p = estimate.affine.a;
+    assert!(
+        (p[0] - p[4]).abs() < 1e-15 && (p[1] + p[3]).abs() < 1e-15,
+        "{p:?}"
+    );
+    assert_eq!(estimate.model, motion_model::ModelKind::Similarity);
+    assert_eq!(estimate.status, Status::Ok);
+    let (e_refit, e_projected) = (
+        corner_error(&estimate.affine, &truth, 64.0),
+        corner_error(&projected.affine, &truth, 64.0),
+    );
+    assert!(e_refit < 0.1, "{e_refit}");
+    assert!(e_refit <= e_projected + 0.01, "{e_refit} vs {e_projected}");
+    assert_ne!(estimate.covariance, projected.covariance);
+    // a1 and a5 of a similarity are one parameter: equal variances
+    let c = estimate.covariance;
+    assert!((c[0][0] - c[4][4]).abs() <= 1e-12 * c[0][0].abs().max(1e-30));
+
+    for (live, what) in [
+        (
+            texture.warped(
+                n,
+                &Affine {
+                    a: [0.18, 0.22, 1.0, 0.0, -0.12, -0.5],
+                },
+                0.01,
+                5,
+            ),
+            "shear",
+        ),
+        (Texture::detailed(99).reference(n), "another scene"),
+    ] {
+        let affine = aligner().align(&reference, &live, Par::Seq)?;
+        let refitted = refit.align(&reference, &live, Par::Seq)?;
+        assert!(!affine.status.is_ok(), "{what}: {:?}", affine.status);
+        assert_eq!(refitted.status, affine.status, "{what}");
+    }
+    Ok(())
+}
+
 /// A live view with a smooth structured difference that does not move with
 /// the scene (a second sensor's pattern): the residuals are spatially
 /// correlated, which the classic covariance ignores.

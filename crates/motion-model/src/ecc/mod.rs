@@ -212,6 +212,33 @@ pub struct EccConfig {
     /// status keeps the affine model's shear check
     /// ([`AssessConfig::max_anisotropy`]). No effect on the other models.
     pub nearest_similarity: bool,
+    /// With [`EccConfig::nearest_similarity`] and the affine model: after
+    /// the affine is fitted and judged, **refit the similarity** from its
+    /// nearest similarity on the finest level (the similarity model's own
+    /// Gauss–Newton from the reference side the affine fit built, its own
+    /// assessment and cluster-robust covariance) and report that, with the
+    /// affine's status whenever the affine was not `Ok`, else the
+    /// similarity's own. If the refit fails (an error), the projected
+    /// nearest similarity is reported. The projection keeps the affine's
+    /// translation, which its shear pulled (parallax, a sensor's
+    /// differences); the refit is the pair's own best similarity.
+    ///
+    /// **Off by default**, measured (2026-12-22, `cargo xtask align-real
+    /// --only spec: --spec 'ecc = { refit_similarity = true }'` beside the
+    /// default row): failures 17 → 13 (cross-resolution 6 → 3, consecutive
+    /// frames 6 → 5, median 4.72 → 2.22 px against SIFT), no `ok` estimate
+    /// more than the tolerance off (was 1: consecutive 30 → 31, now 2.1 px),
+    /// cross-resolution median 0.270 → 0.249 px; but false alarms 9/218 →
+    /// 12/222 (5.4 %, above issue 10's 5 %: the three mended
+    /// cross-resolution cases stay flagged by their affine), cross-band
+    /// median 0.148 → 0.173, any yaw 0.039 → 0.055 px, and one more pass
+    /// and cluster pass per ECC estimate (count_default_align, 256² with a
+    /// prior: 22.5 → 30.7 M instructions per call, over the 2 ms budget).
+    /// Judging the refit by its own status when the affine was low in
+    /// correlation or ill-conditioned brought the false alarms to 5.0 %, but
+    /// let 2 wrong steps (27 m off) of `reproduce`'s Olinda NIR/red flight
+    /// through as `Ok`; so the affine's status stands.
+    pub refit_similarity: bool,
     /// Side of the square clusters of the **cluster-robust** ("sandwich")
     /// covariance, finest-level plane pixels; 0 for the classic
     /// `σ²·(XᵀX)⁻¹` (see [`EccEstimator`]'s covariance section).
@@ -246,6 +273,7 @@ impl EccConfig {
             smoothing_sigma_px: None,
             sign_invariant: true,
             nearest_similarity: true,
+            refit_similarity: false,
             cluster_px: DEFAULT_CLUSTER_PX,
         }
     }
@@ -606,6 +634,16 @@ impl<'a> From<&'a Mapped> for PlaneRef<'a> {
     }
 }
 
+/// What [`EccEstimator::fitted_planes`] fitted: the model's estimate (as
+/// fitted, before the assessment and [`EccConfig::nearest_similarity`]),
+/// its classic covariance, and the similarity refit when
+/// [`EccConfig::refit_similarity`] applies and it succeeded.
+struct Fitted {
+    estimate: MotionEstimate,
+    classic: [[f64; 6]; 6],
+    refit: Option<(MotionEstimate, [[f64; 6]; 6])>,
+}
+
 /// What one level returns.
 struct LevelResult {
     affine: Affine,
@@ -653,20 +691,56 @@ impl EccEstimator {
         assess: &AssessConfig,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        let (estimate, classic) = self.estimate_fitted(reference, live, initial, par)?;
-        let estimate = if self.config.smoothing_sigma_px.is_some() {
-            assess_estimate(estimate, reference, live, assess)
-        } else {
-            measured_assessment(estimate, reference.into(), assess)
+        let fitted = self.estimate_fitted(reference, live, initial, par)?;
+        let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
+            let estimate = if self.config.smoothing_sigma_px.is_some() {
+                assess_estimate(estimate, reference, live, assess)
+            } else {
+                measured_assessment(estimate, reference.into(), assess)
+            };
+            self.classic_check(estimate, classic, reference.map.source_size, assess)
         };
-        Ok(
-            self.reported(self.classic_check(
-                estimate,
-                &classic,
-                reference.map.source_size,
-                assess,
-            )),
-        )
+        Ok(self.reported_refit(fitted, judged))
+    }
+
+    /// Whether [`EccConfig::refit_similarity`] applies.
+    fn refits(&self) -> bool {
+        let config = &self.config;
+        config.refit_similarity && config.nearest_similarity && config.model == EccModel::Affine
+    }
+
+    /// The estimator that refits the similarity on the finest level.
+    fn refit_estimator(&self) -> Self {
+        Self::new(EccConfig {
+            model: EccModel::Similarity,
+            levels: 1,
+            nearest_similarity: false,
+            refit_similarity: false,
+            ..self.config
+        })
+    }
+
+    /// The estimate as reported from what [`EccEstimator::fitted_planes`]
+    /// fitted: `judged` assesses an estimate of the planes (given its
+    /// classic covariance) as the caller's path does; the affine is judged,
+    /// then reported as [`EccEstimator::reported`] or, when it was refitted
+    /// ([`EccConfig::refit_similarity`]), as the judged refit with the
+    /// affine's status where the similarity cannot judge itself.
+    fn reported_refit<F>(&self, fitted: Fitted, judged: F) -> MotionEstimate
+    where
+        F: Fn(MotionEstimate, &[[f64; 6]; 6]) -> MotionEstimate,
+    {
+        let affine = judged(fitted.estimate, &fitted.classic);
+        let Some((similarity, classic)) = fitted.refit else {
+            return self.reported(affine);
+        };
+        let mut similarity = judged(similarity, &classic);
+        // an affine that is not `Ok` keeps its reason: the similarity's own
+        // judgement alone let wrong steps through (see the field's docs)
+        if !affine.status.is_ok() {
+            similarity.status = affine.status;
+        }
+        similarity
     }
 
     /// [`EccEstimator::estimate_assessed`] on two raw images, as on their
@@ -702,12 +776,13 @@ impl EccEstimator {
             plane: live,
             map: PixelMap::identity(live.width(), live.height()),
         };
+        let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
+            let estimate = measured_assessment(estimate, r, assess);
+            self.classic_check(estimate, classic, r.map.source_size, assess)
+        };
         Ok(self
             .fitted_planes(r, l, initial, par, false)
-            .map(|(estimate, classic)| {
-                let estimate = measured_assessment(estimate, r, assess);
-                self.reported(self.classic_check(estimate, &classic, r.map.source_size, assess))
-            }))
+            .map(|fitted| self.reported_refit(fitted, judged)))
     }
 
     /// With the cluster-robust covariance, an `Ok` estimate must also pass
@@ -784,8 +859,7 @@ impl EccEstimator {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         self.estimate_fitted(reference, live, initial, par)
-            .map(|(estimate, _)| estimate)
-            .map(|estimate| self.reported(estimate))
+            .map(|fitted| self.reported_refit(fitted, |estimate, _| estimate))
     }
 
     /// [`EccEstimator::estimate_from`] as fitted (before
@@ -796,7 +870,7 @@ impl EccEstimator {
         live: &Mapped,
         initial: &Affine,
         par: Par,
-    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
+    ) -> Result<Fitted, MotionError> {
         self.fitted_planes(reference.into(), live.into(), initial, par, true)
     }
 
@@ -809,7 +883,7 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
         check_samples: bool,
-    ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
+    ) -> Result<Fitted, MotionError> {
         let config = &self.config;
         config.validate()?;
         check_planes(
@@ -835,8 +909,47 @@ impl EccEstimator {
         // a nested estimate on this thread (rayon may run one while a pass
         // waits) gets its own workspace
         crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
-            self.fitted_in(workspace, reference, live, initial, par)
+            let (estimate, classic) = self.fitted_in(workspace, reference, live, initial, par)?;
+            let refit = if self.refits() {
+                self.refit_in(workspace, &estimate, par)
+            } else {
+                None
+            };
+            Ok(Fitted {
+                estimate,
+                classic,
+                refit,
+            })
         })
+    }
+
+    /// [`EccConfig::refit_similarity`]'s refit after [`EccEstimator::fitted_in`]
+    /// on the same workspace: the similarity from `affine`'s nearest one on
+    /// the finest level, whose reference side (gradients, row moments) the
+    /// affine fit left built for these planes, so only the Gauss–Newton
+    /// passes are new. `None` when it fails (the projection is reported).
+    fn refit_in(
+        &self,
+        workspace: &mut Workspace,
+        affine: &MotionEstimate,
+        par: Par,
+    ) -> Option<(MotionEstimate, [[f64; 6]; 6])> {
+        let refit = self.refit_estimator();
+        let start = nearest_similarity(affine.clone()).affine;
+        let Workspace {
+            sides,
+            live,
+            work,
+            last_samples,
+        } = workspace;
+        let (side, live) = (sides.first()?, live.first()?);
+        let result = refit
+            .run_level(side, live, start, work, last_samples, par)
+            .ok()?;
+
+        refit
+            .finish(side, live, &result, work, last_samples, par)
+            .ok()
     }
 
     /// [`EccEstimator::fitted_planes`] after the checks, its planes in
