@@ -317,12 +317,13 @@ fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out
 /// A bin count of [`histogram`]: exact while every count (at most the
 /// block's pixels) fits.
 trait Count: Copy + Default + Send + Sync {
-    /// The terms `g[c] = c ln c` by count, indexed by a count.
+    /// The terms `g[c] = c ln c` by count, indexed by a count, as
+    /// fixed-point integers ([`fixed_terms`]).
     type Terms: Sync;
     /// The table of `g` (`g[c]` for every count `c` of the block).
-    fn terms(g: &[f64]) -> Self::Terms;
+    fn terms(g: &[i64]) -> Self::Terms;
     /// `g[self]`.
-    fn term(self, terms: &Self::Terms) -> f64;
+    fn term(self, terms: &Self::Terms) -> i64;
     fn one() -> Self;
     fn add(self, other: Self) -> Self;
     fn sub(self, other: Self) -> Self;
@@ -333,16 +334,16 @@ trait Count: Copy + Default + Send + Sync {
 impl Count for u8 {
     /// Every byte has an entry (those above the block's pixels never
     /// occur), so a lookup needs no bounds check.
-    type Terms = Box<[f64; 256]>;
-    fn terms(g: &[f64]) -> Self::Terms {
-        let mut terms = Box::new([0.0; 256]);
+    type Terms = Box<[i64; 256]>;
+    fn terms(g: &[i64]) -> Self::Terms {
+        let mut terms = Box::new([0; 256]);
         for (t, &v) in terms.iter_mut().zip(g) {
             *t = v;
         }
         terms
     }
     #[inline(always)]
-    fn term(self, terms: &Self::Terms) -> f64 {
+    fn term(self, terms: &Self::Terms) -> i64 {
         terms[usize::from(self)]
     }
     #[inline(always)]
@@ -368,12 +369,12 @@ impl Count for u8 {
 }
 
 impl Count for u32 {
-    type Terms = Vec<f64>;
-    fn terms(g: &[f64]) -> Self::Terms {
+    type Terms = Vec<i64>;
+    fn terms(g: &[i64]) -> Self::Terms {
         g.to_vec()
     }
     #[inline(always)]
-    fn term(self, terms: &Self::Terms) -> f64 {
+    fn term(self, terms: &Self::Terms) -> i64 {
         terms[self as usize]
     }
     #[inline(always)]
@@ -413,8 +414,9 @@ fn histogram_counting<C: Count>(
     let span = f64::from(range.max) - min;
     let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
     let last = bins - 1;
-    // g[c] = c ln c.
-    let g = C::terms(&(0..=n).map(|c| x_ln_x(c as f64)).collect::<Vec<f64>>());
+    // g[c] = c ln c, in fixed point
+    let (table, inv_scale) = fixed_terms(n);
+    let g = C::terms(&table);
     let ln_n = (n as f64).ln();
     let inv_norm = 1.0 / (n.min(bins) as f64).ln();
     run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
@@ -466,7 +468,7 @@ fn histogram_counting<C: Count>(
                         add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
                     }
                 }
-                let sum_c_ln_c = sum_of_terms(&window, &g);
+                let sum_c_ln_c = sum_of_terms(&window, &g) as f64 * inv_scale;
                 *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
             }
         }
@@ -480,14 +482,41 @@ fn add_counts<C: Count>(window: &mut [C], column: &[C]) {
     }
 }
 
-/// `Σ g[c]` over the window's counts in bin order, a group of 8 bins whose
-/// counts are all 0 or 1 skipped: their terms are `0 ln 0 = 1 ln 1 = ±0`,
-/// which leave every partial sum of these non-negative terms as it is (at
-/// most the sign of a zero sum changes, which `ln n − Σ/n` does not see),
-/// so the result is the plain sum's bit for bit.
+/// The histogram model's terms `c ln c` for the counts `c = 0 ..= n` of a
+/// block of `n` pixels, rounded to integer multiples of `2^-s`, and `2^-s`:
+/// a block's `Σ c ln c` is then an exact integer sum, so it takes one
+/// integer add per bin (a one-cycle carried dependency, where the f64 sum
+/// in bin order carried a four-cycle one) and equals the f64 sum of the
+/// rounded terms exactly (it stays below 2^53). `s` is the largest at most
+/// [`HISTOGRAM_TERM_BITS`] with `n ln n·2^s < 2^52`.
+///
+/// **Tolerance:** each term is within `2^-(s+1)` of `c ln c`, so with at
+/// most `n` non-zero terms (and the terms of counts 0 and 1 exactly 0) the
+/// sum is within `n·2^-(s+1)` of the exact one (`≈ 3.7·10⁻¹¹` for the 9 × 9
+/// block), and the entropy `(ln n − Σ/n)/ln min(n, bins)` within
+/// `2^-(s+1)/ln min(n, bins)` (`≈ 1.3·10⁻¹³` at 32 bins): below the `f32`
+/// output's rounding, which it moves by one ulp in a pixel only when the
+/// exact value lies that close to a rounding boundary. The former f64 sum
+/// in bin order erred by up to `bins·2^-53·Σ` from its own roundings.
+fn fixed_terms(n: usize) -> (Vec<i64>, f64) {
+    let n_ln_n = x_ln_x(n as f64).max(1.0);
+    let bits = ((52.0 - n_ln_n.log2()).floor() as i32).clamp(0, HISTOGRAM_TERM_BITS);
+    let scale = f64::from(bits).exp2();
+    let table = (0..=n)
+        .map(|c| (x_ln_x(c as f64) * scale).round() as i64)
+        .collect();
+    (table, 1.0 / scale)
+}
+
+/// The most fraction bits of [`fixed_terms`].
+const HISTOGRAM_TERM_BITS: i32 = 40;
+
+/// `Σ g[c]` over the window's counts, a group of 8 bins whose counts are
+/// all 0 or 1 skipped (their terms are 0). Integer terms: exact in any
+/// order.
 #[inline]
-fn sum_of_terms<C: Count>(window: &[C], g: &C::Terms) -> f64 {
-    let mut sum = 0.0_f64;
+fn sum_of_terms<C: Count>(window: &[C], g: &C::Terms) -> i64 {
+    let mut sum = 0_i64;
     let mut groups = window.chunks_exact(8);
     for group in &mut groups {
         if C::any_above_one(group) {
@@ -521,7 +550,7 @@ fn sub_counts<C: Count>(window: &mut [C], column: &[C]) {
 mod tests {
     use proptest::prelude::*;
 
-    use super::{Count, sum_of_terms, x_ln_x};
+    use super::{Count, fixed_terms, sum_of_terms, x_ln_x};
 
     proptest! {
         /// The sum with the all-0-or-1 groups skipped is the plain sum over
@@ -536,25 +565,31 @@ mod tests {
             ),
         ) {
             let n = counts.iter().sum::<u32>() as usize;
-            let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
-            let plain: f64 = counts.iter().map(|&c| g[c as usize]).sum();
+            let (g, inv_scale) = fixed_terms(n);
+            let plain: i64 = counts.iter().map(|&c| g[c as usize]).sum();
             let words = sum_of_terms(&counts, &<u32 as Count>::terms(&g));
             prop_assert_eq!(words, plain);
             // in bytes (where they fit), the same sum
             if let Ok(bytes) = counts.iter().map(|&c| u8::try_from(c)).collect::<Result<Vec<u8>, _>>() {
                 let byte_sum = sum_of_terms(&bytes, &<u8 as Count>::terms(&g));
-                prop_assert_eq!(byte_sum.to_bits(), words.to_bits());
+                prop_assert_eq!(byte_sum, words);
             }
+            // within the rounding bound of the f64 sum of the exact terms
+            let exact: f64 = counts.iter().map(|&c| x_ln_x(f64::from(c))).sum();
+            let bound = counts.len() as f64 * 0.5 * inv_scale + 1e-12 * exact;
+            prop_assert!((words as f64 * inv_scale - exact).abs() <= bound);
         }
     }
 
     /// The histogram entropy, block by block from the counts of each block
-    /// on its own: the same formula and order as the sliding pass.
+    /// on its own: the same formula and fixed-point terms as the sliding
+    /// pass, or (`exact`) the f64 sum of the terms `c ln c` themselves.
     fn per_block_histogram(
         src: &crate::Plane,
         block: crate::Block,
         bins: usize,
         range: crate::scan::Range,
+        exact: bool,
     ) -> Vec<f32> {
         let width = src.width() as usize;
         let height = src.height() as usize;
@@ -565,7 +600,7 @@ mod tests {
         let min = f64::from(range.min);
         let span = f64::from(range.max) - min;
         let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
-        let g: Vec<f64> = (0..=n).map(|c| x_ln_x(c as f64)).collect();
+        let (g, inv_scale) = fixed_terms(n);
         let ln_n = (n as f64).ln();
         let inv_norm = 1.0 / (n.min(bins) as f64).ln();
         let mut out = Vec::new();
@@ -577,7 +612,11 @@ mod tests {
                         counts[super::bin_of(data[y * width + x], min, scale, bins - 1)] += 1;
                     }
                 }
-                let s = sum_of_terms::<u32>(&counts, &g);
+                let s = if exact {
+                    counts.iter().map(|&c| x_ln_x(f64::from(c))).sum::<f64>()
+                } else {
+                    sum_of_terms::<u32>(&counts, &g) as f64 * inv_scale
+                };
                 out.push(((ln_n - s / n as f64) * inv_norm).clamp(0.0, 1.0) as f32);
             }
         }
@@ -602,11 +641,15 @@ mod tests {
             let src = crate::Plane::from_fn(w, h, |x, y| [values[(y * w + x) as usize]].into());
             let block = crate::Block { size: [bw, bh], stride: [sx, sy] };
             let range = crate::scan::scan(&src).unwrap();
-            let expected = per_block_histogram(&src, block, bins, range);
+            let expected = per_block_histogram(&src, block, bins, range, false);
             let mut out = vec![0.0f32; expected.len()];
             super::histogram(&src, block, bins, range, crate::Par::Seq, &mut out);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&out), bits(&expected));
+            // and within an f32 rounding of the entropy from exact terms
+            for (o, e) in out.iter().zip(per_block_histogram(&src, block, bins, range, true)) {
+                prop_assert!((o - e).abs() <= f32::EPSILON, "{} vs {}", o, e);
+            }
         }
     }
 
