@@ -895,6 +895,32 @@ fn methods() -> Vec<Method> {
             Err(e) => eprintln!("align-real: {label} does not build: {e}"),
         }
     }
+    // the default's similarity as the plain projection (session 6's
+    // default) and refitted (opt-in), before/after
+    for (label, weighted, refit) in [
+        (
+            "default with the plain nearest similarity (session 6)",
+            false,
+            false,
+        ),
+        ("default with the similarity refitted", true, true),
+    ] {
+        let spec = AlignerSpec {
+            ecc: EccConfig {
+                weighted_similarity: weighted,
+                refit_similarity: refit,
+                ..EccConfig::defaults()
+            },
+            ..AlignerSpec::default()
+        };
+        match spec.build() {
+            Ok(aligner) => {
+                let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
+                out.push(local(label.to_string(), aligner, &gradient));
+            }
+            Err(e) => eprintln!("align-real: {label} does not build: {e}"),
+        }
+    }
     // the previous default, ECC affine reported with its shear, and ECC
     // similarity fitted as such, after the same global stage (before/after)
     for (label, model) in [

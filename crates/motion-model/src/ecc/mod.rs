@@ -212,6 +212,24 @@ pub struct EccConfig {
     /// status keeps the affine model's shear check
     /// ([`AssessConfig::max_anisotropy`]). No effect on the other models.
     pub nearest_similarity: bool,
+    /// With [`EccConfig::nearest_similarity`]: the nearest similarity **in
+    /// the fit's own metric** — `argmin (p − a)ᵀ·H·(p − a)` over the
+    /// similarities, `H` the inverse of the affine's classic covariance:
+    /// to first order the similarity model's own least-squares optimum, no
+    /// pass needed — rather than the plain orthogonal projection in
+    /// parameter space (`a1 = a5 = (a1 + a5)/2`, `a4 = −a2`, the
+    /// translation kept), which keeps the translation that the affine's
+    /// shear pulled. Measured (2026-12-22, `cargo xtask align-real`, the
+    /// default row against "default with the plain nearest similarity"):
+    /// failures 17 → 15 (cross-resolution 6 → 5, consecutive frames 6 → 5,
+    /// their median against SIFT 4.72 → 2.71 px), `ok` estimates more than
+    /// 2 px off 8 → 4 and none beyond its column's tolerance (was 1:
+    /// consecutive 30 → 31, 5.3 px), false alarms 9/218 → 10/220 (4.5 %);
+    /// but the small-warp medians rise (cross-band 0.148 → 0.176,
+    /// cross-sensor/year 0.450 → 0.477, cross-resolution 0.270 → 0.291,
+    /// any yaw 0.039 → 0.048 px): across sensors the affine's shear also
+    /// absorbs differences that a similarity has to explain by moving.
+    pub weighted_similarity: bool,
     /// With [`EccConfig::nearest_similarity`] and the affine model: after
     /// the affine is fitted and judged, **refit the similarity** from its
     /// nearest similarity on the finest level (the similarity model's own
@@ -273,6 +291,7 @@ impl EccConfig {
             smoothing_sigma_px: None,
             sign_invariant: true,
             nearest_similarity: true,
+            weighted_similarity: true,
             refit_similarity: false,
             cluster_px: DEFAULT_CLUSTER_PX,
         }
@@ -715,6 +734,7 @@ impl EccEstimator {
             model: EccModel::Similarity,
             levels: 1,
             nearest_similarity: false,
+            weighted_similarity: false,
             refit_similarity: false,
             ..self.config
         })
@@ -732,7 +752,7 @@ impl EccEstimator {
     {
         let affine = judged(fitted.estimate, &fitted.classic);
         let Some((similarity, classic)) = fitted.refit else {
-            return self.reported(affine);
+            return self.reported(affine, &fitted.classic);
         };
         let mut similarity = judged(similarity, &classic);
         // an affine that is not `Ok` keeps its reason: the similarity's own
@@ -811,8 +831,13 @@ impl EccEstimator {
 
     /// The estimate as reported: its nearest similarity when
     /// [`EccConfig::nearest_similarity`] and the model is affine.
-    fn reported(&self, estimate: MotionEstimate) -> MotionEstimate {
+    fn reported(&self, estimate: MotionEstimate, classic: &[[f64; 6]; 6]) -> MotionEstimate {
         if self.config.nearest_similarity && self.config.model == EccModel::Affine {
+            if self.config.weighted_similarity
+                && let Some(weighted) = weighted_similarity(&estimate, classic)
+            {
+                return weighted;
+            }
             nearest_similarity(estimate)
         } else {
             estimate
@@ -1310,6 +1335,55 @@ fn nearest_similarity(mut estimate: MotionEstimate) -> MotionEstimate {
     estimate.covariance = crate::linalg::congruence(&p, &estimate.covariance);
     estimate.model = ModelKind::Similarity;
     estimate
+}
+
+/// The similarity nearest an affine estimate **in the fit's own metric**:
+/// `argmin over similarities p of (p − a)ᵀ·H·(p − a)`, `H = C⁻¹` the
+/// information of the affine parameters (`classic` their classic
+/// covariance, whose scale cancels), i.e. `p = P·(PᵀHP)⁻¹·PᵀH·a` with `P`
+/// the similarities' basis in parameter space — to first order the
+/// similarity model's own least-squares optimum (the Gauss–Newton system
+/// restricted to the subspace), without a pass. The covariance maps by the
+/// same linear map (`L·Cov·Lᵀ`, `L = P·(PᵀHP)⁻¹·PᵀH`). `None` when `classic`
+/// is not positive definite.
+fn weighted_similarity(
+    estimate: &MotionEstimate,
+    classic: &[[f64; 6]; 6],
+) -> Option<MotionEstimate> {
+    const P: [[f64; 4]; 6] = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let flat: Vec<f64> = classic.iter().flatten().copied().collect();
+    let h = SpdFactor::new(6, &flat, "ecc").ok()?.inverse();
+    // W = PᵀH (4×6), M = W·P (4×4)
+    let w: [[f64; 6]; 4] = std::array::from_fn(|k| {
+        std::array::from_fn(|j| (0..6).map(|i| P[i][k] * h[i * 6 + j]).sum())
+    });
+    let m: Vec<f64> = (0..16)
+        .map(|e| (0..6).map(|j| w[e / 4][j] * P[j][e % 4]).sum())
+        .collect();
+    let m_inv = SpdFactor::new(4, &m, "ecc").ok()?.inverse();
+    // G = M⁻¹·W (4×6): q = G·a, L = P·G
+    let g: [[f64; 6]; 4] = std::array::from_fn(|k| {
+        std::array::from_fn(|j| (0..4).map(|l| m_inv[k * 4 + l] * w[l][j]).sum())
+    });
+    let a = estimate.affine.a;
+    let q: [f64; 4] = std::array::from_fn(|k| (0..6).map(|j| g[k][j] * a[j]).sum());
+    let l: [[f64; 6]; 6] =
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..4).map(|k| P[i][k] * g[k][j]).sum()));
+    let mut out = estimate.clone();
+    out.affine = Affine {
+        a: [q[0], -q[1], q[2], q[1], q[0], q[3]],
+    };
+    out.covariance = crate::linalg::congruence(&l, &estimate.covariance);
+    out.model = ModelKind::Similarity;
+    (out.affine.is_finite() && out.covariance.iter().flatten().all(|v| v.is_finite()))
+        .then_some(out)
 }
 
 /// `outer ∘ step⁻¹`, refusing a non-invertible step or a non-finite result.
@@ -1896,6 +1970,111 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    fn estimate_at(a: [f64; 6], covariance: [[f64; 6]; 6]) -> MotionEstimate {
+        MotionEstimate {
+            affine: Affine { a },
+            covariance,
+            n_points: 1,
+            n_inliers: 1,
+            rms: 0.0,
+            model: ModelKind::Affine,
+            status: Status::Ok,
+            confidence: 1.0,
+        }
+    }
+
+    /// `(p − a)ᵀ·C⁻¹·(p − a)`, `C⁻¹` by a naive Gauss–Jordan inverse.
+    fn quadratic_form(p: &[f64; 6], a: &[f64; 6], c: &[[f64; 6]; 6]) -> f64 {
+        let mut m: Vec<Vec<f64>> = (0..6)
+            .map(|i| {
+                (0..12)
+                    .map(|j| {
+                        if j < 6 {
+                            c[i][j]
+                        } else {
+                            f64::from(u8::from(j - 6 == i))
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        for col in 0..6 {
+            let pivot = (col..6)
+                .max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))
+                .unwrap_or(col);
+            m.swap(col, pivot);
+            let d = m[col][col];
+            for v in &mut m[col] {
+                *v /= d;
+            }
+            for r in 0..6 {
+                if r != col {
+                    let f = m[r][col];
+                    let pivot_row = m[col].clone();
+                    for (v, pv) in m[r].iter_mut().zip(pivot_row) {
+                        *v -= f * pv;
+                    }
+                }
+            }
+        }
+        let d: Vec<f64> = (0..6).map(|i| p[i] - a[i]).collect();
+        (0..6)
+            .map(|i| (0..6).map(|j| d[i] * m[i][6 + j] * d[j]).sum::<f64>())
+            .sum()
+    }
+
+    proptest! {
+        /// The weighted nearest similarity is a similarity, and no
+        /// similarity near it is closer to the affine in the metric of
+        /// the affine's covariance (against a naive inverse).
+        #[test]
+        fn the_weighted_similarity_minimises_the_fit_metric(
+            a in proptest::array::uniform6(-2.0f64..2.0),
+            factor in proptest::collection::vec(-1.0f64..1.0, 36),
+            step in proptest::array::uniform4(-1e-3f64..1e-3),
+        ) {
+            // a positive definite covariance F·Fᵀ + 0.1·I
+            let c: [[f64; 6]; 6] = std::array::from_fn(|i| {
+                std::array::from_fn(|j| {
+                    (0..6).map(|k| factor[i * 6 + k] * factor[j * 6 + k]).sum::<f64>()
+                        + if i == j { 0.1 } else { 0.0 }
+                })
+            });
+            let estimate = estimate_at(a, c);
+            let w = weighted_similarity(&estimate, &c).unwrap();
+            let p = w.affine.a;
+            prop_assert!(p[0] == p[4] && p[1] == -p[3]);
+            prop_assert_eq!(w.model, ModelKind::Similarity);
+            let best = quadratic_form(&p, &a, &c);
+            let q = [p[0] + step[0], p[1] - step[1], p[2] + step[2], p[3] + step[1], p[4] + step[0], p[5] + step[3]];
+            prop_assert!(quadratic_form(&q, &a, &c) >= best - 1e-9 * (1.0 + best));
+        }
+    }
+
+    /// With an isotropic covariance the fit's metric is the plain one: the
+    /// weighted similarity is the orthogonal projection.
+    #[test]
+    fn an_isotropic_metric_gives_the_plain_projection() {
+        let c: [[f64; 6]; 6] =
+            std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 0.04 } else { 0.0 }));
+        let estimate = estimate_at([0.03, -0.2, 1.5, 0.1, -0.01, -2.5], c);
+        let w = weighted_similarity(&estimate, &c).unwrap();
+        let plain = nearest_similarity(estimate);
+        for (x, y) in w.affine.a.iter().zip(plain.affine.a) {
+            assert!(
+                (x - y).abs() < 1e-12,
+                "{:?} vs {:?}",
+                w.affine.a,
+                plain.affine.a
+            );
+        }
+        for (row, plain_row) in w.covariance.iter().zip(plain.covariance) {
+            for (x, y) in row.iter().zip(plain_row) {
+                assert!((x - y).abs() < 1e-12);
+            }
+        }
+    }
 
     /// A smooth texture of `n × n` samples, shifted by `phase`.
     fn level(n: usize, phase: f32) -> Level {
