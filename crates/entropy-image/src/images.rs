@@ -743,7 +743,7 @@ impl CeiStrip<'_> {
     #[inline(always)]
     fn fixed_point<S: Simd>(
         &self,
-        simd: S,
+        _simd: S,
         fast: Option<FastLanes>,
         fixed: FixedScale,
         first: usize,
@@ -786,13 +786,13 @@ impl CeiStrip<'_> {
                 contrast.finish(&mut contrast_row, |s, q| {
                     stage.finish_unit(s, q) + floor_unit
                 });
-                x_ln_x_row(simd, &contrast_row, &mut t_row);
+                crate::tablelog::x_ln_x_row(fast, &contrast_row, &mut t_row);
                 if entropy_sums.push(fast, &contrast_row, &t_row, fixed.scale) {
                     break;
                 }
             }
             entropy_sums.sums(fast, &mut sum_f, &mut sum_t, fixed.inv_scale);
-            proportional_finish_row(simd, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
+            crate::tablelog::finish_row(fast, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
             range = merge(range, finite_range(out_row));
         }
         range

@@ -138,6 +138,7 @@ pub mod sample;
 mod scan;
 mod simd;
 mod sliding;
+mod tablelog;
 mod transform;
 
 pub use block::Block;
