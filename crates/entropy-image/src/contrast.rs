@@ -75,6 +75,129 @@ impl ContrastStage {
     }
 }
 
+/// Contrast blocks up to this width take their horizontal sums directly
+/// ([`ContrastStage::finish_unit_direct`]); wider ones by the row prefix.
+pub(crate) const DIRECT_MAX_WIDTH: usize = 8;
+
+impl ContrastStage {
+    /// Whether [`ContrastStage::finish_unit_direct`] applies to this block.
+    pub(crate) fn direct(&self) -> bool {
+        self.block.size[0] <= DIRECT_MAX_WIDTH
+    }
+
+    /// `out[j] = finish_unit(Σa, Σb) + floor` for every block of a window
+    /// whose column sums are `col_a`, `col_b`, with each horizontal sum
+    /// taken directly, `((c[j] + c[j+1]) + c[j+2]) + …` left to right,
+    /// instead of as a difference of the row prefix: no serial chain along
+    /// the row (the blocks run four to an AVX2 register when `fast` is
+    /// given, in the same order of operations as the scalar loop, so the
+    /// same bits), and no cancellation between two large prefixes. The
+    /// sums differ from the prefix differences only by f64 roundings
+    /// (relative `~1e-16`), which move the f32 contrast by an ulp at most,
+    /// rarely.
+    #[inline(always)]
+    pub(crate) fn finish_unit_direct(
+        &self,
+        fast: Option<crate::fixed::FastLanes>,
+        col_a: &[f64],
+        col_b: &[f64],
+        out: &mut [f32],
+        floor: f32,
+    ) {
+        let w = self.block.size[0];
+        let stride = self.block.stride[0];
+        let done = match fast {
+            #[cfg(target_arch = "x86_64")]
+            Some(v3) if stride == 1 => direct_lanes::finish(v3, self, col_a, col_b, out, floor),
+            _ => 0,
+        };
+        for (j, o) in out.iter_mut().enumerate().skip(done) {
+            let c = j * stride;
+            let (mut a, mut b) = (col_a[c], col_b[c]);
+            for k in 1..w {
+                a += col_a[c + k];
+                b += col_b[c + k];
+            }
+            *o = self.finish_unit(a, b) + floor;
+        }
+    }
+}
+
+/// The AVX2 loop of [`ContrastStage::finish_unit_direct`] (stride 1).
+#[cfg(target_arch = "x86_64")]
+mod direct_lanes {
+    use super::{ContrastStage, VARIANCE_FLOOR_REL};
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m128, __m256d};
+
+    #[inline(always)]
+    fn load(s: &[f64]) -> __m256d {
+        let a: [f64; 4] = s.try_into().unwrap_or([0.0; 4]);
+        cast(a)
+    }
+
+    /// Four blocks per iteration; returns the outputs done. The block
+    /// width is a constant in each copy, so the inner sums unroll.
+    #[inline(always)]
+    pub(super) fn finish(
+        v3: V3,
+        stage: &ContrastStage,
+        col_a: &[f64],
+        col_b: &[f64],
+        out: &mut [f32],
+        floor: f32,
+    ) -> usize {
+        match stage.block.size[0] {
+            2 => finish_w::<2>(v3, stage, col_a, col_b, out, floor),
+            3 => finish_w::<3>(v3, stage, col_a, col_b, out, floor),
+            4 => finish_w::<4>(v3, stage, col_a, col_b, out, floor),
+            5 => finish_w::<5>(v3, stage, col_a, col_b, out, floor),
+            6 => finish_w::<6>(v3, stage, col_a, col_b, out, floor),
+            7 => finish_w::<7>(v3, stage, col_a, col_b, out, floor),
+            8 => finish_w::<8>(v3, stage, col_a, col_b, out, floor),
+            _ => 0,
+        }
+    }
+
+    #[inline(always)]
+    fn finish_w<const W: usize>(
+        v3: V3,
+        stage: &ContrastStage,
+        col_a: &[f64],
+        col_b: &[f64],
+        out: &mut [f32],
+        floor: f32,
+    ) -> usize {
+        let avx = v3.avx;
+        // Every load `c[j + k .. j + k + 4]` stays inside the columns.
+        let n = out
+            .len()
+            .min((col_a.len().min(col_b.len()) + 1).saturating_sub(W))
+            / 4
+            * 4;
+        let inv_n = avx._mm256_set1_pd(stage.inv_n);
+        let var_floor = avx._mm256_set1_pd(VARIANCE_FLOOR_REL);
+        let floor_v = v3.sse._mm_set1_ps(floor);
+        for (q, o) in out[..n].chunks_exact_mut(4).enumerate() {
+            let j = 4 * q;
+            let (wa, wb) = (&col_a[j..j + W + 3], &col_b[j..j + W + 3]);
+            let (mut a, mut b) = (load(&wa[..4]), load(&wb[..4]));
+            for k in 1..W {
+                a = avx._mm256_add_pd(a, load(&wa[k..k + 4]));
+                b = avx._mm256_add_pd(b, load(&wb[k..k + 4]));
+            }
+            let mean = avx._mm256_mul_pd(a, inv_n);
+            let var = avx._mm256_sub_pd(avx._mm256_mul_pd(b, inv_n), avx._mm256_mul_pd(mean, mean));
+            let keep = avx._mm256_cmp_pd::<{ std::arch::x86_64::_CMP_GT_OQ }>(var, var_floor);
+            let var = avx._mm256_cvtpd_ps(avx._mm256_and_pd(var, keep));
+            let sigma: __m128 = v3.sse._mm_add_ps(v3.sse._mm_sqrt_ps(var), floor_v);
+            o.copy_from_slice(&cast::<__m128, [f32; 4]>(sigma));
+        }
+        n
+    }
+}
+
 /// Contrast image of `src` into a buffer the caller owns: per block, the
 /// population standard deviation `sqrt(max(0, mean(I²) − mean(I)²))`
 /// (equation 3). Returns the output size `[columns, rows]`.

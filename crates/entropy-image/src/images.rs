@@ -764,6 +764,7 @@ impl CeiStrip<'_> {
         let contrast_rows = stage.block.size[1];
         let mut contrast = SlidingBox::new(width, stage.block, false);
         let mut entropy_sums = FixedBox::new(contrast_w, entropy);
+        let direct = stage.direct();
         let mut contrast_row = vec![0.0f32; contrast_w];
         let mut t_row = vec![0.0f32; contrast_w];
         let mut sum_f = vec![0.0f32; out_width];
@@ -783,9 +784,14 @@ impl CeiStrip<'_> {
                         break;
                     }
                 }
-                contrast.finish(&mut contrast_row, |s, q| {
-                    stage.finish_unit(s, q) + floor_unit
-                });
+                if direct {
+                    let (col_a, col_b) = contrast.columns();
+                    stage.finish_unit_direct(fast, col_a, col_b, &mut contrast_row, floor_unit);
+                } else {
+                    contrast.finish(&mut contrast_row, |s, q| {
+                        stage.finish_unit(s, q) + floor_unit
+                    });
+                }
                 crate::tablelog::x_ln_x_row(fast, &contrast_row, &mut t_row);
                 if entropy_sums.push(fast, &contrast_row, &t_row, fixed.scale) {
                     break;

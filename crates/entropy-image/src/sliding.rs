@@ -160,6 +160,12 @@ impl SlidingBox {
         self.pushed_one()
     }
 
+    /// The column sums of both quantities over the current window.
+    #[inline(always)]
+    pub(crate) fn columns(&self) -> (&[f64], &[f64]) {
+        (&self.col_a, &self.col_b)
+    }
+
     /// For each block of the current window, `out[j] = finish(Σa, Σb)`.
     #[inline(always)]
     pub(crate) fn finish<G>(&mut self, out: &mut [f32], finish: G)
