@@ -129,7 +129,7 @@ mod direct_lanes {
     use super::{ContrastStage, VARIANCE_FLOOR_REL};
     use pulp::bytemuck::cast;
     use pulp::x86::V3;
-    use std::arch::x86_64::{__m128, __m256d};
+    use std::arch::x86_64::{__m128, __m256, __m256d};
 
     #[inline(always)]
     fn load(s: &[f64]) -> __m256d {
@@ -137,7 +137,7 @@ mod direct_lanes {
         cast(a)
     }
 
-    /// Four blocks per iteration; returns the outputs done. The block
+    /// Eight blocks per iteration; returns the outputs done. The block
     /// width is a constant in each copy, so the inner sums unroll.
     #[inline(always)]
     pub(super) fn finish(
@@ -160,6 +160,30 @@ mod direct_lanes {
         }
     }
 
+    /// The variances of blocks `j..j + 4`, rounded to f32 (a function, not
+    /// a closure: a closure is compiled outside the dispatched target).
+    #[inline(always)]
+    fn variance<const W: usize>(
+        v3: V3,
+        col_a: &[f64],
+        col_b: &[f64],
+        j: usize,
+        inv_n: __m256d,
+        var_floor: __m256d,
+    ) -> __m128 {
+        let avx = v3.avx;
+        let (wa, wb) = (&col_a[j..j + W + 3], &col_b[j..j + W + 3]);
+        let (mut a, mut b) = (load(&wa[..4]), load(&wb[..4]));
+        for k in 1..W {
+            a = avx._mm256_add_pd(a, load(&wa[k..k + 4]));
+            b = avx._mm256_add_pd(b, load(&wb[k..k + 4]));
+        }
+        let mean = avx._mm256_mul_pd(a, inv_n);
+        let var = avx._mm256_sub_pd(avx._mm256_mul_pd(b, inv_n), avx._mm256_mul_pd(mean, mean));
+        let keep = avx._mm256_cmp_pd::<{ std::arch::x86_64::_CMP_GT_OQ }>(var, var_floor);
+        avx._mm256_cvtpd_ps(avx._mm256_and_pd(var, keep))
+    }
+
     #[inline(always)]
     fn finish_w<const W: usize>(
         v3: V3,
@@ -174,25 +198,21 @@ mod direct_lanes {
         let n = out
             .len()
             .min((col_a.len().min(col_b.len()) + 1).saturating_sub(W))
-            / 4
-            * 4;
+            / 8
+            * 8;
         let inv_n = avx._mm256_set1_pd(stage.inv_n);
         let var_floor = avx._mm256_set1_pd(VARIANCE_FLOOR_REL);
-        let floor_v = v3.sse._mm_set1_ps(floor);
-        for (q, o) in out[..n].chunks_exact_mut(4).enumerate() {
-            let j = 4 * q;
-            let (wa, wb) = (&col_a[j..j + W + 3], &col_b[j..j + W + 3]);
-            let (mut a, mut b) = (load(&wa[..4]), load(&wb[..4]));
-            for k in 1..W {
-                a = avx._mm256_add_pd(a, load(&wa[k..k + 4]));
-                b = avx._mm256_add_pd(b, load(&wb[k..k + 4]));
-            }
-            let mean = avx._mm256_mul_pd(a, inv_n);
-            let var = avx._mm256_sub_pd(avx._mm256_mul_pd(b, inv_n), avx._mm256_mul_pd(mean, mean));
-            let keep = avx._mm256_cmp_pd::<{ std::arch::x86_64::_CMP_GT_OQ }>(var, var_floor);
-            let var = avx._mm256_cvtpd_ps(avx._mm256_and_pd(var, keep));
-            let sigma: __m128 = v3.sse._mm_add_ps(v3.sse._mm_sqrt_ps(var), floor_v);
-            o.copy_from_slice(&cast::<__m128, [f32; 4]>(sigma));
+        let floor_v = avx._mm256_set1_ps(floor);
+        for (q, o) in out[..n].chunks_exact_mut(8).enumerate() {
+            let j = 8 * q;
+            // One 8-lane square root for both halves (its throughput is
+            // the loop's limit).
+            let var = avx._mm256_set_m128(
+                variance::<W>(v3, col_a, col_b, j + 4, inv_n, var_floor),
+                variance::<W>(v3, col_a, col_b, j, inv_n, var_floor),
+            );
+            let sigma: __m256 = avx._mm256_add_ps(avx._mm256_sqrt_ps(var), floor_v);
+            o.copy_from_slice(&cast::<__m256, [f32; 8]>(sigma));
         }
         n
     }

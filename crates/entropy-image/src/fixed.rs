@@ -44,6 +44,14 @@ pub(crate) struct FixedScale {
     pub(crate) bound: f64,
 }
 
+/// Entropy blocks up to this width (stride 1) take their horizontal box
+/// sums directly, `c[j] + … + c[j + w − 1]` in eight lanes, instead of as
+/// differences of the row prefix: the same exact integers (so the same
+/// bits), without the prefix's in-register scan and carry chain; wider
+/// blocks keep the prefix, so the cost per pixel stays bounded whatever the
+/// block.
+pub(crate) const DIRECT_MAX_WIDTH: usize = 16;
+
 /// The fixed-point scale for an entropy block with contrast floor `floor`
 /// (a fraction of the half-range), or `None` when the floor is 0 or the
 /// error bound exceeds [`FIXED_POINT_TOLERANCE`].
@@ -203,6 +211,25 @@ impl FixedBox {
         st: &mut [f32],
         inv_scale: f32,
     ) {
+        let block_w = self.block.size[0];
+        let stride = self.block.stride[0];
+        if stride == 1 && block_w <= DIRECT_MAX_WIDTH {
+            // Exact integers: the direct sums are the prefix differences.
+            for (out, col) in [(sf, &self.col_f), (st, &self.col_t)] {
+                let done = match fast {
+                    #[cfg(target_arch = "x86_64")]
+                    Some(v3) => lanes::direct(v3, col, block_w, out, inv_scale),
+                    _ => 0,
+                };
+                for (j, o) in out.iter_mut().enumerate().skip(done) {
+                    let sum = col[j..j + block_w]
+                        .iter()
+                        .fold(0i32, |acc, &c| acc.wrapping_add(c));
+                    *o = sum as f32 * inv_scale;
+                }
+            }
+            return;
+        }
         let width = self.width;
         let done = match fast {
             #[cfg(target_arch = "x86_64")]
@@ -221,8 +248,6 @@ impl FixedBox {
             self.pre_f[j + 1] = self.pre_f[j].wrapping_add(self.col_f[j]);
             self.pre_t[j + 1] = self.pre_t[j].wrapping_add(self.col_t[j]);
         }
-        let block_w = self.block.size[0];
-        let stride = self.block.stride[0];
         for (out, pre) in [(sf, &self.pre_f), (st, &self.pre_t)] {
             if stride == 1 {
                 let done = match fast {
@@ -375,6 +400,47 @@ mod lanes {
             carry_t = v3
                 .avx2
                 ._mm256_add_epi32(carry_t, v3.avx2._mm256_permutevar8x32_epi32(lt, last));
+        }
+        n
+    }
+
+    /// `out[j] = (col[j] + … + col[j + w − 1]) as f32 · inv_scale` (wrapping)
+    /// over whole vectors, `w ≤ DIRECT_MAX_WIDTH`; returns the outputs done.
+    #[inline(always)]
+    pub(super) fn direct(v3: V3, col: &[i32], w: usize, out: &mut [f32], inv_scale: f32) -> usize {
+        match w {
+            2 => direct_w::<2>(v3, col, out, inv_scale),
+            3 => direct_w::<3>(v3, col, out, inv_scale),
+            4 => direct_w::<4>(v3, col, out, inv_scale),
+            5 => direct_w::<5>(v3, col, out, inv_scale),
+            6 => direct_w::<6>(v3, col, out, inv_scale),
+            7 => direct_w::<7>(v3, col, out, inv_scale),
+            8 => direct_w::<8>(v3, col, out, inv_scale),
+            9 => direct_w::<9>(v3, col, out, inv_scale),
+            10 => direct_w::<10>(v3, col, out, inv_scale),
+            11 => direct_w::<11>(v3, col, out, inv_scale),
+            12 => direct_w::<12>(v3, col, out, inv_scale),
+            13 => direct_w::<13>(v3, col, out, inv_scale),
+            14 => direct_w::<14>(v3, col, out, inv_scale),
+            15 => direct_w::<15>(v3, col, out, inv_scale),
+            16 => direct_w::<16>(v3, col, out, inv_scale),
+            _ => 0,
+        }
+    }
+
+    /// [`direct`] for a constant width (the sums unroll).
+    #[inline(always)]
+    fn direct_w<const W: usize>(v3: V3, col: &[i32], out: &mut [f32], inv_scale: f32) -> usize {
+        // Every load `col[j + k .. j + k + 8]` stays inside the columns.
+        let n = out.len().min((col.len() + 1).saturating_sub(W)) / 8 * 8;
+        let inv = v3.avx._mm256_set1_ps(inv_scale);
+        for (q, o) in out[..n].chunks_exact_mut(8).enumerate() {
+            let window = &col[8 * q..8 * q + W + 7];
+            let mut sum = load_i(&window[..8]);
+            for k in 1..W {
+                sum = v3.avx2._mm256_add_epi32(sum, load_i(&window[k..k + 8]));
+            }
+            store_f(o, v3.avx._mm256_mul_ps(v3.avx._mm256_cvtepi32_ps(sum), inv));
         }
         n
     }
