@@ -21,7 +21,10 @@
 //! keeps the f64 sums. At the default floor (0.15) and 9 × 9 entropy block,
 //! `s = 24` and the bound is `1.8·10⁻⁷`; at 33 × 33, `s = 20`, `1.8·10⁻⁶`.
 //! The f32 finish after the sums is the same as before (absolute error about
-//! `10⁻⁶`).
+//! `10⁻⁶`), with the table logarithm of `crate::tablelog` (for `f ln f`
+//! too), whose error is within that of the Cephes `logf` it replaces here.
+//! Box sums of blocks up to [`DIRECT_MAX_WIDTH`] wide are taken directly,
+//! without the prefix: the same integers, so the same bits.
 
 use crate::Block;
 

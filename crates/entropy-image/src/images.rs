@@ -734,12 +734,14 @@ impl CeiStrip<'_> {
 
 impl CeiStrip<'_> {
     /// One strip with the fixed-point entropy stage (`crate::fixed`): the
-    /// contrast stage as in [`CeiStrip::simd`], then per contrast row
-    /// `f ln f` in `simd`'s lanes and the exact integer box sums, in AVX2
-    /// lanes when `fast` is given, else by scalar loops (the same
-    /// integers), and the f32 finish in `simd`'s lanes. With
-    /// `pulp::Scalar` and no `fast` it is the reference; every combination
-    /// gives the same bits.
+    /// contrast stage's column sums as in [`CeiStrip::simd`], its
+    /// horizontal sums directly ([`ContrastStage::finish_unit_direct`],
+    /// blocks up to 8 wide; wider by the prefix), then per contrast row
+    /// `f ln f` by the table logarithm (`crate::tablelog`) and the exact
+    /// integer box sums, and the f32 finish with the same logarithm: each
+    /// in AVX2 lanes when `fast` is given, else by scalar loops doing the
+    /// same operations. With `pulp::Scalar` and no `fast` it is the
+    /// reference; every combination gives the same bits.
     #[inline(always)]
     fn fixed_point<S: Simd>(
         &self,

@@ -69,6 +69,16 @@
 //! `fixed_point_entropy_stage_is_within_its_bound` (against the f64 sums and
 //! the brute-force loop). The IEI keeps f64 sums: its masses have no floor,
 //! so fixed point would lose the relative precision of dark blocks.
+//! This CEI also takes its logarithms from a table (`f ln f` and the
+//! finish's `ln S`: eight intervals by `vpermps`, a five-term series;
+//! within `1.2e-7·max(1, |ln x|)` of `ln` on `[0.01, 2]`, where Cephes'
+//! nine-term `logf` of the other paths is within `3e-7`), and its contrast
+//! stage's horizontal sums (blocks up to 8 wide) and entropy stage's (up to
+//! 16 wide) directly instead of by the row prefix: the entropy stage's are
+//! exact integers either way, the contrast stage's f64 sums round
+//! differently (relative `1e-16`). Against the f64 sums the raw entropy
+//! moves by at most `2.4e-7` in the tests at the paper's blocks (the
+//! property test's `bound + 1e-6` holds).
 //! Work is cut into strips of output rows fixed by the image and the
 //! block, so [`Par::Seq`] and [`Par::Rayon`] give bit-identical results.
 //!
