@@ -734,16 +734,18 @@ impl CeiStrip<'_> {
 
 impl CeiStrip<'_> {
     /// One strip with the fixed-point entropy stage (`crate::fixed`): the
-    /// contrast stage as in [`CeiStrip::simd`], then per contrast row
-    /// `f ln f` in `simd`'s lanes and the exact integer box sums, in AVX2
-    /// lanes when `fast` is given, else by scalar loops (the same
-    /// integers), and the f32 finish in `simd`'s lanes. With
-    /// `pulp::Scalar` and no `fast` it is the reference; every combination
-    /// gives the same bits.
+    /// contrast stage's column sums as in [`CeiStrip::simd`], its
+    /// horizontal sums directly ([`ContrastStage::finish_unit_direct`],
+    /// blocks up to 8 wide; wider by the prefix), then per contrast row
+    /// `f ln f` by the table logarithm (`crate::tablelog`) and the exact
+    /// integer box sums, and the f32 finish with the same logarithm: each
+    /// in AVX2 lanes when `fast` is given, else by scalar loops doing the
+    /// same operations. With `pulp::Scalar` and no `fast` it is the
+    /// reference; every combination gives the same bits.
     #[inline(always)]
     fn fixed_point<S: Simd>(
         &self,
-        simd: S,
+        _simd: S,
         fast: Option<FastLanes>,
         fixed: FixedScale,
         first: usize,
@@ -764,6 +766,7 @@ impl CeiStrip<'_> {
         let contrast_rows = stage.block.size[1];
         let mut contrast = SlidingBox::new(width, stage.block, false);
         let mut entropy_sums = FixedBox::new(contrast_w, entropy);
+        let direct = stage.direct();
         let mut contrast_row = vec![0.0f32; contrast_w];
         let mut t_row = vec![0.0f32; contrast_w];
         let mut sum_f = vec![0.0f32; out_width];
@@ -783,16 +786,21 @@ impl CeiStrip<'_> {
                         break;
                     }
                 }
-                contrast.finish(&mut contrast_row, |s, q| {
-                    stage.finish_unit(s, q) + floor_unit
-                });
-                x_ln_x_row(simd, &contrast_row, &mut t_row);
+                if direct {
+                    let (col_a, col_b) = contrast.columns();
+                    stage.finish_unit_direct(fast, col_a, col_b, &mut contrast_row, floor_unit);
+                } else {
+                    contrast.finish(&mut contrast_row, |s, q| {
+                        stage.finish_unit(s, q) + floor_unit
+                    });
+                }
+                crate::tablelog::x_ln_x_row(fast, &contrast_row, &mut t_row);
                 if entropy_sums.push(fast, &contrast_row, &t_row, fixed.scale) {
                     break;
                 }
             }
             entropy_sums.sums(fast, &mut sum_f, &mut sum_t, fixed.inv_scale);
-            proportional_finish_row(simd, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
+            crate::tablelog::finish_row(fast, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
             range = merge(range, finite_range(out_row));
         }
         range
