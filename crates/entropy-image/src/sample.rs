@@ -555,6 +555,145 @@ impl pulp::WithSimd for CornerGather<'_> {
     }
 }
 
+/// [`CornerGather`] on the best path of this CPU: the window path with
+/// AVX2 ([`window::WindowGather`]), else the dispatched lanes.
+fn gather_lanes(gather: CornerGather<'_>) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        return pulp::Simd::vectorize(v3, window::WindowGather { v3, gather });
+    }
+    pulp::Arch::new().dispatch(gather)
+}
+
+/// [`CornerGather`] on AVX2 with contiguous loads: a block of eight cells
+/// whose plane indices all lie within [`window::REACH`] of the first one's
+/// (a row through the plane at a scale up to about 1.85 and no row change
+/// inside the block, the usual case of a near-identity warp) takes its four
+/// corners from two 16-sample windows, the block's top and bottom rows,
+/// by in-register permutes instead of 32 scalar loads; any other block (a
+/// row change, a larger step, a partial last block, a window past the end
+/// of `data`) is loaded cell by cell as in [`CornerGather`]. The same
+/// samples, so the same bits (property test
+/// `corner_gather_equals_the_scalar_gather`).
+#[cfg(target_arch = "x86_64")]
+mod window {
+    use pulp::Simd;
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m256, __m256i};
+
+    use super::{CORNER_BLOCK, CornerGather, FIXED_BITS, FixedLanes};
+
+    /// Samples per window (two vectors).
+    const WINDOW: usize = 16;
+    /// The largest offset of a cell from the block's first one that the
+    /// window serves (its right neighbour is the window's last sample).
+    pub(super) const REACH: u32 = WINDOW as u32 - 2;
+
+    /// [`CornerGather`] with the window path (for a CPU with AVX2).
+    pub(super) struct WindowGather<'a> {
+        pub(super) v3: V3,
+        pub(super) gather: CornerGather<'a>,
+    }
+
+    impl pulp::WithSimd for WindowGather<'_> {
+        type Output = bool;
+
+        #[inline(always)]
+        fn with_simd<S: Simd>(self, _simd: S) -> bool {
+            let WindowGather {
+                v3,
+                gather:
+                    CornerGather {
+                        data,
+                        stride,
+                        start,
+                        step,
+                        n,
+                        blocks,
+                    },
+            } = self;
+            let (avx, avx2) = (v3.avx, v3.avx2);
+            // the largest index whose cell is inside `data`
+            let Some(last) = data.len().checked_sub(stride + 2) else {
+                return false;
+            };
+            let mut x = FixedLanes::new(v3, start[0], step[0]);
+            let mut y = FixedLanes::new(v3, start[1], step[1]);
+            let split = |v: i64| FixedLanes::<V3> {
+                lo: v3.splat_u32s(v as u32),
+                hi: v3.splat_u32s((v >> FIXED_BITS) as u32),
+            };
+            let lanes = CORNER_BLOCK as i64;
+            let (step_x, step_y) = (
+                split(step[0].wrapping_mul(lanes)),
+                split(step[1].wrapping_mul(lanes)),
+            );
+            let stride_lanes = v3.splat_u32s(stride as u32);
+            let reach = avx._mm256_set1_epi32(REACH as i32);
+            let seven = avx._mm256_set1_epi32(7);
+            let one = avx._mm256_set1_epi32(1);
+            // the samples at `offsets` (each at most 15) of a 16-sample window
+            let pick = |window: &[f32; WINDOW], offsets: __m256i| -> [f32; CORNER_BLOCK] {
+                let [low, high]: [__m256; 2] = cast(*window);
+                let low = avx2._mm256_permutevar8x32_ps(low, offsets);
+                let high = avx2._mm256_permutevar8x32_ps(high, offsets);
+                let upper = cast(avx2._mm256_cmpgt_epi32(offsets, seven));
+                cast(avx._mm256_blendv_ps(low, high, upper))
+            };
+            for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+                let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
+                let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
+                x = x.add(v3, step_x);
+                y = y.add(v3, step_y);
+                let index: [u32; CORNER_BLOCK] = cast(index);
+                let first = index[0] as usize;
+                if cells == CORNER_BLOCK {
+                    // each cell's offset from the first, unsigned: a cell
+                    // before the first wraps to a large offset
+                    let offsets =
+                        avx2._mm256_sub_epi32(cast(index), avx._mm256_set1_epi32(first as i32));
+                    let near =
+                        avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
+                    let windows = data
+                        .get(first..)
+                        .and_then(<[f32]>::first_chunk::<WINDOW>)
+                        .zip(
+                            data.get(first + stride..)
+                                .and_then(<[f32]>::first_chunk::<WINDOW>),
+                        );
+                    if let (0xFF, Some((top, bottom))) =
+                        (avx._mm256_movemask_ps(cast(near)), windows)
+                    {
+                        let right = avx2._mm256_add_epi32(offsets, one);
+                        let corners = [
+                            pick(top, offsets),
+                            pick(top, right),
+                            pick(bottom, offsets),
+                            pick(bottom, right),
+                        ];
+                        for (part, corner) in block.chunks_exact_mut(CORNER_BLOCK).zip(corners) {
+                            part.copy_from_slice(&corner);
+                        }
+                        continue;
+                    }
+                }
+                for (lane, &i) in index.iter().enumerate().take(cells) {
+                    // a no-op (every cell's index is at most `last`, checked
+                    // by the caller) that lets the compiler drop the bounds checks
+                    let i = (i as usize).min(last);
+                    let q = &data[i..][..stride + 2];
+                    block[lane] = q[0];
+                    block[CORNER_BLOCK + lane] = q[1];
+                    block[2 * CORNER_BLOCK + lane] = q[stride];
+                    block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+                }
+            }
+            true
+        }
+    }
+}
+
 impl FixedPointWalk {
     /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
     /// (`pulp`, runtime dispatch; the same bits on every instruction set):
@@ -630,7 +769,7 @@ impl FixedPointWalk {
             .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
             .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
         let gathered = if fits {
-            pulp::Arch::new().dispatch(gather)
+            gather_lanes(gather)
         } else {
             gather_scalar(gather)
         };
@@ -775,6 +914,19 @@ mod tests {
             + fx * fy * at(x0 + 1, y0 + 1)
     }
 
+    /// The paths of [`CornerGather`] the property test compares.
+    #[derive(Clone, Copy)]
+    enum Gather {
+        /// [`gather_scalar`], the reference.
+        Scalar,
+        /// The generic lanes at the dispatched instruction set.
+        Dispatched,
+        /// The generic lanes on pulp's portable scalar path.
+        Portable,
+        /// [`gather_lanes`] (the window path with AVX2).
+        Best,
+    }
+
     fn plane_strategy() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
         (1_usize..9, 1_usize..9).prop_flat_map(|(w, h)| {
             (
@@ -913,12 +1065,17 @@ mod tests {
 
         #[test]
         fn corner_gather_equals_the_scalar_gather(
-            w in 2_usize..40,
+            w in 2_usize..90,
             h in 2_usize..40,
             pad in 0_usize..3,
             u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in (-1.7_f64..1.7, -1.7_f64..1.7),
-            n in 1_usize..60,
+            // any direction, and near-identity warps (the window path's)
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 1_usize..80,
         ) {
             let stride = w + pad;
             let data: Vec<f32> = (0..stride * h).map(|k| k as f32).collect();
@@ -933,7 +1090,7 @@ mod tests {
             prop_assume!(x0 < x1 && y0 < y1);
             let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
             let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
-            let run = |lanes: bool, simd: Option<pulp::Scalar>| {
+            let run = |path: Gather| {
                 let mut blocks = vec![0.0_f32; len];
                 let gather = CornerGather {
                     data: view.data,
@@ -943,17 +1100,18 @@ mod tests {
                     n,
                     blocks: &mut blocks,
                 };
-                let ok = match (lanes, simd) {
-                    (false, _) => gather_scalar(gather),
-                    (true, None) => pulp::Arch::new().dispatch(gather),
-                    (true, Some(s)) => pulp::WithSimd::with_simd(gather, s),
+                let ok = match path {
+                    Gather::Scalar => gather_scalar(gather),
+                    Gather::Dispatched => pulp::Arch::new().dispatch(gather),
+                    Gather::Portable => pulp::WithSimd::with_simd(gather, pulp::Scalar::new()),
+                    Gather::Best => gather_lanes(gather),
                 };
                 (ok, blocks)
             };
-            let want = run(false, None);
+            let want = run(Gather::Scalar);
             prop_assert!(want.0);
             let bits = |b: &[f32]| b.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            for got in [run(true, None), run(true, Some(pulp::Scalar::new()))] {
+            for got in [run(Gather::Dispatched), run(Gather::Portable), run(Gather::Best)] {
                 prop_assert_eq!(got.0, want.0);
                 prop_assert_eq!(bits(&got.1), bits(&want.1));
             }
