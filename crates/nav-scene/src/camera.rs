@@ -238,19 +238,22 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
     let h = map.height() as usize;
     let stride = w + 1;
     let half_n = n as f64 / 2.0;
-    let columns: Vec<(usize, f64)> = (0..=n)
+    let (cells, fractions): (Vec<usize>, Vec<f64>) = (0..=n)
         .map(|j| crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w))
-        .collect();
+        .unzip();
     let sat = map.sat();
     let corner_row = |i: usize, row: &mut [f64]| {
         let (iy, fy) = crate::map::split(v0 + 0.5 + g * (i as f64 - half_n), h);
         let top = &sat[iy * stride..(iy + 1) * stride];
         let bottom = &sat[(iy + 1) * stride..(iy + 2) * stride];
-        for (value, &(ix, fx)) in row.iter_mut().zip(&columns) {
-            let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
-            let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
-            *value = upper + fy * (lower - upper);
-        }
+        corner_lerps(CornerLerps {
+            top,
+            bottom,
+            cells: &cells,
+            fractions: &fractions,
+            fy,
+            row,
+        });
     };
     let inverse_area = 1.0 / (g * g);
     let mut previous = vec![0.0_f64; n + 1];
@@ -258,11 +261,162 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
     corner_row(0, &mut previous);
     for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
         corner_row(i + 1, &mut current);
-        for (j, pixel) in out_row.iter_mut().enumerate() {
-            let sum = current[j + 1] - current[j] - previous[j + 1] + previous[j];
+        // (slices of the row's corners: no bounds check per pixel)
+        let pixels = out_row
+            .iter_mut()
+            .zip(current.windows(2))
+            .zip(previous.windows(2));
+        for ((pixel, c), p) in pixels {
+            let sum = c[1] - c[0] - p[1] + p[0];
             *pixel = (sum * inverse_area) as f32;
         }
         std::mem::swap(&mut previous, &mut current);
+    }
+}
+
+/// One row of table corners: `row[j]` is the summed-area table bilinearly
+/// interpolated at column edge `(cells[j], fractions[j])` between the table
+/// rows `top` and `bottom` at row fraction `fy`,
+///
+/// ```text
+/// upper = top[ix] + fx·(top[ix + 1] − top[ix]),   lower = (the same on bottom),
+/// row[j] = upper + fy·(lower − upper)
+/// ```
+///
+/// The cells are at most `top.len() − 2` (every column edge lies inside the
+/// table), as the caller's `split` guarantees.
+struct CornerLerps<'a> {
+    top: &'a [f64],
+    bottom: &'a [f64],
+    cells: &'a [usize],
+    fractions: &'a [f64],
+    fy: f64,
+    row: &'a mut [f64],
+}
+
+/// [`CornerLerps`] four corners to an AVX2 vector when the CPU has it
+/// ([`lanes`]: the same `f64` operations in the same order, no fused
+/// multiply-add, so the same bits; test `corner_lerps_in_lanes_equal_the_scalar_ones`),
+/// else [`corner_lerps_scalar`].
+fn corner_lerps(lerps: CornerLerps<'_>) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        return pulp::Simd::vectorize(v3, lanes::CornerLerpsV3 { v3, lerps });
+    }
+    corner_lerps_scalar(lerps);
+}
+
+/// [`CornerLerps`] one corner at a time (the reference).
+fn corner_lerps_scalar(lerps: CornerLerps<'_>) {
+    let CornerLerps {
+        top,
+        bottom,
+        cells,
+        fractions,
+        fy,
+        row,
+    } = lerps;
+    for ((value, &ix), &fx) in row.iter_mut().zip(cells).zip(fractions) {
+        let upper = top[ix] + fx * (top[ix + 1] - top[ix]);
+        let lower = bottom[ix] + fx * (bottom[ix + 1] - bottom[ix]);
+        *value = upper + fy * (lower - upper);
+    }
+}
+
+/// The AVX2 corner lerps: each corner's two table samples of a row are
+/// adjacent, so four corners take four 128-bit loads per table row,
+/// interleaved into the `a` and `b` vectors of the lerp.
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m128d, __m256d};
+
+    use super::{CornerLerps, corner_lerps_scalar};
+
+    pub(super) struct CornerLerpsV3<'a> {
+        pub(super) v3: V3,
+        pub(super) lerps: CornerLerps<'a>,
+    }
+
+    /// `[line[ix], line[ix + 1]]`, with a no-op `min` (the caller keeps
+    /// every cell at most `last = line.len() − 2`) that lets the compiler
+    /// drop the bounds checks.
+    #[inline(always)]
+    fn pair(line: &[f64], last: usize, ix: usize) -> __m128d {
+        let ix = ix.min(last);
+        cast([line[ix], line[ix + 1]])
+    }
+
+    /// The pairs of four corners as `([a0, a1, a2, a3], [b0, b1, b2, b3])`.
+    #[inline(always)]
+    fn gather(v3: V3, line: &[f64], last: usize, ix: &[usize; 4]) -> (__m256d, __m256d) {
+        let avx = v3.avx;
+        let even = avx._mm256_set_m128d(pair(line, last, ix[2]), pair(line, last, ix[0]));
+        let odd = avx._mm256_set_m128d(pair(line, last, ix[3]), pair(line, last, ix[1]));
+        (
+            avx._mm256_unpacklo_pd(even, odd),
+            avx._mm256_unpackhi_pd(even, odd),
+        )
+    }
+
+    /// `a + f·(b − a)`, a multiply and an add (not fused).
+    #[inline(always)]
+    fn lerp(v3: V3, a: __m256d, b: __m256d, f: __m256d) -> __m256d {
+        let avx = v3.avx;
+        avx._mm256_add_pd(a, avx._mm256_mul_pd(f, avx._mm256_sub_pd(b, a)))
+    }
+
+    impl pulp::WithSimd for CornerLerpsV3<'_> {
+        type Output = ();
+
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let CornerLerpsV3 { v3, lerps } = self;
+            let CornerLerps {
+                top,
+                bottom,
+                cells,
+                fractions,
+                fy,
+                row,
+            } = lerps;
+            let avx = v3.avx;
+            if top.len() < 2 || bottom.len() != top.len() {
+                return corner_lerps_scalar(CornerLerps {
+                    top,
+                    bottom,
+                    cells,
+                    fractions,
+                    fy,
+                    row,
+                });
+            }
+            // the largest cell whose right sample is inside the rows
+            let last = top.len() - 2;
+            let n = row.len().min(cells.len()).min(fractions.len());
+            let whole = n - n % 4;
+            let (row4, _) = row[..whole].as_chunks_mut::<4>();
+            let (cells4, _) = cells[..whole].as_chunks::<4>();
+            let (fractions4, _) = fractions[..whole].as_chunks::<4>();
+            let fy_lanes = avx._mm256_set1_pd(fy);
+            for ((value, ix), fx) in row4.iter_mut().zip(cells4).zip(fractions4) {
+                let fx: __m256d = cast(*fx);
+                let (a, b) = gather(v3, top, last, ix);
+                let upper = lerp(v3, a, b, fx);
+                let (c, d) = gather(v3, bottom, last, ix);
+                let lower = lerp(v3, c, d, fx);
+                *value = cast(lerp(v3, upper, lower, fy_lanes));
+            }
+            corner_lerps_scalar(CornerLerps {
+                top,
+                bottom,
+                cells: &cells[whole..n],
+                fractions: &fractions[whole..n],
+                fy,
+                row: &mut row[whole..n],
+            });
+        }
     }
 }
 
@@ -333,6 +487,38 @@ fn render_rotated(map: &Map, u0: f64, v0: f64, g: f64, yaw: f64, n: usize, out: 
                     ev += dv;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    proptest! {
+        /// The dispatched corner lerps (AVX2 here) give the scalar loop's bits.
+        #[test]
+        fn corner_lerps_in_lanes_equal_the_scalar_ones(
+            width in 2_usize..60,
+            seed in proptest::collection::vec(0.0_f64..1000.0, 122),
+            edges in proptest::collection::vec((0.0_f64..1.0, 0.0_f64..1.0), 0..40),
+            fy in 0.0_f64..1.0,
+        ) {
+            let top = &seed[..width];
+            let bottom = &seed[61..61 + width];
+            let (cells, fractions): (Vec<usize>, Vec<f64>) = edges
+                .iter()
+                .map(|&(at, f)| (((at * (width - 1) as f64) as usize).min(width - 2), f))
+                .unzip();
+            let run = |scalar: bool| {
+                let mut row = vec![0.0_f64; cells.len()];
+                let lerps = CornerLerps { top, bottom, cells: &cells, fractions: &fractions, fy, row: &mut row };
+                if scalar { corner_lerps_scalar(lerps) } else { corner_lerps(lerps) }
+                row.into_iter().map(f64::to_bits).collect::<Vec<_>>()
+            };
+            prop_assert_eq!(run(false), run(true));
         }
     }
 }
