@@ -261,8 +261,40 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
     corner_row(0, &mut previous);
     for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
         corner_row(i + 1, &mut current);
+        pulp::Arch::new().dispatch(PixelRow {
+            out: out_row,
+            current: &current,
+            previous: &previous,
+            inverse_area,
+        });
+        std::mem::swap(&mut previous, &mut current);
+    }
+}
+
+/// One image row from its two corner rows: `out[j] = (current[j + 1] −
+/// current[j] − previous[j + 1] + previous[j]) / g²`, compiled for the
+/// dispatched instruction set (the same operations per pixel, so the same
+/// bits on every one).
+struct PixelRow<'a> {
+    out: &'a mut [f32],
+    current: &'a [f64],
+    previous: &'a [f64],
+    inverse_area: f64,
+}
+
+impl pulp::WithSimd for PixelRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let PixelRow {
+            out,
+            current,
+            previous,
+            inverse_area,
+        } = self;
         // (slices of the row's corners: no bounds check per pixel)
-        let pixels = out_row
+        let pixels = out
             .iter_mut()
             .zip(current.windows(2))
             .zip(previous.windows(2));
@@ -270,7 +302,6 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
             let sum = c[1] - c[0] - p[1] + p[0];
             *pixel = (sum * inverse_area) as f32;
         }
-        std::mem::swap(&mut previous, &mut current);
     }
 }
 
