@@ -200,7 +200,11 @@ impl ReferenceRig {
         let src = snapshot.as_raw();
         // Sample positions per axis (the same along rows and columns).
         let taps = taps(centre_s, c, ratio, n, sw);
-        let out = resample(src, sw, &taps);
+        let out = pulp::Arch::new().dispatch(Resample {
+            src,
+            sw,
+            taps: &taps,
+        });
         let side = n as u32;
         Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
             width: side,
@@ -237,6 +241,7 @@ impl<T: Copy + Default> LerpedRows<T> {
 
     /// Rows `iy` and `iy + 1` lerped by `lerp(row, out)`, reusing those
     /// already lerped.
+    #[inline(always)]
     fn at(&mut self, iy: usize, mut lerp: impl FnMut(usize, &mut [T])) -> (&[T], &[T]) {
         if self.rows != [iy, iy + 1] {
             if self.rows[1] == iy {
@@ -264,12 +269,30 @@ fn taps(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize) -> Vec<(usize, f
         .collect()
 }
 
+/// [`resample`] compiled for the dispatched instruction set (pulp; the same
+/// operations per pixel, so the same bits on every one).
+struct Resample<'a> {
+    src: &'a [f32],
+    sw: usize,
+    taps: &'a [(usize, f32)],
+}
+
+impl pulp::WithSimd for Resample<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f32> {
+        resample(self.src, self.sw, self.taps)
+    }
+}
+
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
 /// snapshot `src` (rows `sw` apart) at `taps` along both axes (left sample,
 /// fraction; the left samples nondecreasing). Each snapshot row is lerped
 /// along the taps once ([`LerpedRows`]) with the same
 /// operations as lerping both rows per output row, so the same bits (test
 /// `resample_equals_the_per_row_lerps`).
+#[inline(always)]
 fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
     let n = taps.len();
     // (filled row by row: no zeroing first)
