@@ -555,26 +555,20 @@ impl pulp::WithSimd for CornerGather<'_> {
     }
 }
 
-/// [`CornerGather`] on the best path of this CPU: the window path with
-/// AVX2 ([`window::WindowGather`]), else the dispatched lanes.
-fn gather_lanes(gather: CornerGather<'_>) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(v3) = pulp::x86::V3::try_new() {
-        return pulp::Simd::vectorize(v3, window::WindowGather { v3, gather });
-    }
-    pulp::Arch::new().dispatch(gather)
-}
-
-/// [`CornerGather`] on AVX2 with contiguous loads: a block of eight cells
-/// whose plane indices all lie within [`window::REACH`] of the first one's
-/// (a row through the plane at a scale up to about 1.85 and no row change
-/// inside the block, the usual case of a near-identity warp) takes its four
-/// corners from two 16-sample windows, the block's top and bottom rows,
-/// by in-register permutes instead of 32 scalar loads; any other block (a
-/// row change, a larger step, a partial last block, a window past the end
-/// of `data`) is loaded cell by cell as in [`CornerGather`]. The same
-/// samples, so the same bits (property test
-/// `corner_gather_equals_the_scalar_gather`).
+/// [`FixedPointWalk::sample_row_lanes`] on AVX2 in one pass: per block of
+/// eight cells the plane indices and the fractions in lanes, the four
+/// corners into registers, the lerps ([`lerp_lanes`]) and the store, with
+/// no corner buffer in between. A block whose cells all lie within
+/// [`window::REACH`] samples of its first one's (a row through the plane at
+/// a scale up to about 1.85 and no row change inside the block, the usual
+/// case of a near-identity warp) takes its corners from two 16-sample
+/// windows, the block's top and bottom rows, by in-register permutes; any
+/// other block (a row change, a larger step, the partial last block, a
+/// window past the end of `data`) loads them cell by cell as
+/// [`CornerGather`] does. The same corners, the same fractions
+/// ([`lane_fraction`] of the positions' low words, as [`LerpRow`]) and the
+/// same lane arithmetic, so the same bits as the two-pass path (property
+/// test `sample_row_lanes_is_the_same_on_every_instruction_set`).
 #[cfg(target_arch = "x86_64")]
 mod window {
     use pulp::Simd;
@@ -582,7 +576,10 @@ mod window {
     use pulp::x86::V3;
     use std::arch::x86_64::{__m256, __m256i};
 
-    use super::{CORNER_BLOCK, CornerGather, FIXED_BITS, FixedLanes};
+    use super::{
+        CORNER_BLOCK, FIXED_BITS, FixedLanes, LANE_FRACTION_BITS, ONE_BITS_F32, lane_fraction,
+        lerp_lanes,
+    };
 
     /// Samples per window (two vectors).
     const WINDOW: usize = 16;
@@ -590,30 +587,108 @@ mod window {
     /// window serves (its right neighbour is the window's last sample).
     pub(super) const REACH: u32 = WINDOW as u32 - 2;
 
-    /// [`CornerGather`] with the window path (for a CPU with AVX2).
-    pub(super) struct WindowGather<'a> {
+    /// One row of samples: the cells of the 32.32 walk from `start` by
+    /// `step`, each cell inside `data` (rows `stride` apart) and unclamped,
+    /// every index below 2³² (the caller checks all three).
+    pub(super) struct WindowRow<'a> {
         pub(super) v3: V3,
-        pub(super) gather: CornerGather<'a>,
+        pub(super) data: &'a [f32],
+        pub(super) stride: usize,
+        pub(super) start: [i64; 2],
+        pub(super) step: [i64; 2],
+        pub(super) out: &'a mut [f32],
     }
 
-    impl pulp::WithSimd for WindowGather<'_> {
+    /// The samples at `offsets` (each at most 15) of a 16-sample window.
+    #[inline(always)]
+    fn pick(v3: V3, window: &[f32; WINDOW], offsets: __m256i) -> __m256 {
+        let (avx, avx2) = (v3.avx, v3.avx2);
+        let [low, high]: [__m256; 2] = cast(*window);
+        let low = avx2._mm256_permutevar8x32_ps(low, offsets);
+        let high = avx2._mm256_permutevar8x32_ps(high, offsets);
+        let upper = cast(avx2._mm256_cmpgt_epi32(offsets, avx._mm256_set1_epi32(7)));
+        avx._mm256_blendv_ps(low, high, upper)
+    }
+
+    /// The four corners of the block's first `cells` cells, loaded one by
+    /// one (the other lanes 0).
+    #[inline(always)]
+    fn load_cells(
+        data: &[f32],
+        stride: usize,
+        last: usize,
+        index: &[u32; CORNER_BLOCK],
+        cells: usize,
+    ) -> [[f32; CORNER_BLOCK]; 4] {
+        let mut corners = [[0.0_f32; CORNER_BLOCK]; 4];
+        for (lane, &i) in index.iter().enumerate().take(cells) {
+            // a no-op (every cell's index is at most `last`, checked by the
+            // caller) that lets the compiler drop the bounds checks
+            let i = (i as usize).min(last);
+            let q = &data[i..][..stride + 2];
+            corners[0][lane] = q[0];
+            corners[1][lane] = q[1];
+            corners[2][lane] = q[stride];
+            corners[3][lane] = q[stride + 1];
+        }
+        corners
+    }
+
+    /// The four corners of a block's first `cells` cells (of plane indices
+    /// `index`): from the windows when all eight lie within [`REACH`] of the
+    /// first and both windows are inside `data`, else cell by cell.
+    #[inline(always)]
+    fn block_corners(
+        v3: V3,
+        data: &[f32],
+        stride: usize,
+        last: usize,
+        index: &[u32; CORNER_BLOCK],
+        cells: usize,
+    ) -> [pulp::f32x8; 4] {
+        let (avx, avx2) = (v3.avx, v3.avx2);
+        let first = index[0] as usize;
+        let reach = avx._mm256_set1_epi32(REACH as i32);
+        // each cell's offset from the first, unsigned: a cell before the
+        // first wraps to a large offset
+        let offsets = avx2._mm256_sub_epi32(cast(*index), avx._mm256_set1_epi32(first as i32));
+        let near = avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
+        let windows = data
+            .get(first..)
+            .and_then(<[f32]>::first_chunk::<WINDOW>)
+            .zip(
+                data.get(first + stride..)
+                    .and_then(<[f32]>::first_chunk::<WINDOW>),
+            );
+        match (cells, avx._mm256_movemask_ps(cast(near)), windows) {
+            (CORNER_BLOCK, 0xFF, Some((top, bottom))) => {
+                let right = avx2._mm256_add_epi32(offsets, avx._mm256_set1_epi32(1));
+                [
+                    pick(v3, top, offsets),
+                    pick(v3, top, right),
+                    pick(v3, bottom, offsets),
+                    pick(v3, bottom, right),
+                ]
+                .map(cast)
+            }
+            _ => load_cells(data, stride, last, index, cells).map(cast),
+        }
+    }
+
+    impl pulp::WithSimd for WindowRow<'_> {
         type Output = bool;
 
+        /// `false` (nothing written) when `data` cannot hold a cell.
         #[inline(always)]
         fn with_simd<S: Simd>(self, _simd: S) -> bool {
-            let WindowGather {
+            let WindowRow {
                 v3,
-                gather:
-                    CornerGather {
-                        data,
-                        stride,
-                        start,
-                        step,
-                        n,
-                        blocks,
-                    },
+                data,
+                stride,
+                start,
+                step,
+                out,
             } = self;
-            let (avx, avx2) = (v3.avx, v3.avx2);
             // the largest index whose cell is inside `data`
             let Some(last) = data.len().checked_sub(stride + 2) else {
                 return false;
@@ -630,64 +705,30 @@ mod window {
                 split(step[1].wrapping_mul(lanes)),
             );
             let stride_lanes = v3.splat_u32s(stride as u32);
-            let reach = avx._mm256_set1_epi32(REACH as i32);
-            let seven = avx._mm256_set1_epi32(7);
-            let one = avx._mm256_set1_epi32(1);
-            // the samples at `offsets` (each at most 15) of a 16-sample window
-            let pick = |window: &[f32; WINDOW], offsets: __m256i| -> [f32; CORNER_BLOCK] {
-                let [low, high]: [__m256; 2] = cast(*window);
-                let low = avx2._mm256_permutevar8x32_ps(low, offsets);
-                let high = avx2._mm256_permutevar8x32_ps(high, offsets);
-                let upper = cast(avx2._mm256_cmpgt_epi32(offsets, seven));
-                cast(avx._mm256_blendv_ps(low, high, upper))
-            };
-            for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
-                let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
+            let (shift, one_bits, one_f32) = (
+                v3.splat_u32s(32 - LANE_FRACTION_BITS),
+                v3.splat_u32s(ONE_BITS_F32),
+                v3.splat_f32s(1.0),
+            );
+            let (whole, tail) = out.as_chunks_mut::<CORNER_BLOCK>();
+            // (no closures here: a closure is not compiled for the
+            // dispatched instruction set unless inlined)
+            for o in whole {
                 let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
+                let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
+                let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
                 x = x.add(v3, step_x);
                 y = y.add(v3, step_y);
-                let index: [u32; CORNER_BLOCK] = cast(index);
-                let first = index[0] as usize;
-                if cells == CORNER_BLOCK {
-                    // each cell's offset from the first, unsigned: a cell
-                    // before the first wraps to a large offset
-                    let offsets =
-                        avx2._mm256_sub_epi32(cast(index), avx._mm256_set1_epi32(first as i32));
-                    let near =
-                        avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
-                    let windows = data
-                        .get(first..)
-                        .and_then(<[f32]>::first_chunk::<WINDOW>)
-                        .zip(
-                            data.get(first + stride..)
-                                .and_then(<[f32]>::first_chunk::<WINDOW>),
-                        );
-                    if let (0xFF, Some((top, bottom))) =
-                        (avx._mm256_movemask_ps(cast(near)), windows)
-                    {
-                        let right = avx2._mm256_add_epi32(offsets, one);
-                        let corners = [
-                            pick(top, offsets),
-                            pick(top, right),
-                            pick(bottom, offsets),
-                            pick(bottom, right),
-                        ];
-                        for (part, corner) in block.chunks_exact_mut(CORNER_BLOCK).zip(corners) {
-                            part.copy_from_slice(&corner);
-                        }
-                        continue;
-                    }
-                }
-                for (lane, &i) in index.iter().enumerate().take(cells) {
-                    // a no-op (every cell's index is at most `last`, checked
-                    // by the caller) that lets the compiler drop the bounds checks
-                    let i = (i as usize).min(last);
-                    let q = &data[i..][..stride + 2];
-                    block[lane] = q[0];
-                    block[CORNER_BLOCK + lane] = q[1];
-                    block[2 * CORNER_BLOCK + lane] = q[stride];
-                    block[3 * CORNER_BLOCK + lane] = q[stride + 1];
-                }
+                let corners = block_corners(v3, data, stride, last, &cast(index), CORNER_BLOCK);
+                *o = cast(lerp_lanes(v3, corners, fx, fy));
+            }
+            if !tail.is_empty() {
+                let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
+                let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
+                let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
+                let corners = block_corners(v3, data, stride, last, &cast(index), tail.len());
+                let value: [f32; CORNER_BLOCK] = cast(lerp_lanes(v3, corners, fx, fy));
+                tail.copy_from_slice(&value[..tail.len()]);
             }
             true
         }
@@ -695,6 +736,24 @@ mod window {
 }
 
 impl FixedPointWalk {
+    /// Whether the `n` cells from here all lie inside `view` without the
+    /// clamp of [`FixedPointWalk::sample`] (the rows the lanes take).
+    fn row_unclamped(&self, view: &PlaneView<'_>, n: usize) -> bool {
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        // the cells move monotonically along the row: both ends inside
+        // without a clamp means every cell is
+        let last = |start: i64, step: i64| {
+            step.checked_mul(n as i64 - 1)
+                .and_then(|s| s.checked_add(start))
+        };
+        let unclamped =
+            |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
+        unclamped(Some(self.x), max_x)
+            && unclamped(Some(self.y), max_y)
+            && unclamped(last(self.x, self.dx), max_x)
+            && unclamped(last(self.y, self.dy), max_y)
+    }
+
     /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
     /// (`pulp`, runtime dispatch; the same bits on every instruction set):
     /// the cells' plane indices are made in 32-bit lanes and the four
@@ -736,21 +795,27 @@ impl FixedPointWalk {
         if n == 0 {
             return true;
         }
-        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
-        // the cells move monotonically along the row: both ends inside
-        // without a clamp means every cell is
-        let last = |start: i64, step: i64| {
-            step.checked_mul(n as i64 - 1)
-                .and_then(|s| s.checked_add(start))
-        };
-        let unclamped =
-            |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
-        if !(unclamped(Some(self.x), max_x)
-            && unclamped(Some(self.y), max_y)
-            && unclamped(last(self.x, self.dx), max_x)
-            && unclamped(last(self.y, self.dy), max_y))
-        {
+        if !self.row_unclamped(view, n) {
             return self.sample_row(view, out);
+        }
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        // the cells' indices in 32-bit lanes when every cell's fits, and
+        // its cell lies inside the data (the lanes do not check)
+        let fits = (max_y as u64)
+            .checked_mul(view.stride as u64)
+            .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
+            .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
+        #[cfg(target_arch = "x86_64")]
+        if let (true, Some(v3)) = (fits, pulp::x86::V3::try_new()) {
+            let row = window::WindowRow {
+                v3,
+                data: view.data,
+                stride: view.stride,
+                start: [self.x, self.y],
+                step: [self.dx, self.dy],
+                out,
+            };
+            return pulp::Simd::vectorize(v3, row) || self.sample_row(view, out);
         }
         let blocks = &mut corners.blocks;
         blocks.resize(n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK, 0.0);
@@ -762,14 +827,8 @@ impl FixedPointWalk {
             n,
             blocks,
         };
-        // the cells' indices in 32-bit lanes when every cell's fits, and
-        // its cell lies inside the data (the lanes do not check)
-        let fits = (max_y as u64)
-            .checked_mul(view.stride as u64)
-            .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
-            .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
         let gathered = if fits {
-            gather_lanes(gather)
+            pulp::Arch::new().dispatch(gather)
         } else {
             gather_scalar(gather)
         };
@@ -923,8 +982,52 @@ mod tests {
         Dispatched,
         /// The generic lanes on pulp's portable scalar path.
         Portable,
-        /// [`gather_lanes`] (the window path with AVX2).
-        Best,
+    }
+
+    fn bits(values: &[f32]) -> Vec<u32> {
+        values.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// [`FixedPointWalk::sample_row_lanes`]' two passes on the portable
+    /// path: the corners by [`gather_scalar`], the lerps by [`LerpRow`] on
+    /// `pulp::Scalar` (checked against [`lerp_row_scalar`]); `None` for a
+    /// row the lanes do not take (a clamped cell).
+    fn two_pass_portable(
+        walk: &FixedPointWalk,
+        view: &PlaneView<'_>,
+        n: usize,
+    ) -> Option<Vec<f32>> {
+        if n == 0 || !walk.row_unclamped(view, n) {
+            return None;
+        }
+        let mut blocks = vec![0.0_f32; n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK];
+        let gather = CornerGather {
+            data: view.data,
+            stride: view.stride,
+            start: [walk.x, walk.y],
+            step: [walk.dx, walk.dy],
+            n,
+            blocks: &mut blocks,
+        };
+        assert!(gather_scalar(gather));
+        let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
+        let mut portable = vec![f32::NAN; n];
+        pulp::WithSimd::with_simd(
+            LerpRow {
+                corners: &blocks,
+                fraction,
+                out: &mut portable,
+            },
+            pulp::Scalar::new(),
+        );
+        let mut one_by_one = vec![f32::NAN; n];
+        lerp_row_scalar(LerpRow {
+            corners: &blocks,
+            fraction,
+            out: &mut one_by_one,
+        });
+        assert_eq!(bits(&portable), bits(&one_by_one));
+        Some(portable)
     }
 
     fn plane_strategy() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
@@ -1044,23 +1147,46 @@ mod tests {
             let walk = FixedPointWalk::new(start, step);
             let mut corners = RowCorners::default();
             let mut dispatched = vec![f32::NAN; n];
-            let corners_len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
-            // (a row handed to `sample_row` leaves the corners empty)
-            if walk.sample_row_lanes(&view, &mut corners, &mut dispatched)
-                && n > 0
-                && corners.blocks.len() >= corners_len
-            {
-                let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
-                let mut portable = vec![f32::NAN; n];
-                pulp::WithSimd::with_simd(
-                    LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut portable },
-                    pulp::Scalar::new(),
-                );
-                let mut one_by_one = vec![f32::NAN; n];
-                lerp_row_scalar(LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut one_by_one });
-                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
-                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            let ok = walk.sample_row_lanes(&view, &mut corners, &mut dispatched);
+            // (a row with a clamped cell is handed to `sample_row`)
+            if let Some(want) = two_pass_portable(&walk, &view, n) {
+                prop_assert!(ok);
+                prop_assert_eq!(bits(&dispatched), bits(&want));
             }
+        }
+
+        /// The AVX2 one-pass rows (windows and cell-by-cell blocks) on
+        /// planes wide enough for the windows, near-identity warps among
+        /// them, against the portable two-pass lanes.
+        #[test]
+        fn one_pass_rows_equal_the_portable_two_pass_lanes(
+            w in 2_usize..120,
+            h in 2_usize..12,
+            pad in 0_usize..3,
+            u in (0.0_f64..1.0, 0.0_f64..1.0),
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 1_usize..100,
+        ) {
+            let stride = w + pad;
+            let data: Vec<f32> = (0..stride * h).map(|k| (k as f32 * 0.37).sin()).collect();
+            let view = PlaneView { data: &data, width: w, height: h, stride };
+            let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
+            let (dx, dy) = step;
+            let last = (n - 1) as f64;
+            let lo = |d: f64| (-d * last).max(0.0);
+            let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
+            let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
+            prop_assume!(x0 < x1 && y0 < y1);
+            let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
+            let want = two_pass_portable(&walk, &view, n);
+            prop_assert!(want.is_some());
+            let mut got = vec![f32::NAN; n];
+            prop_assert!(walk.sample_row_lanes(&view, &mut RowCorners::default(), &mut got));
+            prop_assert_eq!(bits(&got), bits(&want.unwrap_or_default()));
         }
 
         #[test]
@@ -1104,14 +1230,13 @@ mod tests {
                     Gather::Scalar => gather_scalar(gather),
                     Gather::Dispatched => pulp::Arch::new().dispatch(gather),
                     Gather::Portable => pulp::WithSimd::with_simd(gather, pulp::Scalar::new()),
-                    Gather::Best => gather_lanes(gather),
                 };
                 (ok, blocks)
             };
             let want = run(Gather::Scalar);
             prop_assert!(want.0);
             let bits = |b: &[f32]| b.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            for got in [run(Gather::Dispatched), run(Gather::Portable), run(Gather::Best)] {
+            for got in [run(Gather::Dispatched), run(Gather::Portable)] {
                 prop_assert_eq!(got.0, want.0);
                 prop_assert_eq!(bits(&got.1), bits(&want.1));
             }
