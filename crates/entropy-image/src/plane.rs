@@ -39,13 +39,9 @@ pub fn check_finite(plane: &Plane) -> Result<(), EntropyError> {
     let width = plane.width() as usize;
     let samples = plane.as_raw();
     // the common all-finite case by a branch-free test per block (which the
-    // compiler vectorises), the first bad sample only when there is one
-    let all_finite = samples.chunks(FINITE_BLOCK).all(|block| {
-        block
-            .iter()
-            .fold(true, |finite, v| finite & (v.abs() < f32::INFINITY))
-    });
-    if all_finite {
+    // compiler vectorises, for the dispatched instruction set), the first
+    // bad sample only when there is one
+    if pulp::Arch::new().dispatch(AllFinite(samples)) {
         return Ok(());
     }
     match samples.iter().position(|v| !v.is_finite()) {
@@ -54,6 +50,22 @@ pub fn check_finite(plane: &Plane) -> Result<(), EntropyError> {
             x: (index % width) as u32,
             y: (index / width) as u32,
         }),
+    }
+}
+
+/// [`check_finite`]'s fast path: whether every sample is finite.
+struct AllFinite<'a>(&'a [f32]);
+
+impl pulp::WithSimd for AllFinite<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> bool {
+        self.0.chunks(FINITE_BLOCK).all(|block| {
+            block
+                .iter()
+                .fold(true, |finite, v| finite & (v.abs() < f32::INFINITY))
+        })
     }
 }
 
