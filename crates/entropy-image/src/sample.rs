@@ -183,6 +183,181 @@ impl<'a> PlaneView<'a> {
     }
 }
 
+impl PlaneView<'_> {
+    /// [`PlaneView::bilinear_clamped`] at `out.len()` points of a line:
+    /// `out[k]` is the sample at `(a.0 + b.0·c, a.1 + b.1·c)` with
+    /// `c = (first + k·step) as f64`, four to an AVX2 vector when the CPU has
+    /// it (the same `f64` positions, clamps, cells and fractions, and the
+    /// same `f32` lerps, so the same bits; property test
+    /// `bilinear_clamped_line_equals_the_point_samples`).
+    pub fn bilinear_clamped_line(
+        &self,
+        a: (f64, f64),
+        b: (f64, f64),
+        first: usize,
+        step: usize,
+        out: &mut [f32],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            // finite coefficients (no NaN position), columns exact in f64,
+            // cells and indices in i32
+            let limit = 1_usize << 30;
+            let fits = [a.0, a.1, b.0, b.1].iter().all(|v| v.is_finite())
+                && self.width >= 2
+                && self.height >= 2
+                && first
+                    .checked_add(step.saturating_mul(out.len()))
+                    .is_some_and(|c| c < limit)
+                && self
+                    .height
+                    .checked_mul(self.stride)
+                    .is_some_and(|v| v < limit);
+            if fits {
+                return pulp::Simd::vectorize(
+                    v3,
+                    line::LineV3 {
+                        v3,
+                        view: *self,
+                        a,
+                        b,
+                        first,
+                        step,
+                        out,
+                    },
+                );
+            }
+        }
+        self.bilinear_clamped_line_scalar(a, b, first, step, out);
+    }
+
+    /// [`PlaneView::bilinear_clamped_line`] one point at a time (the reference).
+    fn bilinear_clamped_line_scalar(
+        &self,
+        a: (f64, f64),
+        b: (f64, f64),
+        first: usize,
+        step: usize,
+        out: &mut [f32],
+    ) {
+        for (k, o) in out.iter_mut().enumerate() {
+            let c = (first + k * step) as f64;
+            *o = self.bilinear_clamped(a.0 + b.0 * c, a.1 + b.1 * c);
+        }
+    }
+}
+
+/// The AVX2 lanes of [`PlaneView::bilinear_clamped_line`]: positions,
+/// clamps (Rust's `clamp`: a compare and a select each, so `−0.0` stays),
+/// cells (truncation, as `as usize` on `[0, w − 1]`) and fractions in four
+/// `f64` lanes, the cells' samples loaded one by one, the lerps in four
+/// `f32` lanes.
+#[cfg(target_arch = "x86_64")]
+mod line {
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m128, __m256d, _CMP_GT_OQ, _CMP_LT_OQ};
+
+    use super::PlaneView;
+
+    pub(super) struct LineV3<'a, 'v> {
+        pub(super) v3: V3,
+        pub(super) view: PlaneView<'v>,
+        pub(super) a: (f64, f64),
+        pub(super) b: (f64, f64),
+        pub(super) first: usize,
+        pub(super) step: usize,
+        pub(super) out: &'a mut [f32],
+    }
+
+    /// `v.clamp(0.0, max)` in lanes (for non-NaN `v`).
+    #[inline(always)]
+    fn clamp(v3: V3, v: __m256d, max: __m256d) -> __m256d {
+        let avx = v3.avx;
+        let zero = avx._mm256_setzero_pd();
+        let v = avx._mm256_blendv_pd(v, zero, avx._mm256_cmp_pd::<_CMP_LT_OQ>(v, zero));
+        avx._mm256_blendv_pd(v, max, avx._mm256_cmp_pd::<_CMP_GT_OQ>(v, max))
+    }
+
+    /// `a + f·(b − a)` in four `f32` lanes (not fused).
+    #[inline(always)]
+    fn lerp(v3: V3, a: __m128, b: __m128, f: __m128) -> __m128 {
+        let sse = v3.sse;
+        sse._mm_add_ps(a, sse._mm_mul_ps(f, sse._mm_sub_ps(b, a)))
+    }
+
+    impl pulp::WithSimd for LineV3<'_, '_> {
+        type Output = ();
+
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let LineV3 {
+                v3,
+                view,
+                a,
+                b,
+                first,
+                step,
+                out,
+            } = self;
+            let (avx, sse2, sse41) = (v3.avx, v3.sse2, v3.sse4_1);
+            let (w, h, stride) = (view.width, view.height, view.stride);
+            let (max_x, max_y) = (
+                avx._mm256_set1_pd(w as f64 - 1.0),
+                avx._mm256_set1_pd(h as f64 - 1.0),
+            );
+            // the callers keep every cell below 2³⁰
+            let (last_x, last_y) = (
+                sse2._mm_set1_epi32((w - 2) as i32),
+                sse2._mm_set1_epi32((h - 2) as i32),
+            );
+            let stride_lanes = sse2._mm_set1_epi32(stride as i32);
+            let (ax, ay) = (avx._mm256_set1_pd(a.0), avx._mm256_set1_pd(a.1));
+            let (bx, by) = (avx._mm256_set1_pd(b.0), avx._mm256_set1_pd(b.1));
+            let column = |k: usize| (first + k * step) as f64;
+            let mut c: __m256d = cast([column(0), column(1), column(2), column(3)]);
+            let advance = avx._mm256_set1_pd((4 * step) as f64);
+            let (whole, tail) = out.as_chunks_mut::<4>();
+            let done = 4 * whole.len();
+            for (block, o) in whole.iter_mut().enumerate() {
+                let x = clamp(v3, avx._mm256_add_pd(ax, avx._mm256_mul_pd(bx, c)), max_x);
+                let y = clamp(v3, avx._mm256_add_pd(ay, avx._mm256_mul_pd(by, c)), max_y);
+                c = avx._mm256_add_pd(c, advance);
+                let x0 = sse41._mm_min_epi32(avx._mm256_cvttpd_epi32(x), last_x);
+                let y0 = sse41._mm_min_epi32(avx._mm256_cvttpd_epi32(y), last_y);
+                let fx = avx._mm256_cvtpd_ps(avx._mm256_sub_pd(x, avx._mm256_cvtepi32_pd(x0)));
+                let fy = avx._mm256_cvtpd_ps(avx._mm256_sub_pd(y, avx._mm256_cvtepi32_pd(y0)));
+                let index: [i32; 4] =
+                    cast(sse2._mm_add_epi32(sse41._mm_mullo_epi32(y0, stride_lanes), x0));
+                let mut corners = [[0.0_f32; 4]; 4];
+                let mut inside = true;
+                for (lane, &i) in index.iter().enumerate() {
+                    let i = i as usize;
+                    match view.data.get(i..i + stride + 2) {
+                        Some(q) => {
+                            corners[0][lane] = q[0];
+                            corners[1][lane] = q[1];
+                            corners[2][lane] = q[stride];
+                            corners[3][lane] = q[stride + 1];
+                        }
+                        None => inside = false,
+                    }
+                }
+                if inside {
+                    let [ca, cb, cc, cd] = corners.map(cast::<[f32; 4], __m128>);
+                    let top = lerp(v3, ca, cb, fx);
+                    let bottom = lerp(v3, cc, cd, fx);
+                    *o = cast(lerp(v3, top, bottom, fy));
+                } else {
+                    // (a view whose slice ends short of a cell) point by point
+                    view.bilinear_clamped_line_scalar(a, b, first + 4 * block * step, step, o);
+                }
+            }
+            view.bilinear_clamped_line_scalar(a, b, first + done * step, step, tail);
+        }
+    }
+}
+
 /// Bilinear samples at equal steps along a line, the position kept in 32.32
 /// fixed point (the integer part is the cell, the fraction its weight, 2⁻³²
 /// px per unit), so that a row of samples costs two integer adds per step
@@ -1187,6 +1362,27 @@ mod tests {
             let mut got = vec![f32::NAN; n];
             prop_assert!(walk.sample_row_lanes(&view, &mut RowCorners::default(), &mut got));
             prop_assert_eq!(bits(&got), bits(&want.unwrap_or_default()));
+        }
+
+        #[test]
+        fn bilinear_clamped_line_equals_the_point_samples(
+            (w, h, data) in plane_strategy(),
+            a in (-3.0_f64..12.0, -3.0_f64..12.0),
+            b in (-1.5_f64..1.5, -1.5_f64..1.5),
+            first in 0_usize..5,
+            step in 1_usize..4,
+            n in 0_usize..40,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let mut got = vec![f32::NAN; n];
+            view.bilinear_clamped_line(a, b, first, step, &mut got);
+            let want: Vec<f32> = (0..n)
+                .map(|k| {
+                    let c = (first + k * step) as f64;
+                    view.bilinear_clamped(a.0 + b.0 * c, a.1 + b.1 * c)
+                })
+                .collect();
+            prop_assert_eq!(bits(&got), bits(&want));
         }
 
         #[test]

@@ -369,6 +369,7 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
     let r = reference.plane.as_raw();
     let mut s = [0.0_f64; 5];
     let (mut n, mut sampled) = (0usize, 0usize);
+    let mut lives: Vec<f32> = Vec::new();
     for i in 0..h {
         let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
         n += j1.saturating_sub(j0);
@@ -378,10 +379,13 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
         let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
         // a fixed column grid (multiples of the stride), whatever the interval
         let first = j0.div_ceil(stride) * stride;
-        for j in (first..j1).step_by(stride) {
-            let x = ax + warp.xx * j as f64;
-            let y = ay + warp.yx * j as f64;
-            let lv = f64::from(view.bilinear_clamped(x, y));
+        let columns = (first..j1).step_by(stride);
+        // the row's live samples in one pass (in lanes), then the sums in
+        // column order, as point by point
+        lives.resize(columns.len(), 0.0);
+        view.bilinear_clamped_line((ax, ay), (warp.xx, warp.yx), first, stride, &mut lives);
+        for (j, &live) in columns.zip(lives.iter()) {
+            let lv = f64::from(live);
             let rv = f64::from(r[i * w + j]);
             s[0] += rv;
             s[1] += rv * rv;
