@@ -343,14 +343,17 @@ pub(super) fn trim_mask(
     let view = live.view();
     let mut residuals = Vec::new();
     let mut all = vec![f64::INFINITY; w * rl.level.height()];
+    let mut lives: Vec<f32> = Vec::new();
     for (i, &(j0, j1)) in intervals.iter().enumerate() {
         let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-        for j in j0..j1 {
-            let x = ax + warp.xx * j as f64;
-            let y = ay + warp.yx * j as f64;
+        // the row's live samples at `(ax + xx·j, ay + yx·j)` in one pass (in
+        // lanes; the same values as point by point); inside by construction
+        // of the intervals, where clamping is a no-op
+        lives.resize(j1.saturating_sub(j0), 0.0);
+        view.bilinear_clamped_line((ax, ay), (warp.xx, warp.yx), j0, 1, &mut lives);
+        for (j, &live) in (j0..j1).zip(lives.iter()) {
             let k = i * w + j;
-            // inside by construction of the intervals, where clamping is a no-op
-            let e = f64::from(view.bilinear_clamped(x, y) - rl.level.data()[k]);
+            let e = f64::from(live - rl.level.data()[k]);
             all[k] = e.abs();
             residuals.push(e.abs());
         }
