@@ -183,6 +183,181 @@ impl<'a> PlaneView<'a> {
     }
 }
 
+impl PlaneView<'_> {
+    /// [`PlaneView::bilinear_clamped`] at `out.len()` points of a line:
+    /// `out[k]` is the sample at `(a.0 + b.0·c, a.1 + b.1·c)` with
+    /// `c = (first + k·step) as f64`, four to an AVX2 vector when the CPU has
+    /// it (the same `f64` positions, clamps, cells and fractions, and the
+    /// same `f32` lerps, so the same bits; property test
+    /// `bilinear_clamped_line_equals_the_point_samples`).
+    pub fn bilinear_clamped_line(
+        &self,
+        a: (f64, f64),
+        b: (f64, f64),
+        first: usize,
+        step: usize,
+        out: &mut [f32],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            // finite coefficients (no NaN position), columns exact in f64,
+            // cells and indices in i32
+            let limit = 1_usize << 30;
+            let fits = [a.0, a.1, b.0, b.1].iter().all(|v| v.is_finite())
+                && self.width >= 2
+                && self.height >= 2
+                && first
+                    .checked_add(step.saturating_mul(out.len()))
+                    .is_some_and(|c| c < limit)
+                && self
+                    .height
+                    .checked_mul(self.stride)
+                    .is_some_and(|v| v < limit);
+            if fits {
+                return pulp::Simd::vectorize(
+                    v3,
+                    line::LineV3 {
+                        v3,
+                        view: *self,
+                        a,
+                        b,
+                        first,
+                        step,
+                        out,
+                    },
+                );
+            }
+        }
+        self.bilinear_clamped_line_scalar(a, b, first, step, out);
+    }
+
+    /// [`PlaneView::bilinear_clamped_line`] one point at a time (the reference).
+    fn bilinear_clamped_line_scalar(
+        &self,
+        a: (f64, f64),
+        b: (f64, f64),
+        first: usize,
+        step: usize,
+        out: &mut [f32],
+    ) {
+        for (k, o) in out.iter_mut().enumerate() {
+            let c = (first + k * step) as f64;
+            *o = self.bilinear_clamped(a.0 + b.0 * c, a.1 + b.1 * c);
+        }
+    }
+}
+
+/// The AVX2 lanes of [`PlaneView::bilinear_clamped_line`]: positions,
+/// clamps (Rust's `clamp`: a compare and a select each, so `−0.0` stays),
+/// cells (truncation, as `as usize` on `[0, w − 1]`) and fractions in four
+/// `f64` lanes, the cells' samples loaded one by one, the lerps in four
+/// `f32` lanes.
+#[cfg(target_arch = "x86_64")]
+mod line {
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m128, __m256d, _CMP_GT_OQ, _CMP_LT_OQ};
+
+    use super::PlaneView;
+
+    pub(super) struct LineV3<'a, 'v> {
+        pub(super) v3: V3,
+        pub(super) view: PlaneView<'v>,
+        pub(super) a: (f64, f64),
+        pub(super) b: (f64, f64),
+        pub(super) first: usize,
+        pub(super) step: usize,
+        pub(super) out: &'a mut [f32],
+    }
+
+    /// `v.clamp(0.0, max)` in lanes (for non-NaN `v`).
+    #[inline(always)]
+    fn clamp(v3: V3, v: __m256d, max: __m256d) -> __m256d {
+        let avx = v3.avx;
+        let zero = avx._mm256_setzero_pd();
+        let v = avx._mm256_blendv_pd(v, zero, avx._mm256_cmp_pd::<_CMP_LT_OQ>(v, zero));
+        avx._mm256_blendv_pd(v, max, avx._mm256_cmp_pd::<_CMP_GT_OQ>(v, max))
+    }
+
+    /// `a + f·(b − a)` in four `f32` lanes (not fused).
+    #[inline(always)]
+    fn lerp(v3: V3, a: __m128, b: __m128, f: __m128) -> __m128 {
+        let sse = v3.sse;
+        sse._mm_add_ps(a, sse._mm_mul_ps(f, sse._mm_sub_ps(b, a)))
+    }
+
+    impl pulp::WithSimd for LineV3<'_, '_> {
+        type Output = ();
+
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let LineV3 {
+                v3,
+                view,
+                a,
+                b,
+                first,
+                step,
+                out,
+            } = self;
+            let (avx, sse2, sse41) = (v3.avx, v3.sse2, v3.sse4_1);
+            let (w, h, stride) = (view.width, view.height, view.stride);
+            let (max_x, max_y) = (
+                avx._mm256_set1_pd(w as f64 - 1.0),
+                avx._mm256_set1_pd(h as f64 - 1.0),
+            );
+            // the callers keep every cell below 2³⁰
+            let (last_x, last_y) = (
+                sse2._mm_set1_epi32((w - 2) as i32),
+                sse2._mm_set1_epi32((h - 2) as i32),
+            );
+            let stride_lanes = sse2._mm_set1_epi32(stride as i32);
+            let (ax, ay) = (avx._mm256_set1_pd(a.0), avx._mm256_set1_pd(a.1));
+            let (bx, by) = (avx._mm256_set1_pd(b.0), avx._mm256_set1_pd(b.1));
+            let column = |k: usize| (first + k * step) as f64;
+            let mut c: __m256d = cast([column(0), column(1), column(2), column(3)]);
+            let advance = avx._mm256_set1_pd((4 * step) as f64);
+            let (whole, tail) = out.as_chunks_mut::<4>();
+            let done = 4 * whole.len();
+            for (block, o) in whole.iter_mut().enumerate() {
+                let x = clamp(v3, avx._mm256_add_pd(ax, avx._mm256_mul_pd(bx, c)), max_x);
+                let y = clamp(v3, avx._mm256_add_pd(ay, avx._mm256_mul_pd(by, c)), max_y);
+                c = avx._mm256_add_pd(c, advance);
+                let x0 = sse41._mm_min_epi32(avx._mm256_cvttpd_epi32(x), last_x);
+                let y0 = sse41._mm_min_epi32(avx._mm256_cvttpd_epi32(y), last_y);
+                let fx = avx._mm256_cvtpd_ps(avx._mm256_sub_pd(x, avx._mm256_cvtepi32_pd(x0)));
+                let fy = avx._mm256_cvtpd_ps(avx._mm256_sub_pd(y, avx._mm256_cvtepi32_pd(y0)));
+                let index: [i32; 4] =
+                    cast(sse2._mm_add_epi32(sse41._mm_mullo_epi32(y0, stride_lanes), x0));
+                let mut corners = [[0.0_f32; 4]; 4];
+                let mut inside = true;
+                for (lane, &i) in index.iter().enumerate() {
+                    let i = i as usize;
+                    match view.data.get(i..i + stride + 2) {
+                        Some(q) => {
+                            corners[0][lane] = q[0];
+                            corners[1][lane] = q[1];
+                            corners[2][lane] = q[stride];
+                            corners[3][lane] = q[stride + 1];
+                        }
+                        None => inside = false,
+                    }
+                }
+                if inside {
+                    let [ca, cb, cc, cd] = corners.map(cast::<[f32; 4], __m128>);
+                    let top = lerp(v3, ca, cb, fx);
+                    let bottom = lerp(v3, cc, cd, fx);
+                    *o = cast(lerp(v3, top, bottom, fy));
+                } else {
+                    // (a view whose slice ends short of a cell) point by point
+                    view.bilinear_clamped_line_scalar(a, b, first + 4 * block * step, step, o);
+                }
+            }
+            view.bilinear_clamped_line_scalar(a, b, first + done * step, step, tail);
+        }
+    }
+}
+
 /// Bilinear samples at equal steps along a line, the position kept in 32.32
 /// fixed point (the integer part is the cell, the fraction its weight, 2⁻³²
 /// px per unit), so that a row of samples costs two integer adds per step
@@ -555,7 +730,205 @@ impl pulp::WithSimd for CornerGather<'_> {
     }
 }
 
+/// [`FixedPointWalk::sample_row_lanes`] on AVX2 in one pass: per block of
+/// eight cells the plane indices and the fractions in lanes, the four
+/// corners into registers, the lerps ([`lerp_lanes`]) and the store, with
+/// no corner buffer in between. A block whose cells all lie within
+/// [`window::REACH`] samples of its first one's (a row through the plane at
+/// a scale up to about 1.85 and no row change inside the block, the usual
+/// case of a near-identity warp) takes its corners from two 16-sample
+/// windows, the block's top and bottom rows, by in-register permutes; any
+/// other block (a row change, a larger step, the partial last block, a
+/// window past the end of `data`) loads them cell by cell as
+/// [`CornerGather`] does. The same corners, the same fractions
+/// ([`lane_fraction`] of the positions' low words, as [`LerpRow`]) and the
+/// same lane arithmetic, so the same bits as the two-pass path (property
+/// test `sample_row_lanes_is_the_same_on_every_instruction_set`).
+#[cfg(target_arch = "x86_64")]
+mod window {
+    use pulp::Simd;
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::{__m256, __m256i};
+
+    use super::{
+        CORNER_BLOCK, FIXED_BITS, FixedLanes, LANE_FRACTION_BITS, ONE_BITS_F32, lane_fraction,
+        lerp_lanes,
+    };
+
+    /// Samples per window (two vectors).
+    const WINDOW: usize = 16;
+    /// The largest offset of a cell from the block's first one that the
+    /// window serves (its right neighbour is the window's last sample).
+    pub(super) const REACH: u32 = WINDOW as u32 - 2;
+
+    /// One row of samples: the cells of the 32.32 walk from `start` by
+    /// `step`, each cell inside `data` (rows `stride` apart) and unclamped,
+    /// every index below 2³² (the caller checks all three).
+    pub(super) struct WindowRow<'a> {
+        pub(super) v3: V3,
+        pub(super) data: &'a [f32],
+        pub(super) stride: usize,
+        pub(super) start: [i64; 2],
+        pub(super) step: [i64; 2],
+        pub(super) out: &'a mut [f32],
+    }
+
+    /// The samples at `offsets` (each at most 15) of a 16-sample window.
+    #[inline(always)]
+    fn pick(v3: V3, window: &[f32; WINDOW], offsets: __m256i) -> __m256 {
+        let (avx, avx2) = (v3.avx, v3.avx2);
+        let [low, high]: [__m256; 2] = cast(*window);
+        let low = avx2._mm256_permutevar8x32_ps(low, offsets);
+        let high = avx2._mm256_permutevar8x32_ps(high, offsets);
+        let upper = cast(avx2._mm256_cmpgt_epi32(offsets, avx._mm256_set1_epi32(7)));
+        avx._mm256_blendv_ps(low, high, upper)
+    }
+
+    /// The four corners of the block's first `cells` cells, loaded one by
+    /// one (the other lanes 0).
+    #[inline(always)]
+    fn load_cells(
+        data: &[f32],
+        stride: usize,
+        last: usize,
+        index: &[u32; CORNER_BLOCK],
+        cells: usize,
+    ) -> [[f32; CORNER_BLOCK]; 4] {
+        let mut corners = [[0.0_f32; CORNER_BLOCK]; 4];
+        for (lane, &i) in index.iter().enumerate().take(cells) {
+            // a no-op (every cell's index is at most `last`, checked by the
+            // caller) that lets the compiler drop the bounds checks
+            let i = (i as usize).min(last);
+            let q = &data[i..][..stride + 2];
+            corners[0][lane] = q[0];
+            corners[1][lane] = q[1];
+            corners[2][lane] = q[stride];
+            corners[3][lane] = q[stride + 1];
+        }
+        corners
+    }
+
+    /// The four corners of a block's first `cells` cells (of plane indices
+    /// `index`): from the windows when all eight lie within [`REACH`] of the
+    /// first and both windows are inside `data`, else cell by cell.
+    #[inline(always)]
+    fn block_corners(
+        v3: V3,
+        data: &[f32],
+        stride: usize,
+        last: usize,
+        index: &[u32; CORNER_BLOCK],
+        cells: usize,
+    ) -> [pulp::f32x8; 4] {
+        let (avx, avx2) = (v3.avx, v3.avx2);
+        let first = index[0] as usize;
+        let reach = avx._mm256_set1_epi32(REACH as i32);
+        // each cell's offset from the first, unsigned: a cell before the
+        // first wraps to a large offset
+        let offsets = avx2._mm256_sub_epi32(cast(*index), avx._mm256_set1_epi32(first as i32));
+        let near = avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
+        let windows = data
+            .get(first..)
+            .and_then(<[f32]>::first_chunk::<WINDOW>)
+            .zip(
+                data.get(first + stride..)
+                    .and_then(<[f32]>::first_chunk::<WINDOW>),
+            );
+        match (cells, avx._mm256_movemask_ps(cast(near)), windows) {
+            (CORNER_BLOCK, 0xFF, Some((top, bottom))) => {
+                let right = avx2._mm256_add_epi32(offsets, avx._mm256_set1_epi32(1));
+                [
+                    pick(v3, top, offsets),
+                    pick(v3, top, right),
+                    pick(v3, bottom, offsets),
+                    pick(v3, bottom, right),
+                ]
+                .map(cast)
+            }
+            _ => load_cells(data, stride, last, index, cells).map(cast),
+        }
+    }
+
+    impl pulp::WithSimd for WindowRow<'_> {
+        type Output = bool;
+
+        /// `false` (nothing written) when `data` cannot hold a cell.
+        #[inline(always)]
+        fn with_simd<S: Simd>(self, _simd: S) -> bool {
+            let WindowRow {
+                v3,
+                data,
+                stride,
+                start,
+                step,
+                out,
+            } = self;
+            // the largest index whose cell is inside `data`
+            let Some(last) = data.len().checked_sub(stride + 2) else {
+                return false;
+            };
+            let mut x = FixedLanes::new(v3, start[0], step[0]);
+            let mut y = FixedLanes::new(v3, start[1], step[1]);
+            let split = |v: i64| FixedLanes::<V3> {
+                lo: v3.splat_u32s(v as u32),
+                hi: v3.splat_u32s((v >> FIXED_BITS) as u32),
+            };
+            let lanes = CORNER_BLOCK as i64;
+            let (step_x, step_y) = (
+                split(step[0].wrapping_mul(lanes)),
+                split(step[1].wrapping_mul(lanes)),
+            );
+            let stride_lanes = v3.splat_u32s(stride as u32);
+            let (shift, one_bits, one_f32) = (
+                v3.splat_u32s(32 - LANE_FRACTION_BITS),
+                v3.splat_u32s(ONE_BITS_F32),
+                v3.splat_f32s(1.0),
+            );
+            let (whole, tail) = out.as_chunks_mut::<CORNER_BLOCK>();
+            // (no closures here: a closure is not compiled for the
+            // dispatched instruction set unless inlined)
+            for o in whole {
+                let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
+                let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
+                let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
+                x = x.add(v3, step_x);
+                y = y.add(v3, step_y);
+                let corners = block_corners(v3, data, stride, last, &cast(index), CORNER_BLOCK);
+                *o = cast(lerp_lanes(v3, corners, fx, fy));
+            }
+            if !tail.is_empty() {
+                let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
+                let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
+                let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
+                let corners = block_corners(v3, data, stride, last, &cast(index), tail.len());
+                let value: [f32; CORNER_BLOCK] = cast(lerp_lanes(v3, corners, fx, fy));
+                tail.copy_from_slice(&value[..tail.len()]);
+            }
+            true
+        }
+    }
+}
+
 impl FixedPointWalk {
+    /// Whether the `n` cells from here all lie inside `view` without the
+    /// clamp of [`FixedPointWalk::sample`] (the rows the lanes take).
+    fn row_unclamped(&self, view: &PlaneView<'_>, n: usize) -> bool {
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        // the cells move monotonically along the row: both ends inside
+        // without a clamp means every cell is
+        let last = |start: i64, step: i64| {
+            step.checked_mul(n as i64 - 1)
+                .and_then(|s| s.checked_add(start))
+        };
+        let unclamped =
+            |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
+        unclamped(Some(self.x), max_x)
+            && unclamped(Some(self.y), max_y)
+            && unclamped(last(self.x, self.dx), max_x)
+            && unclamped(last(self.y, self.dy), max_y)
+    }
+
     /// [`FixedPointWalk::sample_row`] with the lerps in SIMD lanes
     /// (`pulp`, runtime dispatch; the same bits on every instruction set):
     /// the cells' plane indices are made in 32-bit lanes and the four
@@ -597,21 +970,27 @@ impl FixedPointWalk {
         if n == 0 {
             return true;
         }
-        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
-        // the cells move monotonically along the row: both ends inside
-        // without a clamp means every cell is
-        let last = |start: i64, step: i64| {
-            step.checked_mul(n as i64 - 1)
-                .and_then(|s| s.checked_add(start))
-        };
-        let unclamped =
-            |v: Option<i64>, max: i64| v.is_some_and(|v| (0..=max).contains(&(v >> FIXED_BITS)));
-        if !(unclamped(Some(self.x), max_x)
-            && unclamped(Some(self.y), max_y)
-            && unclamped(last(self.x, self.dx), max_x)
-            && unclamped(last(self.y, self.dy), max_y))
-        {
+        if !self.row_unclamped(view, n) {
             return self.sample_row(view, out);
+        }
+        let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
+        // the cells' indices in 32-bit lanes when every cell's fits, and
+        // its cell lies inside the data (the lanes do not check)
+        let fits = (max_y as u64)
+            .checked_mul(view.stride as u64)
+            .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
+            .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
+        #[cfg(target_arch = "x86_64")]
+        if let (true, Some(v3)) = (fits, pulp::x86::V3::try_new()) {
+            let row = window::WindowRow {
+                v3,
+                data: view.data,
+                stride: view.stride,
+                start: [self.x, self.y],
+                step: [self.dx, self.dy],
+                out,
+            };
+            return pulp::Simd::vectorize(v3, row) || self.sample_row(view, out);
         }
         let blocks = &mut corners.blocks;
         blocks.resize(n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK, 0.0);
@@ -623,12 +1002,6 @@ impl FixedPointWalk {
             n,
             blocks,
         };
-        // the cells' indices in 32-bit lanes when every cell's fits, and
-        // its cell lies inside the data (the lanes do not check)
-        let fits = (max_y as u64)
-            .checked_mul(view.stride as u64)
-            .and_then(|v| v.checked_add(max_x as u64 + view.stride as u64 + 2))
-            .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
         let gathered = if fits {
             pulp::Arch::new().dispatch(gather)
         } else {
@@ -775,6 +1148,63 @@ mod tests {
             + fx * fy * at(x0 + 1, y0 + 1)
     }
 
+    /// The paths of [`CornerGather`] the property test compares.
+    #[derive(Clone, Copy)]
+    enum Gather {
+        /// [`gather_scalar`], the reference.
+        Scalar,
+        /// The generic lanes at the dispatched instruction set.
+        Dispatched,
+        /// The generic lanes on pulp's portable scalar path.
+        Portable,
+    }
+
+    fn bits(values: &[f32]) -> Vec<u32> {
+        values.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// [`FixedPointWalk::sample_row_lanes`]' two passes on the portable
+    /// path: the corners by [`gather_scalar`], the lerps by [`LerpRow`] on
+    /// `pulp::Scalar` (checked against [`lerp_row_scalar`]); `None` for a
+    /// row the lanes do not take (a clamped cell).
+    fn two_pass_portable(
+        walk: &FixedPointWalk,
+        view: &PlaneView<'_>,
+        n: usize,
+    ) -> Option<Vec<f32>> {
+        if n == 0 || !walk.row_unclamped(view, n) {
+            return None;
+        }
+        let mut blocks = vec![0.0_f32; n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK];
+        let gather = CornerGather {
+            data: view.data,
+            stride: view.stride,
+            start: [walk.x, walk.y],
+            step: [walk.dx, walk.dy],
+            n,
+            blocks: &mut blocks,
+        };
+        assert!(gather_scalar(gather));
+        let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
+        let mut portable = vec![f32::NAN; n];
+        pulp::WithSimd::with_simd(
+            LerpRow {
+                corners: &blocks,
+                fraction,
+                out: &mut portable,
+            },
+            pulp::Scalar::new(),
+        );
+        let mut one_by_one = vec![f32::NAN; n];
+        lerp_row_scalar(LerpRow {
+            corners: &blocks,
+            fraction,
+            out: &mut one_by_one,
+        });
+        assert_eq!(bits(&portable), bits(&one_by_one));
+        Some(portable)
+    }
+
     fn plane_strategy() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
         (1_usize..9, 1_usize..9).prop_flat_map(|(w, h)| {
             (
@@ -892,33 +1322,82 @@ mod tests {
             let walk = FixedPointWalk::new(start, step);
             let mut corners = RowCorners::default();
             let mut dispatched = vec![f32::NAN; n];
-            let corners_len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
-            // (a row handed to `sample_row` leaves the corners empty)
-            if walk.sample_row_lanes(&view, &mut corners, &mut dispatched)
-                && n > 0
-                && corners.blocks.len() >= corners_len
-            {
-                let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
-                let mut portable = vec![f32::NAN; n];
-                pulp::WithSimd::with_simd(
-                    LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut portable },
-                    pulp::Scalar::new(),
-                );
-                let mut one_by_one = vec![f32::NAN; n];
-                lerp_row_scalar(LerpRow { corners: &corners.blocks[..corners_len], fraction, out: &mut one_by_one });
-                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
-                prop_assert_eq!(dispatched.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            let ok = walk.sample_row_lanes(&view, &mut corners, &mut dispatched);
+            // (a row with a clamped cell is handed to `sample_row`)
+            if let Some(want) = two_pass_portable(&walk, &view, n) {
+                prop_assert!(ok);
+                prop_assert_eq!(bits(&dispatched), bits(&want));
             }
+        }
+
+        /// The AVX2 one-pass rows (windows and cell-by-cell blocks) on
+        /// planes wide enough for the windows, near-identity warps among
+        /// them, against the portable two-pass lanes.
+        #[test]
+        fn one_pass_rows_equal_the_portable_two_pass_lanes(
+            w in 2_usize..120,
+            h in 2_usize..12,
+            pad in 0_usize..3,
+            u in (0.0_f64..1.0, 0.0_f64..1.0),
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 1_usize..100,
+        ) {
+            let stride = w + pad;
+            let data: Vec<f32> = (0..stride * h).map(|k| (k as f32 * 0.37).sin()).collect();
+            let view = PlaneView { data: &data, width: w, height: h, stride };
+            let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
+            let (dx, dy) = step;
+            let last = (n - 1) as f64;
+            let lo = |d: f64| (-d * last).max(0.0);
+            let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
+            let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
+            prop_assume!(x0 < x1 && y0 < y1);
+            let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
+            let want = two_pass_portable(&walk, &view, n);
+            prop_assert!(want.is_some());
+            let mut got = vec![f32::NAN; n];
+            prop_assert!(walk.sample_row_lanes(&view, &mut RowCorners::default(), &mut got));
+            prop_assert_eq!(bits(&got), bits(&want.unwrap_or_default()));
+        }
+
+        #[test]
+        fn bilinear_clamped_line_equals_the_point_samples(
+            (w, h, data) in plane_strategy(),
+            a in (-3.0_f64..12.0, -3.0_f64..12.0),
+            b in (-1.5_f64..1.5, -1.5_f64..1.5),
+            first in 0_usize..5,
+            step in 1_usize..4,
+            n in 0_usize..40,
+        ) {
+            let view = PlaneView::new(&data, w, h).unwrap();
+            let mut got = vec![f32::NAN; n];
+            view.bilinear_clamped_line(a, b, first, step, &mut got);
+            let want: Vec<f32> = (0..n)
+                .map(|k| {
+                    let c = (first + k * step) as f64;
+                    view.bilinear_clamped(a.0 + b.0 * c, a.1 + b.1 * c)
+                })
+                .collect();
+            prop_assert_eq!(bits(&got), bits(&want));
         }
 
         #[test]
         fn corner_gather_equals_the_scalar_gather(
-            w in 2_usize..40,
+            w in 2_usize..90,
             h in 2_usize..40,
             pad in 0_usize..3,
             u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in (-1.7_f64..1.7, -1.7_f64..1.7),
-            n in 1_usize..60,
+            // any direction, and near-identity warps (the window path's)
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 1_usize..80,
         ) {
             let stride = w + pad;
             let data: Vec<f32> = (0..stride * h).map(|k| k as f32).collect();
@@ -933,7 +1412,7 @@ mod tests {
             prop_assume!(x0 < x1 && y0 < y1);
             let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
             let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
-            let run = |lanes: bool, simd: Option<pulp::Scalar>| {
+            let run = |path: Gather| {
                 let mut blocks = vec![0.0_f32; len];
                 let gather = CornerGather {
                     data: view.data,
@@ -943,17 +1422,17 @@ mod tests {
                     n,
                     blocks: &mut blocks,
                 };
-                let ok = match (lanes, simd) {
-                    (false, _) => gather_scalar(gather),
-                    (true, None) => pulp::Arch::new().dispatch(gather),
-                    (true, Some(s)) => pulp::WithSimd::with_simd(gather, s),
+                let ok = match path {
+                    Gather::Scalar => gather_scalar(gather),
+                    Gather::Dispatched => pulp::Arch::new().dispatch(gather),
+                    Gather::Portable => pulp::WithSimd::with_simd(gather, pulp::Scalar::new()),
                 };
                 (ok, blocks)
             };
-            let want = run(false, None);
+            let want = run(Gather::Scalar);
             prop_assert!(want.0);
             let bits = |b: &[f32]| b.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            for got in [run(true, None), run(true, Some(pulp::Scalar::new()))] {
+            for got in [run(Gather::Dispatched), run(Gather::Portable)] {
                 prop_assert_eq!(got.0, want.0);
                 prop_assert_eq!(bits(&got.1), bits(&want.1));
             }
