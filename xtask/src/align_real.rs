@@ -895,15 +895,15 @@ fn methods() -> Vec<Method> {
             Err(e) => eprintln!("align-real: {label} does not build: {e}"),
         }
     }
-    // the default's similarity as the plain projection (session 6's
-    // default) and refitted (opt-in), before/after
+    // the default's similarity nearest in the fit's metric and refitted
+    // (both opt-in), before/after
     for (label, weighted, refit) in [
         (
-            "default with the plain nearest similarity (session 6)",
-            false,
+            "default with the nearest similarity in the fit's metric",
+            true,
             false,
         ),
-        ("default with the similarity refitted", true, true),
+        ("default with the similarity refitted", false, true),
     ] {
         let spec = AlignerSpec {
             ecc: EccConfig {

@@ -480,11 +480,11 @@ pub struct EccFlags {
     /// the shear judged by the status only).
     #[arg(long)]
     pub ecc_keep_shear: bool,
-    /// Report the plain orthogonal projection of the affine onto the
-    /// similarities (default: the nearest similarity in the fit's own
-    /// metric; see motion-model's `EccConfig::weighted_similarity`).
+    /// Report the affine's nearest similarity in the fit's own metric
+    /// instead of the plain projection (default off; see motion-model's
+    /// `EccConfig::weighted_similarity`).
     #[arg(long)]
-    pub ecc_plain_similarity: bool,
+    pub ecc_weighted_similarity: bool,
     /// Refit the similarity from the affine's nearest one on the finest
     /// level and report that (the affine's status kept when it is not ok;
     /// default off: see motion-model's `EccConfig::refit_similarity`).
@@ -523,7 +523,7 @@ impl EccFlags {
             smoothing_sigma_px: self.ecc_smoothing,
             sign_invariant: !self.ecc_no_inversion,
             nearest_similarity: !self.ecc_keep_shear,
-            weighted_similarity: !self.ecc_plain_similarity,
+            weighted_similarity: self.ecc_weighted_similarity,
             refit_similarity: self.ecc_refit_similarity,
             cluster_px: self.ecc_cluster,
         };

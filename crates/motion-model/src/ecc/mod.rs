@@ -212,15 +212,16 @@ pub struct EccConfig {
     /// status keeps the affine model's shear check
     /// ([`AssessConfig::max_anisotropy`]). No effect on the other models.
     pub nearest_similarity: bool,
-    /// With [`EccConfig::nearest_similarity`]: the nearest similarity **in
+    /// With [`EccConfig::nearest_similarity`] (opt-in): the nearest similarity **in
     /// the fit's own metric** — `argmin (p − a)ᵀ·H·(p − a)` over the
     /// similarities, `H` the inverse of the affine's classic covariance:
     /// to first order the similarity model's own least-squares optimum, no
     /// pass needed — rather than the plain orthogonal projection in
     /// parameter space (`a1 = a5 = (a1 + a5)/2`, `a4 = −a2`, the
     /// translation kept), which keeps the translation that the affine's
-    /// shear pulled. Measured (2026-12-22, `cargo xtask align-real`, the
-    /// default row against "default with the plain nearest similarity"):
+    /// shear pulled. Measured (2026-12-22, `cargo xtask align-real`, row
+    /// "default with the nearest similarity in the fit's metric" against
+    /// the default):
     /// failures 17 → 15 (cross-resolution 6 → 5, consecutive frames 6 → 5,
     /// their median against SIFT 4.72 → 2.71 px), `ok` estimates more than
     /// 2 px off 8 → 4 and none beyond its column's tolerance (was 1:
@@ -228,7 +229,11 @@ pub struct EccConfig {
     /// but the small-warp medians rise (cross-band 0.148 → 0.176,
     /// cross-sensor/year 0.450 → 0.477, cross-resolution 0.270 → 0.291,
     /// any yaw 0.039 → 0.048 px): across sensors the affine's shear also
-    /// absorbs differences that a similarity has to explain by moving.
+    /// absorbs differences that a similarity has to explain by moving. And
+    /// in navigation (full `cargo xtask reproduce`, 100 runs) the altitude
+    /// gets worse on both cross-sensor flights (Landsat 7 → 8: Z median
+    /// 20.6 → 25.9 m, runs within 10 m 15 → 7 %; Landsat 5 2000 → 2010: Z
+    /// 5.1 → 6.3 m), X and Y slightly better. So it is **off by default**.
     pub weighted_similarity: bool,
     /// With [`EccConfig::nearest_similarity`] and the affine model: after
     /// the affine is fitted and judged, **refit the similarity** from its
@@ -291,7 +296,7 @@ impl EccConfig {
             smoothing_sigma_px: None,
             sign_invariant: true,
             nearest_similarity: true,
-            weighted_similarity: true,
+            weighted_similarity: false,
             refit_similarity: false,
             cluster_px: DEFAULT_CLUSTER_PX,
         }
