@@ -865,54 +865,45 @@ fn methods() -> Vec<Method> {
         }
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
-    // the default without each of its last two additions: the refinement
-    // on the intensities, the cluster-robust covariance (before/after)
-    for (label, refine, cluster) in [
+    // the default without each of its last two additions (the refinement
+    // on the intensities, the cluster-robust covariance), and with its
+    // similarity nearest in the fit's metric or refitted (both opt-in):
+    // before/after rows
+    let with_ecc = |ecc: EccConfig| AlignerSpec {
+        ecc,
+        ..AlignerSpec::default()
+    };
+    let ecc = EccConfig::defaults();
+    for (label, spec) in [
         (
             "default without intensity refinement",
-            motion_model::IntensityRefine::off(),
-            motion_model::DEFAULT_CLUSTER_PX,
+            AlignerSpec {
+                intensity_refine: motion_model::IntensityRefine::off(),
+                ..AlignerSpec::default()
+            },
         ),
         (
             "default with the classic covariance",
-            motion_model::IntensityRefine::defaults(),
-            0,
+            with_ecc(EccConfig {
+                cluster_px: 0,
+                ..ecc
+            }),
         ),
-    ] {
-        let spec = AlignerSpec {
-            intensity_refine: refine,
-            ecc: EccConfig {
-                cluster_px: cluster,
-                ..EccConfig::defaults()
-            },
-            ..AlignerSpec::default()
-        };
-        match spec.build() {
-            Ok(aligner) => {
-                let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
-                out.push(local(label.to_string(), aligner, &gradient));
-            }
-            Err(e) => eprintln!("align-real: {label} does not build: {e}"),
-        }
-    }
-    // the default's similarity nearest in the fit's metric and refitted
-    // (both opt-in), before/after
-    for (label, weighted, refit) in [
         (
             "default with the nearest similarity in the fit's metric",
-            true,
-            false,
+            with_ecc(EccConfig {
+                weighted_similarity: true,
+                ..ecc
+            }),
         ),
-        ("default with the similarity refitted", false, true),
+        (
+            "default with the similarity refitted",
+            with_ecc(EccConfig {
+                refit_similarity: true,
+                ..ecc
+            }),
+        ),
     ] {
-        let spec = AlignerSpec {
-            ecc: EccConfig {
-                weighted_similarity: weighted,
-                refit_similarity: refit,
-                ..EccConfig::defaults()
-            },
-            ..AlignerSpec::default()
-        };
         match spec.build() {
             Ok(aligner) => {
                 let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
