@@ -1215,6 +1215,26 @@ mod tests {
         })
     }
 
+    /// A walk of `n` samples from a start at `u` (fractions of the room
+    /// left) that keeps the row's both ends unclamped (as the caller
+    /// checks), or `None` when no start does.
+    fn interior_walk(
+        w: usize,
+        h: usize,
+        u: (f64, f64),
+        step: (f64, f64),
+        n: usize,
+    ) -> Option<FixedPointWalk> {
+        let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
+        let (dx, dy) = step;
+        let last = (n - 1) as f64;
+        let lo = |d: f64| (-d * last).max(0.0);
+        let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
+        let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
+        (x0 < x1 && y0 < y1)
+            .then(|| FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step))
+    }
+
     proptest! {
         #[test]
         fn bilinear_matches_the_naive_formula(
@@ -1349,14 +1369,9 @@ mod tests {
             let stride = w + pad;
             let data: Vec<f32> = (0..stride * h).map(|k| (k as f32 * 0.37).sin()).collect();
             let view = PlaneView { data: &data, width: w, height: h, stride };
-            let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
-            let (dx, dy) = step;
-            let last = (n - 1) as f64;
-            let lo = |d: f64| (-d * last).max(0.0);
-            let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
-            let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
-            prop_assume!(x0 < x1 && y0 < y1);
-            let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
+            let walk = interior_walk(w, h, u, step, n);
+            prop_assume!(walk.is_some());
+            let Some(walk) = walk else { return Ok(()) };
             let want = two_pass_portable(&walk, &view, n);
             prop_assert!(want.is_some());
             let mut got = vec![f32::NAN; n];
@@ -1403,14 +1418,9 @@ mod tests {
             let data: Vec<f32> = (0..stride * h).map(|k| k as f32).collect();
             let view = PlaneView { data: &data, width: w, height: h, stride };
             // a start that keeps the row's both ends unclamped (as the caller checks)
-            let (max_x, max_y) = ((w - 2) as f64, (h - 2) as f64);
-            let (dx, dy) = step;
-            let last = (n - 1) as f64;
-            let lo = |d: f64| (-d * last).max(0.0);
-            let hi = |d: f64, max: f64| max + 0.999 - (d * last).max(0.0);
-            let (x0, x1, y0, y1) = (lo(dx), hi(dx, max_x), lo(dy), hi(dy, max_y));
-            prop_assume!(x0 < x1 && y0 < y1);
-            let walk = FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step);
+            let walk = interior_walk(w, h, u, step, n);
+            prop_assume!(walk.is_some());
+            let Some(walk) = walk else { return Ok(()) };
             let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
             let run = |path: Gather| {
                 let mut blocks = vec![0.0_f32; len];

@@ -27,6 +27,16 @@ fn corner_error(estimate: &Affine, truth: &Affine, half: f64) -> f64 {
     d.max_corner_flow(half, half)
 }
 
+/// A similarity exactly (`a1 = a5`, `a4 = −a2`), reported as one.
+fn assert_is_similarity(estimate: &motion_model::MotionEstimate) {
+    let p = estimate.affine.a;
+    assert!(
+        (p[0] - p[4]).abs() < 1e-15 && (p[1] + p[3]).abs() < 1e-15,
+        "{p:?}"
+    );
+    assert_eq!(estimate.model, motion_model::ModelKind::Similarity);
+}
+
 fn truth() -> Affine {
     Affine::from_similarity(1.02, 3f64.to_radians(), 2.3, -1.6)
 }
@@ -265,12 +275,7 @@ fn the_nearest_similarity_is_reported_and_the_shear_still_judged() -> Result<(),
     let truth = truth();
     let (reference, live) = (texture.reference(n), texture.warped(n, &truth, 0.01, 5));
     let estimate = a.align(&reference, &live, Par::Seq)?;
-    let p = estimate.affine.a;
-    assert!(
-        (p[0] - p[4]).abs() < 1e-15 && (p[1] + p[3]).abs() < 1e-15,
-        "{p:?}"
-    );
-    assert_eq!(estimate.model, motion_model::ModelKind::Similarity);
+    assert_is_similarity(&estimate);
     assert_eq!(estimate.status, Status::Ok);
     assert!(corner_error(&estimate.affine, &truth, 64.0) < 0.1);
     let c = estimate.covariance;
@@ -323,12 +328,7 @@ fn the_refitted_similarity_is_reported_and_the_affine_still_judged() -> Result<(
     let (reference, live) = (texture.reference(n), texture.warped(n, &truth, 0.01, 5));
     let projected = aligner().align(&reference, &live, Par::Seq)?;
     let estimate = refit.align(&reference, &live, Par::Seq)?;
-    let p = estimate.affine.a;
-    assert!(
-        (p[0] - p[4]).abs() < 1e-15 && (p[1] + p[3]).abs() < 1e-15,
-        "{p:?}"
-    );
-    assert_eq!(estimate.model, motion_model::ModelKind::Similarity);
+    assert_is_similarity(&estimate);
     assert_eq!(estimate.status, Status::Ok);
     let (e_refit, e_projected) = (
         corner_error(&estimate.affine, &truth, 64.0),

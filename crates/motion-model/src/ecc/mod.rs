@@ -1355,22 +1355,16 @@ fn weighted_similarity(
     estimate: &MotionEstimate,
     classic: &[[f64; 6]; 6],
 ) -> Option<MotionEstimate> {
-    const P: [[f64; 4]; 6] = [
-        [1.0, 0.0, 0.0, 0.0],
-        [0.0, -1.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0],
-        [1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0],
-    ];
+    // p[k][i]: the similarity model's basis, parameter k along a_i
+    let p = EccModel::Similarity.basis();
     let flat: Vec<f64> = classic.iter().flatten().copied().collect();
     let h = SpdFactor::new(6, &flat, "ecc").ok()?.inverse();
     // W = PᵀH (4×6), M = W·P (4×4)
     let w: [[f64; 6]; 4] = std::array::from_fn(|k| {
-        std::array::from_fn(|j| (0..6).map(|i| P[i][k] * h[i * 6 + j]).sum())
+        std::array::from_fn(|j| (0..6).map(|i| p[k][i] * h[i * 6 + j]).sum())
     });
     let m: Vec<f64> = (0..16)
-        .map(|e| (0..6).map(|j| w[e / 4][j] * P[j][e % 4]).sum())
+        .map(|e| (0..6).map(|j| w[e / 4][j] * p[e % 4][j]).sum())
         .collect();
     let m_inv = SpdFactor::new(4, &m, "ecc").ok()?.inverse();
     // G = M⁻¹·W (4×6): q = G·a, L = P·G
@@ -1380,7 +1374,7 @@ fn weighted_similarity(
     let a = estimate.affine.a;
     let q: [f64; 4] = std::array::from_fn(|k| (0..6).map(|j| g[k][j] * a[j]).sum());
     let l: [[f64; 6]; 6] =
-        std::array::from_fn(|i| std::array::from_fn(|j| (0..4).map(|k| P[i][k] * g[k][j]).sum()));
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..4).map(|k| p[k][i] * g[k][j]).sum()));
     let mut out = estimate.clone();
     out.affine = Affine {
         a: [q[0], -q[1], q[2], q[1], q[0], q[3]],
