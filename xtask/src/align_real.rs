@@ -70,10 +70,11 @@ use entropy_image::{
 #[path = "../../crates/global-align/tests/support/mod.rs"]
 mod brighton;
 use brighton::{CONSECUTIVE_TOLERANCE_PX, Photometric, SIFT_REFERENCE};
+use motion_model::assess::DEFAULT_PROBE_RADIUS_PX;
 use motion_model::{
     Affine, AffineFit, Aligner, AlignerSpec, AssessConfig, DirectAligner, DirectEstimator,
     EccAligner, EccConfig, EccEstimator, EccModel, FlowFitAligner, GlobalEccAligner, GlobalMode,
-    Status, assess_planes,
+    Status, assess_planes, peak_sharpness,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -964,7 +965,8 @@ fn corner_error(estimate: &Affine, truth: &Affine, reference: &Plane) -> f64 {
 }
 
 /// The CSV fields after the error: status, zncc, overlap, corner σ, scale,
-/// anisotropy, psr (empty where the method has none).
+/// anisotropy, psr, the peak sharpness (neighbour ratio, relative; empty
+/// where the method has none).
 fn status_text(status: &Status) -> String {
     match status {
         Status::Ok => "ok".to_string(),
@@ -985,22 +987,31 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                     transform.apply(&case.reference, Par::Seq),
                     transform.apply(&case.live, Par::Seq),
                 ) {
-                    (Ok(r), Ok(l)) => Some(assess_planes(&r, &l, &estimate)),
+                    (Ok(r), Ok(l)) => Some((
+                        assess_planes(&r, &l, &estimate),
+                        peak_sharpness(&r, &l, &estimate.affine, DEFAULT_PROBE_RADIUS_PX),
+                    )),
                     _ => None,
                 };
                 let numbers = assessment.map_or_else(
-                    || ",,,,".to_string(),
-                    |a| {
+                    || ",,,,,,,".to_string(),
+                    |(a, s)| {
                         format!(
-                            "{:.4},{:.4},{:.4},{:.5},{:.5}",
-                            a.zncc, a.overlap, a.corner_std_px, a.scale, a.anisotropy
+                            "{:.4},{:.4},{:.4},{:.5},{:.5},,{:.4},{:.4}",
+                            a.zncc,
+                            a.overlap,
+                            a.corner_std_px,
+                            a.scale,
+                            a.anisotropy,
+                            s.neighbour_ratio,
+                            s.relative
                         )
                     },
                 );
                 (
                     estimate.affine,
                     !estimate.status.is_ok(),
-                    format!("{},{numbers},", status_text(&estimate.status)),
+                    format!("{},{numbers}", status_text(&estimate.status)),
                     motion_model::corner_std(
                         &estimate.covariance,
                         f64::from(case.reference.width()) / 2.0,
@@ -1017,7 +1028,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                     Affine::from_similarity(1.0, 0.0, t.translation[0], t.translation[1]),
                     !reliable,
                     format!(
-                        "{},,,,,,{:.2}",
+                        "{},,,,,,{:.2},,",
                         if reliable { "ok" } else { "low psr" },
                         t.confidence.psr
                     ),
@@ -1033,7 +1044,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                     Affine { a: s.affine },
                     !reliable,
                     format!(
-                        "{},,,,,,{:.2}",
+                        "{},,,,,,{:.2},,",
                         if reliable { "ok" } else { "low psr" },
                         s.confidence.psr
                     ),
@@ -1061,7 +1072,7 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
         Err(e) => Outcome {
             error_px: f64::INFINITY,
             flagged: true,
-            line: format!("inf,error: {},,,,,,", e.replace(',', ";")),
+            line: format!("inf,error: {},,,,,,,,", e.replace(',', ";")),
             time_ms,
             corner_std_px: f64::NAN,
         },
@@ -1191,7 +1202,7 @@ pub fn run(options: &Options) -> Result<(), String> {
         methods.retain(|m| m.name.contains(only.as_str()));
     }
     let mut csv = String::from(
-        "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy,psr\n",
+        "method,column,case,error_px,status,zncc,overlap,corner_std_px,scale,anisotropy,psr,neighbour_ratio,sharpness\n",
     );
     let count = |column| cases.iter().filter(|c| c.column == column).count();
     let mut table = String::new();
@@ -1246,7 +1257,7 @@ pub fn run(options: &Options) -> Result<(), String> {
                     Err(e) => Outcome {
                         error_px: f64::INFINITY,
                         flagged: true,
-                        line: format!("inf,error: {e},,,,,,"),
+                        line: format!("inf,error: {e},,,,,,,,"),
                         time_ms: 0.0,
                         corner_std_px: f64::NAN,
                     },

@@ -14,7 +14,13 @@
 //!   blocks of the estimate's covariance: how far the estimate could be off
 //!   by its own Gauss–Newton system (ill-conditioning, or a flat criterion);
 //! - **plausibility**: the similarity scale and the anisotropy (ratio of the
-//!   singular values of `M = I + [[a1, a2], [a4, a5]]`).
+//!   singular values of `M = I + [[a1, a2], [a4, a5]]`);
+//! - **peak sharpness**, last and only for an estimate that passed the
+//!   others ([`peak_sharpness`], [`check_sharpness`]): whether `ρ` has a
+//!   distinct peak there — a point 4 px away must correlate clearly less
+//!   ([`Sharpness::neighbour_ratio`] ≤ 0.97) and the peak must not be much
+//!   flatter than the reference plane's own autocorrelation
+//!   ([`Sharpness::relative`] ≥ 0.15); otherwise [`Unreliable::Ambiguous`].
 //!
 //! The thresholds are named fields of [`AssessConfig`]; their defaults were
 //! chosen on the real-imagery cases of `cargo xtask align-real` (24 per
@@ -24,10 +30,16 @@
 //! standard deviation bound 0.5 px (classic covariance; 0.75 px for ECC's
 //! cluster-robust one, [`AssessConfig::for_ecc`]) is above every good ECC
 //! estimate there.
-//! **Known gap**: on smooth planes (IEI, CEI) wrong local optima keep a high
+//! On smooth planes (identity, IEI, CEI) wrong local optima keep a high
 //! `ρ` and a small covariance (the residuals are spatially correlated, so
-//! `σ²·N⁻¹` is optimistic) and pass; see `target/align-real/real.csv`. ECC
-//! reports a cluster-robust covariance by default, which accounts for that
+//! `σ²·N⁻¹` is optimistic) and passed every check up to session 7: 40
+//! estimates of local methods started at the identity, each more than
+//! 16 px off (up to 372 px), had status `ok` in `cargo xtask align-real`.
+//! The peak-sharpness check flags all 40 and no good estimate of any method
+//! (its thresholds in [`peak_sharpness`]'s docs). **Known gap**: biased
+//! estimates a few pixels off (2–16 px, e.g. IEI or CEI with SSD across
+//! sensors) sit on a real, shifted peak and still pass. ECC reports a
+//! cluster-robust covariance by default, which accounts for the residuals'
 //! correlation (`crate::ecc`, section Covariance); the direct and flow-fit
 //! estimators keep the classic one.
 
@@ -94,6 +106,18 @@ pub enum Unreliable {
         /// The value found.
         value: f64,
     },
+    /// The correlation has no distinct peak at the estimate: a point
+    /// [`AssessConfig::probe_radius_px`] away correlates about as well (or
+    /// better), or the peak is much flatter than the reference plane's own
+    /// autocorrelation — a wrong local optimum on a smooth plane, or an
+    /// estimate that is not an optimum of the correlation at all
+    /// ([`peak_sharpness`]).
+    Ambiguous {
+        /// [`Sharpness::neighbour_ratio`].
+        neighbour_ratio: f64,
+        /// [`Sharpness::relative`].
+        relative_sharpness: f64,
+    },
 }
 
 impl std::fmt::Display for Unreliable {
@@ -120,6 +144,13 @@ impl std::fmt::Display for Unreliable {
             Self::ImplausibleWarp { what, value } => {
                 write!(f, "implausible warp: {what} {value:.4}")
             }
+            Self::Ambiguous {
+                neighbour_ratio,
+                relative_sharpness,
+            } => write!(
+                f,
+                "ambiguous: no distinct correlation peak (a neighbour correlates {neighbour_ratio:.3} of the estimate's |zncc|, peak sharpness {relative_sharpness:.3} of the reference's own)"
+            ),
         }
     }
 }
@@ -160,6 +191,13 @@ pub struct AssessConfig {
     /// Largest singular-value ratio of `M` accepted (a nadir camera sees a
     /// similarity; a little shear from terrain and lens is tolerated).
     pub max_anisotropy: f64,
+    /// Distance of the peak-sharpness probes from the estimate, reference
+    /// pixels ([`peak_sharpness`]); 0 turns the check off.
+    pub probe_radius_px: f64,
+    /// Largest [`Sharpness::neighbour_ratio`] accepted.
+    pub max_neighbour_ratio: f64,
+    /// Smallest [`Sharpness::relative`] accepted.
+    pub min_relative_sharpness: f64,
 }
 
 /// Default [`AssessConfig::min_abs_zncc`].
@@ -189,6 +227,12 @@ pub const DEFAULT_MAX_CORNER_STD_CLUSTERED_PX: f64 = 0.75;
 pub const DEFAULT_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
 /// Default [`AssessConfig::max_anisotropy`].
 pub const DEFAULT_MAX_ANISOTROPY: f64 = 1.15;
+/// Default [`AssessConfig::probe_radius_px`].
+pub const DEFAULT_PROBE_RADIUS_PX: f64 = 4.0;
+/// Default [`AssessConfig::max_neighbour_ratio`].
+pub const DEFAULT_MAX_NEIGHBOUR_RATIO: f64 = 0.97;
+/// Default [`AssessConfig::min_relative_sharpness`].
+pub const DEFAULT_MIN_RELATIVE_SHARPNESS: f64 = 0.15;
 
 impl AssessConfig {
     /// The defaults ([`DEFAULT_MIN_ABS_ZNCC`] …), calibrated as the module
@@ -202,7 +246,24 @@ impl AssessConfig {
             max_classic_corner_std_px: DEFAULT_MAX_CORNER_STD_PX,
             scale_range: DEFAULT_SCALE_RANGE,
             max_anisotropy: DEFAULT_MAX_ANISOTROPY,
+            probe_radius_px: DEFAULT_PROBE_RADIUS_PX,
+            max_neighbour_ratio: DEFAULT_MAX_NEIGHBOUR_RATIO,
+            min_relative_sharpness: DEFAULT_MIN_RELATIVE_SHARPNESS,
         }
+    }
+
+    /// The peak-sharpness verdict: [`Unreliable::Ambiguous`] when
+    /// `sharpness` fails either bound, `None` when it passes (or was not
+    /// measured: NaN figures, e.g. a flat reference, pass — the correlation
+    /// check sees such planes).
+    #[must_use]
+    pub fn judge_sharpness(&self, sharpness: &Sharpness) -> Option<Unreliable> {
+        let ambiguous = sharpness.neighbour_ratio > self.max_neighbour_ratio
+            || sharpness.relative < self.min_relative_sharpness;
+        ambiguous.then_some(Unreliable::Ambiguous {
+            neighbour_ratio: sharpness.neighbour_ratio,
+            relative_sharpness: sharpness.relative,
+        })
     }
 
     /// The defaults for the ECC estimator of `config`: the corner bound
@@ -286,6 +347,18 @@ pub fn assess_planes(reference: &Mapped, live: &Mapped, estimate: &MotionEstimat
 /// itself is kept), the confidence `|ρ|` (0 when undefined).
 #[must_use]
 pub fn assess_estimate(
+    estimate: MotionEstimate,
+    reference: &Mapped,
+    live: &Mapped,
+    config: &AssessConfig,
+) -> MotionEstimate {
+    let estimate = assess_checks(estimate, reference, live, config);
+    check_sharpness(estimate, reference, live, config)
+}
+
+/// [`assess_estimate`] without the peak-sharpness check (for a caller that
+/// runs more checks before it).
+pub(crate) fn assess_checks(
     mut estimate: MotionEstimate,
     reference: &Mapped,
     live: &Mapped,
@@ -301,6 +374,229 @@ pub fn assess_estimate(
         0.0
     };
     estimate
+}
+
+/// The peak-sharpness check of an estimate that passed every other one
+/// (only then is it measured: one warp of the live plane onto a sparse grid
+/// and thirteen correlations there, [`peak_sharpness`]): its status becomes [`Unreliable::Ambiguous`] when
+/// [`AssessConfig::judge_sharpness`] says so.
+#[must_use]
+pub fn check_sharpness(
+    mut estimate: MotionEstimate,
+    reference: &Mapped,
+    live: &Mapped,
+    config: &AssessConfig,
+) -> MotionEstimate {
+    if estimate.status.is_ok() && config.probe_radius_px > 0.0 {
+        let sharpness = peak_sharpness(reference, live, &estimate.affine, config.probe_radius_px);
+        if let Some(why) = config.judge_sharpness(&sharpness) {
+            estimate.status = Status::Unreliable(why);
+        }
+    }
+    estimate
+}
+
+/// How distinct the correlation peak at an estimate is ([`peak_sharpness`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sharpness {
+    /// `max_δ |ρ(R∘δ, L∘A)| / |ρ(R, L∘A)|` over the eight lags `δ` of the
+    /// probe ring: near or above 1 when a neighbour correlates as well — a
+    /// flat or sloping correlation surface, no peak here.
+    pub neighbour_ratio: f64,
+    /// `(1 − neighbour_ratio) / (1 − ac)`, with `ac` the reference plane's
+    /// own largest autocorrelation `|ρ(R∘δ, R)|` over the same ring: how
+    /// sharp the peak is against the sharpest it could be on this plane. A
+    /// true match of two views of one scene lands near 1 (lower across
+    /// sensors or blur); a wrong optimum on a smooth plane near 0.
+    pub relative: f64,
+}
+
+/// Reference grid points each correlation of [`peak_sharpness`] uses at
+/// least, when the plane has them: the grid's stride is the largest divisor
+/// of the probe radius that keeps this many.
+pub const SHARPNESS_GRID_PIXELS: usize = 4096;
+
+/// The sharpness of the correlation peak at `affine` (see [`Sharpness`]).
+///
+/// The live plane is warped by `affine` once, onto a regular grid of
+/// reference pixels (stride `g`, a divisor of the radius, the largest that
+/// keeps [`SHARPNESS_GRID_PIXELS`] points); the probes then shift the
+/// *reference* by the lags `δ ∈ {−r, 0, r}² ∖ {0}` (`r` = `radius_px`
+/// rounded, reference plane pixels; the ring is a square, its diagonals
+/// `r√2` away), which needs no more resampling: `ρ(R∘δ, L∘A)` equals `ρ` at
+/// the warp moved by `−M·δ` (`M` the estimate's linear part). The same lags
+/// on the reference alone (four, by symmetry) give its own autocorrelation.
+/// Figures are NaN when a correlation is undefined (a flat plane, no
+/// overlap, a radius below one pixel).
+///
+/// Calibration (`cargo xtask align-real`, seed 2026, session 8; the
+/// figures are its `real.csv` columns `neighbour_ratio` and `sharpness`): a
+/// wrong local optimum on a smooth plane (identity or IEI ECC/direct from
+/// the identity, on consecutive drone frames, far or any-yaw poses) keeps
+/// `|ρ| ≈ 0.3–0.9` and a small covariance, so the other checks pass it — 40
+/// such `ok` estimates before this check, from 5 to 372 px off. With
+/// `r = 4`, 37 of them have `neighbour_ratio` > 0.97 (many above 1: not an
+/// optimum of `ρ` at all) and 39 `relative` < 0.15; every one fails one of
+/// the two bounds. The 3140 good `ok` estimates of all methods stay at
+/// `neighbour_ratio` ≤ 0.952 and `relative` ≥ 0.227 (the lowest: the
+/// default on consecutive drone frames, with parallax), so neither bound
+/// flags any of them.
+#[must_use]
+pub fn peak_sharpness(
+    reference: &Mapped,
+    live: &Mapped,
+    affine: &Affine,
+    radius_px: f64,
+) -> Sharpness {
+    let undefined = Sharpness {
+        neighbour_ratio: f64::NAN,
+        relative: f64::NAN,
+    };
+    let (w, h) = (
+        reference.plane.width() as usize,
+        reference.plane.height() as usize,
+    );
+    let (lw, lh) = (live.plane.width() as usize, live.plane.height() as usize);
+    let lag = radius_px.round();
+    if !(lag >= 1.0 && lag < (w.min(h) / 2) as f64) || lw < 2 || lh < 2 {
+        return undefined;
+    }
+    let lag = lag as usize;
+    let Some(view) = PlaneView::of_plane(&live.plane) else {
+        return undefined;
+    };
+    let g = grid_stride(w, h, lag);
+    let grid = Grid {
+        width: w.div_ceil(g),
+        height: h.div_ceil(g),
+    };
+    let r = reference.plane.as_raw();
+    let reference_grid: Vec<f64> = (0..grid.height)
+        .flat_map(|gi| (0..grid.width).map(move |gj| f64::from(r[gi * g * w + gj * g])))
+        .collect();
+    // the live plane warped onto the grid, and a mask of 1 where the warp
+    // lands inside (0 and a 0 sample elsewhere)
+    let mut live_grid = vec![0.0_f64; grid.width * grid.height];
+    let mut live_mask = vec![0.0_f64; grid.width * grid.height];
+    let warp = PlaneWarp::new(
+        affine,
+        &reference.map,
+        &live.map,
+        reference.map.source_centre(),
+    );
+    let mut line = Vec::new();
+    for gi in 0..grid.height {
+        let i = gi * g;
+        let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
+        let first = j0.div_ceil(g) * g;
+        if first >= j1 {
+            continue;
+        }
+        line.resize((j1 - first).div_ceil(g), 0.0);
+        let start = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+        view.bilinear_clamped_line(start, (warp.xx, warp.yx), first, g, &mut line);
+        let at = gi * grid.width + first / g;
+        for ((v, m), &sample) in live_grid[at..]
+            .iter_mut()
+            .zip(&mut live_mask[at..])
+            .zip(&line)
+        {
+            // a non-finite sample (a non-finite plane) stays masked out
+            if sample.is_finite() {
+                *v = f64::from(sample);
+                *m = 1.0;
+            }
+        }
+    }
+    let ones = vec![1.0_f64; grid.width * grid.height];
+    let s = (lag / g) as isize;
+    let centre = grid
+        .correlation(&reference_grid, &live_grid, &live_mask, (0, 0))
+        .abs();
+    let mut neighbours = f64::NAN;
+    let mut own = f64::NAN;
+    for (di, dj) in [(0, 1), (1, 0), (1, 1), (1, -1)] {
+        for sign in [1, -1] {
+            let lag = (sign * di * s, sign * dj * s);
+            let rho = grid.correlation(&reference_grid, &live_grid, &live_mask, lag);
+            neighbours = neighbours.max(rho.abs());
+        }
+        let rho = grid.correlation(&reference_grid, &reference_grid, &ones, (di * s, dj * s));
+        own = own.max(rho.abs());
+    }
+    let neighbour_ratio = neighbours / centre;
+    Sharpness {
+        neighbour_ratio,
+        relative: (1.0 - neighbour_ratio) / (1.0 - own).max(f64::EPSILON),
+    }
+}
+
+/// The stride of [`peak_sharpness`]'s grid on a `w × h` plane for the lag
+/// `lag`: its largest divisor that keeps [`SHARPNESS_GRID_PIXELS`] points (1
+/// on planes too small for that).
+fn grid_stride(w: usize, h: usize, lag: usize) -> usize {
+    (1..=lag)
+        .rev()
+        .find(|&g| lag.is_multiple_of(g) && w.div_ceil(g) * h.div_ceil(g) >= SHARPNESS_GRID_PIXELS)
+        .unwrap_or(1)
+}
+
+/// The sampling grid of [`peak_sharpness`].
+struct Grid {
+    width: usize,
+    height: usize,
+}
+
+impl Grid {
+    /// `ρ` of `shifted` moved by `(di, dj)` grid steps (`shifted[i + di][j +
+    /// dj]`) against `fixed[i][j]`, over the points where both exist and
+    /// `mask` (of `fixed`, 1 or 0) is 1; `fixed` is 0 where `mask` is.
+    fn correlation(
+        &self,
+        shifted: &[f64],
+        fixed: &[f64],
+        mask: &[f64],
+        (di, dj): (isize, isize),
+    ) -> f64 {
+        // [Σm, Σm·a, Σm·a², Σb, Σb², Σa·b], four lanes each
+        let mut s = [[0.0_f64; 4]; 6];
+        let range = |len: usize, d: isize| {
+            let len = len as isize;
+            (0.max(-d) as usize)..((len - d.max(0)).max(0) as usize)
+        };
+        let columns = range(self.width, dj);
+        let shift = |index: usize, d: isize| (index as isize + d) as usize;
+        for i in range(self.height, di) {
+            let at = i * self.width + columns.start;
+            let len = columns.len();
+            let a = &shifted[shift(shift(i, di) * self.width + columns.start, dj)..][..len];
+            let (b, m) = (&fixed[at..][..len], &mask[at..][..len]);
+            let (a4, b4, m4) = (a.chunks_exact(4), b.chunks_exact(4), m.chunks_exact(4));
+            let tail = (a4.remainder(), b4.remainder(), m4.remainder());
+            for ((a, b), m) in a4.zip(b4).zip(m4) {
+                for k in 0..4 {
+                    add_point(&mut s, k, a[k], b[k], m[k]);
+                }
+            }
+            for ((&a, &b), &m) in tail.0.iter().zip(tail.1).zip(tail.2) {
+                add_point(&mut s, 0, a, b, m);
+            }
+        }
+        let [n, sa, saa, sb, sbb, sab] = s.map(|lanes| lanes.iter().sum::<f64>());
+        zncc_from_sums(&[sa, saa, sb, sbb, sab], n.round() as usize)
+    }
+}
+
+/// One point into lane `k` of [`Grid::correlation`]'s sums.
+#[inline(always)]
+fn add_point(s: &mut [[f64; 4]; 6], k: usize, a: f64, b: f64, m: f64) {
+    let ma = m * a;
+    s[0][k] += m;
+    s[1][k] += ma;
+    s[2][k] += ma * a;
+    s[3][k] += b;
+    s[4][k] += b * b;
+    s[5][k] += ma * b;
 }
 
 /// [`assess_estimate`] with the correlation and overlap already measured
@@ -470,8 +766,219 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use entropy_image::{Identity, Par, Plane, PlaneTransform};
+    use proptest::prelude::*;
 
     use super::*;
+    use crate::ModelKind;
+
+    fn ok_estimate(affine: Affine) -> MotionEstimate {
+        MotionEstimate {
+            affine,
+            covariance: [[0.0; 6]; 6],
+            n_points: 1,
+            n_inliers: 1,
+            rms: 0.0,
+            model: ModelKind::Affine,
+            status: Status::Ok,
+            confidence: 1.0,
+        }
+    }
+
+    /// A smooth plane: one broad bump and a ramp, no detail at a few pixels.
+    fn smooth(n: u32, dx: f64) -> Plane {
+        let c = f64::from(n) / 2.0;
+        Plane::from_fn(n, n, |x, y| {
+            let (u, v) = (f64::from(x) - dx - c, f64::from(y) - c);
+            let bump = (-(u * u + v * v) / (2.0 * 60.0 * 60.0)).exp();
+            [(0.2 + 0.5 * bump + 0.001 * (f64::from(x) - dx)) as f32].into()
+        })
+    }
+
+    fn mapped(plane: &Plane) -> Mapped {
+        Identity.apply(plane, Par::Seq).unwrap()
+    }
+
+    /// At the truth of a textured pair the peak is sharp, as sharp as the
+    /// reference's own, and the check keeps the estimate `ok`.
+    #[test]
+    fn a_true_match_on_texture_has_a_sharp_peak() {
+        let (r, l) = (mapped(&texture(256, 0.0)), mapped(&texture(256, 6.5)));
+        let truth = Affine::from_similarity(1.0, 0.0, 6.5, 0.0);
+        let sharpness = peak_sharpness(&r, &l, &truth, DEFAULT_PROBE_RADIUS_PX);
+        assert!(sharpness.neighbour_ratio < 0.9, "{sharpness:?}");
+        assert!(sharpness.relative > 0.8, "{sharpness:?}");
+        let checked = check_sharpness(ok_estimate(truth), &r, &l, &AssessConfig::defaults());
+        assert_eq!(checked.status, Status::Ok);
+    }
+
+    /// A wrong estimate on a smooth pair (40 px off) still correlates well
+    /// — the correlation and the other checks pass it — but its neighbours
+    /// correlate as well: ambiguous. With the probe radius 0 the check is
+    /// off and the estimate stays `ok`.
+    #[test]
+    fn a_wrong_optimum_on_a_smooth_plane_is_ambiguous() {
+        let (r, l) = (mapped(&smooth(192, 0.0)), mapped(&smooth(192, 40.0)));
+        let wrong = Affine::identity();
+        let a = assess_planes(&r, &l, &ok_estimate(wrong));
+        assert!(a.zncc > 0.5, "{a:?}");
+        assert_eq!(AssessConfig::defaults().judge(&a), Status::Ok);
+        let sharpness = peak_sharpness(&r, &l, &wrong, DEFAULT_PROBE_RADIUS_PX);
+        let config = AssessConfig::defaults();
+        assert!(
+            config.judge_sharpness(&sharpness).is_some(),
+            "{sharpness:?}"
+        );
+        let checked = check_sharpness(ok_estimate(wrong), &r, &l, &config);
+        assert!(
+            matches!(
+                checked.status,
+                Status::Unreliable(Unreliable::Ambiguous { .. })
+            ),
+            "{:?}",
+            checked.status
+        );
+        let off = AssessConfig {
+            probe_radius_px: 0.0,
+            ..config
+        };
+        assert_eq!(
+            check_sharpness(ok_estimate(wrong), &r, &l, &off).status,
+            Status::Ok
+        );
+        // the same smooth pair at its truth is not a wrong optimum
+        let truth = Affine::from_similarity(1.0, 0.0, 40.0, 0.0);
+        let at_truth = peak_sharpness(&r, &l, &truth, DEFAULT_PROBE_RADIUS_PX);
+        assert!(at_truth.neighbour_ratio < 1.0, "{at_truth:?}");
+        assert!(
+            at_truth.relative > sharpness.relative,
+            "{at_truth:?} {sharpness:?}"
+        );
+    }
+
+    /// An estimate already unreliable is not probed (its status stays), a
+    /// flat reference gives undefined figures, which pass.
+    #[test]
+    fn only_ok_estimates_are_probed_and_undefined_figures_pass() {
+        let (r, l) = (mapped(&smooth(128, 0.0)), mapped(&smooth(128, 30.0)));
+        let mut flagged = ok_estimate(Affine::identity());
+        let low = Unreliable::LowCorrelation {
+            zncc: 0.1,
+            min: 0.3,
+        };
+        flagged.status = Status::Unreliable(low);
+        let checked = check_sharpness(flagged, &r, &l, &AssessConfig::defaults());
+        assert_eq!(checked.status, Status::Unreliable(low));
+        let flat = mapped(&Plane::from_fn(64, 64, |_, _| [0.5_f32].into()));
+        let s = peak_sharpness(&flat, &flat, &Affine::identity(), 4.0);
+        assert!(s.neighbour_ratio.is_nan() && s.relative.is_nan(), "{s:?}");
+        assert_eq!(AssessConfig::defaults().judge_sharpness(&s), None);
+    }
+
+    /// `ρ` of the reference shifted by `(di, dj)` pixels against the
+    /// reference itself, point by point on the grid of stride `g`.
+    fn naive_own(r: &Mapped, g: usize, (di, dj): (isize, isize)) -> f64 {
+        let (w, h) = (r.plane.width() as isize, r.plane.height() as isize);
+        let raw = r.plane.as_raw();
+        let at = |i: isize, j: isize| f64::from(raw[(i * w + j) as usize]);
+        let mut s = [0.0_f64; 5];
+        let mut n = 0;
+        for i in (0..h).step_by(g) {
+            for j in (0..w).step_by(g) {
+                let (si, sj) = (i + di, j + dj);
+                if (0..h).contains(&si) && (0..w).contains(&sj) {
+                    let (a, b) = (at(si, sj), at(i, j));
+                    s[0] += a;
+                    s[1] += a * a;
+                    s[2] += b;
+                    s[3] += b * b;
+                    s[4] += a * b;
+                    n += 1;
+                }
+            }
+        }
+        zncc_from_sums(&s, n)
+    }
+
+    /// `ρ` of the reference shifted by `(di, dj)` pixels against the live
+    /// plane warped by `affine`, point by point on the grid of stride `g`
+    /// (the naive reference of [`peak_sharpness`]).
+    fn naive_rho(
+        r: &Mapped,
+        l: &Mapped,
+        affine: &Affine,
+        g: usize,
+        (di, dj): (isize, isize),
+    ) -> f64 {
+        let (w, h) = (r.plane.width() as usize, r.plane.height() as usize);
+        let (lw, lh) = (l.plane.width() as usize, l.plane.height() as usize);
+        let view = PlaneView::of_plane(&l.plane).unwrap();
+        let warp = PlaneWarp::new(affine, &r.map, &l.map, r.map.source_centre());
+        let raw = r.plane.as_raw();
+        let mut s = [0.0_f64; 5];
+        let mut n = 0;
+        for i in (0..h).step_by(g) {
+            // the columns whose warp lands inside (the rows' intervals)
+            let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
+            for j in (0..w).step_by(g) {
+                let (x, y) = (
+                    warp.x0 + warp.xx * j as f64 + warp.xy * i as f64,
+                    warp.y0 + warp.yx * j as f64 + warp.yy * i as f64,
+                );
+                let (si, sj) = (i as isize + di, j as isize + dj);
+                let inside = (j0..j1).contains(&j);
+                if !inside || si < 0 || sj < 0 || si as usize >= h || sj as usize >= w {
+                    continue;
+                }
+                let a = f64::from(raw[si as usize * w + sj as usize]);
+                let b = f64::from(view.bilinear_clamped(x, y));
+                s[0] += a;
+                s[1] += a * a;
+                s[2] += b;
+                s[3] += b * b;
+                s[4] += a * b;
+                n += 1;
+            }
+        }
+        zncc_from_sums(&s, n)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The grid implementation equals the naive point-by-point
+        /// correlations (same grid, same lags, the same bilinear samples).
+        #[test]
+        fn peak_sharpness_equals_the_naive_correlations(
+            n in prop_oneof![40u32..90, 128u32..140, 256u32..262],
+            shift in (-6.0f64..6.0, -6.0f64..6.0),
+            angle in -0.2f64..0.2,
+            scale in 0.9f64..1.1,
+            radius in 1.0f64..6.0,
+        ) {
+            let (r, l) = (mapped(&texture(n, 0.0)), mapped(&texture(n, 2.0)));
+            let affine = Affine::from_similarity(scale, angle, shift.0, shift.1);
+            let got = peak_sharpness(&r, &l, &affine, radius);
+            let lag = radius.round() as usize;
+            let (w, h) = (n as usize, n as usize);
+            let g = grid_stride(w, h, lag);
+            let s = lag as isize;
+            let centre = naive_rho(&r, &l, &affine, g, (0, 0)).abs();
+            let ring = [(0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)];
+            let neighbours = ring
+                .iter()
+                .map(|&(di, dj)| naive_rho(&r, &l, &affine, g, (di * s, dj * s)).abs())
+                .fold(f64::NAN, f64::max);
+            prop_assert!((naive_own(&r, g, (0, 0)) - 1.0).abs() < 1e-9);
+            let own = ring[..4]
+                .iter()
+                .map(|&(di, dj)| naive_own(&r, g, (di * s, dj * s)).abs())
+                .fold(f64::NAN, f64::max);
+            let ratio = neighbours / centre;
+            prop_assert!((got.neighbour_ratio - ratio).abs() < 1e-9 * ratio.abs().max(1.0), "{got:?} vs {ratio}");
+            let relative = (1.0 - ratio) / (1.0 - own).max(f64::EPSILON);
+            prop_assert!((got.relative - relative).abs() < 1e-6 * relative.abs().max(1.0), "{got:?} vs {relative}");
+        }
+    }
 
     fn texture(n: u32, dx: f64) -> Plane {
         Plane::from_fn(n, n, |x, y| {

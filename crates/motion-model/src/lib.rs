@@ -121,7 +121,8 @@ pub use aligners::{
     RetransformConfig, valid_crop, warp_crop,
 };
 pub use assess::{
-    AssessConfig, Assessment, Status, Unreliable, assess_estimate, assess_planes, corner_std,
+    AssessConfig, Assessment, Sharpness, Status, Unreliable, assess_estimate, assess_planes,
+    check_sharpness, corner_std, peak_sharpness,
 };
 pub use direct::{DirectConfig, DirectEstimator};
 pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel};

@@ -112,7 +112,7 @@ use entropy_image::{Identity, Mapped, Par, PixelMap, Plane, PlaneTransform};
 use rayon::prelude::*;
 
 use crate::assess::{
-    AssessConfig, Status, Unreliable, assess_estimate, assess_measured, corner_std,
+    AssessConfig, Status, Unreliable, assess_checks, assess_measured, check_sharpness, corner_std,
 };
 use crate::direct::warp::PlaneWarp;
 use crate::direct::{check_planes, finite_estimate};
@@ -703,7 +703,7 @@ impl EccEstimator {
     /// [`EccEstimator::estimate_from`], then the assessment against
     /// `assess`. Without pre-smoothing the estimator's last pass already
     /// measured ρ and the overlap on these very planes (interior pixels), so
-    /// no second pass is made; with it, [`assess_estimate`] measures them.
+    /// no second pass is made; with it, [`assess_estimate`](crate::assess_estimate) measures them.
     ///
     /// # Errors
     /// As [`EccEstimator::estimate_from`].
@@ -718,11 +718,12 @@ impl EccEstimator {
         let fitted = self.estimate_fitted(reference, live, initial, par)?;
         let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
             let estimate = if self.config.smoothing_sigma_px.is_some() {
-                assess_estimate(estimate, reference, live, assess)
+                assess_checks(estimate, reference, live, assess)
             } else {
                 measured_assessment(estimate, reference.into(), assess)
             };
-            self.classic_check(estimate, classic, reference.map.source_size, assess)
+            let estimate = self.classic_check(estimate, classic, reference.map.source_size, assess);
+            check_sharpness(estimate, reference, live, assess)
         };
         Ok(self.reported_refit(fitted, judged))
     }
@@ -874,7 +875,7 @@ impl EccEstimator {
     /// [`Unreliable::NotConverged`] when the finest level ran out of
     /// iterations, [`Unreliable::LowCorrelation`] for a negative `ρ` when
     /// not [`EccConfig::sign_invariant`]; the confidence is `|ρ|` on the
-    /// (smoothed) finest level. Run [`assess_estimate`] for the other checks
+    /// (smoothed) finest level. Run [`assess_estimate`](crate::assess_estimate) for the other checks
     /// ([`EccAligner`] does).
     ///
     /// # Errors
