@@ -43,6 +43,13 @@ it throws keeps the warp) on the gmB and gmn planes: the sanity check of the sin
 Prints per case `method:aff/sim` errors, then per method and column: median max-corner error
 aff/sim, failures (> 2 px) aff/sim, mean ms per pair (numpy; one process on a loaded 2-core box).
 
+Session 8 runs (S = this script; each 3-15 min): `S --sigma 0 --reps
+gmB,gmn,oc2w,oc2w:r,oc2n,oc2n:r,gmB+oc2n,gmB+oc2n:r --cv` (the table), `S --sigma 1 --cv` (all
+the default reps), `S --sigma 0.5 ...`, `S --radius 7|3 --reps gmB,oc2n:r,gmB+oc2n:r --cols
+cross-band,cross-sensor/year,cross-resolution`, `S --cols 'any yaw' --start-near-truth --reps
+gmB,oc2n,oc2n:r,oc2n:m,gmB+oc2n,gmB+oc2n:r --cv`, the capture run `--start-near-truth
+--init-error 4,1.03,5,-4`, and `--cols 'consecutive frames*' --start-near-truth`.
+
 Session 8 results (2026-12-22, 2 cores shared, load 4-6), `--sigma 0 --cv` on the 172 small-warp
 cases (24 per column, 28 cross-resolution), identity start; cells median aff/sim px, failures a/s:
 
@@ -85,10 +92,24 @@ The remix's own Jacobian term (`:r` against `:m`) does not matter: any yaw oc2n:
 SIFT truth has parallax, tolerance 5 px): median sim 4.62 / 4.53 / 4.51 px and > 5 px 5 / 6 / 6
 of 15 for gmB / oc2n:r / gmB+oc2n:r (the extra two at 5.2-5.4 px; case 0 12.0 -> 3.1 px, case 4
 23.2 -> 8.0): a wash against an inexact truth.
-RADIUS
-Recommendation: build gmB+oc2n with the remix in Rust (three channels; the remix is mandatory
-since the global stage hands ECC any rotation), as the ECC plane of the default, the intensity
-refinement kept (it is what brings the medians to the default's; measured here without it).
+The energy normalisation box (`--radius`, all normalised planes) matters most. Failures a/s and
+median sim px, cross-band / cross-sensor / cross-resolution:
+  --radius 15: oc2n:r 1/1 0.194, 1/1 0.403, 2/1 0.405;   gmB+oc2n:r 0/0 0.188, 1/0 0.399, 1/0 0.399
+  --radius 7:  oc2n:r 0/0 0.104, 0/0 0.392, 0/0 0.338;   gmB+oc2n:r 0/0 0.118, 0/0 0.394, 0/0 0.310
+               (gmB at radius 7: 6/6 0.206, 0/0 0.454, 6/3 0.242)
+  --radius 3:  oc2n:r 0/0 0.088, 0/0 0.429, 3/2 0.231;   gmB+oc2n:r 0/0 0.095, 0/0 0.412, 1/1 0.258
+At radius 7 oc2n:r brings every hard case under 1 px (sim): Olinda b4 vs 3/5 0.13 0.39 0.23 0.33
+0.23 0.26 0.31 0.37 0.47; L7 pan 0.78 0.84 0.62 0.45 0.61 0.68 0.51 0.61; Olinda b3 vs 4 at 2.2x
+0.29 0.44 0.85 0.25; and on the other columns: inverted 0.011, same sensor 0.010, gain-gamma
+0.012 px median sim, 0 failures (gmB radius 15: 0.016, 0.018, 0.022); any yaw from the rotated
+start 0.050 px, 0/36 (gmB 0.083). Time: 1.3-1.6x gmB's per pair in numpy (2 channels), the
+3-channel 2.1-2.7x.
+Recommendation: build the two-channel oc2n plane (Scharr, no pre-blur, doubled angle / box-mean
+|g|^2 over radius 7 + 1e-3 mean) into the Rust ECC as a multi-channel plane, with the -2 theta
+remix of the live channels (mandatory: the global stage hands ECC any rotation); the three-channel
+gmB+oc2n buys nothing over it at radius 7. Then rerun `cargo xtask align-real` (all columns, with
+the global stage and the intensity refinement, which this prototype does not model; the status
+thresholds are calibrated on grad-mag's zncc and need recalibrating on the new plane).
 """
 import sys, time, math, argparse
 import numpy as np, cv2
