@@ -98,12 +98,16 @@ median sim px, cross-band / cross-sensor / cross-resolution:
   --radius 7:  oc2n:r 0/0 0.104, 0/0 0.392, 0/0 0.338;   gmB+oc2n:r 0/0 0.118, 0/0 0.394, 0/0 0.310
                (gmB at radius 7: 6/6 0.206, 0/0 0.454, 6/3 0.242)
   --radius 3:  oc2n:r 0/0 0.088, 0/0 0.429, 3/2 0.231;   gmB+oc2n:r 0/0 0.095, 0/0 0.412, 1/1 0.258
+  oc2n:r --radius 5: 0/0 0.084, 0/0 0.418, 1/1 0.289; --radius 10: 0/0 0.155, 0/0 0.437, 1/0 0.353
+  (a smooth optimum at 5-10, but chosen on these same cases: confirm on fresh ones).
+  Capture at radius 7 (start 6.4 px + 4 deg off): oc2n:r 0/0, 1/1, 2/1 (gmB radius 15: 6/5, 5/5,
+  8/6). Far offset from the rotated start: oc2n:r (radius 7) 0.051 px, 0/36; gmB 0.084, 0/36.
 At radius 7 oc2n:r brings every hard case under 1 px (sim): Olinda b4 vs 3/5 0.13 0.39 0.23 0.33
 0.23 0.26 0.31 0.37 0.47; L7 pan 0.78 0.84 0.62 0.45 0.61 0.68 0.51 0.61; Olinda b3 vs 4 at 2.2x
 0.29 0.44 0.85 0.25; and on the other columns: inverted 0.011, same sensor 0.010, gain-gamma
 0.012 px median sim, 0 failures (gmB radius 15: 0.016, 0.018, 0.022); any yaw from the rotated
-start 0.050 px, 0/36 (gmB 0.083). Time: 1.3-1.6x gmB's per pair in numpy (2 channels), the
-3-channel 2.1-2.7x.
+start 0.050 px, 0/36 (gmB 0.083). Time: 1.1-2.2x gmB's per pair in numpy (2 channels; more
+iterations on the 192-px far-offset pairs), the 3-channel 2.1-2.7x.
 Recommendation: build the two-channel oc2n plane (Scharr, no pre-blur, doubled angle / box-mean
 |g|^2 over radius 7 + 1e-3 mean) into the Rust ECC as a multi-channel plane, with the -2 theta
 remix of the live channels (mandatory: the global stage hands ECC any rotation); the three-channel
