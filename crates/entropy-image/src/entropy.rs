@@ -129,7 +129,7 @@ pub(crate) fn block_entropy_with(
             check_non_negative(src, range)?;
             proportional(src, block, range.max_abs(), par, kernel, out);
         }
-        EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, out),
+        EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, kernel, out),
     }
     Ok(size)
 }
@@ -306,11 +306,19 @@ fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
 /// has at most 255 pixels (the paper's 9 × 9: a group of 8 bins is one
 /// word, and the windows slide 4× as many bins per vector), else `u32`:
 /// the same integers, so the same bits either way.
-fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out: &mut [f32]) {
+fn histogram(
+    src: &Plane,
+    block: Block,
+    bins: usize,
+    range: Range,
+    par: Par,
+    kernel: Kernel,
+    out: &mut [f32],
+) {
     if block.pixels() <= usize::from(u8::MAX) {
-        histogram_counting::<u8>(src, block, bins, range, par, out);
+        histogram_counting::<u8>(src, block, bins, range, par, kernel, out);
     } else {
-        histogram_counting::<u32>(src, block, bins, range, par, out);
+        histogram_counting::<u32>(src, block, bins, range, par, kernel, out);
     }
 }
 
@@ -402,45 +410,162 @@ fn histogram_counting<C: Count>(
     bins: usize,
     range: Range,
     par: Par,
+    kernel: Kernel,
     out: &mut [f32],
 ) {
     let width = src.width() as usize;
-    let data = src.as_raw();
-    let [block_w, block_h] = block.size;
-    let [stride_x, stride_y] = block.stride;
-    let out_width = (width - block_w) / stride_x + 1;
+    let out_width = (width - block.size[0]) / block.stride[0] + 1;
     let n = block.pixels();
     let min = f64::from(range.min);
     let span = f64::from(range.max) - min;
     let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
-    let last = bins - 1;
     // g[c] = c ln c, in fixed point
     let (table, inv_scale) = fixed_terms(n);
     let g = C::terms(&table);
-    let ln_n = (n as f64).ln();
-    let inv_norm = 1.0 / (n.min(bins) as f64).ln();
-    run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
+    let finish = HistogramFinish {
+        inv_scale,
+        ln_n: (n as f64).ln(),
+        n: n as f64,
+        inv_norm: 1.0 / (n.min(bins) as f64).ln(),
+    };
+    run_strips(out, out_width, strip_rows(block.size[1]), par, |first, rows| {
+        kernel.dispatch(HistogramStripOp::<C> {
+            data: src.as_raw(),
+            width,
+            block,
+            binning: Binning {
+                min,
+                scale,
+                last: bins - 1,
+            },
+            g: &g,
+            finish,
+            out_width,
+            first,
+            rows,
+        });
+    });
+}
+
+/// The quantisation of [`bin_of`].
+#[derive(Clone, Copy)]
+struct Binning {
+    min: f64,
+    scale: f64,
+    last: usize,
+}
+
+impl Binning {
+    /// `bins[x] = bin_of(row[x])` for slices of equal lengths, in a form
+    /// that vectorises: the product clamped to `[0, bins]` before the
+    /// truncation gives what the saturating `as usize` and the `min` give
+    /// (`NaN` → 0 both ways).
+    #[inline(always)]
+    fn row(self, row: &[f32], bins: &mut [u32]) {
+        let cap = self.last as f64 + 1.0;
+        for (b, &v) in bins.iter_mut().zip(row) {
+            let t = (f64::from(v) - self.min) * self.scale;
+            let t = if t > 0.0 { t } else { 0.0 };
+            let t = if t < cap { t } else { cap };
+            // t ∈ [0, bins] with bins ≤ MAX_BINS: the conversion is exact
+            let bin = t as i32 as u32;
+            *b = if bin < self.last as u32 { bin } else { self.last as u32 };
+        }
+    }
+}
+
+/// The per-pixel finish of the histogram model:
+/// `H = clamp((ln n − Σ g·2^-s / n) / ln min(n, bins), 0, 1)`.
+#[derive(Clone, Copy)]
+struct HistogramFinish {
+    inv_scale: f64,
+    ln_n: f64,
+    n: f64,
+    inv_norm: f64,
+}
+
+impl HistogramFinish {
+    /// `out[j] = H(sums[j])`, in a form that vectorises: `sum as f64` as the
+    /// sum of its exactly converted 32-bit halves (one rounding of the
+    /// exact value: the same bits), the rest the scalar operations.
+    #[inline(always)]
+    fn row(self, sums: &[i64], out: &mut [f32]) {
+        for (o, &sum) in out.iter_mut().zip(sums) {
+            let sum_c_ln_c = exact_u64_to_f64(sum as u64) * self.inv_scale;
+            let h = (self.ln_n - sum_c_ln_c / self.n) * self.inv_norm;
+            // max/min rather than clamp: they lower to SIMD min/max (h is
+            // never NaN)
+            #[allow(clippy::manual_clamp)]
+            let h = h.max(0.0).min(1.0);
+            *o = h as f32;
+        }
+    }
+}
+
+/// `x as f64`, correctly rounded, by operations that vectorise (x86 has no
+/// packed 64-bit integer conversion before AVX-512): each 32-bit half
+/// converts exactly (`2^52 + half` has it as its mantissa), the high one is
+/// scaled exactly, and their sum is the exact `x` rounded once.
+#[inline(always)]
+fn exact_u64_to_f64(x: u64) -> f64 {
+    const TWO_52_BITS: u64 = 0x4330_0000_0000_0000;
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    const TWO_32: f64 = 4_294_967_296.0;
+    let high = f64::from_bits(TWO_52_BITS | (x >> 32)) - TWO_52;
+    let low = f64::from_bits(TWO_52_BITS | (x & 0xFFFF_FFFF)) - TWO_52;
+    high * TWO_32 + low
+}
+
+/// One strip of [`histogram_counting`], compiled for the dispatched
+/// instruction set (the binning and the finish vectorise there).
+struct HistogramStripOp<'a, C: Count> {
+    data: &'a [f32],
+    width: usize,
+    block: Block,
+    binning: Binning,
+    g: &'a C::Terms,
+    finish: HistogramFinish,
+    out_width: usize,
+    first: usize,
+    rows: &'a mut [f32],
+}
+
+impl<C: Count> WithSimd for HistogramStripOp<'_, C> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let HistogramStripOp {
+            data,
+            width,
+            block,
+            binning,
+            g,
+            finish,
+            out_width,
+            first,
+            rows,
+        } = self;
+        let bins = binning.last + 1;
+        let [block_w, block_h] = block.size;
+        let [stride_x, stride_y] = block.stride;
         // Column histograms over the window rows, and the bins of those rows.
         let mut column_hist = vec![C::default(); width * bins];
-        let mut ring = vec![0usize; width * block_h];
+        let mut ring = vec![0u32; width * block_h];
+        let mut row_bins = vec![0u32; width];
         let mut window = vec![C::default(); bins];
+        let mut sums = vec![0i64; out_width];
         let mut pushed = 0usize;
         let mut next_row = first * stride_y;
         for out_row in rows.chunks_exact_mut(out_width) {
             loop {
                 let row = &data[next_row * width..(next_row + 1) * width];
                 next_row += 1;
+                binning.row(row, &mut row_bins);
                 let slot = pushed % block_h;
                 let ring_row = &mut ring[slot * width..(slot + 1) * width];
-                for (x, (&v, old)) in row.iter().zip(ring_row.iter_mut()).enumerate() {
-                    let hist = &mut column_hist[x * bins..(x + 1) * bins];
-                    if pushed >= block_h {
-                        hist[*old] = hist[*old].sub(C::one());
-                    }
-                    let bin = bin_of(v, min, scale, last);
-                    hist[bin] = hist[bin].add(C::one());
-                    *old = bin;
-                }
+                push_row::<C>(&mut column_hist, bins, ring_row, &row_bins, pushed >= block_h);
+                ring_row.copy_from_slice(&row_bins);
                 pushed += 1;
                 if pushed >= block_h && (pushed - block_h).is_multiple_of(stride_y) {
                     break;
@@ -450,7 +575,7 @@ fn histogram_counting<C: Count>(
             for x in 0..block_w {
                 add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
             }
-            for (j, o) in out_row.iter_mut().enumerate() {
+            for (j, sum) in sums.iter_mut().enumerate() {
                 if j > 0 && stride_x == 1 {
                     // one pass: the column leaving and the one entering
                     let (gone, new) = (j - 1, j - 1 + block_w);
@@ -468,11 +593,29 @@ fn histogram_counting<C: Count>(
                         add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
                     }
                 }
-                let sum_c_ln_c = sum_of_terms(&window, &g) as f64 * inv_scale;
-                *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
+                *sum = sum_of_terms(&window, g);
             }
+            finish.row(&sums, out_row);
         }
-    });
+    }
+}
+
+/// Count a row's bins into the column histograms, after removing those of
+/// the row it replaces (`drop_old`).
+#[inline(always)]
+fn push_row<C: Count>(
+    column_hist: &mut [C],
+    bins: usize,
+    old_bins: &[u32],
+    new_bins: &[u32],
+    drop_old: bool,
+) {
+    for ((hist, &old), &new) in column_hist.chunks_exact_mut(bins).zip(old_bins).zip(new_bins) {
+        if drop_old {
+            hist[old as usize] = hist[old as usize].sub(C::one());
+        }
+        hist[new as usize] = hist[new as usize].add(C::one());
+    }
 }
 
 #[inline]
@@ -643,7 +786,7 @@ mod tests {
             let range = crate::scan::scan(&src).unwrap();
             let expected = per_block_histogram(&src, block, bins, range, false);
             let mut out = vec![0.0f32; expected.len()];
-            super::histogram(&src, block, bins, range, crate::Par::Seq, &mut out);
+            super::histogram(&src, block, bins, range, crate::Par::Seq, crate::simd::Kernel::default(), &mut out);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&out), bits(&expected));
             // and within an f32 rounding of the entropy from exact terms
