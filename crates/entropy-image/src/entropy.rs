@@ -1,6 +1,7 @@
 //! Block entropy: the proportional model (equations 1–2) and the histogram
 //! model.
 
+use crate::fixed::{FastLanes, fast_lanes};
 use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
 use crate::scan::{Range, check_non_negative};
 use crate::simd::{Kernel, x_ln_x_row};
@@ -294,8 +295,8 @@ impl WithSimd for IeiStripOp<'_> {
 }
 
 /// Bin of `v`: `min(⌊(v − min)/(max − min)·bins⌋, bins − 1)`; one bin for a
-/// constant plane.
-#[inline]
+/// constant plane. (The reference of [`Binning::row`].)
+#[cfg(test)]
 fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
     // `as usize` saturates: negative rounding noise goes to bin 0.
     (((f64::from(v) - min) * scale) as usize).min(last)
@@ -337,6 +338,12 @@ trait Count: Copy + Default + Send + Sync {
     fn sub(self, other: Self) -> Self;
     /// Whether one of the counts (a group of 8 bins) is 2 or more.
     fn any_above_one(group: &[Self]) -> bool;
+    /// Bins per column histogram are padded to a multiple of this.
+    const PAD: usize;
+    /// The counts as bytes, if they are bytes.
+    fn bytes(counts: &[Self]) -> Option<&[u8]>;
+    /// The table of terms by byte count, if the counts are bytes.
+    fn byte_terms(terms: &Self::Terms) -> Option<&[i64; 256]>;
 }
 
 impl Count for u8 {
@@ -374,6 +381,15 @@ impl Count for u8 {
         word.copy_from_slice(group);
         u64::from_le_bytes(word) & 0xFEFE_FEFE_FEFE_FEFE != 0
     }
+    const PAD: usize = LANE_BINS;
+    #[inline(always)]
+    fn bytes(counts: &[Self]) -> Option<&[u8]> {
+        Some(counts)
+    }
+    #[inline(always)]
+    fn byte_terms(terms: &Self::Terms) -> Option<&[i64; 256]> {
+        Some(terms)
+    }
 }
 
 impl Count for u32 {
@@ -400,6 +416,15 @@ impl Count for u32 {
     #[inline(always)]
     fn any_above_one(group: &[Self]) -> bool {
         group.iter().fold(0u32, |any, &c| any | (c >> 1)) != 0
+    }
+    const PAD: usize = 1;
+    #[inline(always)]
+    fn bytes(_: &[Self]) -> Option<&[u8]> {
+        None
+    }
+    #[inline(always)]
+    fn byte_terms(_: &Self::Terms) -> Option<&[i64; 256]> {
+        None
     }
 }
 
@@ -428,6 +453,10 @@ fn histogram_counting<C: Count>(
         n: n as f64,
         inv_norm: 1.0 / (n.min(bins) as f64).ln(),
     };
+    let fast = match kernel {
+        Kernel::Scalar => None,
+        _ => fast_lanes(),
+    };
     run_strips(out, out_width, strip_rows(block.size[1]), par, |first, rows| {
         kernel.dispatch(HistogramStripOp::<C> {
             data: src.as_raw(),
@@ -440,6 +469,7 @@ fn histogram_counting<C: Count>(
             },
             g: &g,
             finish,
+            fast,
             out_width,
             first,
             rows,
@@ -517,7 +547,8 @@ fn exact_u64_to_f64(x: u64) -> f64 {
 }
 
 /// One strip of [`histogram_counting`], compiled for the dispatched
-/// instruction set (the binning and the finish vectorise there).
+/// instruction set (the binning and the finish vectorise there; with
+/// [`FastLanes`] and byte counts, the windows slide and sum in AVX2 lanes).
 struct HistogramStripOp<'a, C: Count> {
     data: &'a [f32],
     width: usize,
@@ -525,6 +556,7 @@ struct HistogramStripOp<'a, C: Count> {
     binning: Binning,
     g: &'a C::Terms,
     finish: HistogramFinish,
+    fast: Option<FastLanes>,
     out_width: usize,
     first: usize,
     rows: &'a mut [f32],
@@ -542,19 +574,24 @@ impl<C: Count> WithSimd for HistogramStripOp<'_, C> {
             binning,
             g,
             finish,
+            fast,
             out_width,
             first,
             rows,
         } = self;
         let bins = binning.last + 1;
+        // Bins per column histogram: padded with bins that stay empty
+        // (their terms are `g[0] = 0`) to whole vectors for byte counts.
+        let stride = bins.next_multiple_of(C::PAD);
         let [block_w, block_h] = block.size;
         let [stride_x, stride_y] = block.stride;
         // Column histograms over the window rows, and the bins of those rows.
-        let mut column_hist = vec![C::default(); width * bins];
+        let mut column_hist = vec![C::default(); width * stride];
         let mut ring = vec![0u32; width * block_h];
         let mut row_bins = vec![0u32; width];
-        let mut window = vec![C::default(); bins];
+        let mut window = vec![C::default(); stride];
         let mut sums = vec![0i64; out_width];
+        let lanes = fast.and_then(|v3| RowLanes::new(v3, C::byte_terms(g)?));
         let mut pushed = 0usize;
         let mut next_row = first * stride_y;
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -564,7 +601,13 @@ impl<C: Count> WithSimd for HistogramStripOp<'_, C> {
                 binning.row(row, &mut row_bins);
                 let slot = pushed % block_h;
                 let ring_row = &mut ring[slot * width..(slot + 1) * width];
-                push_row::<C>(&mut column_hist, bins, ring_row, &row_bins, pushed >= block_h);
+                push_row::<C>(
+                    &mut column_hist,
+                    stride,
+                    ring_row,
+                    &row_bins,
+                    pushed >= block_h,
+                );
                 ring_row.copy_from_slice(&row_bins);
                 pushed += 1;
                 if pushed >= block_h && (pushed - block_h).is_multiple_of(stride_y) {
@@ -573,30 +616,67 @@ impl<C: Count> WithSimd for HistogramStripOp<'_, C> {
             }
             window.fill(C::default());
             for x in 0..block_w {
-                add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
+                add_counts(&mut window, &column_hist[x * stride..(x + 1) * stride]);
             }
-            for (j, sum) in sums.iter_mut().enumerate() {
-                if j > 0 && stride_x == 1 {
-                    // one pass: the column leaving and the one entering
-                    let (gone, new) = (j - 1, j - 1 + block_w);
-                    slide_counts(
-                        &mut window,
-                        &column_hist[gone * bins..(gone + 1) * bins],
-                        &column_hist[new * bins..(new + 1) * bins],
-                    );
-                } else if j > 0 {
-                    let x0 = j * stride_x;
-                    for x in x0 - stride_x..x0 {
-                        sub_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
-                    }
-                    for x in x0 - stride_x + block_w..x0 + block_w {
-                        add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
-                    }
+            let done = match (&lanes, C::bytes(&column_hist)) {
+                (Some(lanes), Some(hist)) if stride_x == 1 => {
+                    lanes.row_sums(hist, C::bytes(&window).unwrap_or(&[]), block_w, &mut sums)
                 }
-                *sum = sum_of_terms(&window, g);
+                _ => false,
+            };
+            if !done {
+                window_sums(
+                    &mut window,
+                    &column_hist,
+                    stride,
+                    block,
+                    g,
+                    lanes.as_ref(),
+                    &mut sums,
+                );
             }
             finish.row(&sums, out_row);
         }
+    }
+}
+
+/// `sums[j] = Σ g` over the window of output `j`, by sliding `window`
+/// (the window of output 0 on entry) over the column histograms; the sums
+/// in lanes when `lanes` is given (byte counts).
+#[inline(always)]
+fn window_sums<C: Count>(
+    window: &mut [C],
+    column_hist: &[C],
+    stride: usize,
+    block: Block,
+    g: &C::Terms,
+    lanes: Option<&RowLanes>,
+    sums: &mut [i64],
+) {
+    let block_w = block.size[0];
+    let stride_x = block.stride[0];
+    for (j, sum) in sums.iter_mut().enumerate() {
+        if j > 0 && stride_x == 1 {
+            // one pass: the column leaving and the one entering
+            let (gone, new) = (j - 1, j - 1 + block_w);
+            slide_counts(
+                window,
+                &column_hist[gone * stride..(gone + 1) * stride],
+                &column_hist[new * stride..(new + 1) * stride],
+            );
+        } else if j > 0 {
+            let x0 = j * stride_x;
+            for x in x0 - stride_x..x0 {
+                sub_counts(window, &column_hist[x * stride..(x + 1) * stride]);
+            }
+            for x in x0 - stride_x + block_w..x0 + block_w {
+                add_counts(window, &column_hist[x * stride..(x + 1) * stride]);
+            }
+        }
+        *sum = match (lanes, C::bytes(window)) {
+            (Some(lanes), Some(bytes)) => lanes.sum(bytes),
+            _ => sum_of_terms(window, g),
+        };
     }
 }
 
@@ -686,6 +766,175 @@ fn slide_counts<C: Count>(window: &mut [C], leaving: &[C], entering: &[C]) {
 fn sub_counts<C: Count>(window: &mut [C], column: &[C]) {
     for (w, &c) in window.iter_mut().zip(column) {
         *w = w.sub(c);
+    }
+}
+
+/// Byte counts per AVX2 vector.
+const LANE_BINS: usize = 32;
+
+/// The sums of terms of byte counts in AVX2 lanes (x86-64).
+#[cfg(target_arch = "x86_64")]
+use lanes::RowLanes;
+
+/// Stand-in on other targets: never constructed.
+#[cfg(not(target_arch = "x86_64"))]
+enum RowLanes {}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl RowLanes {
+    fn new(v3: FastLanes, _: &[i64; 256]) -> Option<Self> {
+        match v3 {}
+    }
+    fn sum(&self, _: &[u8]) -> i64 {
+        match *self {}
+    }
+    fn row_sums(&self, _: &[u8], _: &[u8], _: usize, _: &mut [i64]) -> bool {
+        match *self {}
+    }
+}
+
+/// `Σ g[c]` of 32 byte counts at a time: the terms of the counts below
+/// [`lanes::SMALL`] by byte-wise table lookups (`vpshufb`, one per byte of
+/// the terms) summed byte plane by byte plane (`vpsadbw`) and recombined
+/// exactly; the few larger counts by scalar lookups. Integers: the sum is
+/// the scalar one exactly.
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    use super::LANE_BINS;
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::__m256i;
+
+    /// Counts below this are looked up in the registers.
+    pub(super) const SMALL: usize = 16;
+    /// Bytes of the terms `g[c]`, `c < SMALL` (`15 ln 15 < 2^6`, and the
+    /// terms have at most 40 fraction bits).
+    const PLANES: usize = 6;
+
+    /// The tables in registers: byte `p` of `g[c]` at lane `c` of
+    /// `planes[p]` (both 128-bit halves), and `g` itself.
+    pub(super) struct RowLanes<'a> {
+        v3: V3,
+        planes: [__m256i; PLANES],
+        g: &'a [i64; 256],
+    }
+
+    #[inline(always)]
+    fn load(bytes: &[u8]) -> __m256i {
+        let mut a = [0u8; LANE_BINS];
+        a.copy_from_slice(bytes);
+        cast(a)
+    }
+
+    impl<'a> RowLanes<'a> {
+        /// `None` if a term of a small count does not fit in [`PLANES`]
+        /// bytes (never, by [`super::fixed_terms`]).
+        #[inline(always)]
+        pub(super) fn new(v3: V3, g: &'a [i64; 256]) -> Option<Self> {
+            let mut planes = [[0u8; LANE_BINS]; PLANES];
+            for (c, &t) in g[..SMALL].iter().enumerate() {
+                if !(0..1_i64 << (8 * PLANES)).contains(&t) {
+                    return None;
+                }
+                for (p, plane) in planes.iter_mut().enumerate() {
+                    let byte = (t >> (8 * p)) as u8;
+                    plane[c] = byte;
+                    plane[c + SMALL] = byte;
+                }
+            }
+            Some(Self {
+                v3,
+                planes: planes.map(cast),
+                g,
+            })
+        }
+
+        /// Byte `p` of the terms of the counts `index` (0 where its high
+        /// bit is set), summed in groups of 8 lanes (`vpsadbw`: four u64).
+        /// A function, not a closure: a closure is compiled outside the
+        /// dispatched target.
+        #[inline(always)]
+        fn plane_sum(&self, p: usize, index: __m256i) -> __m256i {
+            let (avx, avx2) = (self.v3.avx, self.v3.avx2);
+            avx2._mm256_sad_epu8(
+                avx2._mm256_shuffle_epi8(self.planes[p], index),
+                avx._mm256_setzero_si256(),
+            )
+        }
+
+        /// `Σ g[c]` over the 32 counts of `counts`.
+        #[inline(always)]
+        fn sum_vector(&self, counts: __m256i) -> i64 {
+            let (avx, avx2) = (self.v3.avx, self.v3.avx2);
+            // 0xFF where the count is SMALL or more: the shuffle gives 0
+            // there (high bit of the index), the scalar loop adds those
+            let big = avx2._mm256_cmpeq_epi8(
+                avx2._mm256_max_epu8(counts, avx._mm256_set1_epi8(SMALL as i8)),
+                counts,
+            );
+            let index = avx2._mm256_or_si256(counts, big);
+            // Σ_p 2^(8p)·(Σ_c byte p of g[c]) by Horner, in four u64 lanes
+            let mut acc = self.plane_sum(PLANES - 1, index);
+            for p in (0..PLANES - 1).rev() {
+                acc = avx2._mm256_add_epi64(
+                    avx2._mm256_slli_epi64::<8>(acc),
+                    self.plane_sum(p, index),
+                );
+            }
+            let lanes: [i64; 4] = cast(acc);
+            let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            let mut mask = avx2._mm256_movemask_epi8(big) as u32;
+            if mask != 0 {
+                let bytes: [u8; LANE_BINS] = cast(counts);
+                while mask != 0 {
+                    let bin = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    sum += self.g[usize::from(bytes[bin])];
+                }
+            }
+            sum
+        }
+
+        /// `Σ g[c]` over `counts` (a multiple of 32 long).
+        #[inline(always)]
+        pub(super) fn sum(&self, counts: &[u8]) -> i64 {
+            counts
+                .chunks_exact(LANE_BINS)
+                .map(|chunk| self.sum_vector(load(chunk)))
+                .sum()
+        }
+
+        /// Stride 1 with 32 bins per column: `sums[j]` of the window
+        /// starting at column `j` (`window` is the one at 0), the window in
+        /// a register; `false` (nothing done) for other histogram sizes.
+        #[inline(always)]
+        pub(super) fn row_sums(
+            &self,
+            column_hist: &[u8],
+            window: &[u8],
+            block_w: usize,
+            sums: &mut [i64],
+        ) -> bool {
+            if window.len() != LANE_BINS {
+                return false;
+            }
+            let avx2 = self.v3.avx2;
+            let mut counts = load(window);
+            for (j, sum) in sums.iter_mut().enumerate() {
+                if j > 0 {
+                    let (gone, new) = (j - 1, j - 1 + block_w);
+                    counts = avx2._mm256_sub_epi8(
+                        avx2._mm256_add_epi8(
+                            counts,
+                            load(&column_hist[new * LANE_BINS..(new + 1) * LANE_BINS]),
+                        ),
+                        load(&column_hist[gone * LANE_BINS..(gone + 1) * LANE_BINS]),
+                    );
+                }
+                *sum = self.sum_vector(counts);
+            }
+            true
+        }
     }
 }
 
