@@ -1,8 +1,8 @@
 //! Block entropy: the proportional model (equations 1–2) and the histogram
 //! model.
 
-use crate::fixed::{FastLanes, fast_lanes};
 use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
+use crate::fixed::{FastLanes, fast_lanes};
 use crate::scan::{Range, check_non_negative};
 use crate::simd::{Kernel, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
@@ -457,24 +457,30 @@ fn histogram_counting<C: Count>(
         Kernel::Scalar => None,
         _ => fast_lanes(),
     };
-    run_strips(out, out_width, strip_rows(block.size[1]), par, |first, rows| {
-        kernel.dispatch(HistogramStripOp::<C> {
-            data: src.as_raw(),
-            width,
-            block,
-            binning: Binning {
-                min,
-                scale,
-                last: bins - 1,
-            },
-            g: &g,
-            finish,
-            fast,
-            out_width,
-            first,
-            rows,
-        });
-    });
+    run_strips(
+        out,
+        out_width,
+        strip_rows(block.size[1]),
+        par,
+        |first, rows| {
+            kernel.dispatch(HistogramStripOp::<C> {
+                data: src.as_raw(),
+                width,
+                block,
+                binning: Binning {
+                    min,
+                    scale,
+                    last: bins - 1,
+                },
+                g: &g,
+                finish,
+                fast,
+                out_width,
+                first,
+                rows,
+            });
+        },
+    );
 }
 
 /// The quantisation of [`bin_of`].
@@ -499,7 +505,11 @@ impl Binning {
             let t = if t < cap { t } else { cap };
             // t ∈ [0, bins] with bins ≤ MAX_BINS: the conversion is exact
             let bin = t as i32 as u32;
-            *b = if bin < self.last as u32 { bin } else { self.last as u32 };
+            *b = if bin < self.last as u32 {
+                bin
+            } else {
+                self.last as u32
+            };
         }
     }
 }
@@ -690,7 +700,11 @@ fn push_row<C: Count>(
     new_bins: &[u32],
     drop_old: bool,
 ) {
-    for ((hist, &old), &new) in column_hist.chunks_exact_mut(bins).zip(old_bins).zip(new_bins) {
+    for ((hist, &old), &new) in column_hist
+        .chunks_exact_mut(bins)
+        .zip(old_bins)
+        .zip(new_bins)
+    {
         if drop_old {
             hist[old as usize] = hist[old as usize].sub(C::one());
         }
@@ -876,10 +890,8 @@ mod lanes {
             // Σ_p 2^(8p)·(Σ_c byte p of g[c]) by Horner, in four u64 lanes
             let mut acc = self.plane_sum(PLANES - 1, index);
             for p in (0..PLANES - 1).rev() {
-                acc = avx2._mm256_add_epi64(
-                    avx2._mm256_slli_epi64::<8>(acc),
-                    self.plane_sum(p, index),
-                );
+                acc = avx2
+                    ._mm256_add_epi64(avx2._mm256_slli_epi64::<8>(acc), self.plane_sum(p, index));
             }
             let lanes: [i64; 4] = cast(acc);
             let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
@@ -1041,6 +1053,114 @@ mod tests {
             // and within an f32 rounding of the entropy from exact terms
             for (o, e) in out.iter().zip(per_block_histogram(&src, block, bins, range, true)) {
                 prop_assert!((o - e).abs() <= f32::EPSILON, "{} vs {}", o, e);
+            }
+        }
+    }
+
+    /// How a test plane's values are drawn: spread over a range, one value
+    /// (flat), two values, or a few levels (large counts per bin).
+    #[derive(Clone, Debug)]
+    enum Values {
+        Spread,
+        Flat,
+        Two,
+        Levels(u32),
+    }
+
+    /// The histogram entropy written out plainly, block by block: each
+    /// block's counts by the design's bin formula, `Σ g[c]` over every bin
+    /// in bin order with the model's fixed-point terms, the model's
+    /// formula. No sliding, no skipping, no lanes.
+    fn plain_histogram(
+        data: &[f32],
+        width: usize,
+        height: usize,
+        block: crate::Block,
+        bins: usize,
+    ) -> Vec<f32> {
+        let min = data.iter().copied().fold(f32::INFINITY, f32::min);
+        let max = data.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let (min, span) = (f64::from(min), f64::from(max) - f64::from(min));
+        let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
+        let [bw, bh] = block.size;
+        let n = bw * bh;
+        let (g, inv_scale) = fixed_terms(n);
+        let mut out = Vec::new();
+        for top in (0..=height - bh).step_by(block.stride[1]) {
+            for left in (0..=width - bw).step_by(block.stride[0]) {
+                let mut counts = vec![0usize; bins];
+                for y in top..top + bh {
+                    for x in left..left + bw {
+                        let t = (f64::from(data[y * width + x]) - min) * scale;
+                        counts[(t as usize).min(bins - 1)] += 1;
+                    }
+                }
+                let mut sum = 0_i64;
+                for &c in &counts {
+                    sum += g[c];
+                }
+                let h = ((n as f64).ln() - sum as f64 * inv_scale / n as f64)
+                    / (n.min(bins) as f64).ln();
+                out.push(h.clamp(0.0, 1.0) as f32);
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Every path of the histogram model (the dispatched lanes and the
+        /// scalar kernel, byte and u32 counts, any stride, sequential and
+        /// rayon) is the plain per-block entropy bit for bit, on spread,
+        /// flat, two-valued and few-level planes over any range.
+        #[test]
+        fn every_histogram_path_is_the_plain_per_block_entropy(
+            w in 2usize..80,
+            h in 2usize..24,
+            bw in 1usize..24,
+            bh in 1usize..24,
+            sx in 1usize..4,
+            sy in 1usize..4,
+            bins in prop_oneof![2usize..40, 40usize..200, Just(32usize), Just(64usize)],
+            kind in prop_oneof![
+                Just(Values::Spread),
+                Just(Values::Flat),
+                Just(Values::Two),
+                (2u32..6).prop_map(Values::Levels),
+            ],
+            low in -1000.0f32..1000.0,
+            span in prop_oneof![Just(1.0f32), 1e-3f32..1e4],
+            seed in any::<u64>(),
+        ) {
+            let (bw, bh) = (bw.min(w), bh.min(h));
+            prop_assume!(bw * bh >= 2);
+            let block = crate::Block { size: [bw, bh], stride: [sx.min(bw), sy.min(bh)] };
+            let mut state = seed | 1;
+            let mut unit = || {
+                // xorshift: a uniform value in [0, 1)
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 40) as f32 / (1u64 << 24) as f32
+            };
+            let data: Vec<f32> = (0..w * h)
+                .map(|_| match kind {
+                    Values::Spread => low + span * unit(),
+                    Values::Flat => low,
+                    Values::Two => if unit() < 0.5 { low } else { low + span },
+                    Values::Levels(k) => low + span * (unit() * k as f32).floor() / k as f32,
+                })
+                .collect();
+            let expected = plain_histogram(&data, w, h, block, bins);
+            let src = crate::plane_from_vec(w as u32, h as u32, data).unwrap();
+            let range = crate::scan::scan(&src).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for kernel in [crate::simd::Kernel::Simd, crate::simd::Kernel::Scalar] {
+                for par in [crate::Par::Seq, crate::Par::Rayon(3)] {
+                    let mut out = vec![f32::NAN; expected.len()];
+                    super::histogram(&src, block, bins, range, par, kernel, &mut out);
+                    prop_assert_eq!(bits(&out), bits(&expected), "{:?} {:?}", kernel, par);
+                }
             }
         }
     }
