@@ -483,6 +483,9 @@ fn histogram_counting<C: Count>(
     );
 }
 
+/// `2^52`: an integer `k < 2^52` added to it is its low mantissa bits.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
+
 /// The quantisation of [`bin_of`].
 #[derive(Clone, Copy)]
 struct Binning {
@@ -503,8 +506,10 @@ impl Binning {
             let t = (f64::from(v) - self.min) * self.scale;
             let t = if t > 0.0 { t } else { 0.0 };
             let t = if t < cap { t } else { cap };
-            // t ∈ [0, bins] with bins ≤ MAX_BINS: the conversion is exact
-            let bin = t as i32 as u32;
+            // t ∈ [0, bins] with bins ≤ MAX_BINS: ⌊t⌋ is the truncation,
+            // and ⌊t⌋ + 2^52 holds it as the low mantissa bits, exactly (a
+            // saturating `as` would not vectorise)
+            let bin = ((t.floor() + TWO_52).to_bits() - TWO_52.to_bits()) as u32;
             *b = if bin < self.last as u32 {
                 bin
             } else {
@@ -548,11 +553,9 @@ impl HistogramFinish {
 /// scaled exactly, and their sum is the exact `x` rounded once.
 #[inline(always)]
 fn exact_u64_to_f64(x: u64) -> f64 {
-    const TWO_52_BITS: u64 = 0x4330_0000_0000_0000;
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
     const TWO_32: f64 = 4_294_967_296.0;
-    let high = f64::from_bits(TWO_52_BITS | (x >> 32)) - TWO_52;
-    let low = f64::from_bits(TWO_52_BITS | (x & 0xFFFF_FFFF)) - TWO_52;
+    let high = f64::from_bits(TWO_52.to_bits() | (x >> 32)) - TWO_52;
+    let low = f64::from_bits(TWO_52.to_bits() | (x & 0xFFFF_FFFF)) - TWO_52;
     high * TWO_32 + low
 }
 
