@@ -306,7 +306,10 @@ fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
 /// decomposition gives the same result. The counts are bytes when a block
 /// has at most 255 pixels (the paper's 9 × 9: a group of 8 bins is one
 /// word, and the windows slide 4× as many bins per vector), else `u32`:
-/// the same integers, so the same bits either way.
+/// the same integers, so the same bits either way. With byte counts and
+/// AVX2 the windows slide and their `Σ g[c]` is taken in vector lanes
+/// (`mod lanes`): the same integer sums, so the same bits again (tolerance 0;
+/// the property tests compare every path with a plain per-block loop).
 fn histogram(
     src: &Plane,
     block: Block,
@@ -547,7 +550,8 @@ impl HistogramFinish {
     }
 }
 
-/// `x as f64`, correctly rounded, by operations that vectorise (x86 has no
+/// `x as f64` (the sums are non-negative: every term is), correctly
+/// rounded, by operations that vectorise (x86 has no
 /// packed 64-bit integer conversion before AVX-512): each 32-bit half
 /// converts exactly (`2^52 + half` has it as its mantissa), the high one is
 /// scaled exactly, and their sum is the exact `x` rounded once.
