@@ -2,6 +2,7 @@
 //! model.
 
 use crate::fastmath::{ln_and_ratio, ln_minus_ratio_f32, x_ln_x, x_ln_x_f32};
+use crate::fixed::{FastLanes, fast_lanes};
 use crate::scan::{Range, check_non_negative};
 use crate::simd::{Kernel, x_ln_x_row};
 use crate::sliding::{SlidingBox, run_strips, strip_rows};
@@ -129,7 +130,7 @@ pub(crate) fn block_entropy_with(
             check_non_negative(src, range)?;
             proportional(src, block, range.max_abs(), par, kernel, out);
         }
-        EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, out),
+        EntropyModel::Histogram { bins } => histogram(src, block, bins, range, par, kernel, out),
     }
     Ok(size)
 }
@@ -294,8 +295,8 @@ impl WithSimd for IeiStripOp<'_> {
 }
 
 /// Bin of `v`: `min(⌊(v − min)/(max − min)·bins⌋, bins − 1)`; one bin for a
-/// constant plane.
-#[inline]
+/// constant plane. (The reference of [`Binning::row`].)
+#[cfg(test)]
 fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
     // `as usize` saturates: negative rounding noise goes to bin 0.
     (((f64::from(v) - min) * scale) as usize).min(last)
@@ -305,12 +306,23 @@ fn bin_of(v: f32, min: f64, scale: f64, last: usize) -> usize {
 /// decomposition gives the same result. The counts are bytes when a block
 /// has at most 255 pixels (the paper's 9 × 9: a group of 8 bins is one
 /// word, and the windows slide 4× as many bins per vector), else `u32`:
-/// the same integers, so the same bits either way.
-fn histogram(src: &Plane, block: Block, bins: usize, range: Range, par: Par, out: &mut [f32]) {
+/// the same integers, so the same bits either way. With byte counts and
+/// AVX2 the windows slide and their `Σ g[c]` is taken in vector lanes
+/// (`mod lanes`): the same integer sums, so the same bits again (tolerance 0;
+/// the property tests compare every path with a plain per-block loop).
+fn histogram(
+    src: &Plane,
+    block: Block,
+    bins: usize,
+    range: Range,
+    par: Par,
+    kernel: Kernel,
+    out: &mut [f32],
+) {
     if block.pixels() <= usize::from(u8::MAX) {
-        histogram_counting::<u8>(src, block, bins, range, par, out);
+        histogram_counting::<u8>(src, block, bins, range, par, kernel, out);
     } else {
-        histogram_counting::<u32>(src, block, bins, range, par, out);
+        histogram_counting::<u32>(src, block, bins, range, par, kernel, out);
     }
 }
 
@@ -329,6 +341,12 @@ trait Count: Copy + Default + Send + Sync {
     fn sub(self, other: Self) -> Self;
     /// Whether one of the counts (a group of 8 bins) is 2 or more.
     fn any_above_one(group: &[Self]) -> bool;
+    /// Bins per column histogram are padded to a multiple of this.
+    const PAD: usize;
+    /// The counts as bytes, if they are bytes.
+    fn bytes(counts: &[Self]) -> Option<&[u8]>;
+    /// The table of terms by byte count, if the counts are bytes.
+    fn byte_terms(terms: &Self::Terms) -> Option<&[i64; 256]>;
 }
 
 impl Count for u8 {
@@ -366,6 +384,15 @@ impl Count for u8 {
         word.copy_from_slice(group);
         u64::from_le_bytes(word) & 0xFEFE_FEFE_FEFE_FEFE != 0
     }
+    const PAD: usize = LANE_BINS;
+    #[inline(always)]
+    fn bytes(counts: &[Self]) -> Option<&[u8]> {
+        Some(counts)
+    }
+    #[inline(always)]
+    fn byte_terms(terms: &Self::Terms) -> Option<&[i64; 256]> {
+        Some(terms)
+    }
 }
 
 impl Count for u32 {
@@ -393,6 +420,15 @@ impl Count for u32 {
     fn any_above_one(group: &[Self]) -> bool {
         group.iter().fold(0u32, |any, &c| any | (c >> 1)) != 0
     }
+    const PAD: usize = 1;
+    #[inline(always)]
+    fn bytes(_: &[Self]) -> Option<&[u8]> {
+        None
+    }
+    #[inline(always)]
+    fn byte_terms(_: &Self::Terms) -> Option<&[i64; 256]> {
+        None
+    }
 }
 
 /// [`histogram`] with counts of type `C`.
@@ -402,45 +438,194 @@ fn histogram_counting<C: Count>(
     bins: usize,
     range: Range,
     par: Par,
+    kernel: Kernel,
     out: &mut [f32],
 ) {
     let width = src.width() as usize;
-    let data = src.as_raw();
-    let [block_w, block_h] = block.size;
-    let [stride_x, stride_y] = block.stride;
-    let out_width = (width - block_w) / stride_x + 1;
+    let out_width = (width - block.size[0]) / block.stride[0] + 1;
     let n = block.pixels();
     let min = f64::from(range.min);
     let span = f64::from(range.max) - min;
     let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
-    let last = bins - 1;
     // g[c] = c ln c, in fixed point
     let (table, inv_scale) = fixed_terms(n);
     let g = C::terms(&table);
-    let ln_n = (n as f64).ln();
-    let inv_norm = 1.0 / (n.min(bins) as f64).ln();
-    run_strips(out, out_width, strip_rows(block_h), par, |first, rows| {
+    let finish = HistogramFinish {
+        inv_scale,
+        ln_n: (n as f64).ln(),
+        n: n as f64,
+        inv_norm: 1.0 / (n.min(bins) as f64).ln(),
+    };
+    let fast = match kernel {
+        Kernel::Scalar => None,
+        _ => fast_lanes(),
+    };
+    run_strips(
+        out,
+        out_width,
+        strip_rows(block.size[1]),
+        par,
+        |first, rows| {
+            kernel.dispatch(HistogramStripOp::<C> {
+                data: src.as_raw(),
+                width,
+                block,
+                binning: Binning {
+                    min,
+                    scale,
+                    last: bins - 1,
+                },
+                g: &g,
+                finish,
+                fast,
+                out_width,
+                first,
+                rows,
+            });
+        },
+    );
+}
+
+/// `2^52`: an integer `k < 2^52` added to it is its low mantissa bits.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
+
+/// The quantisation of [`bin_of`].
+#[derive(Clone, Copy)]
+struct Binning {
+    min: f64,
+    scale: f64,
+    last: usize,
+}
+
+impl Binning {
+    /// `bins[x] = bin_of(row[x])` for slices of equal lengths, in a form
+    /// that vectorises: the product clamped to `[0, bins]` before the
+    /// truncation gives what the saturating `as usize` and the `min` give
+    /// (`NaN` → 0 both ways).
+    #[inline(always)]
+    fn row(self, row: &[f32], bins: &mut [u32]) {
+        let cap = self.last as f64 + 1.0;
+        for (b, &v) in bins.iter_mut().zip(row) {
+            let t = (f64::from(v) - self.min) * self.scale;
+            let t = if t > 0.0 { t } else { 0.0 };
+            let t = if t < cap { t } else { cap };
+            // t ∈ [0, bins] with bins ≤ MAX_BINS: ⌊t⌋ is the truncation,
+            // and ⌊t⌋ + 2^52 holds it as the low mantissa bits, exactly (a
+            // saturating `as` would not vectorise)
+            let bin = ((t.floor() + TWO_52).to_bits() - TWO_52.to_bits()) as u32;
+            *b = if bin < self.last as u32 {
+                bin
+            } else {
+                self.last as u32
+            };
+        }
+    }
+}
+
+/// The per-pixel finish of the histogram model:
+/// `H = clamp((ln n − Σ g·2^-s / n) / ln min(n, bins), 0, 1)`.
+#[derive(Clone, Copy)]
+struct HistogramFinish {
+    inv_scale: f64,
+    ln_n: f64,
+    n: f64,
+    inv_norm: f64,
+}
+
+impl HistogramFinish {
+    /// `out[j] = H(sums[j])`, in a form that vectorises: `sum as f64` as the
+    /// sum of its exactly converted 32-bit halves (one rounding of the
+    /// exact value: the same bits), the rest the scalar operations.
+    #[inline(always)]
+    fn row(self, sums: &[i64], out: &mut [f32]) {
+        for (o, &sum) in out.iter_mut().zip(sums) {
+            let sum_c_ln_c = exact_u64_to_f64(sum as u64) * self.inv_scale;
+            let h = (self.ln_n - sum_c_ln_c / self.n) * self.inv_norm;
+            // max/min rather than clamp: they lower to SIMD min/max (h is
+            // never NaN)
+            #[allow(clippy::manual_clamp)]
+            let h = h.max(0.0).min(1.0);
+            *o = h as f32;
+        }
+    }
+}
+
+/// `x as f64` (the sums are non-negative: every term is), correctly
+/// rounded, by operations that vectorise (x86 has no
+/// packed 64-bit integer conversion before AVX-512): each 32-bit half
+/// converts exactly (`2^52 + half` has it as its mantissa), the high one is
+/// scaled exactly, and their sum is the exact `x` rounded once.
+#[inline(always)]
+fn exact_u64_to_f64(x: u64) -> f64 {
+    const TWO_32: f64 = 4_294_967_296.0;
+    let high = f64::from_bits(TWO_52.to_bits() | (x >> 32)) - TWO_52;
+    let low = f64::from_bits(TWO_52.to_bits() | (x & 0xFFFF_FFFF)) - TWO_52;
+    high * TWO_32 + low
+}
+
+/// One strip of [`histogram_counting`], compiled for the dispatched
+/// instruction set (the binning and the finish vectorise there; with
+/// [`FastLanes`] and byte counts, the windows slide and sum in AVX2 lanes).
+struct HistogramStripOp<'a, C: Count> {
+    data: &'a [f32],
+    width: usize,
+    block: Block,
+    binning: Binning,
+    g: &'a C::Terms,
+    finish: HistogramFinish,
+    fast: Option<FastLanes>,
+    out_width: usize,
+    first: usize,
+    rows: &'a mut [f32],
+}
+
+impl<C: Count> WithSimd for HistogramStripOp<'_, C> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let HistogramStripOp {
+            data,
+            width,
+            block,
+            binning,
+            g,
+            finish,
+            fast,
+            out_width,
+            first,
+            rows,
+        } = self;
+        let bins = binning.last + 1;
+        // Bins per column histogram: padded with bins that stay empty
+        // (their terms are `g[0] = 0`) to whole vectors for byte counts.
+        let stride = bins.next_multiple_of(C::PAD);
+        let [block_w, block_h] = block.size;
+        let [stride_x, stride_y] = block.stride;
         // Column histograms over the window rows, and the bins of those rows.
-        let mut column_hist = vec![C::default(); width * bins];
-        let mut ring = vec![0usize; width * block_h];
-        let mut window = vec![C::default(); bins];
+        let mut column_hist = vec![C::default(); width * stride];
+        let mut ring = vec![0u32; width * block_h];
+        let mut row_bins = vec![0u32; width];
+        let mut window = vec![C::default(); stride];
+        let mut sums = vec![0i64; out_width];
+        let lanes = fast.and_then(|v3| RowLanes::new(v3, C::byte_terms(g)?));
         let mut pushed = 0usize;
         let mut next_row = first * stride_y;
         for out_row in rows.chunks_exact_mut(out_width) {
             loop {
                 let row = &data[next_row * width..(next_row + 1) * width];
                 next_row += 1;
+                binning.row(row, &mut row_bins);
                 let slot = pushed % block_h;
                 let ring_row = &mut ring[slot * width..(slot + 1) * width];
-                for (x, (&v, old)) in row.iter().zip(ring_row.iter_mut()).enumerate() {
-                    let hist = &mut column_hist[x * bins..(x + 1) * bins];
-                    if pushed >= block_h {
-                        hist[*old] = hist[*old].sub(C::one());
-                    }
-                    let bin = bin_of(v, min, scale, last);
-                    hist[bin] = hist[bin].add(C::one());
-                    *old = bin;
-                }
+                push_row::<C>(
+                    &mut column_hist,
+                    stride,
+                    ring_row,
+                    &row_bins,
+                    pushed >= block_h,
+                );
+                ring_row.copy_from_slice(&row_bins);
                 pushed += 1;
                 if pushed >= block_h && (pushed - block_h).is_multiple_of(stride_y) {
                     break;
@@ -448,31 +633,90 @@ fn histogram_counting<C: Count>(
             }
             window.fill(C::default());
             for x in 0..block_w {
-                add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
+                add_counts(&mut window, &column_hist[x * stride..(x + 1) * stride]);
             }
-            for (j, o) in out_row.iter_mut().enumerate() {
-                if j > 0 && stride_x == 1 {
-                    // one pass: the column leaving and the one entering
-                    let (gone, new) = (j - 1, j - 1 + block_w);
-                    slide_counts(
-                        &mut window,
-                        &column_hist[gone * bins..(gone + 1) * bins],
-                        &column_hist[new * bins..(new + 1) * bins],
-                    );
-                } else if j > 0 {
-                    let x0 = j * stride_x;
-                    for x in x0 - stride_x..x0 {
-                        sub_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
-                    }
-                    for x in x0 - stride_x + block_w..x0 + block_w {
-                        add_counts(&mut window, &column_hist[x * bins..(x + 1) * bins]);
-                    }
+            let done = match (&lanes, C::bytes(&column_hist)) {
+                (Some(lanes), Some(hist)) if stride_x == 1 => {
+                    lanes.row_sums(hist, C::bytes(&window).unwrap_or(&[]), block_w, &mut sums)
                 }
-                let sum_c_ln_c = sum_of_terms(&window, &g) as f64 * inv_scale;
-                *o = ((ln_n - sum_c_ln_c / n as f64) * inv_norm).clamp(0.0, 1.0) as f32;
+                _ => false,
+            };
+            if !done {
+                window_sums(
+                    &mut window,
+                    &column_hist,
+                    stride,
+                    block,
+                    g,
+                    lanes.as_ref(),
+                    &mut sums,
+                );
+            }
+            finish.row(&sums, out_row);
+        }
+    }
+}
+
+/// `sums[j] = Σ g` over the window of output `j`, by sliding `window`
+/// (the window of output 0 on entry) over the column histograms; the sums
+/// in lanes when `lanes` is given (byte counts).
+#[inline(always)]
+fn window_sums<C: Count>(
+    window: &mut [C],
+    column_hist: &[C],
+    stride: usize,
+    block: Block,
+    g: &C::Terms,
+    lanes: Option<&RowLanes>,
+    sums: &mut [i64],
+) {
+    let block_w = block.size[0];
+    let stride_x = block.stride[0];
+    for (j, sum) in sums.iter_mut().enumerate() {
+        if j > 0 && stride_x == 1 {
+            // one pass: the column leaving and the one entering
+            let (gone, new) = (j - 1, j - 1 + block_w);
+            slide_counts(
+                window,
+                &column_hist[gone * stride..(gone + 1) * stride],
+                &column_hist[new * stride..(new + 1) * stride],
+            );
+        } else if j > 0 {
+            let x0 = j * stride_x;
+            for x in x0 - stride_x..x0 {
+                sub_counts(window, &column_hist[x * stride..(x + 1) * stride]);
+            }
+            for x in x0 - stride_x + block_w..x0 + block_w {
+                add_counts(window, &column_hist[x * stride..(x + 1) * stride]);
             }
         }
-    });
+        *sum = match (lanes, C::bytes(window)) {
+            (Some(lanes), Some(bytes)) => lanes.sum(bytes),
+            _ => sum_of_terms(window, g),
+        };
+    }
+}
+
+/// Count a row's bins into the column histograms, after removing those of
+/// the row it replaces (`drop_old`).
+#[inline(always)]
+fn push_row<C: Count>(
+    column_hist: &mut [C],
+    bins: usize,
+    old_bins: &[u32],
+    new_bins: &[u32],
+    drop_old: bool,
+) {
+    for ((hist, &old), &new) in column_hist
+        .chunks_exact_mut(bins)
+        .zip(old_bins)
+        .zip(new_bins)
+    {
+        if drop_old {
+            hist[old as usize] = hist[old as usize].sub(C::one());
+        }
+        hist[new as usize] = hist[new as usize].add(C::one());
+    }
 }
 
 #[inline]
@@ -543,6 +787,173 @@ fn slide_counts<C: Count>(window: &mut [C], leaving: &[C], entering: &[C]) {
 fn sub_counts<C: Count>(window: &mut [C], column: &[C]) {
     for (w, &c) in window.iter_mut().zip(column) {
         *w = w.sub(c);
+    }
+}
+
+/// Byte counts per AVX2 vector.
+const LANE_BINS: usize = 32;
+
+/// The sums of terms of byte counts in AVX2 lanes (x86-64).
+#[cfg(target_arch = "x86_64")]
+use lanes::RowLanes;
+
+/// Stand-in on other targets: never constructed.
+#[cfg(not(target_arch = "x86_64"))]
+enum RowLanes {}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl RowLanes {
+    fn new(v3: FastLanes, _: &[i64; 256]) -> Option<Self> {
+        match v3 {}
+    }
+    fn sum(&self, _: &[u8]) -> i64 {
+        match *self {}
+    }
+    fn row_sums(&self, _: &[u8], _: &[u8], _: usize, _: &mut [i64]) -> bool {
+        match *self {}
+    }
+}
+
+/// `Σ g[c]` of 32 byte counts at a time: the terms of the counts below
+/// [`lanes::SMALL`] by byte-wise table lookups (`vpshufb`, one per byte of
+/// the terms) summed byte plane by byte plane (`vpsadbw`) and recombined
+/// exactly; the few larger counts by scalar lookups. Integers: the sum is
+/// the scalar one exactly.
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    use super::LANE_BINS;
+    use pulp::bytemuck::cast;
+    use pulp::x86::V3;
+    use std::arch::x86_64::__m256i;
+
+    /// Counts below this are looked up in the registers.
+    pub(super) const SMALL: usize = 16;
+    /// Bytes of the terms `g[c]`, `c < SMALL` (`15 ln 15 < 2^6`, and the
+    /// terms have at most 40 fraction bits).
+    const PLANES: usize = 6;
+
+    /// The tables in registers: byte `p` of `g[c]` at lane `c` of
+    /// `planes[p]` (both 128-bit halves), and `g` itself.
+    pub(super) struct RowLanes<'a> {
+        v3: V3,
+        planes: [__m256i; PLANES],
+        g: &'a [i64; 256],
+    }
+
+    #[inline(always)]
+    fn load(bytes: &[u8]) -> __m256i {
+        let mut a = [0u8; LANE_BINS];
+        a.copy_from_slice(bytes);
+        cast(a)
+    }
+
+    impl<'a> RowLanes<'a> {
+        /// `None` if a term of a small count does not fit in [`PLANES`]
+        /// bytes (never, by [`super::fixed_terms`]).
+        #[inline(always)]
+        pub(super) fn new(v3: V3, g: &'a [i64; 256]) -> Option<Self> {
+            let mut planes = [[0u8; LANE_BINS]; PLANES];
+            for (c, &t) in g[..SMALL].iter().enumerate() {
+                if !(0..1_i64 << (8 * PLANES)).contains(&t) {
+                    return None;
+                }
+                for (p, plane) in planes.iter_mut().enumerate() {
+                    let byte = (t >> (8 * p)) as u8;
+                    plane[c] = byte;
+                    plane[c + SMALL] = byte;
+                }
+            }
+            Some(Self {
+                v3,
+                planes: planes.map(cast),
+                g,
+            })
+        }
+
+        /// Byte `p` of the terms of the counts `index` (0 where its high
+        /// bit is set), summed in groups of 8 lanes (`vpsadbw`: four u64).
+        /// A function, not a closure: a closure is compiled outside the
+        /// dispatched target.
+        #[inline(always)]
+        fn plane_sum(&self, p: usize, index: __m256i) -> __m256i {
+            let (avx, avx2) = (self.v3.avx, self.v3.avx2);
+            avx2._mm256_sad_epu8(
+                avx2._mm256_shuffle_epi8(self.planes[p], index),
+                avx._mm256_setzero_si256(),
+            )
+        }
+
+        /// `Σ g[c]` over the 32 counts of `counts`.
+        #[inline(always)]
+        fn sum_vector(&self, counts: __m256i) -> i64 {
+            let (avx, avx2) = (self.v3.avx, self.v3.avx2);
+            // 0xFF where the count is SMALL or more: the shuffle gives 0
+            // there (high bit of the index), the scalar loop adds those
+            let big = avx2._mm256_cmpeq_epi8(
+                avx2._mm256_max_epu8(counts, avx._mm256_set1_epi8(SMALL as i8)),
+                counts,
+            );
+            let index = avx2._mm256_or_si256(counts, big);
+            // Σ_p 2^(8p)·(Σ_c byte p of g[c]) by Horner, in four u64 lanes
+            let mut acc = self.plane_sum(PLANES - 1, index);
+            for p in (0..PLANES - 1).rev() {
+                acc = avx2
+                    ._mm256_add_epi64(avx2._mm256_slli_epi64::<8>(acc), self.plane_sum(p, index));
+            }
+            let lanes: [i64; 4] = cast(acc);
+            let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            let mut mask = avx2._mm256_movemask_epi8(big) as u32;
+            if mask != 0 {
+                let bytes: [u8; LANE_BINS] = cast(counts);
+                while mask != 0 {
+                    let bin = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    sum += self.g[usize::from(bytes[bin])];
+                }
+            }
+            sum
+        }
+
+        /// `Σ g[c]` over `counts` (a multiple of 32 long).
+        #[inline(always)]
+        pub(super) fn sum(&self, counts: &[u8]) -> i64 {
+            counts
+                .chunks_exact(LANE_BINS)
+                .map(|chunk| self.sum_vector(load(chunk)))
+                .sum()
+        }
+
+        /// Stride 1 with 32 bins per column: `sums[j]` of the window
+        /// starting at column `j` (`window` is the one at 0), the window in
+        /// a register; `false` (nothing done) for other histogram sizes.
+        #[inline(always)]
+        pub(super) fn row_sums(
+            &self,
+            column_hist: &[u8],
+            window: &[u8],
+            block_w: usize,
+            sums: &mut [i64],
+        ) -> bool {
+            if window.len() != LANE_BINS {
+                return false;
+            }
+            let avx2 = self.v3.avx2;
+            let mut counts = load(window);
+            for (j, sum) in sums.iter_mut().enumerate() {
+                if j > 0 {
+                    let (gone, new) = (j - 1, j - 1 + block_w);
+                    counts = avx2._mm256_sub_epi8(
+                        avx2._mm256_add_epi8(
+                            counts,
+                            load(&column_hist[new * LANE_BINS..(new + 1) * LANE_BINS]),
+                        ),
+                        load(&column_hist[gone * LANE_BINS..(gone + 1) * LANE_BINS]),
+                    );
+                }
+                *sum = self.sum_vector(counts);
+            }
+            true
+        }
     }
 }
 
@@ -643,12 +1054,120 @@ mod tests {
             let range = crate::scan::scan(&src).unwrap();
             let expected = per_block_histogram(&src, block, bins, range, false);
             let mut out = vec![0.0f32; expected.len()];
-            super::histogram(&src, block, bins, range, crate::Par::Seq, &mut out);
+            super::histogram(&src, block, bins, range, crate::Par::Seq, crate::simd::Kernel::default(), &mut out);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&out), bits(&expected));
             // and within an f32 rounding of the entropy from exact terms
             for (o, e) in out.iter().zip(per_block_histogram(&src, block, bins, range, true)) {
                 prop_assert!((o - e).abs() <= f32::EPSILON, "{} vs {}", o, e);
+            }
+        }
+    }
+
+    /// How a test plane's values are drawn: spread over a range, one value
+    /// (flat), two values, or a few levels (large counts per bin).
+    #[derive(Clone, Debug)]
+    enum Values {
+        Spread,
+        Flat,
+        Two,
+        Levels(u32),
+    }
+
+    /// The histogram entropy written out plainly, block by block: each
+    /// block's counts by the design's bin formula, `Σ g[c]` over every bin
+    /// in bin order with the model's fixed-point terms, the model's
+    /// formula. No sliding, no skipping, no lanes.
+    fn plain_histogram(
+        data: &[f32],
+        width: usize,
+        height: usize,
+        block: crate::Block,
+        bins: usize,
+    ) -> Vec<f32> {
+        let min = data.iter().copied().fold(f32::INFINITY, f32::min);
+        let max = data.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let (min, span) = (f64::from(min), f64::from(max) - f64::from(min));
+        let scale = if span > 0.0 { bins as f64 / span } else { 0.0 };
+        let [bw, bh] = block.size;
+        let n = bw * bh;
+        let (g, inv_scale) = fixed_terms(n);
+        let mut out = Vec::new();
+        for top in (0..=height - bh).step_by(block.stride[1]) {
+            for left in (0..=width - bw).step_by(block.stride[0]) {
+                let mut counts = vec![0usize; bins];
+                for y in top..top + bh {
+                    for x in left..left + bw {
+                        let t = (f64::from(data[y * width + x]) - min) * scale;
+                        counts[(t as usize).min(bins - 1)] += 1;
+                    }
+                }
+                let mut sum = 0_i64;
+                for &c in &counts {
+                    sum += g[c];
+                }
+                let h = ((n as f64).ln() - sum as f64 * inv_scale / n as f64)
+                    / (n.min(bins) as f64).ln();
+                out.push(h.clamp(0.0, 1.0) as f32);
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Every path of the histogram model (the dispatched lanes and the
+        /// scalar kernel, byte and u32 counts, any stride, sequential and
+        /// rayon) is the plain per-block entropy bit for bit, on spread,
+        /// flat, two-valued and few-level planes over any range.
+        #[test]
+        fn every_histogram_path_is_the_plain_per_block_entropy(
+            w in 2usize..80,
+            h in 2usize..24,
+            bw in 1usize..24,
+            bh in 1usize..24,
+            sx in 1usize..4,
+            sy in 1usize..4,
+            bins in prop_oneof![2usize..40, 40usize..200, Just(32usize), Just(64usize)],
+            kind in prop_oneof![
+                Just(Values::Spread),
+                Just(Values::Flat),
+                Just(Values::Two),
+                (2u32..6).prop_map(Values::Levels),
+            ],
+            low in -1000.0f32..1000.0,
+            span in prop_oneof![Just(1.0f32), 1e-3f32..1e4],
+            seed in any::<u64>(),
+        ) {
+            let (bw, bh) = (bw.min(w), bh.min(h));
+            prop_assume!(bw * bh >= 2);
+            let block = crate::Block { size: [bw, bh], stride: [sx.min(bw), sy.min(bh)] };
+            let mut state = seed | 1;
+            let mut unit = || {
+                // xorshift: a uniform value in [0, 1)
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 40) as f32 / (1u64 << 24) as f32
+            };
+            let data: Vec<f32> = (0..w * h)
+                .map(|_| match kind {
+                    Values::Spread => low + span * unit(),
+                    Values::Flat => low,
+                    Values::Two => if unit() < 0.5 { low } else { low + span },
+                    Values::Levels(k) => low + span * (unit() * k as f32).floor() / k as f32,
+                })
+                .collect();
+            let expected = plain_histogram(&data, w, h, block, bins);
+            let src = crate::plane_from_vec(w as u32, h as u32, data).unwrap();
+            let range = crate::scan::scan(&src).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for kernel in [crate::simd::Kernel::Simd, crate::simd::Kernel::Scalar] {
+                for par in [crate::Par::Seq, crate::Par::Rayon(3)] {
+                    let mut out = vec![f32::NAN; expected.len()];
+                    super::histogram(&src, block, bins, range, par, kernel, &mut out);
+                    prop_assert_eq!(bits(&out), bits(&expected), "{:?} {:?}", kernel, par);
+                }
             }
         }
     }
