@@ -115,7 +115,8 @@ pub enum Unreliable {
     Ambiguous {
         /// [`Sharpness::neighbour_ratio`].
         neighbour_ratio: f64,
-        /// [`Sharpness::relative`].
+        /// [`Sharpness::relative`]; NaN when the ratio alone decided (the
+        /// reference's autocorrelation is then not measured).
         relative_sharpness: f64,
     },
 }
@@ -147,10 +148,20 @@ impl std::fmt::Display for Unreliable {
             Self::Ambiguous {
                 neighbour_ratio,
                 relative_sharpness,
-            } => write!(
-                f,
-                "ambiguous: no distinct correlation peak (a neighbour correlates {neighbour_ratio:.3} of the estimate's |zncc|, peak sharpness {relative_sharpness:.3} of the reference's own)"
-            ),
+            } => {
+                write!(
+                    f,
+                    "ambiguous: no distinct correlation peak (a neighbour correlates {neighbour_ratio:.3} of the estimate's |zncc|"
+                )?;
+                // not measured when the ratio alone decided
+                if relative_sharpness.is_finite() {
+                    write!(
+                        f,
+                        ", peak sharpness {relative_sharpness:.3} of the reference's own"
+                    )?;
+                }
+                write!(f, ")")
+            }
         }
     }
 }
@@ -388,7 +399,21 @@ pub fn check_sharpness(
     config: &AssessConfig,
 ) -> MotionEstimate {
     if estimate.status.is_ok() && config.probe_radius_px > 0.0 {
-        let sharpness = peak_sharpness(reference, live, &estimate.affine, config.probe_radius_px);
+        // for a ratio ≤ 1, `relative ≥ 1 − ratio` (the reference's own `|ρ|`
+        // is in [0, 1]), so the reference's autocorrelation can only decide
+        // when the ratio passes its own bound and is above 1 or `1 − ratio`
+        // is below the relative bound
+        let decides = |ratio: f64| {
+            ratio <= config.max_neighbour_ratio
+                && !(ratio <= 1.0 && 1.0 - ratio >= config.min_relative_sharpness)
+        };
+        let sharpness = sharpness_with(
+            reference,
+            live,
+            &estimate.affine,
+            config.probe_radius_px,
+            &decides,
+        );
         if let Some(why) = config.judge_sharpness(&sharpness) {
             estimate.status = Status::Unreliable(why);
         }
@@ -447,6 +472,18 @@ pub fn peak_sharpness(
     live: &Mapped,
     affine: &Affine,
     radius_px: f64,
+) -> Sharpness {
+    sharpness_with(reference, live, affine, radius_px, &|_| true)
+}
+
+/// [`peak_sharpness`], measuring the reference's own autocorrelation only
+/// when `own_wanted(neighbour_ratio)` (else `relative` is NaN).
+fn sharpness_with(
+    reference: &Mapped,
+    live: &Mapped,
+    affine: &Affine,
+    radius_px: f64,
+    own_wanted: &dyn Fn(f64) -> bool,
 ) -> Sharpness {
     let undefined = Sharpness {
         neighbour_ratio: f64::NAN,
@@ -508,23 +545,32 @@ pub fn peak_sharpness(
             }
         }
     }
-    let ones = vec![1.0_f64; grid.width * grid.height];
     let s = (lag / g) as isize;
     let centre = grid
         .correlation(&reference_grid, &live_grid, &live_mask, (0, 0))
         .abs();
+    const HALF_RING: [(isize, isize); 4] = [(0, 1), (1, 0), (1, 1), (1, -1)];
     let mut neighbours = f64::NAN;
-    let mut own = f64::NAN;
-    for (di, dj) in [(0, 1), (1, 0), (1, 1), (1, -1)] {
+    for (di, dj) in HALF_RING {
         for sign in [1, -1] {
             let lag = (sign * di * s, sign * dj * s);
             let rho = grid.correlation(&reference_grid, &live_grid, &live_mask, lag);
             neighbours = neighbours.max(rho.abs());
         }
+    }
+    let neighbour_ratio = neighbours / centre;
+    if !own_wanted(neighbour_ratio) {
+        return Sharpness {
+            neighbour_ratio,
+            relative: f64::NAN,
+        };
+    }
+    let ones = vec![1.0_f64; grid.width * grid.height];
+    let mut own = f64::NAN;
+    for (di, dj) in HALF_RING {
         let rho = grid.correlation(&reference_grid, &reference_grid, &ones, (di * s, dj * s));
         own = own.max(rho.abs());
     }
-    let neighbour_ratio = neighbours / centre;
     Sharpness {
         neighbour_ratio,
         relative: (1.0 - neighbour_ratio) / (1.0 - own).max(f64::EPSILON),
@@ -945,6 +991,43 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
+        /// The check's shortcut (the reference's autocorrelation only when
+        /// it can decide) gives the verdict of the full figures, with the
+        /// bounds put just either side of the estimate's own figures so that
+        /// each bound decides in turn.
+        #[test]
+        fn the_check_gives_the_verdict_of_the_full_figures(
+            shift in (-30.0f64..30.0, -30.0f64..30.0),
+            smooth_pair in any::<bool>(),
+            ratio_above in any::<bool>(),
+            relative_above in any::<bool>(),
+            margin in 0.001f64..0.2,
+        ) {
+            let make = |dx: f64| if smooth_pair { smooth(96, dx) } else { texture(96, dx) };
+            let (r, l) = (mapped(&make(0.0)), mapped(&make(12.0)));
+            let affine = Affine::from_similarity(1.0, 0.0, shift.0, shift.1);
+            let radius = DEFAULT_PROBE_RADIUS_PX;
+            let full = peak_sharpness(&r, &l, &affine, radius);
+            prop_assume!(full.neighbour_ratio.is_finite() && full.relative.is_finite());
+            let side = |above: bool, v: f64| if above { v + margin } else { v - margin };
+            let config = AssessConfig {
+                max_neighbour_ratio: side(ratio_above, full.neighbour_ratio),
+                min_relative_sharpness: side(relative_above, full.relative),
+                ..AssessConfig::defaults()
+            };
+            let expected = config.judge_sharpness(&full).map_or(Status::Ok, Status::Unreliable);
+            let checked = check_sharpness(ok_estimate(affine), &r, &l, &config);
+            let same = match (checked.status, expected) {
+                (Status::Ok, Status::Ok) => true,
+                (
+                    Status::Unreliable(Unreliable::Ambiguous { neighbour_ratio: x, .. }),
+                    Status::Unreliable(Unreliable::Ambiguous { neighbour_ratio: y, .. }),
+                ) => x == y,
+                _ => false,
+            };
+            prop_assert!(same, "{:?} vs {:?} ({full:?})", checked.status, expected);
+        }
+
         /// The grid implementation equals the naive point-by-point
         /// correlations (same grid, same lags, the same bilinear samples).
         #[test]
@@ -963,6 +1046,8 @@ mod tests {
             let g = grid_stride(w, h, lag);
             let s = lag as isize;
             let centre = naive_rho(&r, &l, &affine, g, (0, 0)).abs();
+            // a ratio over a near-zero centre only measures round-off
+            prop_assume!(centre > 1e-3);
             let ring = [(0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)];
             let neighbours = ring
                 .iter()
