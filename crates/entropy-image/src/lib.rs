@@ -142,6 +142,7 @@ mod fastmath;
 mod fixed;
 mod gradient;
 mod images;
+mod orientation;
 mod plane;
 pub mod pyramid;
 pub mod sample;
@@ -163,6 +164,7 @@ pub use images::{
     CONSTANT_RANGE, CeiConfig, DEFAULT_CONTRAST_BLOCK, DEFAULT_CONTRAST_FLOOR,
     DEFAULT_ENTROPY_BLOCK, DEFAULT_THRESHOLD, IeiConfig, normalize_threshold,
 };
+pub use orientation::{DEFAULT_ORIENTATION_RADIUS, GradientOrientation, ORIENTATION_FLOOR_REL};
 pub use plane::{Mapped, Par, PixelMap, Plane, check_finite, plane_from_vec};
 pub use simd::Kernel;
 pub use transform::{Identity, PlaneTransform};

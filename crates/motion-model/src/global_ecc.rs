@@ -65,12 +65,12 @@
 
 use std::sync::Mutex;
 
-use entropy_image::{Identity, Mapped, Par, Plane, PlaneTransform};
+use entropy_image::{GradientOrientation, Identity, Mapped, Par, Plane, PlaneTransform};
 use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
-use crate::assess::{AssessConfig, Status, corner_std};
+use crate::assess::{AssessConfig, Status, check_sharpness, corner_std};
 use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
 
 /// Default [`GlobalEccAligner::candidates`]: the rotation–scale peaks
@@ -232,6 +232,13 @@ pub struct GlobalEccAligner<T> {
     /// The refinement on the raw intensities ([`IntensityRefine::defaults`]:
     /// on).
     pub intensity_refine: IntensityRefine,
+    /// Opt-in (`None` by default): run the ECC stage on the two
+    /// doubled-angle orientation channels of the raw images
+    /// ([`GradientOrientation`], remixed by `−2θ`:
+    /// [`EccEstimator::estimate_assessed_channels`]) instead of on
+    /// `transform`'s plane, which then serves the peak-sharpness check
+    /// only. The global stage and the intensity refinement are unchanged.
+    pub orientation: Option<GradientOrientation>,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -245,6 +252,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("assess", &self.assess)
             .field("candidates", &self.candidates)
             .field("intensity_refine", &self.intensity_refine)
+            .field("orientation", &self.orientation)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -259,6 +267,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             assess: self.assess,
             candidates: self.candidates,
             intensity_refine: self.intensity_refine,
+            orientation: self.orientation,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -316,6 +325,7 @@ impl<T> GlobalEccAligner<T> {
             assess,
             candidates: DEFAULT_GLOBAL_CANDIDATES,
             intensity_refine: IntensityRefine::defaults(),
+            orientation: None,
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -359,13 +369,68 @@ impl<T> GlobalEccAligner<T> {
     /// ECC from `start` on the transformed planes, assessed.
     fn refine(
         &self,
-        r: &Mapped,
-        l: &Mapped,
+        planes: &StagePlanes,
         start: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        self.estimator
-            .estimate_assessed(r, l, start, &self.assess, par)
+        let (r, l) = (&planes.reference, &planes.live);
+        match &planes.orientation {
+            None => self
+                .estimator
+                .estimate_assessed(r, l, start, &self.assess, par),
+            Some((rc, lc)) => {
+                let estimate = self.estimator.estimate_assessed_channels(
+                    rc,
+                    lc,
+                    Some([0, 1]),
+                    start,
+                    &self.assess,
+                    par,
+                )?;
+                // the sharpness on the rotation-invariant plane
+                Ok(check_sharpness(estimate, r, l, &self.assess))
+            }
+        }
+    }
+}
+
+/// The planes the ECC stage runs on: the transform's pair, and with
+/// [`GlobalEccAligner::orientation`] the two orientation channels of each
+/// image.
+struct StagePlanes {
+    reference: Mapped,
+    live: Mapped,
+    orientation: Option<([Mapped; 2], [Mapped; 2])>,
+}
+
+impl StagePlanes {
+    fn new<T: PlaneTransform>(
+        transform: &T,
+        orientation: Option<&GradientOrientation>,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<Self, MotionError> {
+        let (r, l) = transform_pair(transform, reference, live, par)?;
+        let orientation = match orientation {
+            None => None,
+            Some(o) => Some((
+                o.channels(reference)
+                    .map_err(|source| MotionError::Transform {
+                        which: "reference",
+                        source,
+                    })?,
+                o.channels(live).map_err(|source| MotionError::Transform {
+                    which: "live",
+                    source,
+                })?,
+            )),
+        };
+        Ok(Self {
+            reference: r,
+            live: l,
+            orientation,
+        })
     }
 }
 
@@ -443,7 +508,13 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
         check_images(reference, live)?;
-        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
+        let planes = StagePlanes::new(
+            &self.transform,
+            self.orientation.as_ref(),
+            reference,
+            live,
+            par,
+        )?;
         let identity = Affine::identity();
         let local_start = prior.unwrap_or(&identity);
         let outcome = |estimate, global, global_ran, from_global| GlobalEccOutcome {
@@ -455,11 +526,11 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         };
         let local = match (self.mode, prior) {
             (GlobalMode::Never, _) => {
-                let estimate = self.refine(&r, &l, local_start, par)?;
+                let estimate = self.refine(&planes, local_start, par)?;
                 return Ok(outcome(estimate, None, false, false));
             }
             (GlobalMode::Auto, Some(start)) => {
-                let first = self.refine(&r, &l, start, par);
+                let first = self.refine(&planes, start, par);
                 if let Ok(estimate) = &first
                     && estimate.status == Status::Ok
                 {
@@ -467,7 +538,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
                 }
                 Some(first)
             }
-            (GlobalMode::Always, Some(start)) => Some(self.refine(&r, &l, start, par)),
+            (GlobalMode::Always, Some(start)) => Some(self.refine(&planes, start, par)),
             (_, None) => None,
         };
         // the strongest candidate first; the others (which cost a
@@ -481,10 +552,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         let mut next = 0;
         while next < candidates.len() {
             let candidate = candidates[next];
-            let refined = self.refine(
-                &r,
-                &l,
-                &Affine {
+            let refined = self.refine(&planes, &Affine {
                     a: candidate.affine,
                 },
                 par,
@@ -506,7 +574,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             && let Some(start) = self.global_translation(reference, live)
         {
             // a far shift with little rotation: the plain phase correlation
-            from_global = keep_better(from_global, self.refine(&r, &l, &start, par)).0;
+            from_global = keep_better(from_global, self.refine(&planes, &start, par)).0;
         }
         let local = match local {
             Some(local) => local,
@@ -514,7 +582,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             None if global.as_ref().is_none_or(|g| !g.is_reliable())
                 || from_global.as_ref().map_or(true, |e| !e.status.is_ok()) =>
             {
-                self.refine(&r, &l, &identity, par)
+                self.refine(&planes, &identity, par)
             }
             None => {
                 let estimate = from_global?;

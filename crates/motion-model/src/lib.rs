@@ -125,7 +125,7 @@ pub use assess::{
     check_sharpness, corner_std, peak_sharpness,
 };
 pub use direct::{DirectConfig, DirectEstimator};
-pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel};
+pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel, MAX_ECC_CHANNELS};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
@@ -140,7 +140,7 @@ pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
     pose_offset_with_covariance,
 };
-pub use spec::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
+pub use spec::{AlignerSpec, EccPlane, EntropyModelKind, EstimatorKind, TransformKind};
 
 /// Which motion model produced an estimate (or, in an [`AlignerSpec`], is
 /// fitted).

@@ -76,7 +76,8 @@
 use entropy_flow::{FlowError, LkConfig, LucasKanade};
 use entropy_image::{
     Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_GRADIENT_RADIUS, DEFAULT_HISTOGRAM_BINS,
-    DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude, Identity, IeiConfig,
+    DEFAULT_ORIENTATION_RADIUS, DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude,
+    GradientOrientation, Identity, IeiConfig,
     PlaneTransform,
 };
 use serde::{Deserialize, Serialize};
@@ -200,6 +201,46 @@ pub struct AlignerSpec {
     /// The refinement on the raw intensities after ECC (`ecc` on a
     /// non-identity plane; ignored otherwise).
     pub intensity_refine: IntensityRefine,
+    /// The plane of the ECC stage (`ecc`; ignored otherwise): `transform`'s
+    /// plane (the default) or, opt-in, the two doubled-angle orientation
+    /// channels (`orientation`, [`GradientOrientation`] of radius
+    /// `orientation_radius`; `transform`'s plane then serves the
+    /// peak-sharpness check and decides whether the intensity refinement
+    /// runs).
+    #[serde(skip_serializing_if = "EccPlane::is_default")]
+    pub ecc_plane: EccPlane,
+    /// Half-side of the normalisation box of the `orientation` ECC plane,
+    /// pixels.
+    #[serde(skip_serializing_if = "is_default_orientation_radius")]
+    pub orientation_radius: usize,
+}
+
+/// Whether `radius` is [`DEFAULT_ORIENTATION_RADIUS`] (kept out of a
+/// serialised spec, so a default spec serialises as before).
+fn is_default_orientation_radius(radius: &usize) -> bool {
+    *radius == DEFAULT_ORIENTATION_RADIUS
+}
+
+/// The plane(s) the ECC stage of an `ecc` spec runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum EccPlane {
+    /// The spec's `transform` (the default: the gradient magnitude).
+    #[default]
+    Transform,
+    /// The two doubled-angle gradient-orientation channels
+    /// (`entropy_image::GradientOrientation`), ECC over both with the
+    /// `−2θ` remix (`EccEstimator::estimate_assessed_channels`).
+    Orientation,
+}
+
+impl EccPlane {
+    /// Whether this is the default, [`EccPlane::Transform`].
+    #[must_use]
+    pub fn is_default(&self) -> bool {
+        *self == Self::Transform
+    }
 }
 
 impl Default for AlignerSpec {
@@ -228,6 +269,8 @@ impl Default for AlignerSpec {
             ecc: EccConfig::defaults(),
             global: GlobalMode::default(),
             intensity_refine: IntensityRefine::defaults(),
+            ecc_plane: EccPlane::Transform,
+            orientation_radius: DEFAULT_ORIENTATION_RADIUS,
         }
     }
 }
@@ -353,6 +396,13 @@ impl AlignerSpec {
             .map_err(section("intensity_refine"))?;
         if self.gradient_radius == 0 {
             return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
+        }
+        if self.orientation_radius == 0 {
+            return Err(invalid(
+                "orientation_radius",
+                "0".into(),
+                "must be at least 1",
+            ));
         }
         if matches!(
             self.inner_estimator,
@@ -536,6 +586,11 @@ impl AlignerSpec {
                 AssessConfig::for_ecc(&self.ecc),
             )?;
             aligner.intensity_refine = self.intensity_refine;
+            if self.ecc_plane == EccPlane::Orientation {
+                aligner.orientation = Some(GradientOrientation {
+                    radius: self.orientation_radius,
+                });
+            }
             return Ok(Box::new(aligner));
         }
         if self.estimator != EstimatorKind::Retransform {

@@ -601,6 +601,13 @@ struct Evaluation {
     gradient_energy: f64,
     /// `(Σ(R − R̄)², Σ(L − L̄)²)`.
     variances: (f64, f64),
+    /// With several channels: per channel, the bias column of its own
+    /// reduced system (`Σ x_p` over the overlap for the model's columns and
+    /// `R`, then `Σ L` at the bias index), whose Schur complement the pooled
+    /// system is (zeros for a single channel).
+    bias: [[f64; 8]; MAX_ECC_CHANNELS],
+    /// Channels pooled (1 for a single plane): `n·channels` observations.
+    channels: usize,
 }
 
 /// A row's moments and the column interval they are of.
@@ -627,13 +634,53 @@ struct Work {
 /// buffers and the accepted pass's samples. Every value is recomputed per
 /// estimate; only the storage is kept.
 #[derive(Default)]
-struct Workspace {
+struct ChannelSpace {
     sides: Vec<RefSide>,
     live: Vec<Level>,
     work: Work,
     /// The live samples of the last accepted pass of the current level
     /// (swapped with [`Work::samples`]).
     last_samples: Vec<f32>,
+}
+
+/// One [`ChannelSpace`] per channel of the estimate (one for a single
+/// plane; see [`EccEstimator::estimate_assessed_channels`]).
+#[derive(Default)]
+struct Workspace {
+    channels: Vec<ChannelSpace>,
+}
+
+/// One channel at one level: its reference side, live level, work buffers
+/// and last accepted samples.
+struct ChanLevel<'a> {
+    side: &'a RefSide,
+    live: &'a Level,
+    work: &'a mut Work,
+    last_samples: &'a mut Vec<f32>,
+}
+
+/// Most channels of a multi-channel estimate.
+pub const MAX_ECC_CHANNELS: usize = 4;
+
+/// The channels of `channels` at pyramid level `index`.
+fn level_channels(channels: &mut [ChannelSpace], index: usize) -> Vec<ChanLevel<'_>> {
+    channels
+        .iter_mut()
+        .filter_map(|c| {
+            let ChannelSpace {
+                sides,
+                live,
+                work,
+                last_samples,
+            } = c;
+            Some(ChanLevel {
+                side: sides.get(index)?,
+                live: live.get(index)?,
+                work,
+                last_samples,
+            })
+        })
+        .collect()
 }
 
 thread_local! {
@@ -807,7 +854,7 @@ impl EccEstimator {
             self.classic_check(estimate, classic, r.map.source_size, assess)
         };
         Ok(self
-            .fitted_planes(r, l, initial, par, false)
+            .fitted_planes(&[r], &[l], None, initial, par, false)
             .map(|fitted| self.reported_refit(fitted, judged)))
     }
 
@@ -902,26 +949,101 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
     ) -> Result<Fitted, MotionError> {
-        self.fitted_planes(reference.into(), live.into(), initial, par, true)
+        self.fitted_planes(&[reference.into()], &[live.into()], None, initial, par, true)
+    }
+
+    /// [`EccEstimator::estimate_assessed`] over **several channels** at
+    /// once: `reference[c]` against `live[c]` (every plane of one size and
+    /// pixel map), the criterion the pooled correlation
+    ///
+    /// ```text
+    /// ρ = Σ_c Σ (R_c − R̄_c)(L_c − L̄_c) / sqrt(Σ_c Σ (R_c − R̄_c)² · Σ_c Σ (L_c − L̄_c)²)
+    /// ```
+    ///
+    /// (a bias per channel, one common gain): each Gauss–Newton system is
+    /// the sum over the channels of each channel's system with its bias
+    /// eliminated (its Schur complement), the update and everything after
+    /// it as for one plane. With `remix = Some([a, b])`, channels `a` and
+    /// `b` are the two components of a doubled-angle orientation
+    /// (`entropy_image::GradientOrientation`): the warped live pair is
+    /// turned by `−2θ`, `θ = atan2(a4 − a2, 2 + a1 + a5)` the rotation of
+    /// the current warp, before each pass's sums (the remix's own term in
+    /// the Jacobian is left out: measured not to matter by
+    /// `xtask/scripts/orientation_ecc.py`). One channel and no remix is
+    /// [`EccEstimator::estimate_assessed`] bit for bit, without its
+    /// peak-sharpness check, which needs one plane: the caller runs
+    /// [`check_sharpness`] on a plane of its choice
+    /// ([`GlobalEccAligner`](crate::GlobalEccAligner) on its gradient
+    /// magnitude). The assessment uses the pass's own pooled `ρ` and
+    /// overlap, also with pre-smoothing.
+    ///
+    /// # Errors
+    /// As [`EccEstimator::estimate_from`]; no channel, more than
+    /// [`MAX_ECC_CHANNELS`], different counts of reference and live
+    /// channels, or a bad `remix` pair: [`MotionError::InvalidParameter`].
+    pub fn estimate_assessed_channels(
+        &self,
+        reference: &[Mapped],
+        live: &[Mapped],
+        remix: Option<[usize; 2]>,
+        initial: &Affine,
+        assess: &AssessConfig,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
+        let r: Vec<PlaneRef<'_>> = reference.iter().map(PlaneRef::from).collect();
+        let l: Vec<PlaneRef<'_>> = live.iter().map(PlaneRef::from).collect();
+        let fitted = self.fitted_planes(&r, &l, remix, initial, par, true)?;
+        let first = r[0];
+        let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
+            let estimate = measured_assessment(estimate, first, assess);
+            self.classic_check(estimate, classic, first.map.source_size, assess)
+        };
+        Ok(self.reported_refit(fitted, judged))
     }
 
     /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
     /// finiteness checked only when `check_samples` (false: the caller did).
     fn fitted_planes(
         &self,
-        reference: PlaneRef<'_>,
-        live: PlaneRef<'_>,
+        references: &[PlaneRef<'_>],
+        lives: &[PlaneRef<'_>],
+        remix: Option<[usize; 2]>,
         initial: &Affine,
         par: Par,
         check_samples: bool,
     ) -> Result<Fitted, MotionError> {
         let config = &self.config;
         config.validate()?;
-        check_planes(
-            (reference.plane, &reference.map),
-            (live.plane, &live.map),
-            check_samples,
-        )?;
+        let n_channels = references.len();
+        let (Some(&reference), Some(_)) = (references.first(), lives.first()) else {
+            return Err(MotionError::InvalidParameter {
+                name: "channels",
+                value: 0.0,
+                why: "need at least one channel",
+            });
+        };
+        if lives.len() != n_channels || n_channels > MAX_ECC_CHANNELS {
+            return Err(MotionError::InvalidParameter {
+                name: "channels",
+                value: n_channels as f64,
+                why: "reference and live need the same number of channels, at most 4",
+            });
+        }
+        if let Some([a, b]) = remix
+            && (a == b || a >= n_channels || b >= n_channels)
+        {
+            return Err(MotionError::InvalidParameter {
+                name: "remix",
+                value: a.max(b) as f64,
+                why: "the remixed pair must be two distinct channels",
+            });
+        }
+        for (r, l) in references.iter().zip(lives) {
+            check_planes((r.plane, &r.map), (l.plane, &l.map), check_samples)?;
+        }
+        for r in &references[1..] {
+            check_planes((reference.plane, &reference.map), (r.plane, &r.map), false)?;
+        }
         if !initial.is_finite() {
             return Err(MotionError::BadAffine {
                 a: initial.a,
@@ -940,9 +1062,10 @@ impl EccEstimator {
         // a nested estimate on this thread (rayon may run one while a pass
         // waits) gets its own workspace
         crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
-            let (estimate, classic) = self.fitted_in(workspace, reference, live, initial, par)?;
+            let (estimate, classic) =
+                self.fitted_in(workspace, references, lives, remix, initial, par)?;
             let refit = if self.refits() {
-                self.refit_in(workspace, &estimate, par)
+                self.refit_in(workspace, n_channels, &estimate, remix, par)
             } else {
                 None
             };
@@ -962,25 +1085,20 @@ impl EccEstimator {
     fn refit_in(
         &self,
         workspace: &mut Workspace,
+        n_channels: usize,
         affine: &MotionEstimate,
+        remix: Option<[usize; 2]>,
         par: Par,
     ) -> Option<(MotionEstimate, [[f64; 6]; 6])> {
         let refit = self.refit_estimator();
         let start = nearest_similarity(affine.clone()).affine;
-        let Workspace {
-            sides,
-            live,
-            work,
-            last_samples,
-        } = workspace;
-        let (side, live) = (sides.first()?, live.first()?);
-        let result = refit
-            .run_level(side, live, start, work, last_samples, par)
-            .ok()?;
-
-        refit
-            .finish(side, live, &result, work, last_samples, par)
-            .ok()
+        let channels = workspace.channels.get_mut(..n_channels)?;
+        let mut chans = level_channels(channels, 0);
+        if chans.len() != n_channels {
+            return None;
+        }
+        let result = refit.run_level(&mut chans, start, remix, par).ok()?;
+        refit.finish(&mut chans, &result, remix, par).ok()
     }
 
     /// [`EccEstimator::fitted_planes`] after the checks, its planes in
@@ -988,20 +1106,67 @@ impl EccEstimator {
     fn fitted_in(
         &self,
         workspace: &mut Workspace,
-        reference: PlaneRef<'_>,
-        live: PlaneRef<'_>,
+        references: &[PlaneRef<'_>],
+        lives: &[PlaneRef<'_>],
+        remix: Option<[usize; 2]>,
         initial: &Affine,
         par: Par,
     ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
+        let n_channels = references.len();
+        let channels = &mut workspace.channels;
+        if channels.len() < n_channels {
+            channels.resize_with(n_channels, ChannelSpace::default);
+        }
+        let channels = &mut channels[..n_channels];
+        let mut count = 0;
+        for (channel, (reference, live)) in channels.iter_mut().zip(references.iter().zip(lives)) {
+            count = self.build_pyramids(channel, *reference, *live);
+        }
+        let centre = references[0].map.source_centre();
+        let mut affine = *initial;
+        let mut finest = None;
+        for index in (0..count).rev() {
+            for channel in channels.iter_mut() {
+                channel.sides[index].rebuild(centre, index);
+            }
+            let mut chans = level_channels(channels, index);
+            match self.run_level(&mut chans, affine, remix, par) {
+                Ok(result) => {
+                    affine = result.affine;
+                    if index == 0 {
+                        finest = Some(result);
+                    }
+                }
+                // a coarse level without enough overlap or structure is skipped
+                Err(_) if index > 0 => {}
+                Err(e) => return Err(e),
+            }
+        }
+        let Some(result) = finest else {
+            return Err(MotionError::BadAffine {
+                a: affine.a,
+                why: "finest level produced no estimate",
+            });
+        };
+        let mut chans = level_channels(channels, 0);
+        self.finish(&mut chans, &result, remix, par)
+    }
+
+    /// Both box pyramids of one channel (finest first, as `box_pyramid` of
+    /// the finest level, smoothed or not), the reference one in the sides'
+    /// levels; the number of levels.
+    fn build_pyramids(
+        &self,
+        channel: &mut ChannelSpace,
+        reference: PlaneRef<'_>,
+        live: PlaneRef<'_>,
+    ) -> usize {
         let config = &self.config;
-        let Workspace {
+        let ChannelSpace {
             sides,
             live: live_levels,
-            work,
-            last_samples,
-        } = workspace;
-        // both box pyramids (finest first, as `box_pyramid` of the finest
-        // level, smoothed or not), the reference one in the sides' levels
+            ..
+        } = channel;
         let min = config.min_level_size as usize;
         let mut count = 0;
         while count < config.levels {
@@ -1034,33 +1199,7 @@ impl EccEstimator {
             }
             count += 1;
         }
-        let centre = reference.map.source_centre();
-        let mut affine = *initial;
-        let mut finest = None;
-        for index in (0..count).rev() {
-            let side = &mut sides[index];
-            side.rebuild(centre, index);
-            let side = &*side;
-            let live_level = &live_levels[index];
-            match self.run_level(side, live_level, affine, work, last_samples, par) {
-                Ok(result) => {
-                    affine = result.affine;
-                    if index == 0 {
-                        finest = Some(result);
-                    }
-                }
-                // a coarse level without enough overlap or structure is skipped
-                Err(_) if index > 0 => {}
-                Err(e) => return Err(e),
-            }
-        }
-        let Some(result) = finest else {
-            return Err(MotionError::BadAffine {
-                a: affine.a,
-                why: "finest level produced no estimate",
-            });
-        };
-        self.finish(&sides[0], &live_levels[0], &result, work, last_samples, par)
+        count
     }
 
     /// A reduced `(q, g, b)` covariance as the six affine parameters' one:
@@ -1098,24 +1237,26 @@ impl EccEstimator {
     /// when `cluster_px` is 0).
     fn finish(
         &self,
-        side: &RefSide,
-        live: &Level,
+        chans: &mut [ChanLevel<'_>],
         result: &LevelResult,
-        work: &mut Work,
-        last_samples: &[f32],
+        remix: Option<[usize; 2]>,
         par: Par,
     ) -> Result<(MotionEstimate, [[f64; 6]; 6]), MotionError> {
         let model = self.config.model;
         let k = model.dof();
-        let (eval, at, samples) = match result.last {
-            Some(eval) if result.converged => (eval, result.last_at, last_samples),
+        let (side, live) = (chans[0].side, chans[0].live);
+        let (eval, at, fresh) = match result.last {
+            Some(eval) if result.converged => (eval, result.last_at, false),
             _ => {
                 // a fresh evaluation (no cached moments)
-                work.reset(side.level.height());
-                let eval = evaluate(side, live, &result.affine, model, work, par);
-                (eval, result.affine, &work.samples[..])
+                for chan in chans.iter_mut() {
+                    chan.work.reset(side.level.height());
+                }
+                let eval = evaluate_channels(chans, &result.affine, model, remix, par);
+                (eval, result.affine, true)
             }
         };
+        let observations = eval.n * eval.channels;
         let size = k + 2;
         let needed = 4 * size;
         if eval.n < needed {
@@ -1133,7 +1274,7 @@ impl EccEstimator {
         let gain = theta[k];
         let fitted: f64 = theta.iter().zip(&eval.rhs).map(|(t, b)| t * b).sum();
         let sse = (eval.ll - fitted).max(0.0);
-        let variance = sse / (eval.n as f64 - size as f64).max(1.0);
+        let variance = sse / (observations as f64 - size as f64).max(1.0);
         let inverse = factor.inverse();
         // the reduced covariance of θ: classic σ²·(XᵀX)⁻¹, or the sandwich
         // (XᵀX)⁻¹·(Σ_c s_c s_cᵀ)·(XᵀX)⁻¹ over the clusters' scores
@@ -1147,7 +1288,16 @@ impl EccEstimator {
             let pixels = (side.level.width() * side.level.height()) as f64;
             let side_px = ((pixels / MIN_CLUSTERS as f64).sqrt().floor() as usize)
                 .clamp(MIN_CLUSTER_PX, self.config.cluster_px.max(MIN_CLUSTER_PX));
-            let scores = cluster_scores(side, live, &at, samples, model, &theta, side_px);
+            let scores = if let [only] = &*chans {
+                let samples = if fresh {
+                    &only.work.samples[..]
+                } else {
+                    &only.last_samples[..]
+                };
+                cluster_scores(side, live, &at, samples, model, &theta, side_px)
+            } else {
+                pooled_cluster_scores(chans, &eval, &at, fresh, model, &theta, side_px)
+            };
             let robust = sandwich(&inverse, &scores, size);
             let trace = |m: &[f64]| (0..k).map(|p| m[p * size + p]).sum::<f64>();
             if trace(&robust) >= trace(&classic) {
@@ -1157,7 +1307,7 @@ impl EccEstimator {
             }
         };
         let covariance = self.affine_covariance(&reduced, k, size, gain);
-        let rms = (sse / eval.n as f64).sqrt() / (gain.abs() * eval.gradient_energy.sqrt());
+        let rms = (sse / observations as f64).sqrt() / (gain.abs() * eval.gradient_energy.sqrt());
         let status = if !result.converged {
             Status::Unreliable(Unreliable::NotConverged {
                 iterations: result.iterations,
@@ -1193,13 +1343,18 @@ impl EccEstimator {
 
     fn run_level(
         &self,
-        side: &RefSide,
-        live: &Level,
+        chans: &mut [ChanLevel<'_>],
         start: Affine,
-        work: &mut Work,
-        last_samples: &mut Vec<f32>,
+        remix: Option<[usize; 2]>,
         par: Par,
     ) -> Result<LevelResult, MotionError> {
+        let Some(side) = chans.first().map(|c| c.side) else {
+            return Err(MotionError::InvalidParameter {
+                name: "channels",
+                value: 0.0,
+                why: "need at least one channel",
+            });
+        };
         let config = &self.config;
         let model = config.model;
         let k = model.dof();
@@ -1218,7 +1373,9 @@ impl EccEstimator {
         let max_step = config.max_step_px * level_step;
         let [sw, sh] = side.level.map().source_size;
         let (half_w, half_h) = (f64::from(sw) / 2.0, f64::from(sh) / 2.0);
-        work.reset(side.level.height());
+        for chan in chans.iter_mut() {
+            chan.work.reset(side.level.height());
+        }
         let mut affine = start;
         // the last accepted point: estimate, criterion, its step, its length
         let mut previous: Option<(Affine, f64, [f64; 6], f64)> = None;
@@ -1231,7 +1388,7 @@ impl EccEstimator {
         let mut last_step_px = f64::INFINITY;
         for iteration in 0..config.max_iterations {
             iterations = iteration + 1;
-            let eval = evaluate(side, live, &affine, model, work, par);
+            let eval = evaluate_channels(chans, &affine, model, remix, par);
             if eval.n < needed {
                 return Err(MotionError::TooFewPoints {
                     found: eval.n,
@@ -1299,7 +1456,9 @@ impl EccEstimator {
             // keep this pass's samples with it (the next pass writes the
             // other buffer)
             last_at = affine;
-            std::mem::swap(last_samples, &mut work.samples);
+            for chan in chans.iter_mut() {
+                std::mem::swap(chan.last_samples, &mut chan.work.samples);
+            }
             fraction = 1.0;
             affine = compose_inverse(&affine, &Affine { a: delta })?;
             last_step_px = length;
@@ -1552,7 +1711,209 @@ fn evaluate(
         n,
         gradient_energy: (moment_total[0] + moment_total[6]) / nf,
         variances,
+        bias: [[0.0; 8]; MAX_ECC_CHANNELS],
+        channels: 1,
     }
+}
+
+/// The system at `affine` over every channel of `chans`: one channel is
+/// [`evaluate`] itself; several are each evaluated, the `remix` pair's
+/// samples turned by `−2θ` and re-summed, then [`pool`]ed.
+fn evaluate_channels(
+    chans: &mut [ChanLevel<'_>],
+    affine: &Affine,
+    model: EccModel,
+    remix: Option<[usize; 2]>,
+    par: Par,
+) -> Evaluation {
+    if let [only] = chans {
+        return evaluate(only.side, only.live, affine, model, only.work, par);
+    }
+    let mut evals: Vec<Evaluation> = chans
+        .iter_mut()
+        .map(|c| evaluate(c.side, c.live, affine, model, c.work, par))
+        .collect();
+    if let Some([a, b]) = remix {
+        let (sin, cos) = (2.0 * rotation_angle(affine)).sin_cos();
+        remix_samples(chans, [a, b], cos as f32, sin as f32);
+        for c in [a, b] {
+            let (rhs, ll) = resum(chans[c].side, chans[c].work, model);
+            evals[c].rhs = rhs;
+            evals[c].ll = ll;
+        }
+    }
+    pool(&evals, model.dof())
+}
+
+/// The rotation of an affine `u = a1 x + a2 y + a3, v = a4 x + a5 y + a6`:
+/// the angle of its nearest similarity, `atan2(a4 − a2, 2 + a1 + a5)`.
+fn rotation_angle(affine: &Affine) -> f64 {
+    let a = affine.a;
+    (a[3] - a[1]).atan2(2.0 + a[0] + a[4])
+}
+
+/// Turn the live samples of the doubled-angle pair `(a, b)` by `−2θ`
+/// (`cos`, `sin` of `2θ`): `(re, im) → (c·re + s·im, −s·re + c·im)` over
+/// each row's interval.
+fn remix_samples(chans: &mut [ChanLevel<'_>], [a, b]: [usize; 2], cos: f32, sin: f32) {
+    let (lo, hi) = (a.min(b), a.max(b));
+    let (left, right) = chans.split_at_mut(hi);
+    let (first, second) = (&mut left[lo], &mut right[0]);
+    let (re_chan, im_chan) = if a < b {
+        (first, second)
+    } else {
+        (second, first)
+    };
+    let w = re_chan.side.level.width();
+    let Work {
+        intervals, samples, ..
+    } = &mut *re_chan.work;
+    let im_samples = &mut im_chan.work.samples;
+    for (i, &(j0, j1)) in intervals.iter().enumerate() {
+        if j1 <= j0 {
+            continue;
+        }
+        let row = i * w + j0..i * w + j1;
+        for (re, im) in samples[row.clone()].iter_mut().zip(&mut im_samples[row]) {
+            let (x, y) = (*re, *im);
+            *re = cos * x + sin * y;
+            *im = -sin * x + cos * y;
+        }
+    }
+}
+
+/// The reduced right-hand side and `Σ L²` of one channel from its pass's
+/// samples as they are now ([`pass`]'s sums, re-run on remixed samples).
+fn resum(side: &RefSide, work: &Work, model: EccModel) -> ([f64; 8], f64) {
+    let w = side.level.width();
+    let arch = pulp::Arch::new();
+    let mut b = [0.0_f64; 8];
+    let mut ll = 0.0;
+    for (i, &(j0, j1)) in work.intervals.iter().enumerate() {
+        if j1 <= j0 {
+            continue;
+        }
+        let row = i * w + j0..i * w + j1;
+        let ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll) = arch.dispatch(lanes::WeightedSums {
+            inputs: [
+                &side.gx.data()[row.clone()],
+                &side.gx_x[row.clone()],
+                &side.gy.data()[row.clone()],
+                &side.gy_x[row.clone()],
+                &side.level.data()[row.clone()],
+            ],
+            l: &work.samples[row],
+        });
+        let y = side.cy[i];
+        let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
+        b[0] += f64::from(s_gxx);
+        b[1] += y * s_gx;
+        b[2] += s_gx;
+        b[3] += f64::from(s_gyx);
+        b[4] += y * s_gy;
+        b[5] += s_gy;
+        b[6] += f64::from(s_r);
+        b[7] += f64::from(s_l);
+        ll += f64::from(s_ll);
+    }
+    let basis = model.basis();
+    let k = basis.len();
+    let mut rhs = [0.0_f64; 8];
+    for (p, column) in basis.iter().enumerate() {
+        rhs[p] = column.iter().zip(&b).map(|(c, v)| c * v).sum();
+    }
+    rhs[k] = b[6];
+    rhs[k + 1] = b[7];
+    (rhs, ll)
+}
+
+/// The pooled system of several channels' evaluations (`k` the model's
+/// parameters, the bias at `k + 1`): per channel its bias eliminated (the
+/// Schur complement `N − c·cᵀ/n`, `rhs − c·ΣL/n`, `c` its bias column),
+/// summed; the bias row and column of the result are `n` on the diagonal
+/// and zero elsewhere, so the solve gives a zero bias and the pooled
+/// `(q, g)`. `ρ`, the variances and `Σ L²` are of the channels' zero-meaned
+/// values, pooled.
+#[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
+fn pool(evals: &[Evaluation], k: usize) -> Evaluation {
+    let nb = k + 1;
+    let n = evals.iter().map(|e| e.n).min().unwrap_or(0);
+    let nf = (n as f64).max(1.0);
+    let mut normal = [0.0_f64; 64];
+    let mut rhs = [0.0_f64; 8];
+    let (mut ll, mut cov, mut var_r, mut energy) = (0.0, 0.0, 0.0, 0.0);
+    let mut bias = [[0.0_f64; 8]; MAX_ECC_CHANNELS];
+    for (e, b) in evals.iter().zip(bias.iter_mut()) {
+        let col = |p: usize| e.normal[p * 8 + nb];
+        for p in 0..nb {
+            for q in 0..nb {
+                normal[p * 8 + q] += e.normal[p * 8 + q] - col(p) * col(q) / nf;
+            }
+            rhs[p] += e.rhs[p] - col(p) * e.rhs[nb] / nf;
+            b[p] = col(p);
+        }
+        b[nb] = e.rhs[nb];
+        ll += e.ll - e.rhs[nb] * e.rhs[nb] / nf;
+        cov += e.rhs[k] - col(k) * e.rhs[nb] / nf;
+        var_r += e.normal[k * 8 + k] - col(k) * col(k) / nf;
+        energy += e.gradient_energy;
+    }
+    normal[nb * 8 + nb] = nf;
+    let rho = if var_r > 0.0 && ll > 0.0 {
+        cov / (var_r * ll).sqrt()
+    } else {
+        f64::NAN
+    };
+    let channels = evals.len().max(1);
+    Evaluation {
+        normal,
+        rhs,
+        ll: ll.max(0.0),
+        rho,
+        n,
+        gradient_energy: energy / channels as f64,
+        variances: (var_r, ll),
+        bias,
+        channels,
+    }
+}
+
+/// [`cluster_scores`] of a pooled system: per channel at its own optimal
+/// bias `b_c = (Σ L − Σ_p θ_p·Σ x_p)/n`, each score's columns reduced by the
+/// channel's bias elimination (`s_p − (Σ x_p / n)·s_b`, the bias's own
+/// score set to zero), summed over the channels cluster by cluster (the
+/// channels share the reference geometry, hence the clusters).
+fn pooled_cluster_scores(
+    chans: &[ChanLevel<'_>],
+    eval: &Evaluation,
+    at: &Affine,
+    fresh: bool,
+    model: EccModel,
+    theta: &[f64],
+    cluster: usize,
+) -> Vec<[f64; 8]> {
+    let nb = model.dof() + 1;
+    let nf = (eval.n as f64).max(1.0);
+    let mut total: Vec<[f64; 8]> = Vec::new();
+    for (chan, bias) in chans.iter().zip(&eval.bias) {
+        let mut t = theta.to_vec();
+        t[nb] = (bias[nb] - (0..nb).map(|p| theta[p] * bias[p]).sum::<f64>()) / nf;
+        let samples = if fresh {
+            &chan.work.samples[..]
+        } else {
+            &chan.last_samples[..]
+        };
+        let scores = cluster_scores(chan.side, chan.live, at, samples, model, &t, cluster);
+        if total.is_empty() {
+            total = vec![[0.0; 8]; scores.len()];
+        }
+        for (sum, score) in total.iter_mut().zip(&scores) {
+            for p in 0..nb {
+                sum[p] += score[p] - bias[p] / nf * score[nb];
+            }
+        }
+    }
+    total
 }
 
 /// The cluster-robust middle of the sandwich: `(XᵀX)⁻¹·M·(XᵀX)⁻¹` with
