@@ -168,9 +168,9 @@ fn orientation_channels(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, V
         let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
         for j in 0..w {
             let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
-            let sum = table[i1 * (w + 1) + j1] - table[i0 * (w + 1) + j1]
-                - table[i1 * (w + 1) + j0]
-                + table[i0 * (w + 1) + j0];
+            let sum =
+                table[i1 * (w + 1) + j1] - table[i0 * (w + 1) + j1] - table[i1 * (w + 1) + j0]
+                    + table[i0 * (w + 1) + j0];
             let mean = sum.max(0.0) / ((i1 - i0) * (j1 - j0)) as f64;
             let e = mean + floor;
             let k = i * w + j;
@@ -265,19 +265,30 @@ mod tests {
         let d: Vec<f32> = (0..w * h)
             .map(|k| ((k % w) as f32 * 0.5).sin() * ((k / w) as f32 * 0.3).cos())
             .collect();
-        let img = Plane::from_raw(w as u32, h as u32, d.clone()).ok_or(EntropyError::EmptyImage {
+        let img =
+            Plane::from_raw(w as u32, h as u32, d.clone()).ok_or(EntropyError::EmptyImage {
+                width: 0,
+                height: 0,
+            })?;
+        let inv = Plane::from_raw(
+            w as u32,
+            h as u32,
+            d.iter().map(|v| 1.0 - 2.0 * v).collect(),
+        )
+        .ok_or(EntropyError::EmptyImage {
             width: 0,
             height: 0,
         })?;
-        let inv = Plane::from_raw(w as u32, h as u32, d.iter().map(|v| 1.0 - 2.0 * v).collect())
-            .ok_or(EntropyError::EmptyImage { width: 0, height: 0 })?;
         // transpose: swaps gx and gy, so C1 → −C1 and C2 stays
         let tr = Plane::from_raw(
             w as u32,
             h as u32,
             (0..w * h).map(|k| d[(k % w) * w + k / w]).collect(),
         )
-        .ok_or(EntropyError::EmptyImage { width: 0, height: 0 })?;
+        .ok_or(EntropyError::EmptyImage {
+            width: 0,
+            height: 0,
+        })?;
         let o = GradientOrientation::defaults();
         let (a, b, t) = (o.channels(&img)?, o.channels(&inv)?, o.channels(&tr)?);
         for k in 0..w * h {

@@ -552,7 +552,9 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         let mut next = 0;
         while next < candidates.len() {
             let candidate = candidates[next];
-            let refined = self.refine(&planes, &Affine {
+            let refined = self.refine(
+                &planes,
+                &Affine {
                     a: candidate.affine,
                 },
                 par,

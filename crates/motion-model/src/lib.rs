@@ -125,7 +125,9 @@ pub use assess::{
     check_sharpness, corner_std, peak_sharpness,
 };
 pub use direct::{DirectConfig, DirectEstimator};
-pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel, MAX_ECC_CHANNELS};
+pub use ecc::{
+    DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel, MAX_ECC_CHANNELS,
+};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;

@@ -77,8 +77,7 @@ use entropy_flow::{FlowError, LkConfig, LucasKanade};
 use entropy_image::{
     Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_GRADIENT_RADIUS, DEFAULT_HISTOGRAM_BINS,
     DEFAULT_ORIENTATION_RADIUS, DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude,
-    GradientOrientation, Identity, IeiConfig,
-    PlaneTransform,
+    GradientOrientation, Identity, IeiConfig, PlaneTransform,
 };
 use serde::{Deserialize, Serialize};
 

@@ -949,7 +949,14 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
     ) -> Result<Fitted, MotionError> {
-        self.fitted_planes(&[reference.into()], &[live.into()], None, initial, par, true)
+        self.fitted_planes(
+            &[reference.into()],
+            &[live.into()],
+            None,
+            initial,
+            par,
+            true,
+        )
     }
 
     /// [`EccEstimator::estimate_assessed`] over **several channels** at
