@@ -216,6 +216,45 @@ pub struct GlobalEccOutcome {
     pub intensity_refined: bool,
 }
 
+/// The orientation ECC stage of a [`GlobalEccAligner`]: ECC over the two
+/// channels of [`GradientOrientation`], remixed by `−2θ`
+/// ([`EccEstimator::estimate_assessed_channels`]), judged as the aligner's
+/// [`AssessConfig`] says but for the correlation threshold, which is the
+/// stage's own (the pooled orientation `ρ` runs lower than the gradient
+/// magnitude's on a true match).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientationStage {
+    /// The planes.
+    pub planes: GradientOrientation,
+    /// Smallest `|ρ|` of the orientation channels accepted
+    /// ([`AssessConfig::min_abs_zncc`] of this stage).
+    pub min_abs_zncc: f64,
+}
+
+/// Default [`OrientationStage::min_abs_zncc`]. Measured (2026-12-22, `cargo
+/// xtask align-real --spec 'ecc_plane = "orientation"'`, on the same cases
+/// it was chosen on): with the gradient magnitude's 0.3, 15 of the 16
+/// false alarms were low correlation at `ρ` 0.11–0.30, the 6 failures so
+/// flagged at 0.02–0.15.
+pub const DEFAULT_ORIENTATION_MIN_ZNCC: f64 = 0.2;
+
+impl OrientationStage {
+    /// [`GradientOrientation::defaults`], [`DEFAULT_ORIENTATION_MIN_ZNCC`].
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            planes: GradientOrientation::defaults(),
+            min_abs_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
+        }
+    }
+}
+
+impl Default for OrientationStage {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
 /// Global similarity, then ECC refinement; see the module docs.
 pub struct GlobalEccAligner<T> {
     /// The plane ECC refines on (the gradient magnitude by default).
@@ -234,11 +273,10 @@ pub struct GlobalEccAligner<T> {
     pub intensity_refine: IntensityRefine,
     /// Opt-in (`None` by default): run the ECC stage on the two
     /// doubled-angle orientation channels of the raw images
-    /// ([`GradientOrientation`], remixed by `−2θ`:
-    /// [`EccEstimator::estimate_assessed_channels`]) instead of on
-    /// `transform`'s plane, which then serves the peak-sharpness check
-    /// only. The global stage and the intensity refinement are unchanged.
-    pub orientation: Option<GradientOrientation>,
+    /// ([`OrientationStage`]) instead of on `transform`'s plane, which then
+    /// serves the peak-sharpness check only. The global stage and the
+    /// intensity refinement are unchanged.
+    pub orientation: Option<OrientationStage>,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -379,12 +417,18 @@ impl<T> GlobalEccAligner<T> {
                 .estimator
                 .estimate_assessed(r, l, start, &self.assess, par),
             Some((rc, lc)) => {
+                let assess = AssessConfig {
+                    min_abs_zncc: self
+                        .orientation
+                        .map_or(self.assess.min_abs_zncc, |o| o.min_abs_zncc),
+                    ..self.assess
+                };
                 let estimate = self.estimator.estimate_assessed_channels(
                     rc,
                     lc,
                     Some([0, 1]),
                     start,
-                    &self.assess,
+                    &assess,
                     par,
                 )?;
                 // the sharpness on the rotation-invariant plane
@@ -406,7 +450,7 @@ struct StagePlanes {
 impl StagePlanes {
     fn new<T: PlaneTransform>(
         transform: &T,
-        orientation: Option<&GradientOrientation>,
+        orientation: Option<&OrientationStage>,
         reference: &Plane,
         live: &Plane,
         par: Par,
@@ -415,15 +459,18 @@ impl StagePlanes {
         let orientation = match orientation {
             None => None,
             Some(o) => Some((
-                o.channels(reference)
+                o.planes
+                    .channels(reference)
                     .map_err(|source| MotionError::Transform {
                         which: "reference",
                         source,
                     })?,
-                o.channels(live).map_err(|source| MotionError::Transform {
-                    which: "live",
-                    source,
-                })?,
+                o.planes
+                    .channels(live)
+                    .map_err(|source| MotionError::Transform {
+                        which: "live",
+                        source,
+                    })?,
             )),
         };
         Ok(Self {

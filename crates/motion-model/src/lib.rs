@@ -134,7 +134,8 @@ pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use global_ecc::{
-    DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode, IntensityRefine,
+    DEFAULT_GLOBAL_CANDIDATES, DEFAULT_ORIENTATION_MIN_ZNCC, GlobalEccAligner, GlobalEccOutcome,
+    GlobalMode, IntensityRefine, OrientationStage,
 };
 pub use linalg::MAX_CONDITION;
 pub use memo::{MemoTransform, TransformMemo};

@@ -82,10 +82,10 @@ use entropy_image::{
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator, EccConfig,
-    EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner, GlobalMode,
-    IntensityRefine, ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
-    assess::AssessConfig,
+    AffineFit, AffineFitConfig, Aligner, DEFAULT_ORIENTATION_MIN_ZNCC, DirectAligner, DirectConfig,
+    DirectEstimator, EccConfig, EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig,
+    GlobalEccAligner, GlobalMode, IntensityRefine, ModelKind, MotionError, OrientationStage,
+    RetransformAligner, RetransformConfig, SimilarityFit, assess::AssessConfig,
 };
 
 /// A transform with exactly the parameters it reads (what
@@ -212,6 +212,16 @@ pub struct AlignerSpec {
     /// pixels.
     #[serde(skip_serializing_if = "is_default_orientation_radius")]
     pub orientation_radius: usize,
+    /// Smallest `|ρ|` accepted of the `orientation` ECC plane (the other
+    /// thresholds are the gradient plane's).
+    #[serde(skip_serializing_if = "is_default_orientation_min_zncc")]
+    pub orientation_min_zncc: f64,
+}
+
+/// Whether `value` is [`DEFAULT_ORIENTATION_MIN_ZNCC`] (kept out of a
+/// serialised spec).
+fn is_default_orientation_min_zncc(value: &f64) -> bool {
+    value.to_bits() == DEFAULT_ORIENTATION_MIN_ZNCC.to_bits()
 }
 
 /// Whether `radius` is [`DEFAULT_ORIENTATION_RADIUS`] (kept out of a
@@ -270,6 +280,7 @@ impl Default for AlignerSpec {
             intensity_refine: IntensityRefine::defaults(),
             ecc_plane: EccPlane::Transform,
             orientation_radius: DEFAULT_ORIENTATION_RADIUS,
+            orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
         }
     }
 }
@@ -395,6 +406,15 @@ impl AlignerSpec {
             .map_err(section("intensity_refine"))?;
         if self.gradient_radius == 0 {
             return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
+        }
+        if !(self.orientation_min_zncc.is_finite()
+            && (0.0..=1.0).contains(&self.orientation_min_zncc))
+        {
+            return Err(invalid(
+                "orientation_min_zncc",
+                shortest(self.orientation_min_zncc),
+                "must be in [0, 1]",
+            ));
         }
         if self.orientation_radius == 0 {
             return Err(invalid(
@@ -586,8 +606,11 @@ impl AlignerSpec {
             )?;
             aligner.intensity_refine = self.intensity_refine;
             if self.ecc_plane == EccPlane::Orientation {
-                aligner.orientation = Some(GradientOrientation {
-                    radius: self.orientation_radius,
+                aligner.orientation = Some(OrientationStage {
+                    planes: GradientOrientation {
+                        radius: self.orientation_radius,
+                    },
+                    min_abs_zncc: self.orientation_min_zncc,
                 });
             }
             return Ok(Box::new(aligner));
