@@ -266,7 +266,7 @@ fn bad_channel_sets_are_errors() {
         Err(MotionError::InvalidParameter { .. })
     ));
     assert!(matches!(
-        run(&[p.clone()], &[p.clone(), p.clone()], None),
+        run(std::slice::from_ref(&p), &[p.clone(), p.clone()], None),
         Err(MotionError::InvalidParameter { .. })
     ));
     assert!(matches!(

@@ -4,7 +4,7 @@
 use entropy_flow::LkConfig;
 use entropy_image::{Block, DEFAULT_HISTOGRAM_BINS, Par, plane_from_vec};
 use motion_model::{
-    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EntropyModelKind,
+    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EccPlane, EntropyModelKind,
     EstimatorKind, GlobalMode, IntensityRefine, ModelKind, MotionError, RetransformConfig,
     TransformKind,
 };
@@ -57,6 +57,9 @@ fn unusual() -> AlignerSpec {
             levels: 3,
             max_disagreement_sigmas: 2.5,
         },
+        ecc_plane: EccPlane::Orientation,
+        orientation_radius: 5,
+        orientation_min_zncc: 0.25,
     }
 }
 
@@ -165,6 +168,22 @@ fn validate_names_the_bad_field() {
             },
             "histogram_bins",
             "1",
+        ),
+        (
+            AlignerSpec {
+                orientation_radius: 0,
+                ..d()
+            },
+            "orientation_radius",
+            "0",
+        ),
+        (
+            AlignerSpec {
+                orientation_min_zncc: 1.5,
+                ..d()
+            },
+            "orientation_min_zncc",
+            "1.5",
         ),
         (
             AlignerSpec {
@@ -318,6 +337,26 @@ fn every_estimator_builds_and_measures_a_shift() {
             assert!((tx - 1.0).abs() < 0.2, "{estimator:?}/{inner:?}: {tx}");
         }
     }
+    // the opt-in orientation plane of the ECC stage
+    let spec = AlignerSpec {
+        ecc_plane: EccPlane::Orientation,
+        ..AlignerSpec::default()
+    };
+    let estimate = spec
+        .build()
+        .unwrap()
+        .align(&reference, &live, Par::Seq)
+        .unwrap();
+    let (tx, _) = estimate.affine.translation();
+    assert!((tx - 1.0).abs() < 0.05, "orientation: {tx}");
+    let parsed: AlignerSpec = toml::from_str("ecc_plane = \"orientation\"").unwrap();
+    assert_eq!(parsed, spec);
+    // a default spec serialises without the new keys
+    let text = toml::to_string(&AlignerSpec::default()).unwrap();
+    assert!(
+        !text.contains("orientation") && !text.contains("ecc_plane"),
+        "{text}"
+    );
     // the flow estimator of paper_lk is the paper's single step
     let paper = AlignerSpec {
         estimator: EstimatorKind::PaperLk,
