@@ -904,6 +904,13 @@ fn methods() -> Vec<Method> {
                 ..ecc
             }),
         ),
+        (
+            "default with the orientation plane (ecc_plane = \"orientation\")",
+            AlignerSpec {
+                ecc_plane: motion_model::EccPlane::Orientation,
+                ..AlignerSpec::default()
+            },
+        ),
     ] {
         match spec.build() {
             Ok(aligner) => {
