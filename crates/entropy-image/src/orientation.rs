@@ -131,18 +131,39 @@ fn reflect(k: isize, n: usize) -> usize {
     k.clamp(0, n - 1) as usize
 }
 
-/// The Scharr gradients `(gx, gy)` (f64) of a `w × h` image.
+/// The Scharr gradients `(gx, gy)` (f64) of a `w × h` image, separably:
+/// per row (its ends reflected) the difference `I[j+1] − I[j−1]` and the
+/// smoothing `3·I[j−1] + 10·I[j] + 3·I[j+1]`, then across the rows (reflected
+/// alike) `gx = (3·d[i−1] + 10·d[i] + 3·d[i+1])/32`, `gy = (s[i+1] − s[i−1])/32`.
 fn scharr(d: &[f32], w: usize, h: usize) -> (Vec<f64>, Vec<f64>) {
-    let at = |i: isize, j: isize| f64::from(d[reflect(i, h) * w + reflect(j, w)]);
+    let mut diff = vec![0.0_f64; w * h];
+    let mut smooth = vec![0.0_f64; w * h];
+    for i in 0..h {
+        let row = &d[i * w..(i + 1) * w];
+        let at = |j: isize| f64::from(row[reflect(j, w)]);
+        for j in 0..w {
+            let (left, centre, right) = if j == 0 || j + 1 >= w {
+                let j = j as isize;
+                (at(j - 1), at(j), at(j + 1))
+            } else {
+                (
+                    f64::from(row[j - 1]),
+                    f64::from(row[j]),
+                    f64::from(row[j + 1]),
+                )
+            };
+            diff[i * w + j] = right - left;
+            smooth[i * w + j] = 3.0 * left + 10.0 * centre + 3.0 * right;
+        }
+    }
     let mut gx = vec![0.0; w * h];
     let mut gy = vec![0.0; w * h];
-    for i in 0..h as isize {
-        for j in 0..w as isize {
-            let dx = |di: isize| at(i + di, j + 1) - at(i + di, j - 1);
-            let dy = |dj: isize| at(i + 1, j + dj) - at(i - 1, j + dj);
-            let k = i as usize * w + j as usize;
-            gx[k] = (3.0 * dx(-1) + 10.0 * dx(0) + 3.0 * dx(1)) / 32.0;
-            gy[k] = (3.0 * dy(-1) + 10.0 * dy(0) + 3.0 * dy(1)) / 32.0;
+    for i in 0..h {
+        let (up, down) = (reflect(i as isize - 1, h), reflect(i as isize + 1, h));
+        for j in 0..w {
+            let k = i * w + j;
+            gx[k] = (3.0 * diff[up * w + j] + 10.0 * diff[k] + 3.0 * diff[down * w + j]) / 32.0;
+            gy[k] = (smooth[down * w + j] - smooth[up * w + j]) / 32.0;
         }
     }
     (gx, gy)
