@@ -65,12 +65,12 @@
 
 use std::sync::Mutex;
 
-use entropy_image::{Identity, Mapped, Par, Plane, PlaneTransform};
+use entropy_image::{GradientOrientation, Identity, Mapped, Par, Plane, PlaneTransform};
 use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
-use crate::assess::{AssessConfig, Status, corner_std};
+use crate::assess::{AssessConfig, Status, check_sharpness, corner_std};
 use crate::{Affine, Aligner, EccEstimator, MotionError, MotionEstimate};
 
 /// Default [`GlobalEccAligner::candidates`]: the rotation–scale peaks
@@ -216,6 +216,45 @@ pub struct GlobalEccOutcome {
     pub intensity_refined: bool,
 }
 
+/// The orientation ECC stage of a [`GlobalEccAligner`]: ECC over the two
+/// channels of [`GradientOrientation`], remixed by `−2θ`
+/// ([`EccEstimator::estimate_assessed_channels`]), judged as the aligner's
+/// [`AssessConfig`] says but for the correlation threshold, which is the
+/// stage's own (the pooled orientation `ρ` runs lower than the gradient
+/// magnitude's on a true match).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientationStage {
+    /// The planes.
+    pub planes: GradientOrientation,
+    /// Smallest `|ρ|` of the orientation channels accepted
+    /// ([`AssessConfig::min_abs_zncc`] of this stage).
+    pub min_abs_zncc: f64,
+}
+
+/// Default [`OrientationStage::min_abs_zncc`]. Measured (2026-12-22, `cargo
+/// xtask align-real --spec 'ecc_plane = "orientation"'`, on the same cases
+/// it was chosen on): with the gradient magnitude's 0.3, 15 of the 16
+/// false alarms were low correlation at `ρ` 0.11–0.30, the 6 failures so
+/// flagged at 0.02–0.15.
+pub const DEFAULT_ORIENTATION_MIN_ZNCC: f64 = 0.2;
+
+impl OrientationStage {
+    /// [`GradientOrientation::defaults`], [`DEFAULT_ORIENTATION_MIN_ZNCC`].
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            planes: GradientOrientation::defaults(),
+            min_abs_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
+        }
+    }
+}
+
+impl Default for OrientationStage {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
 /// Global similarity, then ECC refinement; see the module docs.
 pub struct GlobalEccAligner<T> {
     /// The plane ECC refines on (the gradient magnitude by default).
@@ -232,6 +271,12 @@ pub struct GlobalEccAligner<T> {
     /// The refinement on the raw intensities ([`IntensityRefine::defaults`]:
     /// on).
     pub intensity_refine: IntensityRefine,
+    /// Opt-in (`None` by default): run the ECC stage on the two
+    /// doubled-angle orientation channels of the raw images
+    /// ([`OrientationStage`]) instead of on `transform`'s plane, which then
+    /// serves the peak-sharpness check only. The global stage and the
+    /// intensity refinement are unchanged.
+    pub orientation: Option<OrientationStage>,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -245,6 +290,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("assess", &self.assess)
             .field("candidates", &self.candidates)
             .field("intensity_refine", &self.intensity_refine)
+            .field("orientation", &self.orientation)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -259,6 +305,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             assess: self.assess,
             candidates: self.candidates,
             intensity_refine: self.intensity_refine,
+            orientation: self.orientation,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -316,6 +363,7 @@ impl<T> GlobalEccAligner<T> {
             assess,
             candidates: DEFAULT_GLOBAL_CANDIDATES,
             intensity_refine: IntensityRefine::defaults(),
+            orientation: None,
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -359,13 +407,77 @@ impl<T> GlobalEccAligner<T> {
     /// ECC from `start` on the transformed planes, assessed.
     fn refine(
         &self,
-        r: &Mapped,
-        l: &Mapped,
+        planes: &StagePlanes,
         start: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        self.estimator
-            .estimate_assessed(r, l, start, &self.assess, par)
+        let (r, l) = (&planes.reference, &planes.live);
+        match &planes.orientation {
+            None => self
+                .estimator
+                .estimate_assessed(r, l, start, &self.assess, par),
+            Some((rc, lc)) => {
+                let assess = AssessConfig {
+                    min_abs_zncc: self
+                        .orientation
+                        .map_or(self.assess.min_abs_zncc, |o| o.min_abs_zncc),
+                    ..self.assess
+                };
+                let estimate = self.estimator.estimate_assessed_channels(
+                    rc,
+                    lc,
+                    Some([0, 1]),
+                    start,
+                    &assess,
+                    par,
+                )?;
+                // the sharpness on the rotation-invariant plane
+                Ok(check_sharpness(estimate, r, l, &self.assess))
+            }
+        }
+    }
+}
+
+/// The planes the ECC stage runs on: the transform's pair, and with
+/// [`GlobalEccAligner::orientation`] the two orientation channels of each
+/// image.
+struct StagePlanes {
+    reference: Mapped,
+    live: Mapped,
+    orientation: Option<([Mapped; 2], [Mapped; 2])>,
+}
+
+impl StagePlanes {
+    fn new<T: PlaneTransform>(
+        transform: &T,
+        orientation: Option<&OrientationStage>,
+        reference: &Plane,
+        live: &Plane,
+        par: Par,
+    ) -> Result<Self, MotionError> {
+        let (r, l) = transform_pair(transform, reference, live, par)?;
+        let orientation = match orientation {
+            None => None,
+            Some(o) => Some((
+                o.planes
+                    .channels(reference)
+                    .map_err(|source| MotionError::Transform {
+                        which: "reference",
+                        source,
+                    })?,
+                o.planes
+                    .channels(live)
+                    .map_err(|source| MotionError::Transform {
+                        which: "live",
+                        source,
+                    })?,
+            )),
+        };
+        Ok(Self {
+            reference: r,
+            live: l,
+            orientation,
+        })
     }
 }
 
@@ -443,7 +555,13 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
         check_images(reference, live)?;
-        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
+        let planes = StagePlanes::new(
+            &self.transform,
+            self.orientation.as_ref(),
+            reference,
+            live,
+            par,
+        )?;
         let identity = Affine::identity();
         let local_start = prior.unwrap_or(&identity);
         let outcome = |estimate, global, global_ran, from_global| GlobalEccOutcome {
@@ -455,11 +573,11 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         };
         let local = match (self.mode, prior) {
             (GlobalMode::Never, _) => {
-                let estimate = self.refine(&r, &l, local_start, par)?;
+                let estimate = self.refine(&planes, local_start, par)?;
                 return Ok(outcome(estimate, None, false, false));
             }
             (GlobalMode::Auto, Some(start)) => {
-                let first = self.refine(&r, &l, start, par);
+                let first = self.refine(&planes, start, par);
                 if let Ok(estimate) = &first
                     && estimate.status == Status::Ok
                 {
@@ -467,7 +585,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
                 }
                 Some(first)
             }
-            (GlobalMode::Always, Some(start)) => Some(self.refine(&r, &l, start, par)),
+            (GlobalMode::Always, Some(start)) => Some(self.refine(&planes, start, par)),
             (_, None) => None,
         };
         // the strongest candidate first; the others (which cost a
@@ -482,8 +600,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         while next < candidates.len() {
             let candidate = candidates[next];
             let refined = self.refine(
-                &r,
-                &l,
+                &planes,
                 &Affine {
                     a: candidate.affine,
                 },
@@ -506,7 +623,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             && let Some(start) = self.global_translation(reference, live)
         {
             // a far shift with little rotation: the plain phase correlation
-            from_global = keep_better(from_global, self.refine(&r, &l, &start, par)).0;
+            from_global = keep_better(from_global, self.refine(&planes, &start, par)).0;
         }
         let local = match local {
             Some(local) => local,
@@ -514,7 +631,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             None if global.as_ref().is_none_or(|g| !g.is_reliable())
                 || from_global.as_ref().map_or(true, |e| !e.status.is_ok()) =>
             {
-                self.refine(&r, &l, &identity, par)
+                self.refine(&planes, &identity, par)
             }
             None => {
                 let estimate = from_global?;

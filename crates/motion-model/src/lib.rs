@@ -125,14 +125,17 @@ pub use assess::{
     check_sharpness, corner_std, peak_sharpness,
 };
 pub use direct::{DirectConfig, DirectEstimator};
-pub use ecc::{DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel};
+pub use ecc::{
+    DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel, MAX_ECC_CHANNELS,
+};
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
 pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use global_ecc::{
-    DEFAULT_GLOBAL_CANDIDATES, GlobalEccAligner, GlobalEccOutcome, GlobalMode, IntensityRefine,
+    DEFAULT_GLOBAL_CANDIDATES, DEFAULT_ORIENTATION_MIN_ZNCC, GlobalEccAligner, GlobalEccOutcome,
+    GlobalMode, IntensityRefine, OrientationStage,
 };
 pub use linalg::MAX_CONDITION;
 pub use memo::{MemoTransform, TransformMemo};
@@ -140,7 +143,7 @@ pub use pose::{
     GroundSampling, PoseCovariance, PoseOffset, affine_from_pose, pose_offset,
     pose_offset_with_covariance,
 };
-pub use spec::{AlignerSpec, EntropyModelKind, EstimatorKind, TransformKind};
+pub use spec::{AlignerSpec, EccPlane, EntropyModelKind, EstimatorKind, TransformKind};
 
 /// Which motion model produced an estimate (or, in an [`AlignerSpec`], is
 /// fitted).

@@ -76,16 +76,16 @@
 use entropy_flow::{FlowError, LkConfig, LucasKanade};
 use entropy_image::{
     Block, CeiConfig, DEFAULT_CONTRAST_FLOOR, DEFAULT_GRADIENT_RADIUS, DEFAULT_HISTOGRAM_BINS,
-    DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude, Identity, IeiConfig,
-    PlaneTransform,
+    DEFAULT_ORIENTATION_RADIUS, DEFAULT_THRESHOLD, EntropyError, EntropyModel, GradientMagnitude,
+    GradientOrientation, Identity, IeiConfig, PlaneTransform,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    AffineFit, AffineFitConfig, Aligner, DirectAligner, DirectConfig, DirectEstimator, EccConfig,
-    EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig, GlobalEccAligner, GlobalMode,
-    IntensityRefine, ModelKind, MotionError, RetransformAligner, RetransformConfig, SimilarityFit,
-    assess::AssessConfig,
+    AffineFit, AffineFitConfig, Aligner, DEFAULT_ORIENTATION_MIN_ZNCC, DirectAligner, DirectConfig,
+    DirectEstimator, EccConfig, EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig,
+    GlobalEccAligner, GlobalMode, IntensityRefine, ModelKind, MotionError, OrientationStage,
+    RetransformAligner, RetransformConfig, SimilarityFit, assess::AssessConfig,
 };
 
 /// A transform with exactly the parameters it reads (what
@@ -200,6 +200,56 @@ pub struct AlignerSpec {
     /// The refinement on the raw intensities after ECC (`ecc` on a
     /// non-identity plane; ignored otherwise).
     pub intensity_refine: IntensityRefine,
+    /// The plane of the ECC stage (`ecc`; ignored otherwise): `transform`'s
+    /// plane (the default) or, opt-in, the two doubled-angle orientation
+    /// channels (`orientation`, [`GradientOrientation`] of radius
+    /// `orientation_radius`; `transform`'s plane then serves the
+    /// peak-sharpness check and decides whether the intensity refinement
+    /// runs).
+    #[serde(skip_serializing_if = "EccPlane::is_default")]
+    pub ecc_plane: EccPlane,
+    /// Half-side of the normalisation box of the `orientation` ECC plane,
+    /// pixels.
+    #[serde(skip_serializing_if = "is_default_orientation_radius")]
+    pub orientation_radius: usize,
+    /// Smallest `|ρ|` accepted of the `orientation` ECC plane (the other
+    /// thresholds are the gradient plane's).
+    #[serde(skip_serializing_if = "is_default_orientation_min_zncc")]
+    pub orientation_min_zncc: f64,
+}
+
+/// Whether `value` is [`DEFAULT_ORIENTATION_MIN_ZNCC`] (kept out of a
+/// serialised spec).
+fn is_default_orientation_min_zncc(value: &f64) -> bool {
+    value.to_bits() == DEFAULT_ORIENTATION_MIN_ZNCC.to_bits()
+}
+
+/// Whether `radius` is [`DEFAULT_ORIENTATION_RADIUS`] (kept out of a
+/// serialised spec, so a default spec serialises as before).
+fn is_default_orientation_radius(radius: &usize) -> bool {
+    *radius == DEFAULT_ORIENTATION_RADIUS
+}
+
+/// The plane(s) the ECC stage of an `ecc` spec runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum EccPlane {
+    /// The spec's `transform` (the default: the gradient magnitude).
+    #[default]
+    Transform,
+    /// The two doubled-angle gradient-orientation channels
+    /// (`entropy_image::GradientOrientation`), ECC over both with the
+    /// `−2θ` remix (`EccEstimator::estimate_assessed_channels`).
+    Orientation,
+}
+
+impl EccPlane {
+    /// Whether this is the default, [`EccPlane::Transform`].
+    #[must_use]
+    pub fn is_default(&self) -> bool {
+        *self == Self::Transform
+    }
 }
 
 impl Default for AlignerSpec {
@@ -228,6 +278,9 @@ impl Default for AlignerSpec {
             ecc: EccConfig::defaults(),
             global: GlobalMode::default(),
             intensity_refine: IntensityRefine::defaults(),
+            ecc_plane: EccPlane::Transform,
+            orientation_radius: DEFAULT_ORIENTATION_RADIUS,
+            orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
         }
     }
 }
@@ -353,6 +406,22 @@ impl AlignerSpec {
             .map_err(section("intensity_refine"))?;
         if self.gradient_radius == 0 {
             return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
+        }
+        if !(self.orientation_min_zncc.is_finite()
+            && (0.0..=1.0).contains(&self.orientation_min_zncc))
+        {
+            return Err(invalid(
+                "orientation_min_zncc",
+                shortest(self.orientation_min_zncc),
+                "must be in [0, 1]",
+            ));
+        }
+        if self.orientation_radius == 0 {
+            return Err(invalid(
+                "orientation_radius",
+                "0".into(),
+                "must be at least 1",
+            ));
         }
         if matches!(
             self.inner_estimator,
@@ -536,6 +605,14 @@ impl AlignerSpec {
                 AssessConfig::for_ecc(&self.ecc),
             )?;
             aligner.intensity_refine = self.intensity_refine;
+            if self.ecc_plane == EccPlane::Orientation {
+                aligner.orientation = Some(OrientationStage {
+                    planes: GradientOrientation {
+                        radius: self.orientation_radius,
+                    },
+                    min_abs_zncc: self.orientation_min_zncc,
+                });
+            }
             return Ok(Box::new(aligner));
         }
         if self.estimator != EstimatorKind::Retransform {
