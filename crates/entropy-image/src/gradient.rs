@@ -65,19 +65,7 @@ impl Default for GradientMagnitude {
 
 impl PlaneTransform for GradientMagnitude {
     fn apply(&self, src: &Plane, _par: Par) -> Result<Mapped, EntropyError> {
-        let (w, h) = (src.width() as usize, src.height() as usize);
-        if w == 0 || h == 0 {
-            return Err(EntropyError::EmptyImage {
-                width: src.width(),
-                height: src.height(),
-            });
-        }
-        if self.radius == 0 {
-            return Err(EntropyError::ZeroRadius {
-                radius: self.radius,
-            });
-        }
-        check_finite(src)?;
+        let (w, h) = checked_gradient_input(src, self.radius)?;
         let r = self.radius;
         let out = normalised_gradient(src.as_raw(), w, h, r);
         let plane =
@@ -94,6 +82,27 @@ impl PlaneTransform for GradientMagnitude {
     fn name(&self) -> &'static str {
         "grad-mag"
     }
+}
+
+/// The checks of a gradient plane's input (this one's and
+/// [`crate::GradientOrientation`]'s): a non-empty, finite image and a
+/// non-zero radius; its width and height.
+pub(crate) fn checked_gradient_input(
+    src: &Plane,
+    radius: usize,
+) -> Result<(usize, usize), EntropyError> {
+    let (w, h) = (src.width() as usize, src.height() as usize);
+    if w == 0 || h == 0 {
+        return Err(EntropyError::EmptyImage {
+            width: src.width(),
+            height: src.height(),
+        });
+    }
+    if radius == 0 {
+        return Err(EntropyError::ZeroRadius { radius });
+    }
+    check_finite(src)?;
+    Ok((w, h))
 }
 
 /// `|∇I|²` of row `i` into `out` (`w` samples): central differences inside,

@@ -42,7 +42,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::{EntropyError, Mapped, PixelMap, Plane, check_finite};
+use crate::gradient::checked_gradient_input;
+use crate::{EntropyError, Mapped, PixelMap, Plane};
 
 /// Default [`GradientOrientation::radius`] (the prototype's best; see the
 /// module docs).
@@ -74,19 +75,7 @@ impl GradientOrientation {
     /// # Errors
     /// An empty or non-finite image, a zero radius.
     pub fn channels(&self, src: &Plane) -> Result<[Mapped; 2], EntropyError> {
-        let (w, h) = (src.width() as usize, src.height() as usize);
-        if w == 0 || h == 0 {
-            return Err(EntropyError::EmptyImage {
-                width: src.width(),
-                height: src.height(),
-            });
-        }
-        if self.radius == 0 {
-            return Err(EntropyError::ZeroRadius {
-                radius: self.radius,
-            });
-        }
-        check_finite(src)?;
+        let (w, h) = checked_gradient_input(src, self.radius)?;
         let (c1, c2) = orientation_channels(src.as_raw(), w, h, self.radius);
         let map = PixelMap::identity(src.width(), src.height());
         let plane = |data: Vec<f32>| {

@@ -920,6 +920,16 @@ mod tests {
         assert_eq!(AssessConfig::defaults().judge_sharpness(&s), None);
     }
 
+    /// One pair `(a, b)` into the naive sums `[Σa, Σa², Σb, Σb², Σab]`.
+    fn push_pair(s: &mut [f64; 5], n: &mut usize, a: f64, b: f64) {
+        s[0] += a;
+        s[1] += a * a;
+        s[2] += b;
+        s[3] += b * b;
+        s[4] += a * b;
+        *n += 1;
+    }
+
     /// `ρ` of the reference shifted by `(di, dj)` pixels against the
     /// reference itself, point by point on the grid of stride `g`.
     fn naive_own(r: &Mapped, g: usize, (di, dj): (isize, isize)) -> f64 {
@@ -932,13 +942,7 @@ mod tests {
             for j in (0..w).step_by(g) {
                 let (si, sj) = (i + di, j + dj);
                 if (0..h).contains(&si) && (0..w).contains(&sj) {
-                    let (a, b) = (at(si, sj), at(i, j));
-                    s[0] += a;
-                    s[1] += a * a;
-                    s[2] += b;
-                    s[3] += b * b;
-                    s[4] += a * b;
-                    n += 1;
+                    push_pair(&mut s, &mut n, at(si, sj), at(i, j));
                 }
             }
         }
@@ -976,13 +980,7 @@ mod tests {
                     continue;
                 }
                 let a = f64::from(raw[si as usize * w + sj as usize]);
-                let b = f64::from(view.bilinear_clamped(x, y));
-                s[0] += a;
-                s[1] += a * a;
-                s[2] += b;
-                s[3] += b * b;
-                s[4] += a * b;
-                n += 1;
+                push_pair(&mut s, &mut n, a, f64::from(view.bilinear_clamped(x, y)));
             }
         }
         zncc_from_sums(&s, n)
