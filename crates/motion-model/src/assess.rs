@@ -507,73 +507,127 @@ fn sharpness_with(
         width: w.div_ceil(g),
         height: h.div_ceil(g),
     };
-    let r = reference.plane.as_raw();
-    let reference_grid: Vec<f64> = (0..grid.height)
-        .flat_map(|gi| (0..grid.width).map(move |gj| f64::from(r[gi * g * w + gj * g])))
-        .collect();
-    // the live plane warped onto the grid, and a mask of 1 where the warp
-    // lands inside (0 and a 0 sample elsewhere)
-    let mut live_grid = vec![0.0_f64; grid.width * grid.height];
-    let mut live_mask = vec![0.0_f64; grid.width * grid.height];
-    let warp = PlaneWarp::new(
-        affine,
-        &reference.map,
-        &live.map,
-        reference.map.source_centre(),
-    );
-    let mut line = Vec::new();
-    for gi in 0..grid.height {
-        let i = gi * g;
-        let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
-        let first = j0.div_ceil(g) * g;
-        if first >= j1 {
-            continue;
+    let points = grid.width * grid.height;
+    // released after a plane above MAX_KEPT_WORKSPACE_PX, as the estimators'
+    crate::with_kept_workspace(&SHARPNESS_SPACE, w * h, |space| {
+        space.measure(
+            &grid, g, lag, reference, live, &view, affine, own_wanted, points,
+        )
+    })
+}
+
+thread_local! {
+    /// Each thread's grids of its last sharpness check (see [`SharpnessSpace`]).
+    static SHARPNESS_SPACE: std::cell::RefCell<SharpnessSpace> = std::cell::RefCell::default();
+}
+
+/// The buffers of one sharpness check, kept for the next one on the thread
+/// (no allocation nor page faults per call; results do not depend on it).
+#[derive(Default)]
+struct SharpnessSpace {
+    reference_grid: Vec<f64>,
+    live_grid: Vec<f64>,
+    live_mask: Vec<f64>,
+    ones: Vec<f64>,
+    line: Vec<f32>,
+}
+
+impl SharpnessSpace {
+    #[allow(clippy::too_many_arguments)] // the one call site in sharpness_with
+    fn measure(
+        &mut self,
+        grid: &Grid,
+        g: usize,
+        lag: usize,
+        reference: &Mapped,
+        live: &Mapped,
+        view: &PlaneView<'_>,
+        affine: &Affine,
+        own_wanted: &dyn Fn(f64) -> bool,
+        points: usize,
+    ) -> Sharpness {
+        let w = reference.plane.width() as usize;
+        let (lw, lh) = (live.plane.width() as usize, live.plane.height() as usize);
+        let r = reference.plane.as_raw();
+        self.reference_grid.clear();
+        for gi in 0..grid.height {
+            let row = &r[gi * g * w..][..w];
+            self.reference_grid
+                .extend(row.iter().step_by(g).map(|&v| f64::from(v)));
         }
-        line.resize((j1 - first).div_ceil(g), 0.0);
-        let start = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
-        view.bilinear_clamped_line(start, (warp.xx, warp.yx), first, g, &mut line);
-        let at = gi * grid.width + first / g;
-        for ((v, m), &sample) in live_grid[at..]
-            .iter_mut()
-            .zip(&mut live_mask[at..])
-            .zip(&line)
-        {
-            // a non-finite sample (a non-finite plane) stays masked out
-            if sample.is_finite() {
-                *v = f64::from(sample);
-                *m = 1.0;
+        // the live plane warped onto the grid, and a mask of 1 where the warp
+        // lands inside (0 and a 0 sample elsewhere)
+        for buffer in [&mut self.live_grid, &mut self.live_mask] {
+            buffer.clear();
+            buffer.resize(points, 0.0);
+        }
+        let warp = PlaneWarp::new(
+            affine,
+            &reference.map,
+            &live.map,
+            reference.map.source_centre(),
+        );
+        for gi in 0..grid.height {
+            let i = gi * g;
+            let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
+            let first = j0.div_ceil(g) * g;
+            if first >= j1 {
+                continue;
+            }
+            self.line.resize((j1 - first).div_ceil(g), 0.0);
+            let start = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+            view.bilinear_clamped_line(start, (warp.xx, warp.yx), first, g, &mut self.line);
+            let at = gi * grid.width + first / g;
+            for ((v, m), &sample) in self.live_grid[at..]
+                .iter_mut()
+                .zip(&mut self.live_mask[at..])
+                .zip(&self.line)
+            {
+                // a non-finite sample (a non-finite plane) stays masked out
+                if sample.is_finite() {
+                    *v = f64::from(sample);
+                    *m = 1.0;
+                }
             }
         }
-    }
-    let s = (lag / g) as isize;
-    let centre = grid
-        .correlation(&reference_grid, &live_grid, &live_mask, (0, 0))
-        .abs();
-    const HALF_RING: [(isize, isize); 4] = [(0, 1), (1, 0), (1, 1), (1, -1)];
-    let mut neighbours = f64::NAN;
-    for (di, dj) in HALF_RING {
-        for sign in [1, -1] {
-            let lag = (sign * di * s, sign * dj * s);
-            let rho = grid.correlation(&reference_grid, &live_grid, &live_mask, lag);
-            neighbours = neighbours.max(rho.abs());
+        let s = (lag / g) as isize;
+        let (reference_grid, live_grid, live_mask) =
+            (&self.reference_grid, &self.live_grid, &self.live_mask);
+        let centre = grid
+            .correlation(reference_grid, live_grid, live_mask, (0, 0))
+            .abs();
+        const HALF_RING: [(isize, isize); 4] = [(0, 1), (1, 0), (1, 1), (1, -1)];
+        let mut neighbours = f64::NAN;
+        for (di, dj) in HALF_RING {
+            for sign in [1, -1] {
+                let lag = (sign * di * s, sign * dj * s);
+                let rho = grid.correlation(reference_grid, live_grid, live_mask, lag);
+                neighbours = neighbours.max(rho.abs());
+            }
         }
-    }
-    let neighbour_ratio = neighbours / centre;
-    if !own_wanted(neighbour_ratio) {
-        return Sharpness {
+        let neighbour_ratio = neighbours / centre;
+        if !own_wanted(neighbour_ratio) {
+            return Sharpness {
+                neighbour_ratio,
+                relative: f64::NAN,
+            };
+        }
+        // all ones (never written but here)
+        self.ones.resize(points, 1.0);
+        let mut own = f64::NAN;
+        for (di, dj) in HALF_RING {
+            let rho = grid.correlation(
+                reference_grid,
+                reference_grid,
+                &self.ones[..points],
+                (di * s, dj * s),
+            );
+            own = own.max(rho.abs());
+        }
+        Sharpness {
             neighbour_ratio,
-            relative: f64::NAN,
-        };
-    }
-    let ones = vec![1.0_f64; grid.width * grid.height];
-    let mut own = f64::NAN;
-    for (di, dj) in HALF_RING {
-        let rho = grid.correlation(&reference_grid, &reference_grid, &ones, (di * s, dj * s));
-        own = own.max(rho.abs());
-    }
-    Sharpness {
-        neighbour_ratio,
-        relative: (1.0 - neighbour_ratio) / (1.0 - own).max(f64::EPSILON),
+            relative: (1.0 - neighbour_ratio) / (1.0 - own).max(f64::EPSILON),
+        }
     }
 }
 
@@ -602,38 +656,139 @@ impl Grid {
         shifted: &[f64],
         fixed: &[f64],
         mask: &[f64],
-        (di, dj): (isize, isize),
+        lag: (isize, isize),
     ) -> f64 {
-        // [Σm, Σm·a, Σm·a², Σb, Σb², Σa·b], four lanes each
-        let mut s = [[0.0_f64; 4]; 6];
+        let s = pulp::Arch::new().dispatch(LagSums {
+            grid: self,
+            shifted,
+            fixed,
+            mask,
+            lag,
+        });
+        let [n, sa, saa, sb, sbb, sab] = s.map(|lanes| lanes.iter().sum::<f64>());
+        zncc_from_sums(&[sa, saa, sb, sbb, sab], n.round() as usize)
+    }
+
+    /// The rows of `shifted` moved by `(di, dj)` and of `fixed`, `mask`
+    /// over their common columns: `(a, b, m)` slices of one length.
+    fn row_triples<'a>(
+        &self,
+        shifted: &'a [f64],
+        fixed: &'a [f64],
+        mask: &'a [f64],
+        (di, dj): (isize, isize),
+    ) -> impl Iterator<Item = (&'a [f64], &'a [f64], &'a [f64])> + 'a {
         let range = |len: usize, d: isize| {
             let len = len as isize;
             (0.max(-d) as usize)..((len - d.max(0)).max(0) as usize)
         };
         let columns = range(self.width, dj);
+        let width = self.width;
         let shift = |index: usize, d: isize| (index as isize + d) as usize;
-        for i in range(self.height, di) {
-            let at = i * self.width + columns.start;
+        // lags beyond the grid leave no common points (and no rows to slice)
+        let rows = if columns.is_empty() {
+            0..0
+        } else {
+            range(self.height, di)
+        };
+        rows.map(move |i| {
+            let at = i * width + columns.start;
             let len = columns.len();
-            let a = &shifted[shift(shift(i, di) * self.width + columns.start, dj)..][..len];
-            let (b, m) = (&fixed[at..][..len], &mask[at..][..len]);
-            let (a4, b4, m4) = (a.chunks_exact(4), b.chunks_exact(4), m.chunks_exact(4));
-            let tail = (a4.remainder(), b4.remainder(), m4.remainder());
-            for ((a, b), m) in a4.zip(b4).zip(m4) {
-                for k in 0..4 {
-                    add_point(&mut s, k, a[k], b[k], m[k]);
-                }
-            }
-            for ((&a, &b), &m) in tail.0.iter().zip(tail.1).zip(tail.2) {
-                add_point(&mut s, 0, a, b, m);
-            }
-        }
-        let [n, sa, saa, sb, sbb, sab] = s.map(|lanes| lanes.iter().sum::<f64>());
-        zncc_from_sums(&[sa, saa, sb, sbb, sab], n.round() as usize)
+            let a = &shifted[shift(shift(i, di) * width + columns.start, dj)..][..len];
+            (a, &fixed[at..][..len], &mask[at..][..len])
+        })
     }
 }
 
-/// One point into lane `k` of [`Grid::correlation`]'s sums.
+/// The six sums of [`Grid::correlation`] — `[Σm, Σm·a, Σm·a², Σb, Σb²,
+/// Σm·a·b]` — in [`LAG_PARTIALS`] partials each: in every row, point `k` of
+/// each whole group of four goes to partial `k`, the row's last points (fewer
+/// than four) to partial 0, in order; every product and sum a separate `f64`
+/// operation, never fused. So AVX2, SSE and the portable [`pulp::Scalar`]
+/// path give the same bits as [`lag_sums_reference`] (property test
+/// `lag_sums_are_the_same_on_every_instruction_set`).
+struct LagSums<'a> {
+    grid: &'a Grid,
+    shifted: &'a [f64],
+    fixed: &'a [f64],
+    mask: &'a [f64],
+    lag: (isize, isize),
+}
+
+/// Partials per sum of [`LagSums`] (a multiple of every `f64` lane count of
+/// `pulp` up to AVX2).
+const LAG_PARTIALS: usize = 4;
+
+/// [`LagSums`]' sums, one point at a time in the partials' order.
+fn lag_sums_reference(k: &LagSums<'_>) -> [[f64; LAG_PARTIALS]; 6] {
+    let mut s = [[0.0_f64; LAG_PARTIALS]; 6];
+    for (a, b, m) in k.grid.row_triples(k.shifted, k.fixed, k.mask, k.lag) {
+        let (a4, b4, m4) = (a.chunks_exact(4), b.chunks_exact(4), m.chunks_exact(4));
+        let tail = (a4.remainder(), b4.remainder(), m4.remainder());
+        for ((a, b), m) in a4.zip(b4).zip(m4) {
+            for k in 0..4 {
+                add_point(&mut s, k, a[k], b[k], m[k]);
+            }
+        }
+        for ((&a, &b), &m) in tail.0.iter().zip(tail.1).zip(tail.2) {
+            add_point(&mut s, 0, a, b, m);
+        }
+    }
+    s
+}
+
+impl pulp::WithSimd for LagSums<'_> {
+    type Output = [[f64; LAG_PARTIALS]; 6];
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> Self::Output {
+        let lanes = S::F64_LANES;
+        if lanes == 0 || lanes > LAG_PARTIALS || !LAG_PARTIALS.is_multiple_of(lanes) {
+            return lag_sums_reference(&self);
+        }
+        // vectors per group of LAG_PARTIALS points
+        let per = LAG_PARTIALS / lanes;
+        let mut s = [[0.0_f64; LAG_PARTIALS]; 6];
+        let zero = simd.splat_f64s(0.0);
+        for (a, b, m) in self
+            .grid
+            .row_triples(self.shifted, self.fixed, self.mask, self.lag)
+        {
+            let whole = a.len() - a.len() % LAG_PARTIALS;
+            // acc[v] holds partials v·lanes .. (v + 1)·lanes of the six sums
+            let mut acc = [[zero; 6]; LAG_PARTIALS];
+            for (v, acc) in acc.iter_mut().enumerate().take(per) {
+                for (q, acc) in acc.iter_mut().enumerate() {
+                    *acc = simd.partial_load_f64s(&s[q][v * lanes..(v + 1) * lanes]);
+                }
+            }
+            let (av, _) = S::as_simd_f64s(&a[..whole]);
+            let (bv, _) = S::as_simd_f64s(&b[..whole]);
+            let (mv, _) = S::as_simd_f64s(&m[..whole]);
+            for (k, ((&a, &b), &m)) in av.iter().zip(bv).zip(mv).enumerate() {
+                let acc = &mut acc[k % per];
+                let ma = simd.mul_f64s(m, a);
+                acc[0] = simd.add_f64s(acc[0], m);
+                acc[1] = simd.add_f64s(acc[1], ma);
+                acc[2] = simd.add_f64s(acc[2], simd.mul_f64s(ma, a));
+                acc[3] = simd.add_f64s(acc[3], b);
+                acc[4] = simd.add_f64s(acc[4], simd.mul_f64s(b, b));
+                acc[5] = simd.add_f64s(acc[5], simd.mul_f64s(ma, b));
+            }
+            for (v, acc) in acc.iter().enumerate().take(per) {
+                for (q, &acc) in acc.iter().enumerate() {
+                    simd.partial_store_f64s(&mut s[q][v * lanes..(v + 1) * lanes], acc);
+                }
+            }
+            for ((&a, &b), &m) in a[whole..].iter().zip(&b[whole..]).zip(&m[whole..]) {
+                add_point(&mut s, 0, a, b, m);
+            }
+        }
+        s
+    }
+}
+
+/// One point into partial `k` of [`LagSums`].
 #[inline(always)]
 fn add_point(s: &mut [[f64; 4]; 6], k: usize, a: f64, b: f64, m: f64) {
     let ma = m * a;
@@ -1060,6 +1215,36 @@ mod tests {
             prop_assert!((got.neighbour_ratio - ratio).abs() < 1e-9 * ratio.abs().max(1.0), "{got:?} vs {ratio}");
             let relative = (1.0 - ratio) / (1.0 - own).max(f64::EPSILON);
             prop_assert!((got.relative - relative).abs() < 1e-6 * relative.abs().max(1.0), "{got:?} vs {relative}");
+        }
+
+        /// The grid sums in SIMD lanes are the one-point-at-a-time sums, bit
+        /// for bit, on the dispatched instruction set and the portable path,
+        /// for any grid shape (row lengths with and without a tail), lag and
+        /// mask.
+        #[test]
+        fn lag_sums_are_the_same_on_every_instruction_set(
+            (width, height, values) in (1usize..23, 1usize..9).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0, any::<bool>()), w * h))
+            }),
+            lag in (-4isize..5, -6isize..7),
+        ) {
+            let grid = Grid { width, height };
+            let shifted: Vec<f64> = values.iter().map(|v| v.0).collect();
+            let mask: Vec<f64> = values.iter().map(|v| f64::from(u8::from(v.2))).collect();
+            let fixed: Vec<f64> = values.iter().zip(&mask).map(|(v, m)| v.1 * m).collect();
+            let kernel = || LagSums { grid: &grid, shifted: &shifted, fixed: &fixed, mask: &mask, lag };
+            let bits = |s: [[f64; LAG_PARTIALS]; 6]| s.map(|p| p.map(f64::to_bits));
+            let reference = bits(lag_sums_reference(&kernel()));
+            prop_assert_eq!(bits(pulp::Arch::new().dispatch(kernel())), reference);
+            prop_assert_eq!(bits(pulp::WithSimd::with_simd(kernel(), pulp::Scalar::new())), reference);
+            #[cfg(target_arch = "x86_64")]
+            if let Some(v3) = pulp::x86::V3::try_new() {
+                prop_assert_eq!(bits(pulp::WithSimd::with_simd(kernel(), v3)), reference);
+            }
+            #[cfg(target_arch = "x86_64")]
+            if let Some(v2) = pulp::x86::V2::try_new() {
+                prop_assert_eq!(bits(pulp::WithSimd::with_simd(kernel(), v2)), reference);
+            }
         }
     }
 
