@@ -1,0 +1,40 @@
+#!/usr/bin/env python3
+"""Failures, silent failures and false alarms of the default rows of several `cargo xtask
+align-real` runs (one per seed), side by side: how the thresholds chosen on seed 2026 hold on
+poses and windows they were not chosen on.
+
+    for s in 2026 2027 2028 2029; do
+      cargo xtask align-real --seed $s --spec 'ecc_plane = "orientation"' --out target/ar-seed$s
+    done
+    python3 xtask/scripts/real_seeds.py target/ar-seed2026 target/ar-seed2027 ...
+
+A failure is an error above the column's tolerance (2 px; 5 px on the consecutive frames, whose
+15 pairs are the same for every seed); silent = a failure with status `ok`; fa = a good case not
+`ok`. The last lines count, over all methods, the `ambiguous` verdicts (peak-sharpness check) on
+good estimates and the `ok` estimates more than 16 px off, by method."""
+import collections, csv, os, sys
+
+def tol(row):
+    return 5.0 if row['column'].startswith('consecutive') else 2.0
+
+for d in sys.argv[1:]:
+    rows = list(csv.DictReader(open(os.path.join(d, 'real.csv'))))
+    per = collections.defaultdict(collections.Counter)
+    for r in rows:
+        e, ok, c = float(r['error_px']), r['status'] == 'ok', per[r['method']]
+        if e > tol(r):
+            c['fail'] += 1
+            c['silent'] += ok
+        else:
+            c['good'] += 1
+            c['fa'] += not ok
+    print(d)
+    for m, c in per.items():
+        if m.startswith('default'):
+            print(f"  {m[:62]:62s} fail {c['fail']:3d}  silent {c['silent']:2d}  "
+                  f"fa {c['fa']:2d}/{c['good']} ({100 * c['fa'] / max(c['good'], 1):.1f} %)")
+    amb_good = sum(float(r['error_px']) <= tol(r) and r['status'].startswith('ambiguous')
+                   for r in rows)
+    far = collections.Counter(r['method'] for r in rows
+                              if float(r['error_px']) > 16 and r['status'] == 'ok')
+    print(f"  ambiguous on good estimates: {amb_good};  ok > 16 px: {dict(far)}")
