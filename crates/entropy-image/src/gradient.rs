@@ -142,13 +142,13 @@ fn squared_gradient_row(d: &[f32], w: usize, h: usize, i: usize, out: &mut [f32]
 
 /// Independent running sums of [`prefix_sums`] (so that the additions of a
 /// row overlap instead of waiting for each other).
-const PREFIX_CHAINS: usize = 4;
+pub(crate) const PREFIX_CHAINS: usize = 4;
 
 /// `prefix[j + 1] = Σ column[..=j]`, `prefix[0] = 0`: the row cut into
 /// [`PREFIX_CHAINS`] segments summed side by side, then each segment offset by
 /// the total before it (`f64`; the same value as a serial sum to a few ulps).
 #[inline(always)]
-fn prefix_sums(column: &[f64], prefix: &mut [f64]) {
+pub(crate) fn prefix_sums(column: &[f64], prefix: &mut [f64]) {
     let w = column.len();
     prefix[0] = 0.0;
     let q = w / PREFIX_CHAINS;

@@ -42,7 +42,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::gradient::checked_gradient_input;
+use crate::gradient::{PREFIX_CHAINS, checked_gradient_input, prefix_sums};
 use crate::{EntropyError, Mapped, PixelMap, Plane};
 
 /// Default [`GradientOrientation::radius`] (the prototype's best; see the
@@ -103,95 +103,265 @@ impl Default for GradientOrientation {
     }
 }
 
-/// Index `k` reflected into `0..n` without repeating the edge (`−1 → 1`,
-/// `n → n − 2`); a single sample reflects onto itself.
-fn reflect(k: isize, n: usize) -> usize {
+/// `(3·a + 10·b + 3·c)`, the Scharr smoothing taps, in `f32` (the order
+/// of the naive sum).
+#[inline(always)]
+fn smooth3(a: f32, b: f32, c: f32) -> f32 {
+    3.0 * a + 10.0 * b + 3.0 * c
+}
+
+/// The horizontal pass of row `row` (`w ≥ 1` samples): `diff[j] = I[j+1] −
+/// I[j−1]` and `smooth[j] = 3·I[j−1] + 10·I[j] + 3·I[j+1]`, the ends
+/// reflected without repeating the edge sample (`I[−1] = I[1]`, `I[w] =
+/// I[w−2]`; a single sample reflects onto itself). The interior columns by
+/// slices, without a branch.
+#[inline(always)]
+fn horizontal_row(row: &[f32], diff: &mut [f32], smooth: &mut [f32]) {
+    let w = row.len();
+    if w == 1 {
+        diff[0] = 0.0;
+        smooth[0] = smooth3(row[0], row[0], row[0]);
+        return;
+    }
+    diff[0] = 0.0;
+    smooth[0] = smooth3(row[1], row[0], row[1]);
+    diff[w - 1] = 0.0;
+    smooth[w - 1] = smooth3(row[w - 2], row[w - 1], row[w - 2]);
+    for (((d, s), (&l, &c)), &r) in diff[1..w - 1]
+        .iter_mut()
+        .zip(&mut smooth[1..w - 1])
+        .zip(row[..w - 2].iter().zip(&row[1..w - 1]))
+        .zip(&row[2..])
+    {
+        *d = r - l;
+        *s = smooth3(l, c, r);
+    }
+}
+
+/// `1/32`, the Scharr kernel's normalisation (a power of two: multiplying
+/// by it is the division, exactly).
+const SCHARR_SCALE: f32 = 1.0 / 32.0;
+
+/// The vertical pass of one row: `gx = (3·d_up + 10·d + 3·d_down)/32`,
+/// `gy = (s_down − s_up)/32` into `gx`, `gy`, and `|∇I|² = gx² + gy²` into
+/// `energy` (all `f32`); the total of the energies in `f64`.
+#[inline(always)]
+fn vertical_row(
+    [d_up, d, d_down]: [&[f32]; 3],
+    [s_up, s_down]: [&[f32]; 2],
+    gx: &mut [f32],
+    gy: &mut [f32],
+    energy: &mut [f32],
+) -> f64 {
+    for ((((gx, gy), e), (&du, &dc)), ((&dd, &su), &sd)) in gx
+        .iter_mut()
+        .zip(gy.iter_mut())
+        .zip(energy.iter_mut())
+        .zip(d_up.iter().zip(d))
+        .zip(d_down.iter().zip(s_up).zip(s_down))
+    {
+        let x = smooth3(du, dc, dd) * SCHARR_SCALE;
+        let y = (sd - su) * SCHARR_SCALE;
+        *gx = x;
+        *gy = y;
+        *e = x * x + y * y;
+    }
+    // the row's total in PREFIX_CHAINS running sums (the floor's mean)
+    let mut chains = [0.0_f64; PREFIX_CHAINS];
+    let (blocks, tail) = energy.as_chunks::<PREFIX_CHAINS>();
+    for block in blocks {
+        for (c, v) in chains.iter_mut().zip(block) {
+            *c += f64::from(*v);
+        }
+    }
+    for (c, v) in chains.iter_mut().zip(tail) {
+        *c += f64::from(*v);
+    }
+    (chains[0] + chains[1]) + (chains[2] + chains[3])
+}
+
+/// Row `k` reflected into `0..n` without repeating the edge (`−1 → 1`,
+/// `n → n − 2`; one row reflects onto itself), for `k` in `−1..=n`.
+fn reflect_row(k: isize, n: usize) -> usize {
     if n == 1 {
-        return 0;
+        0
+    } else if k < 0 {
+        1
+    } else if k as usize >= n {
+        n - 2
+    } else {
+        k as usize
     }
-    let n = n as isize;
-    let mut k = k;
-    if k < 0 {
-        k = -k;
-    }
-    if k >= n {
-        k = 2 * (n - 1) - k;
-    }
-    k.clamp(0, n - 1) as usize
 }
 
-/// The Scharr gradients `(gx, gy)` (f64) of a `w × h` image, separably:
-/// per row (its ends reflected) the difference `I[j+1] − I[j−1]` and the
-/// smoothing `3·I[j−1] + 10·I[j] + 3·I[j+1]`, then across the rows (reflected
-/// alike) `gx = (3·d[i−1] + 10·d[i] + 3·d[i+1])/32`, `gy = (s[i+1] − s[i−1])/32`.
-fn scharr(d: &[f32], w: usize, h: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut diff = vec![0.0_f64; w * h];
-    let mut smooth = vec![0.0_f64; w * h];
-    for i in 0..h {
-        let row = &d[i * w..(i + 1) * w];
-        let at = |j: isize| f64::from(row[reflect(j, w)]);
-        for j in 0..w {
-            let (left, centre, right) = if j == 0 || j + 1 >= w {
-                let j = j as isize;
-                (at(j - 1), at(j), at(j + 1))
-            } else {
-                (
-                    f64::from(row[j - 1]),
-                    f64::from(row[j]),
-                    f64::from(row[j + 1]),
-                )
-            };
-            diff[i * w + j] = right - left;
-            smooth[i * w + j] = 3.0 * left + 10.0 * centre + 3.0 * right;
-        }
-    }
-    let mut gx = vec![0.0; w * h];
-    let mut gy = vec![0.0; w * h];
-    for i in 0..h {
-        let (up, down) = (reflect(i as isize - 1, h), reflect(i as isize + 1, h));
-        for j in 0..w {
-            let k = i * w + j;
-            gx[k] = (3.0 * diff[up * w + j] + 10.0 * diff[k] + 3.0 * diff[down * w + j]) / 32.0;
-            gy[k] = (smooth[down * w + j] - smooth[up * w + j]) / 32.0;
-        }
-    }
-    (gx, gy)
-}
-
-/// `C1`, `C2` of the module docs, the box means by a summed-area table (f64).
+/// `C1`, `C2` of the module docs (see [`orientation_sweep`]), compiled for
+/// the instruction set dispatched at run time (`pulp`; AVX2 on x86-64 where
+/// present): the same `f32` and `f64` operations in the same order as on
+/// the baseline target (never fused nor reordered; `f32` division is
+/// correctly rounded on every set), so the same bits (property test
+/// `dispatched_sweep_equals_the_baseline_one_bit_for_bit`).
 fn orientation_channels(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
-    let (gx, gy) = scharr(d, w, h);
-    let energy: Vec<f64> = gx.iter().zip(&gy).map(|(x, y)| x * x + y * y).collect();
-    let floor = ORIENTATION_FLOOR_REL * energy.iter().sum::<f64>() / (w * h) as f64;
-    // summed-area table with a zero first row and column
-    let mut table = vec![0.0_f64; (w + 1) * (h + 1)];
-    for i in 0..h {
-        let mut row = 0.0;
-        for j in 0..w {
-            row += energy[i * w + j];
-            table[(i + 1) * (w + 1) + j + 1] = table[i * (w + 1) + j + 1] + row;
-        }
+    pulp::Arch::new().dispatch(Sweep { d, w, h, r })
+}
+
+/// [`orientation_channels`]' arguments, as the `pulp` operation whose body
+/// ([`orientation_sweep`], inlined) is compiled for the dispatched set.
+struct Sweep<'a> {
+    d: &'a [f32],
+    w: usize,
+    h: usize,
+    r: usize,
+}
+
+impl pulp::WithSimd for Sweep<'_> {
+    type Output = (Vec<f32>, Vec<f32>);
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        orientation_sweep(self.d, self.w, self.h, self.r)
     }
-    let mut c1 = vec![0.0_f32; w * h];
-    let mut c2 = vec![0.0_f32; w * h];
+}
+
+/// The body of [`orientation_channels`] in two sweeps over the rows, every
+/// buffer written before it is read (none zeroed first):
+///
+/// 1. the separable Scharr gradients in `f32`: per source row its
+///    horizontal pass once (a ring of three rows), per output row the
+///    vertical pass, `gx` and `gy` stored in the two output planes and
+///    `|∇I|²` in an energy plane, the total in `f64` (the floor);
+/// 2. the clipped box sums of `|∇I|²` by column sums over a sliding window
+///    of rows and a row prefix (both `f64`: every term an `f32`, so the
+///    running sums lose at most `~h·2⁻⁵³` of the largest column sum, far
+///    below `f32`; see the tests' bound), the box mean plus the floor in
+///    `f64` rounded once to `f32`, its reciprocal once per pixel, then `C1 =
+///    (gx² − gy²)·(1/E)` and `C2 = (2·gx·gy)·(1/E)` in `f32` over the
+///    gradients in place. A zero or non-finite `1/E` gives zeros.
+///
+/// Against the `f64` definition the result is within a relative
+/// [`tests::F32_TOLERANCE`](self) of the pixel's scale (property test
+/// `channels_match_the_naive_definition`).
+#[inline(always)]
+fn orientation_sweep(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut c1 = Vec::with_capacity(w * h);
+    let mut c2 = Vec::with_capacity(w * h);
+    let mut energy = Vec::with_capacity(w * h);
+    c1.resize(w * h, 0.0_f32);
+    c2.resize(w * h, 0.0_f32);
+    energy.resize(w * h, 0.0_f32);
+    // the horizontal pass of source rows k, k + 1, k + 2 in slots k % 3
+    let mut diff = vec![0.0_f32; 3 * w];
+    let mut smooth = vec![0.0_f32; 3 * w];
+    let mut done = 0;
+    let mut total = 0.0_f64;
     for i in 0..h {
-        let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(h));
-        for j in 0..w {
+        let (up, down) = (
+            reflect_row(i as isize - 1, h),
+            reflect_row(i as isize + 1, h),
+        );
+        while done <= down {
+            let slot = (done % 3) * w;
+            horizontal_row(
+                &d[done * w..(done + 1) * w],
+                &mut diff[slot..slot + w],
+                &mut smooth[slot..slot + w],
+            );
+            done += 1;
+        }
+        let row = |k: usize| (k % 3) * w..(k % 3 + 1) * w;
+        total += vertical_row(
+            [&diff[row(up)], &diff[row(i)], &diff[row(down)]],
+            [&smooth[row(up)], &smooth[row(down)]],
+            &mut c1[i * w..(i + 1) * w],
+            &mut c2[i * w..(i + 1) * w],
+            &mut energy[i * w..(i + 1) * w],
+        );
+    }
+    let floor = ORIENTATION_FLOOR_REL * total / (w * h) as f64;
+    box_normalise(&energy, w, h, r, floor, &mut c1, &mut c2);
+    (c1, c2)
+}
+
+/// Sweep 2 of [`orientation_sweep`]: `gx`, `gy` (in `c1`, `c2`) turned into
+/// `C1`, `C2` by the clipped box means of `energy`.
+#[inline(always)]
+fn box_normalise(
+    energy: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    floor: f64,
+    c1: &mut [f32],
+    c2: &mut [f32],
+) {
+    let mut column = vec![0.0_f64; w];
+    let mut prefix = vec![0.0_f64; w + 1];
+    let mut reciprocal = vec![0.0_f32; w];
+    let add_row = |column: &mut [f64], k: usize| {
+        for (c, v) in column.iter_mut().zip(&energy[k * w..(k + 1) * w]) {
+            *c += f64::from(*v);
+        }
+    };
+    let remove_row = |column: &mut [f64], k: usize| {
+        for (c, v) in column.iter_mut().zip(&energy[k * w..(k + 1) * w]) {
+            *c -= f64::from(*v);
+        }
+    };
+    for k in 0..r.min(h) {
+        add_row(&mut column, k);
+    }
+    // the clipped box's column counts: the same for every row
+    let counts: Vec<f64> = (0..w)
+        .map(|j| ((j + r + 1).min(w) - j.saturating_sub(r)) as f64)
+        .collect();
+    // the reciprocal of each box's area, recomputed when the row count changes
+    let mut inverse_area = vec![0.0_f64; w];
+    let mut area_rows = 0.0;
+    let inner = if w > 2 * r { r..w - r } else { w..w };
+    for i in 0..h {
+        if i + r < h {
+            add_row(&mut column, i + r);
+        }
+        if i > r {
+            remove_row(&mut column, i - r - 1);
+        }
+        let rows = ((i + r + 1).min(h) - i.saturating_sub(r)) as f64;
+        if rows != area_rows {
+            for (a, &count) in inverse_area.iter_mut().zip(&counts) {
+                *a = 1.0 / (rows * count);
+            }
+            area_rows = rows;
+        }
+        prefix_sums(&column, &mut prefix);
+        let to_reciprocal = |sum: f64, inverse: f64| {
+            let e = ((sum * inverse).max(0.0) + floor) as f32;
+            let q = 1.0 / e;
+            if q.is_finite() { q } else { 0.0 }
+        };
+        // the clipped boxes near the sides, the rest by slices
+        for j in (0..inner.start).chain(inner.end..w) {
             let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(w));
-            let sum =
-                table[i1 * (w + 1) + j1] - table[i0 * (w + 1) + j1] - table[i1 * (w + 1) + j0]
-                    + table[i0 * (w + 1) + j0];
-            let mean = sum.max(0.0) / ((i1 - i0) * (j1 - j0)) as f64;
-            let e = mean + floor;
-            let k = i * w + j;
-            let (x, y) = (gx[k], gy[k]);
-            if e > 0.0 && e.is_finite() {
-                c1[k] = ((x * x - y * y) / e) as f32;
-                c2[k] = (2.0 * x * y / e) as f32;
+            reciprocal[j] = to_reciprocal(prefix[j1] - prefix[j0], inverse_area[j]);
+        }
+        if !inner.is_empty() {
+            for (((q, hi), lo), &inverse) in reciprocal[inner.clone()]
+                .iter_mut()
+                .zip(&prefix[inner.start + r + 1..])
+                .zip(&prefix[inner.start - r..])
+                .zip(&inverse_area[inner.clone()])
+            {
+                *q = to_reciprocal(hi - lo, inverse);
             }
         }
+        for ((x, y), &q) in c1[i * w..(i + 1) * w]
+            .iter_mut()
+            .zip(&mut c2[i * w..(i + 1) * w])
+            .zip(&reciprocal)
+        {
+            let (gx, gy) = (*x, *y);
+            *x = (gx * gx - gy * gy) * q;
+            *y = (2.0 * gx * gy) * q;
+        }
     }
-    (c1, c2)
 }
 
 #[cfg(test)]
@@ -199,9 +369,27 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// The channels by the definition: per pixel the Scharr sums and the
-    /// box mean by a loop over the clipped box.
-    fn naive(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f64>, Vec<f64>) {
+    /// Index `k` reflected into `0..n` without repeating the edge (`−1 →
+    /// 1`, `n → n − 2`); a single sample reflects onto itself.
+    fn reflect(k: isize, n: usize) -> usize {
+        if n == 1 {
+            return 0;
+        }
+        let n = n as isize;
+        let mut k = k;
+        if k < 0 {
+            k = -k;
+        }
+        if k >= n {
+            k = 2 * (n - 1) - k;
+        }
+        k.clamp(0, n - 1) as usize
+    }
+
+    /// The channels by the definition, in `f64`: per pixel the Scharr sums
+    /// and the box mean by a loop over the clipped box; with each pixel's
+    /// `E`.
+    fn naive(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let px = |i: isize, j: isize| f64::from(d[reflect(i, h) * w + reflect(j, w)]);
         let grad = |i: isize, j: isize| {
             let mut gx = 0.0;
@@ -225,6 +413,7 @@ mod tests {
         let floor = ORIENTATION_FLOOR_REL * total / (w * h) as f64;
         let mut c1 = vec![0.0; w * h];
         let mut c2 = vec![0.0; w * h];
+        let mut es = vec![0.0; w * h];
         for i in 0..h {
             for j in 0..w {
                 let mut s = 0.0;
@@ -237,35 +426,148 @@ mod tests {
                 }
                 let e = s / n + floor;
                 let (x, y) = grad(i as isize, j as isize);
+                es[i * w + j] = e;
                 if e > 0.0 {
                     c1[i * w + j] = (x * x - y * y) / e;
                     c2[i * w + j] = 2.0 * x * y / e;
                 }
             }
         }
-        (c1, c2)
+        (c1, c2, es)
+    }
+
+    /// `K·u` (`u = 2⁻²⁴`, the `f32` unit roundoff) of the `f32` channels'
+    /// error bound against the `f64` definition,
+    /// `|ΔC| ≤ F32_TOLERANCE·(1 + M/√E)·(1 + |C|)`, `M` the image's largest
+    /// `|I|`, `E` the pixel's normalisation, `|C| = |∇I|²/E` its length.
+    /// From the roundings: each Scharr gradient is within `~5·u·M` of its
+    /// `f64` value, so `|∇I|²` within `~20·u·M·|∇I|`, the box mean
+    /// (`f64` sums of those `f32` terms; the sliding sums' own drift is
+    /// `~h·2⁻⁵³` of a column sum, negligible) within `20·u·M·√E + 3·u·E`,
+    /// the reciprocal and the products `u` each: `|ΔC| ≤ u·(7·|C| +
+    /// 20·(M/√E)·(|C| + √|C|))`, inside `40·u·(1 + M/√E)·(1 + |C|)`; `K = 64`
+    /// leaves room for the terms rounded off.
+    const F32_TOLERANCE: f64 = 64.0 / (1u64 << 24) as f64;
+
+    /// `w × h` pseudo-random samples in `offset + gain·[0, 1)`, the first
+    /// `steep_rows` rows with a steep texture (×1000) and the `flat_rows`
+    /// after them flat: the sliding box sums there come from running sums
+    /// that went far up and back down.
+    fn samples(
+        w: usize,
+        h: usize,
+        seed: u64,
+        (offset, gain): (f32, f32),
+        (steep_rows, flat_rows): (usize, usize),
+    ) -> Vec<f32> {
+        let mut state = seed | 1;
+        (0..w * h)
+            .map(|k| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let v = (state >> 40) as f32 / (1u64 << 24) as f32;
+                let i = k / w;
+                if i < steep_rows {
+                    offset + 1000.0 * gain * v
+                } else if i < steep_rows + flat_rows {
+                    offset
+                } else {
+                    offset + gain * v
+                }
+            })
+            .collect()
+    }
+
+    fn check_against_naive(d: &[f32], w: usize, h: usize, r: usize) -> Result<(), TestCaseError> {
+        let (c1, c2) = orientation_channels(d, w, h, r);
+        let (n1, n2, e) = naive(d, w, h, r);
+        let m = d.iter().fold(0.0_f64, |m, v| m.max(f64::from(v.abs())));
+        for k in 0..w * h {
+            let length = n1[k].hypot(n2[k]);
+            let scale = if e[k] > 0.0 {
+                1.0 + m / e[k].sqrt()
+            } else {
+                1.0
+            };
+            let tol = F32_TOLERANCE * scale * (1.0 + length);
+            prop_assert!(
+                (f64::from(c1[k]) - n1[k]).abs() <= tol,
+                "c1 {} {} at {} ({}×{}, r {}, tol {})",
+                c1[k],
+                n1[k],
+                k,
+                w,
+                h,
+                r,
+                tol
+            );
+            prop_assert!(
+                (f64::from(c2[k]) - n2[k]).abs() <= tol,
+                "c2 {} {} at {} ({}×{}, r {}, tol {})",
+                c2[k],
+                n2[k],
+                k,
+                w,
+                h,
+                r,
+                tol
+            );
+        }
+        Ok(())
     }
 
     proptest! {
         #[test]
         fn channels_match_the_naive_definition(
-            w in 1usize..20, h in 1usize..20, r in 1usize..9,
+            w in 1usize..40, h in 1usize..40, r in 1usize..20,
+            seed in any::<u64>(),
+            offset in prop_oneof![Just(0.0_f32), -100.0_f32..100.0],
+            gain in prop_oneof![Just(1.0_f32), 1e-3_f32..10.0],
+            steep_rows in 0usize..8, flat_rows in 0usize..12,
+        ) {
+            let d = samples(w, h, seed, (offset, gain), (steep_rows, flat_rows));
+            check_against_naive(&d, w, h, r)?;
+        }
+
+        /// The tiny images: one pixel, one or two rows or columns, boxes
+        /// larger than the image.
+        #[test]
+        fn tiny_images_match_the_naive_definition(
+            w in 1usize..4, h in 1usize..12, r in 1usize..12,
+            transpose in any::<bool>(), seed in any::<u64>(),
+        ) {
+            let (w, h) = if transpose { (h, w) } else { (w, h) };
+            let d = samples(w, h, seed, (0.0, 1.0), (0, 0));
+            check_against_naive(&d, w, h, r)?;
+        }
+
+        /// The sweep compiled for the dispatched instruction set against
+        /// the same code on the baseline target: the same planes, bit for
+        /// bit.
+        #[test]
+        fn dispatched_sweep_equals_the_baseline_one_bit_for_bit(
+            w in 1usize..90, h in 1usize..40, r in 1usize..20,
             seed in any::<u64>(),
         ) {
-            let mut state = seed | 1;
-            let d: Vec<f32> = (0..w * h).map(|_| {
-                state ^= state << 13; state ^= state >> 7; state ^= state << 17;
-                (state >> 40) as f32 / (1u64 << 24) as f32
-            }).collect();
-            let (c1, c2) = orientation_channels(&d, w, h, r);
-            let (n1, n2) = naive(&d, w, h, r);
-            for k in 0..w * h {
-                // |C| ≤ |∇I|²/ε, well inside f32; the box sums' f64 rounding
-                // is far below the f32 output's
-                let tol = 1e-5 * (1.0 + n1[k].abs().max(n2[k].abs()));
-                prop_assert!((f64::from(c1[k]) - n1[k]).abs() <= tol, "c1 {} {} at {}", c1[k], n1[k], k);
-                prop_assert!((f64::from(c2[k]) - n2[k]).abs() <= tol, "c2 {} {} at {}", c2[k], n2[k], k);
+            let d = samples(w, h, seed, (0.5, 2.0), (0, 0));
+            let got = orientation_channels(&d, w, h, r);
+            let want = orientation_sweep(&d, w, h, r);
+            for (g, n) in [(&got.0, &want.0), (&got.1, &want.1)] {
+                prop_assert_eq!(g.len(), w * h);
+                for (k, (a, b)) in g.iter().zip(n.iter()).enumerate() {
+                    prop_assert_eq!(a.to_bits(), b.to_bits(), "pixel {} ({}×{}, r {})", k, w, h, r);
+                }
             }
+        }
+    }
+
+    #[test]
+    fn flat_image_gives_zeros() {
+        for (w, h) in [(1, 1), (1, 5), (5, 1), (9, 7)] {
+            let d = vec![0.25_f32; w * h];
+            let (c1, c2) = orientation_channels(&d, w, h, 3);
+            assert!(c1.iter().chain(&c2).all(|v| *v == 0.0), "{w}×{h}");
         }
     }
 
