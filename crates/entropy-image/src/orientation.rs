@@ -143,32 +143,38 @@ fn horizontal_row(row: &[f32], diff: &mut [f32], smooth: &mut [f32]) {
 const SCHARR_SCALE: f32 = 1.0 / 32.0;
 
 /// The vertical pass of one row: `gx = (3·d_up + 10·d + 3·d_down)/32`,
-/// `gy = (s_down − s_up)/32` into `gx`, `gy`, and `|∇I|² = gx² + gy²` into
-/// `energy` (all `f32`); the total of the energies in `f64`.
+/// `gy = (s_down − s_up)/32` appended to `gx`, `gy`, and `|∇I|² = gx² +
+/// gy²` to `energy` (all `f32`; each a loop over slices, the planes never
+/// zeroed first); the total of the row's energies in `f64`.
 #[inline(always)]
 fn vertical_row(
     [d_up, d, d_down]: [&[f32]; 3],
     [s_up, s_down]: [&[f32]; 2],
-    gx: &mut [f32],
-    gy: &mut [f32],
-    energy: &mut [f32],
+    gx: &mut Vec<f32>,
+    gy: &mut Vec<f32>,
+    energy: &mut Vec<f32>,
 ) -> f64 {
-    for ((((gx, gy), e), (&du, &dc)), ((&dd, &su), &sd)) in gx
-        .iter_mut()
-        .zip(gy.iter_mut())
-        .zip(energy.iter_mut())
-        .zip(d_up.iter().zip(d))
-        .zip(d_down.iter().zip(s_up).zip(s_down))
-    {
-        let x = smooth3(du, dc, dd) * SCHARR_SCALE;
-        let y = (sd - su) * SCHARR_SCALE;
-        *gx = x;
-        *gy = y;
-        *e = x * x + y * y;
-    }
+    let start = gx.len();
+    gx.extend(
+        d_up.iter()
+            .zip(d)
+            .zip(d_down)
+            .map(|((&du, &dc), &dd)| smooth3(du, dc, dd) * SCHARR_SCALE),
+    );
+    gy.extend(
+        s_up.iter()
+            .zip(s_down)
+            .map(|(&su, &sd)| (sd - su) * SCHARR_SCALE),
+    );
+    energy.extend(
+        gx[start..]
+            .iter()
+            .zip(&gy[start..])
+            .map(|(&x, &y)| x * x + y * y),
+    );
     // the row's total in PREFIX_CHAINS running sums (the floor's mean)
     let mut chains = [0.0_f64; PREFIX_CHAINS];
-    let (blocks, tail) = energy.as_chunks::<PREFIX_CHAINS>();
+    let (blocks, tail) = energy[start..].as_chunks::<PREFIX_CHAINS>();
     for block in blocks {
         for (c, v) in chains.iter_mut().zip(block) {
             *c += f64::from(*v);
@@ -227,8 +233,8 @@ impl pulp::WithSimd for Sweep<'_> {
 ///
 /// 1. the separable Scharr gradients in `f32`: per source row its
 ///    horizontal pass once (a ring of three rows), per output row the
-///    vertical pass, `gx` and `gy` stored in the two output planes and
-///    `|∇I|²` in an energy plane, the total in `f64` (the floor);
+///    vertical pass, `gx` and `gy` appended to the two output planes and
+///    `|∇I|²` to an energy plane, the total in `f64` (the floor);
 /// 2. the clipped box sums of `|∇I|²` by column sums over a sliding window
 ///    of rows and a row prefix (both `f64`: every term an `f32`, so the
 ///    running sums lose at most `~h·2⁻⁵³` of the largest column sum, far
@@ -242,12 +248,10 @@ impl pulp::WithSimd for Sweep<'_> {
 /// `channels_match_the_naive_definition`).
 #[inline(always)]
 fn orientation_sweep(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
+    // appended row by row below (not zeroed first)
     let mut c1 = Vec::with_capacity(w * h);
     let mut c2 = Vec::with_capacity(w * h);
     let mut energy = Vec::with_capacity(w * h);
-    c1.resize(w * h, 0.0_f32);
-    c2.resize(w * h, 0.0_f32);
-    energy.resize(w * h, 0.0_f32);
     // the horizontal pass of source rows k, k + 1, k + 2 in slots k % 3
     let mut diff = vec![0.0_f32; 3 * w];
     let mut smooth = vec![0.0_f32; 3 * w];
@@ -271,9 +275,9 @@ fn orientation_sweep(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<
         total += vertical_row(
             [&diff[row(up)], &diff[row(i)], &diff[row(down)]],
             [&smooth[row(up)], &smooth[row(down)]],
-            &mut c1[i * w..(i + 1) * w],
-            &mut c2[i * w..(i + 1) * w],
-            &mut energy[i * w..(i + 1) * w],
+            &mut c1,
+            &mut c2,
+            &mut energy,
         );
     }
     let floor = ORIENTATION_FLOOR_REL * total / (w * h) as f64;

@@ -626,7 +626,15 @@ struct Work {
     /// stale, and the buffer possibly longer): the cluster-robust
     /// covariance reads them back.
     samples: Vec<f32>,
+    /// Per row, the [`lanes::WeightedSums`] of the last
+    /// [`pass_remixed_pair`] (row `i` valid where its interval is not
+    /// empty).
+    row_sums: Vec<RowSums>,
 }
+
+/// One row's [`lanes::WeightedSums`]: `Σ q·L` for the five weights, `Σ L`,
+/// `Σ L²`.
+type RowSums = ([f32; lanes::N_WEIGHTS], f32, f32);
 
 /// The buffers of one estimate, kept per thread across estimates so that
 /// an estimate does not allocate (nor zero) its planes: the reference
@@ -1610,7 +1618,6 @@ fn fill_intervals(
 }
 
 /// The reduced system, `ρ` and the overlap at `affine`.
-#[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
 fn evaluate(
     side: &RefSide,
     live: &Level,
@@ -1619,6 +1626,30 @@ fn evaluate(
     work: &mut Work,
     par: Par,
 ) -> Evaluation {
+    let (warp, full, moment_total) = reference_system(side, live, affine, work);
+    pass(side, live, &warp, work, par);
+    let mut b8 = [0.0_f64; 8];
+    let mut ll = 0.0;
+    for chunk in &work.chunks {
+        for (t, v) in b8.iter_mut().zip(chunk.b) {
+            *t += v;
+        }
+        ll += chunk.ll;
+    }
+    reduced_system(&full, &moment_total, &b8, ll, model)
+}
+
+/// The reference half of [`evaluate`] at `affine`: the warp, each row's
+/// interval (in `work`), the augmented 8×8 matrix and the moments' totals
+/// over the intervals (rows whose interval did not move keep their cached
+/// moments).
+#[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
+fn reference_system(
+    side: &RefSide,
+    live: &Level,
+    affine: &Affine,
+    work: &mut Work,
+) -> (PlaneWarp, [f64; 64], [f64; N_MOMENTS]) {
     let centre = side.level.map().source_centre();
     let warp = PlaneWarp::new(affine, side.level.map(), live.map(), centre);
     fill_intervals(side, live, &warp, &mut work.intervals);
@@ -1656,15 +1687,20 @@ fn evaluate(
             full[c1 * 8 + c2] = full[c2 * 8 + c1];
         }
     }
-    pass(side, live, &warp, work, par);
-    let mut b8 = [0.0_f64; 8];
-    let mut ll = 0.0;
-    for chunk in &work.chunks {
-        for (t, v) in b8.iter_mut().zip(chunk.b) {
-            *t += v;
-        }
-        ll += chunk.ll;
-    }
+    (warp, full, moment_total)
+}
+
+/// The second half of [`evaluate`]: the system reduced by the model's
+/// basis, `ρ`, the variances and the overlap, from the reference's matrix
+/// and moments and the pass's right-hand sides `b8` and `Σ L²`.
+#[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
+fn reduced_system(
+    full: &[f64; 64],
+    moment_total: &[f64; N_MOMENTS],
+    b8: &[f64; 8],
+    ll: f64,
+    model: EccModel,
+) -> Evaluation {
     // reduce by the augmented basis: columns k of the model, then R and 1
     let basis = model.basis();
     let k = basis.len();
@@ -1736,20 +1772,94 @@ fn evaluate_channels(
     if let [only] = chans {
         return evaluate(only.side, only.live, affine, model, only.work, par);
     }
-    let mut evals: Vec<Evaluation> = chans
-        .iter_mut()
-        .map(|c| evaluate(c.side, c.live, affine, model, c.work, par))
-        .collect();
-    if let Some([a, b]) = remix {
+    let mut evals = [None; MAX_ECC_CHANNELS];
+    if let Some(pair) = remix {
         let (sin, cos) = (2.0 * rotation_angle(affine)).sin_cos();
-        remix_samples(chans, [a, b], cos as f32, sin as f32);
-        for c in [a, b] {
-            let (rhs, ll) = resum(chans[c].side, chans[c].work, model);
-            evals[c].rhs = rhs;
-            evals[c].ll = ll;
+        let remixed =
+            evaluate_remixed_pair(chans, pair, affine, model, [cos as f32, sin as f32], par);
+        for (c, eval) in pair.into_iter().zip(remixed) {
+            evals[c] = Some(eval);
         }
     }
+    for (chan, eval) in chans.iter_mut().zip(evals.iter_mut()) {
+        if eval.is_none() {
+            *eval = Some(evaluate(
+                chan.side, chan.live, affine, model, chan.work, par,
+            ));
+        }
+    }
+    let evals: Vec<Evaluation> = evals.into_iter().flatten().collect();
     pool(&evals, model.dof())
+}
+
+/// The doubled-angle pair `(a, b)` of `chans` evaluated at `affine` with
+/// its live samples turned by `−2θ` (`[cos, sin]` of `2θ`): each channel's
+/// reference system, then one pass over both ([`pass_remixed_pair`]: each
+/// row of both sampled, turned, and summed once), the right-hand sides and
+/// `Σ L²` from the turned samples. The same bits as evaluating each
+/// channel, turning the stored samples and re-summing them
+/// ([`evaluate_remixed_pair_separately`], the fallback when the two
+/// channels' rows do not cover the same columns; test
+/// `fused_remix_equals_the_separate_remix_bit_for_bit`), one sweep fewer.
+fn evaluate_remixed_pair<'a>(
+    chans: &mut [ChanLevel<'a>],
+    [a, b]: [usize; 2],
+    affine: &Affine,
+    model: EccModel,
+    [cos, sin]: [f32; 2],
+    par: Par,
+) -> [Evaluation; 2] {
+    let (lo, hi) = (a.min(b), a.max(b));
+    let (left, right) = chans.split_at_mut(hi);
+    let (first, second) = (&mut left[lo], &mut right[0]);
+    let (re, im) = if a < b {
+        (first, second)
+    } else {
+        (second, first)
+    };
+    let (warp_re, full_re, total_re) = reference_system(re.side, re.live, affine, re.work);
+    let (warp_im, full_im, total_im) = reference_system(im.side, im.live, affine, im.work);
+    let _ = warp_im;
+    if re.work.intervals != im.work.intervals
+        || re.side.level.map() != im.side.level.map()
+        || re.live.map() != im.live.map()
+    {
+        return evaluate_remixed_pair_separately(re, im, affine, model, [cos, sin], par);
+    }
+    pass_remixed_pair(
+        [re.side, im.side],
+        [re.live, im.live],
+        &warp_re,
+        [&mut *re.work, &mut *im.work],
+        [cos, sin],
+        par,
+    );
+    // in the pair's order: the real channel `a`, then `b`
+    [(full_re, total_re, &*re), (full_im, total_im, &*im)].map(|(full, total, chan)| {
+        let (b8, ll) = row_sums_total(chan.side, chan.work);
+        let mut eval = reduced_system(&full, &total, &b8, ll, model);
+        (eval.rhs, eval.ll) = resum_reduced(&b8, ll, model);
+        eval
+    })
+}
+
+/// [`evaluate_remixed_pair`] the long way (`re`, `im` the pair's channels):
+/// each channel evaluated, the stored samples turned, then re-summed.
+fn evaluate_remixed_pair_separately<'a>(
+    re: &mut ChanLevel<'a>,
+    im: &mut ChanLevel<'a>,
+    affine: &Affine,
+    model: EccModel,
+    [cos, sin]: [f32; 2],
+    par: Par,
+) -> [Evaluation; 2] {
+    let mut evals =
+        [&mut *re, &mut *im].map(|c| evaluate(c.side, c.live, affine, model, c.work, par));
+    remix_samples(re, im, cos, sin);
+    for (eval, chan) in evals.iter_mut().zip([&*re, &*im]) {
+        (eval.rhs, eval.ll) = resum(chan.side, chan.work, model);
+    }
+    evals
 }
 
 /// The rotation of an affine `u = a1 x + a2 y + a3, v = a4 x + a5 y + a6`:
@@ -1759,18 +1869,10 @@ fn rotation_angle(affine: &Affine) -> f64 {
     (a[3] - a[1]).atan2(2.0 + a[0] + a[4])
 }
 
-/// Turn the live samples of the doubled-angle pair `(a, b)` by `−2θ`
+/// Turn the live samples of the doubled-angle pair `(re, im)` by `−2θ`
 /// (`cos`, `sin` of `2θ`): `(re, im) → (c·re + s·im, −s·re + c·im)` over
-/// each row's interval.
-fn remix_samples(chans: &mut [ChanLevel<'_>], [a, b]: [usize; 2], cos: f32, sin: f32) {
-    let (lo, hi) = (a.min(b), a.max(b));
-    let (left, right) = chans.split_at_mut(hi);
-    let (first, second) = (&mut left[lo], &mut right[0]);
-    let (re_chan, im_chan) = if a < b {
-        (first, second)
-    } else {
-        (second, first)
-    };
+/// each row's interval (the real channel's).
+fn remix_samples<'a>(re_chan: &mut ChanLevel<'a>, im_chan: &mut ChanLevel<'a>, cos: f32, sin: f32) {
     let w = re_chan.side.level.width();
     let Work {
         intervals, samples, ..
@@ -1801,7 +1903,7 @@ fn resum(side: &RefSide, work: &Work, model: EccModel) -> ([f64; 8], f64) {
             continue;
         }
         let row = i * w + j0..i * w + j1;
-        let ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll) = arch.dispatch(lanes::WeightedSums {
+        let sums = arch.dispatch(lanes::WeightedSums {
             inputs: [
                 &side.gx.data()[row.clone()],
                 &side.gx_x[row.clone()],
@@ -1811,23 +1913,53 @@ fn resum(side: &RefSide, work: &Work, model: EccModel) -> ([f64; 8], f64) {
             ],
             l: &work.samples[row],
         });
-        let y = side.cy[i];
-        let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
-        b[0] += f64::from(s_gxx);
-        b[1] += y * s_gx;
-        b[2] += s_gx;
-        b[3] += f64::from(s_gyx);
-        b[4] += y * s_gy;
-        b[5] += s_gy;
-        b[6] += f64::from(s_r);
-        b[7] += f64::from(s_l);
-        ll += f64::from(s_ll);
+        add_row_sums(&mut b, &mut ll, side.cy[i], sums);
     }
+    resum_reduced(&b, ll, model)
+}
+
+/// One row's [`lanes::WeightedSums`] added to the right-hand sides `b` and
+/// `Σ L²` (`y` the row's centred coordinate), in [`pass`]'s order.
+#[inline(always)]
+fn add_row_sums(
+    b: &mut [f64; 8],
+    ll: &mut f64,
+    y: f64,
+    ([s_gx, s_gxx, s_gy, s_gyx, s_r], s_l, s_ll): RowSums,
+) {
+    let (s_gx, s_gy) = (f64::from(s_gx), f64::from(s_gy));
+    b[0] += f64::from(s_gxx);
+    b[1] += y * s_gx;
+    b[2] += s_gx;
+    b[3] += f64::from(s_gyx);
+    b[4] += y * s_gy;
+    b[5] += s_gy;
+    b[6] += f64::from(s_r);
+    b[7] += f64::from(s_l);
+    *ll += f64::from(s_ll);
+}
+
+/// The row sums [`pass_remixed_pair`] stored in `work`, added row after row
+/// as [`resum`] adds them: the 8 right-hand sides and `Σ L²`.
+fn row_sums_total(side: &RefSide, work: &Work) -> ([f64; 8], f64) {
+    let mut b = [0.0_f64; 8];
+    let mut ll = 0.0;
+    for (i, (&(j0, j1), &sums)) in work.intervals.iter().zip(&work.row_sums).enumerate() {
+        if j1 > j0 {
+            add_row_sums(&mut b, &mut ll, side.cy[i], sums);
+        }
+    }
+    (b, ll)
+}
+
+/// [`resum`]'s reduction of the 8 right-hand sides `b` by the model's
+/// basis (then `R` and `1`), and `Σ L²` as it is.
+fn resum_reduced(b: &[f64; 8], ll: f64, model: EccModel) -> ([f64; 8], f64) {
     let basis = model.basis();
     let k = basis.len();
     let mut rhs = [0.0_f64; 8];
     for (p, column) in basis.iter().enumerate() {
-        rhs[p] = column.iter().zip(&b).map(|(c, v)| c * v).sum();
+        rhs[p] = column.iter().zip(b).map(|(c, v)| c * v).sum();
     }
     rhs[k] = b[6];
     rhs[k + 1] = b[7];
@@ -2205,6 +2337,116 @@ fn pass_with(
         Par::Rayon(_) => chunks
             .par_iter_mut()
             .zip(samples.par_chunks_mut(CHUNK_ROWS * w))
+            .enumerate()
+            .for_each_init(PassScratch::default, run),
+    }
+}
+
+/// [`pass`] over the doubled-angle pair (`[re, im]`, the same warp and
+/// intervals, those of `works[0]`): per row both channels sampled into
+/// their samples, turned by `−2θ` (`[cos, sin]` of `2θ`) as
+/// [`remix_samples`] turns them, then each channel's seven sums of the
+/// turned row ([`lanes::WeightedSums`]) stored per row in
+/// [`Work::row_sums`] (added up by [`row_sums_total`] in [`resum`]'s order).
+fn pass_remixed_pair(
+    sides: [&RefSide; 2],
+    lives: [&Level; 2],
+    warp: &PlaneWarp,
+    works: [&mut Work; 2],
+    [cos, sin]: [f32; 2],
+    par: Par,
+) {
+    let h = sides[0].level.height();
+    let w = sides[0].level.width();
+    let [work_re, work_im] = works;
+    for work in [&mut *work_re, &mut *work_im] {
+        // grown when short, never shrunk (only the intervals' samples are read)
+        if work.samples.len() < w * h {
+            work.samples.resize(w * h, 0.0);
+        }
+        work.row_sums.clear();
+        work.row_sums.resize(h, ([0.0; lanes::N_WEIGHTS], 0.0, 0.0));
+    }
+    let intervals = &work_re.intervals[..];
+    let arch = pulp::Arch::new();
+    let views = lives.map(Level::view);
+    let weighted = |side: &RefSide, row: std::ops::Range<usize>, l: &[f32]| {
+        arch.dispatch(lanes::WeightedSums {
+            inputs: [
+                &side.gx.data()[row.clone()],
+                &side.gx_x[row.clone()],
+                &side.gy.data()[row.clone()],
+                &side.gy_x[row.clone()],
+                &side.level.data()[row],
+            ],
+            l,
+        })
+    };
+    type ChunkOut<'b> = (
+        (&'b mut [f32], &'b mut [RowSums]),
+        (&'b mut [f32], &'b mut [RowSums]),
+    );
+    let run = |scratch: &mut PassScratch,
+               (c, ((re_rows, re_sums), (im_rows, im_sums))): (usize, ChunkOut<'_>)| {
+        for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(h) {
+            let (j0, j1) = intervals[i];
+            if j1 <= j0 {
+                continue;
+            }
+            let (ax, ay) = (warp.x0 + warp.xy * i as f64, warp.y0 + warp.yy * i as f64);
+            let walk = FixedPointWalk::new(
+                (ax + warp.xx * j0 as f64, ay + warp.yx * j0 as f64),
+                (warp.xx, warp.yx),
+            );
+            let first = (i - c * CHUNK_ROWS) * w;
+            let re_row = &mut re_rows[first + j0..first + j1];
+            let im_row = &mut im_rows[first + j0..first + j1];
+            for (view, l_row) in views.iter().zip([&mut *re_row, &mut *im_row]) {
+                if !walk.sample_row_lanes(view, &mut scratch.corners, l_row) {
+                    walk.sample_row_or_nan(view, l_row);
+                }
+            }
+            for (re, im) in re_row.iter_mut().zip(im_row.iter_mut()) {
+                let (x, y) = (*re, *im);
+                *re = cos * x + sin * y;
+                *im = -sin * x + cos * y;
+            }
+            let row = i * w + j0..i * w + j1;
+            let k = i - c * CHUNK_ROWS;
+            re_sums[k] = weighted(sides[0], row.clone(), re_row);
+            im_sums[k] = weighted(sides[1], row, im_row);
+        }
+    };
+    let Work {
+        samples: re_samples,
+        row_sums: re_row_sums,
+        scratch,
+        ..
+    } = work_re;
+    let Work {
+        samples: im_samples,
+        row_sums: im_row_sums,
+        ..
+    } = work_im;
+    match par {
+        Par::Seq => re_samples
+            .chunks_mut(CHUNK_ROWS * w)
+            .zip(re_row_sums.chunks_mut(CHUNK_ROWS))
+            .zip(
+                im_samples
+                    .chunks_mut(CHUNK_ROWS * w)
+                    .zip(im_row_sums.chunks_mut(CHUNK_ROWS)),
+            )
+            .enumerate()
+            .for_each(|chunk| run(scratch, chunk)),
+        Par::Rayon(_) => re_samples
+            .par_chunks_mut(CHUNK_ROWS * w)
+            .zip(re_row_sums.par_chunks_mut(CHUNK_ROWS))
+            .zip(
+                im_samples
+                    .par_chunks_mut(CHUNK_ROWS * w)
+                    .zip(im_row_sums.par_chunks_mut(CHUNK_ROWS)),
+            )
             .enumerate()
             .for_each_init(PassScratch::default, run),
     }
@@ -2617,6 +2859,68 @@ mod tests {
             for (a, b) in lanes.iter().zip(&parallel) {
                 prop_assert_eq!(a.b.map(f64::to_bits), b.b.map(f64::to_bits));
                 prop_assert_eq!(a.ll.to_bits(), b.ll.to_bits());
+            }
+        }
+    }
+
+    proptest! {
+        /// The remixed pair in one pass ([`evaluate_remixed_pair`]) against
+        /// evaluating each channel, turning the stored samples and
+        /// re-summing them: the same systems and samples, bit for bit,
+        /// whichever channel is the real one, sequential or parallel.
+        #[test]
+        fn fused_remix_equals_the_separate_remix_bit_for_bit(
+            n in 8_usize..70,
+            phase in 0.0_f32..6.0,
+            (scale, angle, tx, ty) in (0.9..1.1, -0.4..0.4, -6.0..6.0, -6.0..6.0),
+            swap in any::<bool>(),
+            parallel in any::<bool>(),
+            model in prop_oneof![Just(EccModel::Affine), Just(EccModel::Similarity)],
+        ) {
+            let references = [level(n, 0.0), level(n, 1.3)];
+            let lives = [level(n, phase), level(n, phase + 1.3)];
+            let centre = references[0].map().source_centre();
+            let sides = references.map(|r| RefSide::new(r, centre, 0));
+            let affine = Affine::from_similarity(scale, angle, tx, ty);
+            let (sin, cos) = (2.0 * rotation_angle(&affine)).sin_cos();
+            let turn = [cos as f32, sin as f32];
+            let pair = if swap { [1, 0] } else { [0, 1] };
+            let par = if parallel { Par::Rayon(2) } else { Par::Seq };
+            let h = sides[0].level.height();
+            let mut works = [Work::new(h), Work::new(h), Work::new(h), Work::new(h)];
+            let mut kept = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+            let [w0, w1, w2, w3] = &mut works;
+            let [k0, k1, k2, k3] = &mut kept;
+            let chan = |c: usize, work, last_samples| ChanLevel {
+                side: &sides[c],
+                live: &lives[c],
+                work,
+                last_samples,
+            };
+            let mut fused_chans = [chan(0, w0, k0), chan(1, w1, k1)];
+            let fused = evaluate_remixed_pair(&mut fused_chans, pair, &affine, model, turn, par);
+            let [mut s0, mut s1] = [chan(0, w2, k2), chan(1, w3, k3)];
+            // both in the pair's order: [real, imaginary]
+            let separate = if swap {
+                evaluate_remixed_pair_separately(&mut s1, &mut s0, &affine, model, turn, Par::Seq)
+            } else {
+                evaluate_remixed_pair_separately(&mut s0, &mut s1, &affine, model, turn, Par::Seq)
+            };
+            for (f, e) in fused.iter().zip(&separate) {
+                prop_assert_eq!(f.normal.map(f64::to_bits), e.normal.map(f64::to_bits));
+                prop_assert_eq!(f.rhs.map(f64::to_bits), e.rhs.map(f64::to_bits));
+                prop_assert_eq!(f.ll.to_bits(), e.ll.to_bits());
+                prop_assert_eq!(f.n, e.n);
+                prop_assert_eq!(f.gradient_energy.to_bits(), e.gradient_energy.to_bits());
+            }
+            let w = sides[0].level.width();
+            for (a, b) in [(&fused_chans[0], &s0), (&fused_chans[1], &s1)] {
+                prop_assert_eq!(&a.work.intervals, &b.work.intervals);
+                for (i, &(j0, j1)) in a.work.intervals.iter().enumerate() {
+                    for j in j0..j1 {
+                        prop_assert_eq!(a.work.samples[i * w + j].to_bits(), b.work.samples[i * w + j].to_bits());
+                    }
+                }
             }
         }
     }
