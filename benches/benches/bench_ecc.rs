@@ -56,6 +56,9 @@ fn bench_default(c: &mut Criterion) {
     let mut group = c.benchmark_group("default_align");
     group.sample_size(20);
     let aligner = AlignerSpec::default().build().unwrap();
+    // the opt-in orientation plane (issue 10), the same cases
+    let orientation: AlignerSpec = toml::from_str(r#"ecc_plane = "orientation""#).unwrap();
+    let orientation = orientation.build().unwrap();
     for n in [256u32, 512] {
         let truth = Affine::from_similarity(1.02, 0.03, 3.0, -2.0);
         let (reference, live) = (
@@ -78,6 +81,24 @@ fn bench_default(c: &mut Criterion) {
                     .unwrap()
             });
         });
+        group.bench_with_input(
+            BenchmarkId::new("orientation, no prior (global + ecc)", n),
+            &n,
+            |b, _| {
+                b.iter(|| orientation.align(&reference, &live, Par::Seq).unwrap());
+            },
+        );
+        group.bench_with_input(
+            BenchmarkId::new("orientation, with prior (ecc)", n),
+            &n,
+            |b, _| {
+                b.iter(|| {
+                    orientation
+                        .align_from(&reference, &live, Some(&prior), Par::Seq)
+                        .unwrap()
+                });
+            },
+        );
     }
     group.finish();
 }

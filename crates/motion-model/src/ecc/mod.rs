@@ -553,6 +553,7 @@ impl RefSide {
 
     /// Moments of row `i` over the interval `[j0, j1)`: the full row minus
     /// the columns left out, or the interval itself when it is the smaller.
+    #[inline(always)]
     fn interval(&self, i: usize, (j0, j1): (usize, usize)) -> [f64; N_MOMENTS] {
         let w = self.level.width();
         if j1 <= j0 {
@@ -1643,6 +1644,7 @@ fn evaluate(
 /// interval (in `work`), the augmented 8×8 matrix and the moments' totals
 /// over the intervals (rows whose interval did not move keep their cached
 /// moments).
+#[inline(always)]
 #[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
 fn reference_system(
     side: &RefSide,
@@ -1693,6 +1695,7 @@ fn reference_system(
 /// The second half of [`evaluate`]: the system reduced by the model's
 /// basis, `ρ`, the variances and the overlap, from the reference's matrix
 /// and moments and the pass's right-hand sides `b8` and `Σ L²`.
+#[inline(always)]
 #[allow(clippy::needless_range_loop)] // index arithmetic over small fixed arrays
 fn reduced_system(
     full: &[f64; 64],
