@@ -3,7 +3,8 @@
 //! `valgrind --tool=callgrind --toggle-collect='*GlobalEccAligner*align_from*' \
 //!  target/release/examples/count_default_align 256 [prior|none] [calls] [spec]`,
 //! `spec` an optional TOML text of an `AlignerSpec` (what differs from the
-//! default, e.g. `'intensity_refine = { enabled = false }'`).
+//! default, e.g. `'intensity_refine = { enabled = false }'`, or the
+//! orientation plane of issue 10: `'ecc_plane = "orientation"'`).
 //! With `calls` > 1 the aligner is called that many times (the criterion
 //! bench's warm state: the global stage's plans and tables kept); the count
 //! of one warm call is the difference of the counts for `calls` and

@@ -18,6 +18,12 @@
 //! `2θ`: an estimator that warps the live channels by a rotation `θ` must
 //! turn them back by `−2θ` (motion-model's multi-channel ECC does).
 //!
+//! Computed in `f32` (the box means' sums in `f64`) in two sweeps over the
+//! rows, compiled for the instruction set found at run time: within
+//! `64·2⁻²⁴·(1 + M/√E)·(1 + |C|)` of the `f64` definition (`M` the image's
+//! largest `|I|`; about `4e-6·(1 + |C|)` for an image in `[0, 1]` with its
+//! local gradients near `M`), about 1.8 M instructions per 256² image.
+//!
 //! Measured by the numpy prototype `xtask/scripts/orientation_ecc.py`
 //! (radius 7 best of 3, 5, 7, 10, 15) on the real pairs of `cargo xtask
 //! align-real`: ECC on these two channels from the identity fails on 0
@@ -243,9 +249,10 @@ impl pulp::WithSimd for Sweep<'_> {
 ///    (gx² − gy²)·(1/E)` and `C2 = (2·gx·gy)·(1/E)` in `f32` over the
 ///    gradients in place. A zero or non-finite `1/E` gives zeros.
 ///
-/// Against the `f64` definition the result is within a relative
-/// [`tests::F32_TOLERANCE`](self) of the pixel's scale (property test
-/// `channels_match_the_naive_definition`).
+/// Against the `f64` definition every value is within `64·2⁻²⁴·(1 +
+/// M/√E)·(1 + |C|)` (`M` the image's largest `|I|`, `E` the pixel's
+/// normalisation, `|C|` its length; the bound derived beside the tests'
+/// `F32_TOLERANCE`, property test `channels_match_the_naive_definition`).
 #[inline(always)]
 fn orientation_sweep(d: &[f32], w: usize, h: usize, r: usize) -> (Vec<f32>, Vec<f32>) {
     // appended row by row below (not zeroed first)

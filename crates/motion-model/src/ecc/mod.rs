@@ -2351,6 +2351,7 @@ fn pass_with(
 /// [`remix_samples`] turns them, then each channel's seven sums of the
 /// turned row ([`lanes::WeightedSums`]) stored per row in
 /// [`Work::row_sums`] (added up by [`row_sums_total`] in [`resum`]'s order).
+#[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass_remixed_pair(
     sides: [&RefSide; 2],
     lives: [&Level; 2],
