@@ -1821,8 +1821,8 @@ fn evaluate_remixed_pair<'a>(
         (second, first)
     };
     let (warp_re, full_re, total_re) = reference_system(re.side, re.live, affine, re.work);
-    let (warp_im, full_im, total_im) = reference_system(im.side, im.live, affine, im.work);
-    let _ = warp_im;
+    // the same warp as the real channel's when their maps agree (checked next)
+    let (_, full_im, total_im) = reference_system(im.side, im.live, affine, im.work);
     if re.work.intervals != im.work.intervals
         || re.side.level.map() != im.side.level.map()
         || re.live.map() != im.live.map()
