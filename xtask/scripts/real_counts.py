@@ -31,6 +31,6 @@ for k in A:
     if sa!=sb: print(f"{k[0][:40]:40s} {k[1][:14]:14s} fails/silent/FA/good/amb {sa} -> {sb}")
     for i,n in enumerate(['fails','silent','fa','good','amb']):
         tot[(n,'a')]+=sa[i]; tot[(n,'b')]+=sb[i]
-        if k[0].startswith('default: global'):
+        if k[0].startswith('default: global'):  # the default row
             tot[(n,'da')]+=sa[i]; tot[(n,'db')]+=sb[i]
 print({k:v for k,v in sorted(tot.items())})

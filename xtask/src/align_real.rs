@@ -854,12 +854,13 @@ fn methods() -> Vec<Method> {
     });
     // the library's default aligner (`beenav align` with no method flags):
     // global similarity, then ECC affine on the gradient-magnitude plane,
-    // reported as its nearest similarity
+    // reported as its nearest similarity, the orientation channels as the
+    // fallback of an estimate that is not ok
     match AlignerSpec::default().build() {
         Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default: global + grad-mag / ecc affine, nearest similarity (AlignerSpec::default)".to_string(),
+                "default: global + grad-mag / ecc affine, nearest similarity, orientation fallback (AlignerSpec::default)".to_string(),
                 aligner,
                 &gradient,
             ));
@@ -876,6 +877,13 @@ fn methods() -> Vec<Method> {
     };
     let ecc = EccConfig::defaults();
     for (label, spec) in [
+        (
+            "default without the orientation fallback (ecc_plane = \"transform\", the navigation preset's)",
+            AlignerSpec {
+                ecc_plane: motion_model::EccPlane::Transform,
+                ..AlignerSpec::default()
+            },
+        ),
         (
             "default without intensity refinement",
             AlignerSpec {

@@ -214,6 +214,11 @@ pub struct GlobalEccOutcome {
     /// Whether the estimate is the refinement on the raw intensities
     /// ([`IntensityRefine`]).
     pub intensity_refined: bool,
+    /// Whether the ECC stage that gave the estimate ran on the orientation
+    /// channels ([`GlobalEccAligner::orientation`]; with
+    /// [`GlobalEccAligner::orientation_fallback`], only after the
+    /// transform's plane gave no `Ok` estimate).
+    pub orientation_used: bool,
 }
 
 /// The orientation ECC stage of a [`GlobalEccAligner`]: ECC over the two
@@ -277,6 +282,12 @@ pub struct GlobalEccAligner<T> {
     /// serves the peak-sharpness check only. The global stage and the
     /// intensity refinement are unchanged.
     pub orientation: Option<OrientationStage>,
+    /// With [`GlobalEccAligner::orientation`]: run every stage on
+    /// `transform`'s plane first, as without it, and the orientation
+    /// channels only when that gives no `Ok` estimate; their estimate
+    /// replaces it only when it is `Ok` (off by default: the orientation
+    /// channels replace the plane's ECC stage).
+    pub orientation_fallback: bool,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -291,6 +302,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("candidates", &self.candidates)
             .field("intensity_refine", &self.intensity_refine)
             .field("orientation", &self.orientation)
+            .field("orientation_fallback", &self.orientation_fallback)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -306,6 +318,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             candidates: self.candidates,
             intensity_refine: self.intensity_refine,
             orientation: self.orientation,
+            orientation_fallback: self.orientation_fallback,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -364,6 +377,7 @@ impl<T> GlobalEccAligner<T> {
             candidates: DEFAULT_GLOBAL_CANDIDATES,
             intensity_refine: IntensityRefine::defaults(),
             orientation: None,
+            orientation_fallback: false,
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -514,7 +528,20 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         prior: Option<&Affine>,
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
-        let mut outcome = self.plane_stages(reference, live, prior, par)?;
+        let mut outcome = match self.orientation.as_ref() {
+            Some(stage) if self.orientation_fallback => {
+                let first = self.plane_stages(reference, live, prior, None, par)?;
+                if first.estimate.status.is_ok() {
+                    first
+                } else {
+                    match self.plane_stages(reference, live, prior, Some(stage), par) {
+                        Ok(second) if second.estimate.status.is_ok() => second,
+                        _ => first,
+                    }
+                }
+            }
+            stage => self.plane_stages(reference, live, prior, stage, par)?,
+        };
         let refine = self.intensity_refine;
         if refine.enabled
             && self.transform.name() != Identity.name()
@@ -552,16 +579,12 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         reference: &Plane,
         live: &Plane,
         prior: Option<&Affine>,
+        orientation: Option<&OrientationStage>,
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
         check_images(reference, live)?;
-        let planes = StagePlanes::new(
-            &self.transform,
-            self.orientation.as_ref(),
-            reference,
-            live,
-            par,
-        )?;
+        let planes = StagePlanes::new(&self.transform, orientation, reference, live, par)?;
+        let orientation_used = orientation.is_some();
         let identity = Affine::identity();
         let local_start = prior.unwrap_or(&identity);
         let outcome = |estimate, global, global_ran, from_global| GlobalEccOutcome {
@@ -570,6 +593,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             global_ran,
             from_global,
             intensity_refined: false,
+            orientation_used,
         };
         let local = match (self.mode, prior) {
             (GlobalMode::Never, _) => {

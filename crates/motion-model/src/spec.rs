@@ -200,12 +200,14 @@ pub struct AlignerSpec {
     /// The refinement on the raw intensities after ECC (`ecc` on a
     /// non-identity plane; ignored otherwise).
     pub intensity_refine: IntensityRefine,
-    /// The plane of the ECC stage (`ecc`; ignored otherwise): `transform`'s
-    /// plane (the default) or, opt-in, the two doubled-angle orientation
-    /// channels (`orientation`, [`GradientOrientation`] of radius
-    /// `orientation_radius`; `transform`'s plane then serves the
-    /// peak-sharpness check and decides whether the intensity refinement
-    /// runs).
+    /// The plane of the ECC stage (`ecc`; ignored otherwise): by default
+    /// (`orientation_fallback`) `transform`'s plane, and the two
+    /// doubled-angle orientation channels ([`GradientOrientation`] of radius
+    /// `orientation_radius`) only when that gives no `Ok` estimate;
+    /// `transform` for the plane only (the navigation preset's), or
+    /// `orientation` for the channels only (`transform`'s plane then serves
+    /// the peak-sharpness check and decides whether the intensity
+    /// refinement runs).
     #[serde(skip_serializing_if = "EccPlane::is_default")]
     pub ecc_plane: EccPlane,
     /// Half-side of the normalisation box of the `orientation` ECC plane,
@@ -235,28 +237,36 @@ fn is_default_orientation_radius(radius: &usize) -> bool {
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum EccPlane {
-    /// The spec's `transform` (the default: the gradient magnitude).
-    #[default]
+    /// The spec's `transform` (the gradient magnitude by default) only:
+    /// the navigation preset's (`nav_sim::Scenario::real`).
     Transform,
     /// The two doubled-angle gradient-orientation channels
     /// (`entropy_image::GradientOrientation`), ECC over both with the
     /// `−2θ` remix (`EccEstimator::estimate_assessed_channels`).
     Orientation,
+    /// `transform`'s plane first, and the orientation channels only when it
+    /// gives no `Ok` estimate (`GlobalEccAligner::orientation_fallback`):
+    /// the plane's cost and estimates on every pair it registers, the
+    /// orientation's second chance on the others. The default.
+    #[default]
+    OrientationFallback,
 }
 
 impl EccPlane {
-    /// Whether this is the default, [`EccPlane::Transform`].
+    /// Whether this is the default, [`EccPlane::OrientationFallback`].
     #[must_use]
     pub fn is_default(&self) -> bool {
-        *self == Self::Transform
+        *self == Self::OrientationFallback
     }
 }
 
 impl Default for AlignerSpec {
     /// The gradient-magnitude plane, ECC affine (reported as its nearest
     /// similarity), the global stage when no
-    /// prior converges (the best measured on real imagery, `cargo xtask
-    /// align-real`), and each library type's own defaults.
+    /// prior converges, the orientation channels as the fallback of an
+    /// estimate that is not `Ok` (the best measured on real imagery, `cargo
+    /// xtask align-real`, README "Real imagery"), and each library type's
+    /// own defaults.
     fn default() -> Self {
         let cei = CeiConfig::paper();
         Self {
@@ -278,7 +288,7 @@ impl Default for AlignerSpec {
             ecc: EccConfig::defaults(),
             global: GlobalMode::default(),
             intensity_refine: IntensityRefine::defaults(),
-            ecc_plane: EccPlane::Transform,
+            ecc_plane: EccPlane::OrientationFallback,
             orientation_radius: DEFAULT_ORIENTATION_RADIUS,
             orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
         }
@@ -605,7 +615,11 @@ impl AlignerSpec {
                 AssessConfig::for_ecc(&self.ecc),
             )?;
             aligner.intensity_refine = self.intensity_refine;
-            if self.ecc_plane == EccPlane::Orientation {
+            if matches!(
+                self.ecc_plane,
+                EccPlane::Orientation | EccPlane::OrientationFallback
+            ) {
+                aligner.orientation_fallback = self.ecc_plane == EccPlane::OrientationFallback;
                 aligner.orientation = Some(OrientationStage {
                     planes: GradientOrientation {
                         radius: self.orientation_radius,

@@ -6,7 +6,8 @@
 use entropy_image::{GradientMagnitude, Par, Plane};
 use motion_model::{
     Affine, Aligner, AlignerSpec, AssessConfig, EccEstimator, EstimatorKind, GlobalConfig,
-    GlobalEccAligner, GlobalMode, IntensityRefine, MotionError, Status, TransformKind,
+    GlobalEccAligner, GlobalMode, IntensityRefine, MotionError, OrientationStage, Status,
+    TransformKind,
 };
 use test_kit::photometric;
 
@@ -353,5 +354,72 @@ fn the_agreement_gate_needs_two_ok_estimates_within_the_bound() -> Result<(), Mo
     let mut nudged = first.clone();
     nudged.affine.a[2] += 1e-3;
     assert!(!strict.accepts(&first, &nudged, N, N));
+    Ok(())
+}
+
+/// The orientation fallback (`ecc_plane = "orientation_fallback"`): with the
+/// plane's estimate `Ok`, the outcome is the plane-only aligner's, bit for
+/// bit, and the orientation channels never ran; with the plane's estimate
+/// made unreliable (a correlation bound no match reaches) the orientation
+/// channels' `Ok` estimate replaces it; with theirs unreliable too the
+/// plane's is kept as it was.
+#[test]
+fn the_orientation_fallback_runs_only_on_an_unreliable_plane_estimate() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.05, 40f64.to_radians(), 9.0, -6.0);
+    let (reference, live) = pair(&truth, 11);
+    let with = |assess: AssessConfig, stage_min: f64| -> Result<_, MotionError> {
+        let mut plane = GlobalEccAligner::new(
+            GradientMagnitude::defaults(),
+            GlobalMode::Auto,
+            GlobalConfig::default(),
+            EccEstimator::default(),
+            assess,
+        )?;
+        plane.intensity_refine = IntensityRefine {
+            enabled: false,
+            ..IntensityRefine::defaults()
+        };
+        let mut fallback = plane.clone();
+        fallback.orientation = Some(OrientationStage {
+            min_abs_zncc: stage_min,
+            ..OrientationStage::defaults()
+        });
+        fallback.orientation_fallback = true;
+        Ok((
+            plane.align_detailed(&reference, &live, None, Par::Seq)?,
+            fallback.align_detailed(&reference, &live, None, Par::Seq)?,
+        ))
+    };
+    let bits = |e: &motion_model::MotionEstimate| {
+        format!(
+            "{:?} {:?} {:?}",
+            e.affine.a.map(f64::to_bits),
+            e.status,
+            e.confidence.to_bits()
+        )
+    };
+    // the plane registers the pair: nothing else runs
+    let (plane, fallback) = with(AssessConfig::defaults(), 0.2)?;
+    assert_eq!(plane.estimate.status, Status::Ok, "{plane:?}");
+    assert!(corner_error(&plane.estimate.affine, &truth) < 0.5);
+    assert_eq!(bits(&fallback.estimate), bits(&plane.estimate));
+    assert!(!plane.orientation_used && !fallback.orientation_used);
+    // the plane's estimates all fail a bound no match reaches; the
+    // orientation stage keeps its own bound
+    let strict = AssessConfig {
+        min_abs_zncc: 0.9999,
+        ..AssessConfig::defaults()
+    };
+    let (plane, fallback) = with(strict, 0.2)?;
+    assert!(!plane.estimate.status.is_ok(), "{plane:?}");
+    assert_eq!(fallback.estimate.status, Status::Ok, "{fallback:?}");
+    assert!(fallback.orientation_used);
+    let error = corner_error(&fallback.estimate.affine, &truth);
+    assert!(error < 0.5, "{error} px: {fallback:?}");
+    // both unreliable: the plane's estimate, unchanged
+    let (plane, fallback) = with(strict, 0.9999)?;
+    assert!(!fallback.estimate.status.is_ok());
+    assert!(!fallback.orientation_used);
+    assert_eq!(bits(&fallback.estimate), bits(&plane.estimate));
     Ok(())
 }

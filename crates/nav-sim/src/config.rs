@@ -424,12 +424,20 @@ impl Scenario {
     /// aligner knows ([`TrackerConfig::real`]): `R` from each estimate's
     /// covariance with the measured inflation and floor
     /// ([`crate::MeasurementNoise::real`]), unreliable estimates flown on
-    /// prediction.
+    /// prediction. Without [`AlignerSpec::default`]'s orientation fallback
+    /// (`ecc_plane = "transform"`): flown in `cargo xtask reproduce` (100
+    /// runs, session 9) the fallback made the Landsat 7 → 8 flight's altitude
+    /// worse (Z median 20.6 → 27.1 m, within 10 m 15 → 12 %; X 6.3 → 2.5 m)
+    /// and did not rescue the Olinda near-infrared/red flight, at 2.5× that
+    /// variant's time.
     #[must_use]
     pub fn real() -> Self {
         Self {
             name: "real".into(),
-            aligner: AlignerSpec::default(),
+            aligner: AlignerSpec {
+                ecc_plane: motion_model::EccPlane::Transform,
+                ..AlignerSpec::default()
+            },
             tracker: TrackerConfig::real(),
             ..Self::paper()
         }

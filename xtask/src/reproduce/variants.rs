@@ -135,7 +135,7 @@ fn real_methods() -> Vec<(&'static str, &'static str, AlignerSpec)> {
         (
             "default",
             "the real-imagery default: gradient-magnitude plane + global init + ECC",
-            AlignerSpec::default(),
+            nav_sim::Scenario::real().aligner,
         ),
     ]
 }
