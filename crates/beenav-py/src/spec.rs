@@ -208,7 +208,7 @@ pub fn spec_error(error: &MotionError, rename: &dyn Fn(&str) -> String) -> PyErr
 /// scenario's `[aligner]` table) takes, with the library's default.
 ///
 /// `preset` is `"default"` (`AlignerSpec::default()`: gradient plane, ECC,
-/// global stage) or `"paper"` (`AlignerSpec::paper()`: CEI, direct
+/// global stage, the orientation channels as the fallback) or `"paper"` (`AlignerSpec::paper()`: CEI, direct
 /// estimator).
 #[pyfunction]
 #[pyo3(signature = (preset = "default"))]

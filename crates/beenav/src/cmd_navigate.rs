@@ -61,7 +61,7 @@ pub enum MeasurementNoiseArg {
 /// every constant and why).
 #[derive(Debug, Args)]
 pub struct NavigateArgs {
-    /// Start from a named preset (known: paper; real = the paper scenario with the default real-imagery aligner: gradient plane, ECC, global stage; tile = the paper's flight with a 48 px camera of 30 m around the middle of a 101 × 101 tile of 30 m, for small GeoTIFFs). Ignored with --config.
+    /// Start from a named preset (known: paper; real = the paper scenario with the default real-imagery aligner without its orientation fallback: gradient plane, ECC, global stage; tile = the paper's flight with a 48 px camera of 30 m around the middle of a 101 × 101 tile of 30 m, for small GeoTIFFs). Ignored with --config.
     #[arg(long, default_value = "paper")]
     pub preset: String,
     /// Start from a TOML scenario file instead of the preset (every field

@@ -15,7 +15,7 @@ use clap::{Args, ValueEnum};
 use entropy_flow::{Gradient, LkConfig, PointSelection};
 use entropy_image::Block;
 use motion_model::{
-    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EntropyModelKind,
+    AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EccPlane, EntropyModelKind,
     EstimatorKind, GlobalMode, MotionError, RetransformConfig, TransformKind,
 };
 
@@ -445,6 +445,28 @@ pub enum EccModelArg {
     Translation,
 }
 
+/// The plane(s) ECC runs on (motion-model's `EccPlane`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EccPlaneArg {
+    /// The gradient (or entropy) plane, and the doubled-angle orientation
+    /// channels only when it gives no `ok` estimate (the default).
+    OrientationFallback,
+    /// The gradient (or entropy) plane only (the navigation preset's).
+    Transform,
+    /// The orientation channels only (about twice the time).
+    Orientation,
+}
+
+impl From<EccPlaneArg> for EccPlane {
+    fn from(plane: EccPlaneArg) -> Self {
+        match plane {
+            EccPlaneArg::OrientationFallback => EccPlane::OrientationFallback,
+            EccPlaneArg::Transform => EccPlane::Transform,
+            EccPlaneArg::Orientation => EccPlane::Orientation,
+        }
+    }
+}
+
 /// Parameters of the ECC estimator and its global stage (defaults:
 /// `EccConfig::defaults()`, `GlobalMode::Auto`), and of the gradient plane.
 #[derive(Debug, Args)]
@@ -502,6 +524,9 @@ pub struct EccFlags {
     /// Half-side of the gradient plane's normalisation box, pixels, >= 1.
     #[arg(long, default_value_t = defaults().gradient_radius)]
     pub gradient_radius: usize,
+    /// The plane(s) of the ECC stage.
+    #[arg(long, value_enum, default_value_t = EccPlaneArg::OrientationFallback)]
+    pub ecc_plane: EccPlaneArg,
 }
 
 impl EccFlags {
@@ -528,6 +553,7 @@ impl EccFlags {
             cluster_px: self.ecc_cluster,
         };
         spec.intensity_refine.enabled = self.intensity_refine == OnOff::On;
+        spec.ecc_plane = self.ecc_plane.into();
     }
 }
 
@@ -562,6 +588,18 @@ mod tests {
         all.retransform.apply(&mut spec);
         all.ecc.apply(&mut spec);
         spec
+    }
+
+    #[test]
+    fn the_ecc_plane_flag_names_each_plane() {
+        for (flag, plane) in [
+            ("transform", EccPlane::Transform),
+            ("orientation", EccPlane::Orientation),
+            ("orientation-fallback", EccPlane::OrientationFallback),
+        ] {
+            assert_eq!(spec_of(&["x", "--ecc-plane", flag]).ecc_plane, plane);
+        }
+        assert_eq!(spec_of(&["x"]).ecc_plane, EccPlane::default());
     }
 
     #[test]

@@ -34,7 +34,10 @@
 //! on real imagery across bands, sensors and contrast inversion (`cargo
 //! xtask align-real`): the gradient-magnitude plane, ECC affine reported as its
 //! nearest similarity, the global
-//! stage when no prior converges ([`GlobalEccAligner`](crate::GlobalEccAligner)).
+//! stage when no prior converges ([`GlobalEccAligner`](crate::GlobalEccAligner)),
+//! and the doubled-angle orientation channels as the fallback of an
+//! estimate that is not `Ok` (`ecc_plane`, [`EccPlane::OrientationFallback`];
+//! the navigation preset `nav_sim::Scenario::real` sets `transform`).
 //! [`AlignerSpec::paper`] is the paper-reproduction method (CEI,
 //! proportional model, the direct estimator), which `Scenario::paper` and
 //! every `cargo xtask reproduce` variant pin; the two differ only in

@@ -416,7 +416,8 @@ impl Scenario {
         }
     }
 
-    /// The paper's scenario flown with the library's default aligner
+    /// The paper's scenario flown with the library's default aligner but its
+    /// orientation fallback
     /// ([`AlignerSpec::default`]: the gradient-magnitude plane, ECC affine
     /// reported as its nearest similarity,
     /// the global stage when the filter's prior does not converge), the
