@@ -181,7 +181,14 @@ pub struct TranslationEstimate {
 }
 
 impl TranslationEstimate {
-    /// `confidence.psr ≥` [`MIN_RELIABLE_PSR`].
+    /// `confidence.psr ≥` [`MIN_RELIABLE_PSR`]: the translation peak is
+    /// distinct. It does not say that a translation explains the pair: a
+    /// view turned by a few degrees or zoomed by a few per cent keeps a
+    /// distinct peak while its corners move several pixels more than the
+    /// translation (`cargo xtask align-real`'s translation-only row: 21–25
+    /// such cases more than 16 px off per seed, session 9). Refine it
+    /// (ECC, or [`GlobalAligner::similarity`]) or assess it before trusting
+    /// it as a pose.
     #[must_use]
     pub fn is_reliable(&self) -> bool {
         self.confidence.psr >= MIN_RELIABLE_PSR
