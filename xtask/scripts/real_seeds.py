@@ -14,27 +14,21 @@ A failure is an error above the column's tolerance (2 px; 5 px on the consecutiv
 good estimates and the `ok` estimates more than 16 px off, by method."""
 import collections, csv, os, sys
 
-def tol(row):
-    return 5.0 if row['column'].startswith('consecutive') else 2.0
+from real_counts import stats, tolerance
 
 for d in sys.argv[1:]:
     rows = list(csv.DictReader(open(os.path.join(d, 'real.csv'))))
-    per = collections.defaultdict(collections.Counter)
+    per = collections.defaultdict(list)
     for r in rows:
-        e, ok, c = float(r['error_px']), r['status'] == 'ok', per[r['method']]
-        if e > tol(r):
-            c['fail'] += 1
-            c['silent'] += ok
-        else:
-            c['good'] += 1
-            c['fa'] += not ok
+        per[r['method']].append(r)
     print(d)
-    for m, c in per.items():
+    for m, mine in per.items():
         if m.startswith('default'):
-            print(f"  {m[:62]:62s} fail {c['fail']:3d}  silent {c['silent']:2d}  "
-                  f"fa {c['fa']:2d}/{c['good']} ({100 * c['fa'] / max(c['good'], 1):.1f} %)")
-    amb_good = sum(float(r['error_px']) <= tol(r) and r['status'].startswith('ambiguous')
-                   for r in rows)
+            fail, silent, fa, good, _ = stats(mine)
+            print(f"  {m[:62]:62s} fail {fail:3d}  silent {silent:2d}  "
+                  f"fa {fa:2d}/{good} ({100 * fa / max(good, 1):.1f} %)")
+    amb_good = sum(float(r['error_px']) <= tolerance(r['column'])
+                   and r['status'].startswith('ambiguous') for r in rows)
     far = collections.Counter(r['method'] for r in rows
                               if float(r['error_px']) > 16 and r['status'] == 'ok')
     print(f"  ambiguous on good estimates: {amb_good};  ok > 16 px: {dict(far)}")

@@ -5,7 +5,9 @@
 //!   `target/reproduce/`; with `--shard I/N` only shard I (from 0) of N of
 //!   the (variant, run) pairs, into `partial-I-of-N.json`; with
 //!   `BEENAV_REPRODUCE_TIMING` set it also prints each variant's flight CPU
-//!   time (and the run indices' maps and shared references) on stderr;
+//!   time (and the run indices' maps and shared references) on stderr; with
+//!   `BEENAV_REPRODUCE_REAL_ECC_PLANE` (`transform`, `orientation`,
+//!   `orientation_fallback`) the real default variants fly that ECC plane;
 //! - `merge [--out DIR] PARTIAL_DIR…` — the outputs of `reproduce` from the
 //!   partials of all N shards, byte for byte those of an unsharded run;
 //! - `bench-report [--out DIR]` — the key criterion benches, briefly, as one

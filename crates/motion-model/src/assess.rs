@@ -498,21 +498,11 @@ fn sharpness_with(
     if !(lag >= 1.0 && lag < (w.min(h) / 2) as f64) || lw < 2 || lh < 2 {
         return undefined;
     }
-    let lag = lag as usize;
-    let Some(view) = PlaneView::of_plane(&live.plane) else {
-        return undefined;
-    };
-    let g = grid_stride(w, h, lag);
-    let grid = Grid {
-        width: w.div_ceil(g),
-        height: h.div_ceil(g),
-    };
-    let points = grid.width * grid.height;
     // released after a plane above MAX_KEPT_WORKSPACE_PX, as the estimators'
     crate::with_kept_workspace(&SHARPNESS_SPACE, w * h, |space| {
-        space.measure(
-            &grid, g, lag, reference, live, &view, affine, own_wanted, points,
-        )
+        space
+            .measure(reference, live, affine, lag as usize, own_wanted)
+            .unwrap_or(undefined)
     })
 }
 
@@ -533,21 +523,28 @@ struct SharpnessSpace {
 }
 
 impl SharpnessSpace {
-    #[allow(clippy::too_many_arguments)] // the one call site in sharpness_with
+    /// [`sharpness_with`] for a lag its caller checked (`None` when the
+    /// live plane has no view).
     fn measure(
         &mut self,
-        grid: &Grid,
-        g: usize,
-        lag: usize,
         reference: &Mapped,
         live: &Mapped,
-        view: &PlaneView<'_>,
         affine: &Affine,
+        lag: usize,
         own_wanted: &dyn Fn(f64) -> bool,
-        points: usize,
-    ) -> Sharpness {
-        let w = reference.plane.width() as usize;
+    ) -> Option<Sharpness> {
+        let (w, h) = (
+            reference.plane.width() as usize,
+            reference.plane.height() as usize,
+        );
         let (lw, lh) = (live.plane.width() as usize, live.plane.height() as usize);
+        let view = PlaneView::of_plane(&live.plane)?;
+        let g = grid_stride(w, h, lag);
+        let grid = Grid {
+            width: w.div_ceil(g),
+            height: h.div_ceil(g),
+        };
+        let points = grid.width * grid.height;
         let r = reference.plane.as_raw();
         self.reference_grid.clear();
         for gi in 0..grid.height {
@@ -607,10 +604,10 @@ impl SharpnessSpace {
         }
         let neighbour_ratio = neighbours / centre;
         if !own_wanted(neighbour_ratio) {
-            return Sharpness {
+            return Some(Sharpness {
                 neighbour_ratio,
                 relative: f64::NAN,
-            };
+            });
         }
         // all ones (never written but here)
         self.ones.resize(points, 1.0);
@@ -624,10 +621,10 @@ impl SharpnessSpace {
             );
             own = own.max(rho.abs());
         }
-        Sharpness {
+        Some(Sharpness {
             neighbour_ratio,
             relative: (1.0 - neighbour_ratio) / (1.0 - own).max(f64::EPSILON),
-        }
+        })
     }
 }
 

@@ -462,36 +462,81 @@ struct StagePlanes {
 }
 
 impl StagePlanes {
+    /// The transform's pair (the orientation channels not yet).
     fn new<T: PlaneTransform>(
         transform: &T,
-        orientation: Option<&OrientationStage>,
         reference: &Plane,
         live: &Plane,
         par: Par,
     ) -> Result<Self, MotionError> {
         let (r, l) = transform_pair(transform, reference, live, par)?;
-        let orientation = match orientation {
-            None => None,
-            Some(o) => Some((
-                o.planes
-                    .channels(reference)
-                    .map_err(|source| MotionError::Transform {
-                        which: "reference",
-                        source,
-                    })?,
-                o.planes
-                    .channels(live)
-                    .map_err(|source| MotionError::Transform {
-                        which: "live",
-                        source,
-                    })?,
-            )),
-        };
         Ok(Self {
             reference: r,
             live: l,
-            orientation,
+            orientation: None,
         })
+    }
+
+    /// Add the orientation channels of `stage`: the ECC stage then runs on
+    /// them.
+    fn add_orientation(
+        &mut self,
+        stage: &OrientationStage,
+        reference: &Plane,
+        live: &Plane,
+    ) -> Result<(), MotionError> {
+        let channels = |image: &Plane, which| {
+            stage
+                .planes
+                .channels(image)
+                .map_err(|source| MotionError::Transform { which, source })
+        };
+        self.orientation = Some((channels(reference, "reference")?, channels(live, "live")?));
+        Ok(())
+    }
+}
+
+/// The global stage's results for one pair, computed when first asked for:
+/// a fallback's second run of the stages reuses them.
+#[derive(Default)]
+struct GlobalMemo {
+    /// The strongest candidate alone.
+    first: Option<Vec<SimilarityEstimate>>,
+    /// [`GlobalEccAligner::candidates`] of them.
+    all: Option<Vec<SimilarityEstimate>>,
+    /// The translation-only start.
+    translation: Option<Option<Affine>>,
+}
+
+impl GlobalMemo {
+    /// [`GlobalEccAligner::global`] of `count` (1, or the aligner's
+    /// `candidates`) candidates, computed once.
+    fn global<T>(
+        &mut self,
+        aligner: &GlobalEccAligner<T>,
+        reference: &Plane,
+        live: &Plane,
+        count: usize,
+    ) -> Vec<SimilarityEstimate> {
+        let slot = if count == 1 {
+            &mut self.first
+        } else {
+            &mut self.all
+        };
+        slot.get_or_insert_with(|| aligner.global(reference, live, count))
+            .clone()
+    }
+
+    /// [`GlobalEccAligner::global_translation`], computed once.
+    fn translation<T>(
+        &mut self,
+        aligner: &GlobalEccAligner<T>,
+        reference: &Plane,
+        live: &Plane,
+    ) -> Option<Affine> {
+        *self
+            .translation
+            .get_or_insert_with(|| aligner.global_translation(reference, live))
     }
 }
 
@@ -528,19 +573,29 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         prior: Option<&Affine>,
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
+        check_images(reference, live)?;
+        let mut planes = StagePlanes::new(&self.transform, reference, live, par)?;
+        let mut memo = GlobalMemo::default();
         let mut outcome = match self.orientation.as_ref() {
+            None => self.plane_stages(&planes, reference, live, prior, &mut memo, par)?,
             Some(stage) if self.orientation_fallback => {
-                let first = self.plane_stages(reference, live, prior, None, par)?;
+                let first = self.plane_stages(&planes, reference, live, prior, &mut memo, par)?;
                 if first.estimate.status.is_ok() {
                     first
                 } else {
-                    match self.plane_stages(reference, live, prior, Some(stage), par) {
+                    // the same stages on the channels, the global stage's
+                    // results and the transform's planes reused
+                    planes.add_orientation(stage, reference, live)?;
+                    match self.plane_stages(&planes, reference, live, prior, &mut memo, par) {
                         Ok(second) if second.estimate.status.is_ok() => second,
                         _ => first,
                     }
                 }
             }
-            stage => self.plane_stages(reference, live, prior, stage, par)?,
+            Some(stage) => {
+                planes.add_orientation(stage, reference, live)?;
+                self.plane_stages(&planes, reference, live, prior, &mut memo, par)?
+            }
         };
         let refine = self.intensity_refine;
         if refine.enabled
@@ -576,15 +631,14 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
     /// the intensity refinement).
     fn plane_stages(
         &self,
+        planes: &StagePlanes,
         reference: &Plane,
         live: &Plane,
         prior: Option<&Affine>,
-        orientation: Option<&OrientationStage>,
+        memo: &mut GlobalMemo,
         par: Par,
     ) -> Result<GlobalEccOutcome, MotionError> {
-        check_images(reference, live)?;
-        let planes = StagePlanes::new(&self.transform, orientation, reference, live, par)?;
-        let orientation_used = orientation.is_some();
+        let orientation_used = planes.orientation.is_some();
         let identity = Affine::identity();
         let local_start = prior.unwrap_or(&identity);
         let outcome = |estimate, global, global_ran, from_global| GlobalEccOutcome {
@@ -597,11 +651,11 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         };
         let local = match (self.mode, prior) {
             (GlobalMode::Never, _) => {
-                let estimate = self.refine(&planes, local_start, par)?;
+                let estimate = self.refine(planes, local_start, par)?;
                 return Ok(outcome(estimate, None, false, false));
             }
             (GlobalMode::Auto, Some(start)) => {
-                let first = self.refine(&planes, start, par);
+                let first = self.refine(planes, start, par);
                 if let Ok(estimate) = &first
                     && estimate.status == Status::Ok
                 {
@@ -609,12 +663,12 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
                 }
                 Some(first)
             }
-            (GlobalMode::Always, Some(start)) => Some(self.refine(&planes, start, par)),
+            (GlobalMode::Always, Some(start)) => Some(self.refine(planes, start, par)),
             (_, None) => None,
         };
         // the strongest candidate first; the others (which cost a
         // translation correlation each) only when its refinement is not Ok
-        let mut candidates = self.global(reference, live, 1);
+        let mut candidates = memo.global(self, reference, live, 1);
         let mut global = candidates.first().copied();
         let mut from_global: Result<MotionEstimate, MotionError> = Err(MotionError::BadAffine {
             a: [f64::NAN; 6],
@@ -624,7 +678,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
         while next < candidates.len() {
             let candidate = candidates[next];
             let refined = self.refine(
-                &planes,
+                planes,
                 &Affine {
                     a: candidate.affine,
                 },
@@ -640,14 +694,14 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             }
             next += 1;
             if next == 1 && self.candidates > 1 {
-                candidates = self.global(reference, live, self.candidates);
+                candidates = memo.global(self, reference, live, self.candidates);
             }
         }
         if from_global.as_ref().map_or(true, |e| !e.status.is_ok())
-            && let Some(start) = self.global_translation(reference, live)
+            && let Some(start) = memo.translation(self, reference, live)
         {
             // a far shift with little rotation: the plain phase correlation
-            from_global = keep_better(from_global, self.refine(&planes, &start, par)).0;
+            from_global = keep_better(from_global, self.refine(planes, &start, par)).0;
         }
         let local = match local {
             Some(local) => local,
@@ -655,7 +709,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             None if global.as_ref().is_none_or(|g| !g.is_reliable())
                 || from_global.as_ref().map_or(true, |e| !e.status.is_ok()) =>
             {
-                self.refine(&planes, &identity, par)
+                self.refine(planes, &identity, par)
             }
             None => {
                 let estimate = from_global?;

@@ -427,7 +427,7 @@ impl Scenario {
     /// ([`crate::MeasurementNoise::real`]), unreliable estimates flown on
     /// prediction. Without [`AlignerSpec::default`]'s orientation fallback
     /// (`ecc_plane = "transform"`): flown in `cargo xtask reproduce` (100
-    /// runs, session 9) the fallback made the Landsat 7 → 8 flight's altitude
+    /// runs, session 9, `BEENAV_REPRODUCE_REAL_ECC_PLANE=orientation_fallback`) the fallback made the Landsat 7 → 8 flight's altitude
     /// worse (Z median 20.6 → 27.1 m, within 10 m 15 → 12 %; X 6.3 → 2.5 m)
     /// and did not rescue the Olinda near-infrared/red flight, at 2.5× that
     /// variant's time.

@@ -46,6 +46,7 @@ pub struct MergeOptions {
 
 /// Run the whole task (or one shard of it).
 pub fn run(options: &Options) -> Result<(), String> {
+    variants::real_ecc_plane()?;
     run_with(&variants::variants(), options)
 }
 

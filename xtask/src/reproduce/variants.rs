@@ -111,8 +111,40 @@ pub fn real_pairs() -> Vec<RealPair> {
     ]
 }
 
+/// The environment variable that sets the ECC plane of the real variants'
+/// `default` method (`transform`, the navigation preset's, when unset): the
+/// experiment behind `nav_sim::Scenario::real`'s choice, e.g.
+/// `BEENAV_REPRODUCE_REAL_ECC_PLANE=orientation_fallback cargo xtask
+/// reproduce`. The spec written into `results.json` says which plane flew.
+pub const REAL_ECC_PLANE_VAR: &str = "BEENAV_REPRODUCE_REAL_ECC_PLANE";
+
+/// The plane [`REAL_ECC_PLANE_VAR`] names (`None` when unset).
+///
+/// # Errors
+/// A value that is not `transform`, `orientation` nor
+/// `orientation_fallback`.
+pub fn real_ecc_plane() -> Result<Option<motion_model::EccPlane>, String> {
+    use motion_model::EccPlane;
+    let Some(value) = std::env::var_os(REAL_ECC_PLANE_VAR) else {
+        return Ok(None);
+    };
+    match value.to_str() {
+        Some("transform") => Ok(Some(EccPlane::Transform)),
+        Some("orientation") => Ok(Some(EccPlane::Orientation)),
+        Some("orientation_fallback") => Ok(Some(EccPlane::OrientationFallback)),
+        _ => Err(format!(
+            "{REAL_ECC_PLANE_VAR}={value:?}: expected transform, orientation or orientation_fallback"
+        )),
+    }
+}
+
 /// The methods compared on every real pair.
 fn real_methods() -> Vec<(&'static str, &'static str, AlignerSpec)> {
+    let mut real = nav_sim::Scenario::real().aligner;
+    // checked by `reproduce::run` before any variant is built
+    if let Ok(Some(plane)) = real_ecc_plane() {
+        real.ecc_plane = plane;
+    }
     let paper = AlignerSpec::paper();
     vec![
         ("cei", "CEI + direct (the paper's method)", paper),
@@ -135,7 +167,7 @@ fn real_methods() -> Vec<(&'static str, &'static str, AlignerSpec)> {
         (
             "default",
             "the real-imagery default: gradient-magnitude plane + global init + ECC",
-            nav_sim::Scenario::real().aligner,
+            real,
         ),
     ]
 }
