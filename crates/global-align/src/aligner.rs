@@ -36,10 +36,13 @@ pub struct GlobalConfig {
     /// Width (standard deviation, pixels) of the Gaussian the correlation
     /// peak is smoothed to (`0` = pure phase correlation).
     pub peak_sigma: f64,
-    /// Angular samples of the log-polar grid over 180° (a fast FFT length
-    /// is best: 2ᵃ3ᵇ5ᶜ).
+    /// Angular samples of the log-polar grid over 180° at most (a fast FFT
+    /// length is best: 2ᵃ3ᵇ5ᶜ); a working size below `polar_angles / 2`
+    /// pixels gets `2·side` of them, rounded up to a fast length (no more
+    /// than its spectrum resolves).
     pub polar_angles: usize,
-    /// Log-radial samples of the log-polar grid.
+    /// Log-radial samples of the log-polar grid at most; a working size below
+    /// it gets `side` of them, rounded up to a fast length.
     pub polar_radii: usize,
     /// Smallest scale (live / reference) searched.
     pub min_scale: f64,
@@ -260,6 +263,24 @@ struct Workspace {
     ramp_y: Vec<Complex32>,
 }
 
+/// The log-polar grid of an `nx × ny` spectrum: `(radii, angles)`, the
+/// configured [`GlobalConfig::polar_radii`] and
+/// [`GlobalConfig::polar_angles`] at most, and no finer than the spectrum
+/// itself resolves: `n = max(nx, ny)` log-radial samples (the spectrum has
+/// `n/2` radii, so this is 2× oversampled) and `2n` angles over 180° (its
+/// outer circle has `πn/2` samples on a half-turn), each rounded up to a
+/// fast FFT length. At the default 128-px working size this is the
+/// configured 128 × 256; a smaller image (a 48-px navigation camera, a
+/// 96-px working size) gets a smaller grid, with a log-polar resampling and
+/// two FFTs that cost in proportion.
+pub(crate) fn polar_grid(config: &GlobalConfig, nx: usize, ny: usize) -> (usize, usize) {
+    let n = nx.max(ny);
+    (
+        config.polar_radii.min(fast_len(n)),
+        config.polar_angles.min(fast_len(2 * n)),
+    )
+}
+
 /// `e^{−2πi k p / n}` for `k ∈ 0..len`.
 fn phase_ramp(len: usize, p: usize, n: usize) -> Vec<Complex32> {
     (0..len)
@@ -277,7 +298,7 @@ impl Workspace {
         let (ww, wh) = (width / factor, height / factor);
         let (nx, ny) = (fast_len(ww), fast_len(wh));
         let fft = Fft2::new(planners, nx, ny);
-        let (n_rho, n_theta) = (config.polar_radii, config.polar_angles);
+        let (n_rho, n_theta) = polar_grid(config, nx, ny);
         let polar_fft = Fft2::new(planners, n_rho, n_theta);
         let polar = LogPolar::new(nx, ny, n_rho, n_theta);
         let zero = Complex32::new(0.0, 0.0);

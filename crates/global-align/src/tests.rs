@@ -172,6 +172,59 @@ fn similarity_at_any_yaw_resolves_the_180_degree_twin() {
 }
 
 #[test]
+fn the_polar_grid_follows_the_working_size_up_to_the_configured_one() {
+    let config = GlobalConfig::default();
+    // the default working size keeps the configured grid
+    assert_eq!(crate::aligner::polar_grid(&config, 128, 128), (128, 256));
+    assert_eq!(crate::aligner::polar_grid(&config, 128, 72), (128, 256));
+    // smaller spectra get a grid no finer than they resolve (fast lengths)
+    assert_eq!(crate::aligner::polar_grid(&config, 48, 48), (48, 96));
+    assert_eq!(crate::aligner::polar_grid(&config, 50, 32), (50, 100));
+    assert_eq!(crate::aligner::polar_grid(&config, 97, 97), (100, 200));
+    // a configured grid smaller than the spectrum's is kept
+    let coarse = GlobalConfig {
+        polar_angles: 64,
+        polar_radii: 32,
+        ..config
+    };
+    assert_eq!(crate::aligner::polar_grid(&coarse, 128, 128), (32, 64));
+}
+
+/// A 48-px pair (a navigation camera's size: its own 48 × 96 polar grid)
+/// at any yaw and zoom 0.8–1.25, inverted or not.
+#[test]
+fn a_small_image_at_any_yaw_is_recovered_on_its_smaller_polar_grid() {
+    let mut aligner = aligner();
+    let reference = texture(48, 48, &Similarity::identity(), 5);
+    for (deg, scale, inverted) in [
+        (35.0, 1.0, false),
+        (150.0, 0.85, true),
+        (-100.0, 1.2, false),
+        (250.0, 1.1, true),
+    ] {
+        let truth = Similarity {
+            scale,
+            rotation_rad: f64::to_radians(deg),
+            translation: [3.0, -2.0],
+        };
+        let mut live = texture(48, 48, &truth, 5);
+        if inverted {
+            invert(&mut live);
+        }
+        let est = aligner.similarity(&reference, &live).unwrap();
+        let found = est.similarity;
+        assert!(
+            angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < 2.0,
+            "{deg}: {est:?}"
+        );
+        assert!((found.scale / scale - 1.0).abs() < 0.04, "{deg}: {est:?}");
+        let t_error = (found.translation[0] - 3.0).hypot(found.translation[1] + 2.0);
+        assert!(t_error < 1.5, "{deg}: {est:?}");
+        assert_eq!(est.inverted, inverted);
+    }
+}
+
+#[test]
 fn unrelated_textures_are_unreliable() {
     let mut aligner = aligner();
     for seed in 0..4 {
