@@ -24,8 +24,9 @@ pub const MIN_RELIABLE_PSR: f64 = 8.0;
 
 /// Settings of the global stage. [`GlobalConfig::default`] is the tuned
 /// default (on the Brighton Beach photographs): 128-pixel working copies,
-/// Tukey window with 50 % taper, peak smoothed to σ = 1 px, 256 angles ×
-/// 128 log radii, scale 0.5–2×.
+/// Tukey window with 50 % taper, peak smoothed to σ = 1 px, at most 256
+/// angles × 128 log radii (fewer on a smaller working copy, as its spectrum
+/// resolves: [`GlobalConfig::polar_angles`]), scale 0.5–2×.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GlobalConfig {
     /// Images whose longer side exceeds this are box-downsampled by the
