@@ -134,36 +134,69 @@ fn translation_up_to_almost_half_the_side_and_inverted() {
     }
 }
 
-#[test]
-fn similarity_at_any_yaw_resolves_the_180_degree_twin() {
+/// Bounds of [`recovered_at_any_yaw`]: degrees, relative scale, pixels.
+struct Within {
+    deg: f64,
+    scale: f64,
+    px: f64,
+}
+
+/// Each `(yaw°, zoom, inverted)` case of a `side`² texture pair shifted by
+/// `shift` recovered by the default aligner within `within` (the inversion
+/// detected); the estimates, for further checks.
+fn recovered_at_any_yaw(
+    side: u32,
+    seed: u64,
+    shift: [f64; 2],
+    cases: &[(f64, f64, bool)],
+    within: &Within,
+) -> Vec<SimilarityEstimate> {
     let mut aligner = aligner();
-    let reference = texture(160, 160, &Similarity::identity(), 2);
-    for (deg, scale, inverted) in [
-        (0.0, 1.0, false),
-        (100.0, 0.8, false),
-        (200.0, 1.25, true),
-        (-120.0, 1.6, false),
-        (275.0, 0.6, true),
-    ] {
+    let reference = texture(side, side, &Similarity::identity(), seed);
+    let mut estimates = Vec::new();
+    for &(deg, scale, inverted) in cases {
         let truth = Similarity {
             scale,
             rotation_rad: f64::to_radians(deg),
-            translation: [12.0, -7.0],
+            translation: shift,
         };
-        let mut live = texture(160, 160, &truth, 2);
+        let mut live = texture(side, side, &truth, seed);
         if inverted {
             invert(&mut live);
         }
         let est = aligner.similarity(&reference, &live).unwrap();
         let found = est.similarity;
         assert!(
-            angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < 1.0,
+            angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < within.deg,
             "{deg}: {est:?}"
         );
-        assert!((found.scale / scale - 1.0).abs() < 0.02, "{deg}: {est:?}");
-        let t_error = (found.translation[0] - 12.0).hypot(found.translation[1] + 7.0);
-        assert!(t_error < 1.0, "{deg}: {est:?}");
-        assert_eq!(est.inverted, inverted);
+        assert!(
+            (found.scale / scale - 1.0).abs() < within.scale,
+            "{deg}: {est:?}"
+        );
+        let t_error = (found.translation[0] - shift[0]).hypot(found.translation[1] - shift[1]);
+        assert!(t_error < within.px, "{deg}: {est:?}");
+        assert_eq!(est.inverted, inverted, "{deg}: {est:?}");
+        estimates.push(est);
+    }
+    estimates
+}
+
+#[test]
+fn similarity_at_any_yaw_resolves_the_180_degree_twin() {
+    let cases = [
+        (0.0, 1.0, false),
+        (100.0, 0.8, false),
+        (200.0, 1.25, true),
+        (-120.0, 1.6, false),
+        (275.0, 0.6, true),
+    ];
+    let within = Within {
+        deg: 1.0,
+        scale: 0.02,
+        px: 1.0,
+    };
+    for est in recovered_at_any_yaw(160, 2, [12.0, -7.0], &cases, &within) {
         assert!(
             est.is_reliable() && est.confidence.psr > 2.0 * est.twin_confidence.psr,
             "{est:?}"
@@ -194,34 +227,18 @@ fn the_polar_grid_follows_the_working_size_up_to_the_configured_one() {
 /// at any yaw and zoom 0.8–1.25, inverted or not.
 #[test]
 fn a_small_image_at_any_yaw_is_recovered_on_its_smaller_polar_grid() {
-    let mut aligner = aligner();
-    let reference = texture(48, 48, &Similarity::identity(), 5);
-    for (deg, scale, inverted) in [
+    let cases = [
         (35.0, 1.0, false),
         (150.0, 0.85, true),
         (-100.0, 1.2, false),
         (250.0, 1.1, true),
-    ] {
-        let truth = Similarity {
-            scale,
-            rotation_rad: f64::to_radians(deg),
-            translation: [3.0, -2.0],
-        };
-        let mut live = texture(48, 48, &truth, 5);
-        if inverted {
-            invert(&mut live);
-        }
-        let est = aligner.similarity(&reference, &live).unwrap();
-        let found = est.similarity;
-        assert!(
-            angle_error_deg(found.rotation_rad, truth.rotation_rad).abs() < 2.0,
-            "{deg}: {est:?}"
-        );
-        assert!((found.scale / scale - 1.0).abs() < 0.04, "{deg}: {est:?}");
-        let t_error = (found.translation[0] - 3.0).hypot(found.translation[1] + 2.0);
-        assert!(t_error < 1.5, "{deg}: {est:?}");
-        assert_eq!(est.inverted, inverted);
-    }
+    ];
+    let within = Within {
+        deg: 2.0,
+        scale: 0.04,
+        px: 1.5,
+    };
+    recovered_at_any_yaw(48, 5, [3.0, -2.0], &cases, &within);
 }
 
 #[test]
