@@ -468,16 +468,18 @@ const LANE_FRACTION_BITS: u32 = 23;
 /// The bits of `1.0_f32`, or-ed with a 23-bit fraction to make `1 + f`.
 const ONE_BITS_F32: u32 = 0x3F80_0000;
 
-/// The lerps of a row in SIMD lanes: `out = lerp_cell(a, b, c, d, fx, fy)`
-/// with the fractions made in lanes from the low 32 bits of the fixed-point
-/// positions (`frac(x_k) = x_lo + k·dx_lo` wrapping, its top 23 bits as
-/// `(1 + f) − 1`, exact).
-struct LerpRow<'a> {
-    /// [`RowCorners`]' blocks for `out.len()` cells.
-    corners: &'a [f32],
+/// The lerps of a row in SIMD lanes, for each of `P` planes of one walk:
+/// `out[p] = lerp_cell(a, b, c, d, fx, fy)` with the corners of plane `p`
+/// and the fractions (made once, shared by the planes) in lanes from the
+/// low 32 bits of the fixed-point positions (`frac(x_k) = x_lo + k·dx_lo`
+/// wrapping, its top 23 bits as `(1 + f) − 1`, exact).
+struct LerpRow<'a, const P: usize> {
+    /// Per plane, [`RowCorners`]' blocks for `out[p].len()` cells.
+    corners: [&'a [f32]; P],
     /// Low 32 bits of the start and of the step, x then y.
     fraction: [u32; 4],
-    out: &'a mut [f32],
+    /// Per plane, the row (all of one length).
+    out: [&'a mut [f32]; P],
 }
 
 /// `(1 + f) − 1` from the top [`LANE_FRACTION_BITS`] of each lane's 32-bit
@@ -508,7 +510,7 @@ fn lerp_lanes<S: pulp::Simd>(
     simd.add_f32s(top, simd.mul_f32s(fy, simd.sub_f32s(bottom, top)))
 }
 
-impl pulp::WithSimd for LerpRow<'_> {
+impl<const P: usize> pulp::WithSimd for LerpRow<'_, P> {
     type Output = ();
 
     #[inline(always)]
@@ -537,9 +539,9 @@ impl pulp::WithSimd for LerpRow<'_> {
         );
         let one = simd.splat_f32s(1.0);
         let fraction = |bits| lane_fraction(simd, bits, shift, one_bits, one);
-        let (corners, _) = S::as_simd_f32s(self.corners);
+        let corners = self.corners.map(|c| S::as_simd_f32s(c).0);
         // vector t of the row: corner q of it at block·4·per + q·per + v
-        let corner = |t: usize| {
+        let corner = |corners: &[S::f32s], t: usize| {
             let at = (t / per) * 4 * per + t % per;
             [
                 corners[at],
@@ -548,49 +550,59 @@ impl pulp::WithSimd for LerpRow<'_> {
                 corners[at + 3 * per],
             ]
         };
-        let (out_head, out_tail) = S::as_mut_simd_f32s(self.out);
-        let whole = out_head.len();
-        for (t, o) in out_head.iter_mut().enumerate() {
-            *o = lerp_lanes(simd, corner(t), fraction(fx_bits), fraction(fy_bits));
+        let mut outs = self.out.map(|o| S::as_mut_simd_f32s(o));
+        let whole = outs.first().map_or(0, |(head, _)| head.len());
+        for t in 0..whole {
+            let (fx, fy) = (fraction(fx_bits), fraction(fy_bits));
+            for ((head, _), plane) in outs.iter_mut().zip(&corners) {
+                head[t] = lerp_lanes(simd, corner(plane, t), fx, fy);
+            }
             fx_bits = simd.add_u32s(fx_bits, step_x);
             fy_bits = simd.add_u32s(fy_bits, step_y);
         }
         // the last cells through the same lane arithmetic (one partial vector)
-        if !out_tail.is_empty() {
-            let value = lerp_lanes(simd, corner(whole), fraction(fx_bits), fraction(fy_bits));
-            simd.partial_store_f32s(out_tail, value);
+        let (fx, fy) = (fraction(fx_bits), fraction(fy_bits));
+        for ((_, tail), plane) in outs.iter_mut().zip(&corners) {
+            if !tail.is_empty() {
+                let value = lerp_lanes(simd, corner(plane, whole), fx, fy);
+                simd.partial_store_f32s(tail, value);
+            }
         }
     }
 }
 
 /// [`LerpRow`] one cell at a time, for a lane count that does not divide
 /// [`CORNER_BLOCK`] (none of pulp's today): the same operations, so the same bits.
-fn lerp_row_scalar(row: LerpRow<'_>) {
+fn lerp_row_scalar<const P: usize>(row: LerpRow<'_, P>) {
     let [x_lo, dx_lo, y_lo, dy_lo] = row.fraction;
     let fraction =
         |bits: u32| f32::from_bits((bits >> (32 - LANE_FRACTION_BITS)) | ONE_BITS_F32) - 1.0;
-    for (k, o) in row.out.iter_mut().enumerate() {
-        let at = (k / CORNER_BLOCK) * 4 * CORNER_BLOCK + k % CORNER_BLOCK;
-        let q = |corner: usize| row.corners[at + corner * CORNER_BLOCK];
-        let fx = fraction(x_lo.wrapping_add(dx_lo.wrapping_mul(k as u32)));
-        let fy = fraction(y_lo.wrapping_add(dy_lo.wrapping_mul(k as u32)));
-        *o = lerp_cell(q(0), q(1), q(2), q(3), fx, fy);
+    for (out, corners) in row.out.into_iter().zip(row.corners) {
+        for (k, o) in out.iter_mut().enumerate() {
+            let at = (k / CORNER_BLOCK) * 4 * CORNER_BLOCK + k % CORNER_BLOCK;
+            let q = |corner: usize| corners[at + corner * CORNER_BLOCK];
+            let fx = fraction(x_lo.wrapping_add(dx_lo.wrapping_mul(k as u32)));
+            let fy = fraction(y_lo.wrapping_add(dy_lo.wrapping_mul(k as u32)));
+            *o = lerp_cell(q(0), q(1), q(2), q(3), fx, fy);
+        }
     }
 }
 
-/// The gather of [`FixedPointWalk::sample_row_lanes`]: the four samples of
-/// each of the row's `n` cells into [`RowCorners`]' blocks. The cells' plane
-/// indices `⌊y⌋·stride + ⌊x⌋` are made in 32-bit lanes (the 32.32 positions
+/// The gather of [`FixedPointWalk::sample_row_lanes`] for each of `P`
+/// planes of one walk: the four samples of each of the row's `n` cells
+/// into each plane's [`RowCorners`] blocks. The cells' plane indices
+/// `⌊y⌋·stride + ⌊x⌋` are made once, in 32-bit lanes (the 32.32 positions
 /// as low and high words, the low words' carries added to the high ones:
-/// the same integers as the 64-bit walk), then the loads are scalar (no safe
-/// gather instruction). Only for a row whose cells are all unclamped, whose
-/// indices fit in 32 bits and whose cells lie inside `data` (the caller
-/// checks all three: the lanes clamp an index to the last cell instead of
-/// checking it). The same samples
-/// as [`gather_scalar`], so the same bits (property test
+/// the same integers as the 64-bit walk), then the loads are scalar (no
+/// safe gather instruction), plane by plane. Only for a row whose cells
+/// are all unclamped, whose indices fit in 32 bits and whose cells lie
+/// inside every plane's `data` (the caller checks all three: the lanes
+/// clamp an index to the last cell instead of checking it). The same
+/// samples as [`gather_scalar`], so the same bits (property test
 /// `corner_gather_equals_the_scalar_gather`).
-struct CornerGather<'a> {
-    data: &'a [f32],
+struct CornerGather<'a, const P: usize> {
+    /// Per plane, its samples (rows `stride` apart).
+    data: [&'a [f32]; P],
     stride: usize,
     /// The first cell's position, x then y, in 32.32 fixed point.
     start: [i64; 2],
@@ -598,33 +610,37 @@ struct CornerGather<'a> {
     step: [i64; 2],
     /// Cells in the row.
     n: usize,
-    /// `n.div_ceil(CORNER_BLOCK)` blocks of `4·CORNER_BLOCK` samples.
-    blocks: &'a mut [f32],
+    /// Per plane, `n.div_ceil(CORNER_BLOCK)` blocks of `4·CORNER_BLOCK`
+    /// samples.
+    blocks: [&'a mut [f32]; P],
 }
 
 /// [`CornerGather`] one cell at a time with 64-bit positions (the reference
 /// of the lanes, and the path of a lane count that does not divide
-/// [`CORNER_BLOCK`]); `false` when a cell is outside `data`.
-fn gather_scalar(g: CornerGather<'_>) -> bool {
+/// [`CORNER_BLOCK`]); `false` when a cell is outside a plane's `data`.
+fn gather_scalar<const P: usize>(g: CornerGather<'_, P>) -> bool {
     let CornerGather {
         data,
         stride,
         start: [mut x, mut y],
         step: [dx, dy],
         n,
-        blocks,
+        mut blocks,
     } = g;
-    for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+    for b in 0..n.div_ceil(CORNER_BLOCK) {
         let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
         for lane in 0..cells {
             let i = (y >> FIXED_BITS) as usize * stride + (x >> FIXED_BITS) as usize;
-            let Some(q) = data.get(i..i + stride + 2) else {
-                return false;
-            };
-            block[lane] = q[0];
-            block[CORNER_BLOCK + lane] = q[1];
-            block[2 * CORNER_BLOCK + lane] = q[stride];
-            block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+            for (plane, blocks) in data.iter().zip(blocks.iter_mut()) {
+                let Some(q) = plane.get(i..i + stride + 2) else {
+                    return false;
+                };
+                let block = &mut blocks[b * 4 * CORNER_BLOCK..][..4 * CORNER_BLOCK];
+                block[lane] = q[0];
+                block[CORNER_BLOCK + lane] = q[1];
+                block[2 * CORNER_BLOCK + lane] = q[stride];
+                block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+            }
             x += dx;
             y += dy;
         }
@@ -672,7 +688,7 @@ impl<S: pulp::Simd> FixedLanes<S> {
     }
 }
 
-impl pulp::WithSimd for CornerGather<'_> {
+impl<const P: usize> pulp::WithSimd for CornerGather<'_, P> {
     type Output = bool;
 
     #[inline(always)]
@@ -687,12 +703,17 @@ impl pulp::WithSimd for CornerGather<'_> {
             start,
             step,
             n,
-            blocks,
+            mut blocks,
         } = self;
         // vectors per block
         let per = CORNER_BLOCK / lanes;
-        // the largest index whose cell is inside `data`
-        let Some(last) = data.len().checked_sub(stride + 2) else {
+        // the largest index whose cell is inside every plane's `data`
+        let Some(last) = data
+            .iter()
+            .map(|d| d.len())
+            .min()
+            .and_then(|len| len.checked_sub(stride + 2))
+        else {
             return false;
         };
         let mut x = FixedLanes::new(simd, start[0], step[0]);
@@ -707,7 +728,7 @@ impl pulp::WithSimd for CornerGather<'_> {
         );
         let stride_lanes = simd.splat_u32s(stride as u32);
         let mut index = [0_u32; CORNER_BLOCK];
-        for (b, block) in blocks.chunks_exact_mut(4 * CORNER_BLOCK).enumerate() {
+        for b in 0..n.div_ceil(CORNER_BLOCK) {
             let cells = n.saturating_sub(b * CORNER_BLOCK).min(CORNER_BLOCK);
             let (vectors, _) = S::as_mut_simd_u32s(&mut index);
             for v in vectors.iter_mut().take(per) {
@@ -715,23 +736,28 @@ impl pulp::WithSimd for CornerGather<'_> {
                 x = x.add(simd, step_x);
                 y = y.add(simd, step_y);
             }
-            for (lane, &i) in index.iter().enumerate().take(cells) {
-                // a no-op (every cell's index is at most `last`, checked by
-                // the caller) that lets the compiler drop the bounds checks
-                let i = (i as usize).min(last);
-                let q = &data[i..][..stride + 2];
-                block[lane] = q[0];
-                block[CORNER_BLOCK + lane] = q[1];
-                block[2 * CORNER_BLOCK + lane] = q[stride];
-                block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+            for (plane, blocks) in data.iter().zip(blocks.iter_mut()) {
+                let block = &mut blocks[b * 4 * CORNER_BLOCK..][..4 * CORNER_BLOCK];
+                for (lane, &i) in index.iter().enumerate().take(cells) {
+                    // a no-op (every cell's index is at most `last`, checked
+                    // by the caller) that lets the compiler drop the bounds
+                    // checks
+                    let i = (i as usize).min(last);
+                    let q = &plane[i..][..stride + 2];
+                    block[lane] = q[0];
+                    block[CORNER_BLOCK + lane] = q[1];
+                    block[2 * CORNER_BLOCK + lane] = q[stride];
+                    block[3 * CORNER_BLOCK + lane] = q[stride + 1];
+                }
             }
         }
         true
     }
 }
 
-/// [`FixedPointWalk::sample_row_lanes`] on AVX2 in one pass: per block of
-/// eight cells the plane indices and the fractions in lanes, the four
+/// [`FixedPointWalk::sample_row_lanes`] (and its multi-plane form) on AVX2
+/// in one pass: per block of eight cells the plane indices and the
+/// fractions in lanes (once for every plane), then per plane the four
 /// corners into registers, the lerps ([`lerp_lanes`]) and the store, with
 /// no corner buffer in between. A block whose cells all lie within
 /// [`window::REACH`] samples of its first one's (a row through the plane at
@@ -739,8 +765,8 @@ impl pulp::WithSimd for CornerGather<'_> {
 /// case of a near-identity warp) takes its corners from two 16-sample
 /// windows, the block's top and bottom rows, by in-register permutes; any
 /// other block (a row change, a larger step, the partial last block, a
-/// window past the end of `data`) loads them cell by cell as
-/// [`CornerGather`] does. The same corners, the same fractions
+/// window past the end of a plane's `data`) loads them cell by cell as
+/// [`CornerGather`] does, out of line. The same corners, the same fractions
 /// ([`lane_fraction`] of the positions' low words, as [`LerpRow`]) and the
 /// same lane arithmetic, so the same bits as the two-pass path (property
 /// test `sample_row_lanes_is_the_same_on_every_instruction_set`).
@@ -762,16 +788,17 @@ mod window {
     /// window serves (its right neighbour is the window's last sample).
     pub(super) const REACH: u32 = WINDOW as u32 - 2;
 
-    /// One row of samples: the cells of the 32.32 walk from `start` by
-    /// `step`, each cell inside `data` (rows `stride` apart) and unclamped,
-    /// every index below 2³² (the caller checks all three).
-    pub(super) struct WindowRow<'a> {
+    /// One row of samples of each of `P` planes: the cells of the 32.32
+    /// walk from `start` by `step`, each cell inside every plane's `data`
+    /// (rows `stride` apart) and unclamped, every index below 2³² (the
+    /// caller checks all three); the rows `out` all of one length.
+    pub(super) struct WindowRow<'a, const P: usize> {
         pub(super) v3: V3,
-        pub(super) data: &'a [f32],
+        pub(super) data: [&'a [f32]; P],
         pub(super) stride: usize,
         pub(super) start: [i64; 2],
         pub(super) step: [i64; 2],
-        pub(super) out: &'a mut [f32],
+        pub(super) out: [&'a mut [f32]; P],
     }
 
     /// The samples at `offsets` (each at most 15) of a 16-sample window.
@@ -785,8 +812,10 @@ mod window {
         avx._mm256_blendv_ps(low, high, upper)
     }
 
-    /// The four corners of the block's first `cells` cells, loaded one by
-    /// one (the other lanes 0).
+    /// The four corners of a block's first `cells` cells in one plane's
+    /// `data`, loaded one by one (the other lanes 0): the single-plane
+    /// row's [`load_cells_planes`], inline (one plane makes no addresses
+    /// ahead of the windows' test).
     #[inline(always)]
     fn load_cells(
         data: &[f32],
@@ -809,51 +838,144 @@ mod window {
         corners
     }
 
-    /// The four corners of a block's first `cells` cells (of plane indices
-    /// `index`): from the windows when all eight lie within [`REACH`] of the
-    /// first and both windows are inside `data`, else cell by cell.
-    #[inline(always)]
-    fn block_corners(
-        v3: V3,
-        data: &[f32],
+    /// Per plane, the four corners of a block's first `cells` cells (of
+    /// plane indices `index`), loaded one by one into `out` (the other
+    /// lanes left as they are): the blocks the windows do not serve. Out
+    /// of line, so that the eight cells' addresses are made only for these
+    /// blocks (inlined, the compiler makes them for every block, ahead of
+    /// the windows' test).
+    #[cold]
+    #[inline(never)]
+    fn load_cells_planes<const P: usize>(
+        data: &[&[f32]; P],
         stride: usize,
-        last: usize,
         index: &[u32; CORNER_BLOCK],
         cells: usize,
-    ) -> [pulp::f32x8; 4] {
-        let (avx, avx2) = (v3.avx, v3.avx2);
-        let first = index[0] as usize;
-        let reach = avx._mm256_set1_epi32(REACH as i32);
-        // each cell's offset from the first, unsigned: a cell before the
-        // first wraps to a large offset
-        let offsets = avx2._mm256_sub_epi32(cast(*index), avx._mm256_set1_epi32(first as i32));
-        let near = avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
-        let windows = data
-            .get(first..)
-            .and_then(<[f32]>::first_chunk::<WINDOW>)
-            .zip(
-                data.get(first + stride..)
-                    .and_then(<[f32]>::first_chunk::<WINDOW>),
-            );
-        match (cells, avx._mm256_movemask_ps(cast(near)), windows) {
-            (CORNER_BLOCK, 0xFF, Some((top, bottom))) => {
-                let right = avx2._mm256_add_epi32(offsets, avx._mm256_set1_epi32(1));
-                [
-                    pick(v3, top, offsets),
-                    pick(v3, top, right),
-                    pick(v3, bottom, offsets),
-                    pick(v3, bottom, right),
-                ]
-                .map(cast)
+        out: &mut [[[f32; CORNER_BLOCK]; 4]; P],
+    ) {
+        for (lane, &i) in index.iter().enumerate().take(cells) {
+            let i = i as usize;
+            for (corners, plane) in out.iter_mut().zip(data) {
+                // never `None`: every cell lies inside every plane's data
+                // (checked by the caller)
+                let Some(q) = plane.get(i..i + stride + 2) else {
+                    continue;
+                };
+                corners[0][lane] = q[0];
+                corners[1][lane] = q[1];
+                corners[2][lane] = q[stride];
+                corners[3][lane] = q[stride + 1];
             }
-            _ => load_cells(data, stride, last, index, cells).map(cast),
         }
     }
 
-    impl pulp::WithSimd for WindowRow<'_> {
+    /// What a block's corners need of its cells' plane indices alone,
+    /// made once for every plane: the first cell's index, each cell's
+    /// offset from it and its right neighbour's, and whether the windows
+    /// serve the block (all eight cells within [`REACH`] of the first).
+    #[derive(Clone, Copy)]
+    struct BlockPlan {
+        first: usize,
+        offsets: __m256i,
+        right: __m256i,
+        windowed: bool,
+    }
+
+    impl BlockPlan {
+        /// The plan of a block's first `cells` cells, of plane indices `index`.
+        #[inline(always)]
+        fn new(v3: V3, index: &[u32; CORNER_BLOCK], cells: usize) -> Self {
+            let (avx, avx2) = (v3.avx, v3.avx2);
+            let first = index[0] as usize;
+            let reach = avx._mm256_set1_epi32(REACH as i32);
+            // each cell's offset from the first, unsigned: a cell before the
+            // first wraps to a large offset
+            let offsets = avx2._mm256_sub_epi32(cast(*index), avx._mm256_set1_epi32(first as i32));
+            let near = avx2._mm256_cmpeq_epi32(avx2._mm256_max_epu32(offsets, reach), reach);
+            Self {
+                first,
+                offsets,
+                right: avx2._mm256_add_epi32(offsets, avx._mm256_set1_epi32(1)),
+                windowed: cells == CORNER_BLOCK && avx._mm256_movemask_ps(cast(near)) == 0xFF,
+            }
+        }
+
+        /// The four corners of the block's cells in one plane's `data`
+        /// from its two windows (`None` when a window is not inside `data`).
+        #[inline(always)]
+        fn window_corners(self, v3: V3, data: &[f32], stride: usize) -> Option<[pulp::f32x8; 4]> {
+            let first = self.first;
+            let top = data.get(first..).and_then(<[f32]>::first_chunk::<WINDOW>)?;
+            let bottom = data
+                .get(first + stride..)
+                .and_then(<[f32]>::first_chunk::<WINDOW>)?;
+            Some(
+                [
+                    pick(v3, top, self.offsets),
+                    pick(v3, top, self.right),
+                    pick(v3, bottom, self.offsets),
+                    pick(v3, bottom, self.right),
+                ]
+                .map(cast),
+            )
+        }
+    }
+
+    /// Per plane, the lerps of one block's first `cells` cells (of plane
+    /// indices `index`, fractions `fx`, `fy`) into `rows[p][..cells]`: the
+    /// corners from the windows when the plan says so and every plane's
+    /// windows are inside its data, else loaded cell by cell.
+    #[allow(clippy::too_many_arguments)] // the block's parts, all in registers
+    #[inline(always)]
+    fn lerp_block<const P: usize>(
+        v3: V3,
+        data: &[&[f32]; P],
+        stride: usize,
+        index: &[u32; CORNER_BLOCK],
+        cells: usize,
+        [fx, fy]: [pulp::f32x8; 2],
+        mut store: impl FnMut(usize, pulp::f32x8),
+    ) {
+        let plan = BlockPlan::new(v3, index, cells);
+        if plan.windowed {
+            let mut all = [[cast([0.0_f32; CORNER_BLOCK]); 4]; P];
+            let mut inside = true;
+            for (corners, &plane) in all.iter_mut().zip(data) {
+                match plan.window_corners(v3, plane, stride) {
+                    Some(c) => *corners = c,
+                    None => inside = false,
+                }
+            }
+            if inside {
+                for (p, corners) in all.into_iter().enumerate() {
+                    store(p, cast(lerp_lanes(v3, corners, cast(fx), cast(fy))));
+                }
+                return;
+            }
+        }
+        if let [plane] = &data[..] {
+            // the largest index whose cell is inside `data` (the caller
+            // checked that every cell's is)
+            let last = plane.len().saturating_sub(stride + 2);
+            let corners = load_cells(plane, stride, last, index, cells).map(cast);
+            store(0, cast(lerp_lanes(v3, corners, cast(fx), cast(fy))));
+            return;
+        }
+        let mut all = [[[0.0_f32; CORNER_BLOCK]; 4]; P];
+        load_cells_planes(data, stride, index, cells, &mut all);
+        for (p, corners) in all.into_iter().enumerate() {
+            store(
+                p,
+                cast(lerp_lanes(v3, corners.map(cast), cast(fx), cast(fy))),
+            );
+        }
+    }
+
+    impl<const P: usize> pulp::WithSimd for WindowRow<'_, P> {
         type Output = bool;
 
-        /// `false` (nothing written) when `data` cannot hold a cell.
+        /// `false` (nothing written) when a plane's `data` cannot hold a
+        /// cell.
         #[inline(always)]
         fn with_simd<S: Simd>(self, _simd: S) -> bool {
             let WindowRow {
@@ -864,10 +986,10 @@ mod window {
                 step,
                 out,
             } = self;
-            // the largest index whose cell is inside `data`
-            let Some(last) = data.len().checked_sub(stride + 2) else {
+            // a plane too short for any cell
+            if data.iter().any(|d| d.len() < stride + 2) {
                 return false;
-            };
+            }
             let mut x = FixedLanes::new(v3, start[0], step[0]);
             let mut y = FixedLanes::new(v3, start[1], step[1]);
             let split = |v: i64| FixedLanes::<V3> {
@@ -885,25 +1007,48 @@ mod window {
                 v3.splat_u32s(ONE_BITS_F32),
                 v3.splat_f32s(1.0),
             );
-            let (whole, tail) = out.as_chunks_mut::<CORNER_BLOCK>();
+            let mut rows = out.map(<[f32]>::as_chunks_mut::<CORNER_BLOCK>);
+            let (whole, tail) = rows
+                .first()
+                .map_or((0, 0), |(whole, tail)| (whole.len(), tail.len()));
             // (no closures here: a closure is not compiled for the
             // dispatched instruction set unless inlined)
-            for o in whole {
+            for b in 0..whole {
                 let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
                 let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
                 let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
                 x = x.add(v3, step_x);
                 y = y.add(v3, step_y);
-                let corners = block_corners(v3, data, stride, last, &cast(index), CORNER_BLOCK);
-                *o = cast(lerp_lanes(v3, corners, fx, fy));
+                let index: [u32; CORNER_BLOCK] = cast(index);
+                lerp_block(
+                    v3,
+                    &data,
+                    stride,
+                    &index,
+                    CORNER_BLOCK,
+                    [fx, fy].map(cast),
+                    |p, v| {
+                        rows[p].0[b] = cast(v);
+                    },
+                );
             }
-            if !tail.is_empty() {
+            if tail > 0 {
                 let index = v3.add_u32s(v3.mul_u32s(y.hi, stride_lanes), x.hi);
                 let fx = lane_fraction(v3, x.lo, shift, one_bits, one_f32);
                 let fy = lane_fraction(v3, y.lo, shift, one_bits, one_f32);
-                let corners = block_corners(v3, data, stride, last, &cast(index), tail.len());
-                let value: [f32; CORNER_BLOCK] = cast(lerp_lanes(v3, corners, fx, fy));
-                tail.copy_from_slice(&value[..tail.len()]);
+                let index: [u32; CORNER_BLOCK] = cast(index);
+                lerp_block(
+                    v3,
+                    &data,
+                    stride,
+                    &index,
+                    tail,
+                    [fx, fy].map(cast),
+                    |p, v| {
+                        let value: [f32; CORNER_BLOCK] = cast(v);
+                        rows[p].1.copy_from_slice(&value[..tail]);
+                    },
+                );
             }
             true
         }
@@ -966,12 +1111,83 @@ impl FixedPointWalk {
         corners: &mut RowCorners,
         out: &mut [f32],
     ) -> bool {
-        let n = out.len();
-        if n == 0 {
-            return true;
+        let [sampled] = self.rows_lanes([view], corners, [out]);
+        sampled
+    }
+
+    /// [`FixedPointWalk::sample_row_lanes`] of `P` planes along one walk,
+    /// plane `p` into `outs[p]`: per plane **the same bits and the same
+    /// answer** as `sample_row_lanes(views[p], corners, outs[p])` (property
+    /// tests `sample_planes_row_lanes_equals_one_plane_at_a_time` on the
+    /// dispatched instruction set and pulp's portable one), with the work
+    /// that depends only on the walk done once: the cells' plane indices,
+    /// the fractions and (on AVX2) whether a block's corners come from the
+    /// windows. For planes of one size, stride and slice length (the
+    /// channels of one image, or one pyramid level of each) and rows of one
+    /// length; other planes are sampled one after the other.
+    ///
+    /// ```
+    /// use entropy_image::sample::{FixedPointWalk, PlaneView, RowCorners};
+    ///
+    /// let (a, b) = ([0.0, 1.0, 2.0, 10.0, 11.0, 12.0], [5.0, 4.0, 3.0, 2.0, 1.0, 0.0]);
+    /// let views = [&PlaneView::new(&a, 3, 2).ok_or("short")?, &PlaneView::new(&b, 3, 2).ok_or("short")?];
+    /// let (mut corners, mut row_a, mut row_b) = (RowCorners::default(), [0.0; 3], [0.0; 3]);
+    /// let walk = FixedPointWalk::new((0.25, 0.5), (0.5, 0.0));
+    /// let sampled = walk.sample_planes_row_lanes(views, &mut corners, [&mut row_a, &mut row_b]);
+    /// assert_eq!(sampled, [true, true]);
+    /// assert_eq!(row_a, [5.25, 5.75, 6.25]);
+    /// assert_eq!(row_b, [3.25, 2.75, 2.25]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    #[must_use]
+    pub fn sample_planes_row_lanes<const P: usize>(
+        &self,
+        views: [&PlaneView<'_>; P],
+        corners: &mut RowCorners,
+        outs: [&mut [f32]; P],
+    ) -> [bool; P] {
+        let alike = |v: &&PlaneView<'_>| {
+            let w = views[0];
+            (v.width, v.height, v.stride, v.data.len())
+                == (w.width, w.height, w.stride, w.data.len())
+        };
+        let n = outs.first().map_or(0, |o| o.len());
+        if views.iter().all(alike) && outs.iter().all(|o| o.len() == n) {
+            return self.rows_lanes(views, corners, outs);
         }
+        let mut sampled = [false; P];
+        for ((s, view), out) in sampled.iter_mut().zip(views).zip(outs) {
+            *s = self.sample_row_lanes(view, corners, out);
+        }
+        sampled
+    }
+
+    /// [`FixedPointWalk::sample_planes_row_lanes`] of planes of one size,
+    /// stride and slice length and rows of one length (the caller checks).
+    #[inline(always)]
+    fn rows_lanes<const P: usize>(
+        &self,
+        views: [&PlaneView<'_>; P],
+        corners: &mut RowCorners,
+        outs: [&mut [f32]; P],
+    ) -> [bool; P] {
+        let Some(&view) = views.first() else {
+            return [true; P];
+        };
+        let n = outs.first().map_or(0, |o| o.len());
+        if n == 0 {
+            return [true; P];
+        }
+        // the planes one by one, through the scalar walk
+        let one_by_one = |outs: [&mut [f32]; P]| {
+            let mut sampled = [false; P];
+            for ((s, view), out) in sampled.iter_mut().zip(views).zip(outs) {
+                *s = self.sample_row(view, out);
+            }
+            sampled
+        };
         if !self.row_unclamped(view, n) {
-            return self.sample_row(view, out);
+            return one_by_one(outs);
         }
         let (max_x, max_y) = (view.width as i64 - 2, view.height as i64 - 2);
         // the cells' indices in 32-bit lanes when every cell's fits, and
@@ -982,20 +1198,30 @@ impl FixedPointWalk {
             .is_some_and(|v| v <= u64::from(u32::MAX) && v <= view.data.len() as u64);
         #[cfg(target_arch = "x86_64")]
         if let (true, Some(v3)) = (fits, pulp::x86::V3::try_new()) {
+            let mut outs = outs;
             let row = window::WindowRow {
                 v3,
-                data: view.data,
+                data: views.map(|v| v.data),
                 stride: view.stride,
                 start: [self.x, self.y],
                 step: [self.dx, self.dy],
-                out,
+                out: outs.each_mut().map(|o| &mut **o),
             };
-            return pulp::Simd::vectorize(v3, row) || self.sample_row(view, out);
+            if pulp::Simd::vectorize(v3, row) {
+                return [true; P];
+            }
+            return one_by_one(outs);
         }
-        let blocks = &mut corners.blocks;
-        blocks.resize(n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK, 0.0);
+        let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
+        corners.blocks.resize(P * len, 0.0);
+        let mut rest = &mut corners.blocks[..];
+        let blocks: [&mut [f32]; P] = std::array::from_fn(|_| {
+            let (block, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            rest = tail;
+            block
+        });
         let gather = CornerGather {
-            data: view.data,
+            data: views.map(|v| v.data),
             stride: view.stride,
             start: [self.x, self.y],
             step: [self.dx, self.dy],
@@ -1008,16 +1234,17 @@ impl FixedPointWalk {
             gather_scalar(gather)
         };
         if !gathered {
-            return self.sample_row(view, out);
+            return one_by_one(outs);
         }
         // the low 32 bits: the fraction of each position (the cells are unclamped)
         let low = |v: i64| v as u32;
+        let blocks = &corners.blocks;
         pulp::Arch::new().dispatch(LerpRow {
-            corners: blocks,
+            corners: std::array::from_fn(|p| &blocks[p * len..][..len]),
             fraction: [low(self.x), low(self.dx), low(self.y), low(self.dy)],
-            out,
+            out: outs,
         });
-        true
+        [true; P]
     }
 }
 
@@ -1177,32 +1404,83 @@ mod tests {
         }
         let mut blocks = vec![0.0_f32; n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK];
         let gather = CornerGather {
-            data: view.data,
+            data: [view.data],
             stride: view.stride,
             start: [walk.x, walk.y],
             step: [walk.dx, walk.dy],
             n,
-            blocks: &mut blocks,
+            blocks: [&mut blocks],
         };
         assert!(gather_scalar(gather));
         let fraction = [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32];
         let mut portable = vec![f32::NAN; n];
         pulp::WithSimd::with_simd(
             LerpRow {
-                corners: &blocks,
+                corners: [&blocks],
                 fraction,
-                out: &mut portable,
+                out: [&mut portable],
             },
             pulp::Scalar::new(),
         );
         let mut one_by_one = vec![f32::NAN; n];
         lerp_row_scalar(LerpRow {
-            corners: &blocks,
+            corners: [&blocks],
             fraction,
-            out: &mut one_by_one,
+            out: [&mut one_by_one],
         });
         assert_eq!(bits(&portable), bits(&one_by_one));
         Some(portable)
+    }
+
+    /// The generic two-pass lanes of `P` planes (the gather, then the
+    /// lerps: the path of a machine without AVX2) on pulp's portable
+    /// scalar set (`portable`) or the dispatched one; `None` for a row the
+    /// lanes do not take (a clamped cell).
+    fn two_pass_planes<const P: usize>(
+        walk: &FixedPointWalk,
+        views: [&PlaneView<'_>; P],
+        n: usize,
+        portable: bool,
+    ) -> Option<[Vec<f32>; P]> {
+        if n == 0 || !walk.row_unclamped(views[0], n) {
+            return None;
+        }
+        let len = n.div_ceil(CORNER_BLOCK) * 4 * CORNER_BLOCK;
+        let mut blocks: [Vec<f32>; P] = std::array::from_fn(|_| vec![0.0; len]);
+        let gather = CornerGather {
+            data: views.map(|v| v.data),
+            stride: views[0].stride,
+            start: [walk.x, walk.y],
+            step: [walk.dx, walk.dy],
+            n,
+            blocks: blocks.each_mut().map(|b| &mut b[..]),
+        };
+        let gathered = if portable {
+            pulp::WithSimd::with_simd(gather, pulp::Scalar::new())
+        } else {
+            pulp::Arch::new().dispatch(gather)
+        };
+        assert!(gathered);
+        let mut outs: [Vec<f32>; P] = std::array::from_fn(|_| vec![f32::NAN; n]);
+        let lerp = LerpRow {
+            corners: blocks.each_ref().map(|b| &b[..]),
+            fraction: [walk.x as u32, walk.dx as u32, walk.y as u32, walk.dy as u32],
+            out: outs.each_mut().map(|o| &mut o[..]),
+        };
+        if portable {
+            pulp::WithSimd::with_simd(lerp, pulp::Scalar::new());
+        } else {
+            pulp::Arch::new().dispatch(lerp);
+        }
+        Some(outs)
+    }
+
+    /// Three planes of `stride × h` samples (different values each).
+    fn three_planes(stride: usize, h: usize) -> [Vec<f32>; 3] {
+        let wave = |a: f32, b: f32| -> Vec<f32> {
+            (0..stride * h).map(|k| a * (k as f32 * b).sin()).collect()
+        };
+        [wave(1.0, 0.37), wave(3.0, 0.91), wave(0.25, 1.73)]
     }
 
     fn plane_strategy() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
@@ -1379,6 +1657,97 @@ mod tests {
             prop_assert_eq!(bits(&got), bits(&want.unwrap_or_default()));
         }
 
+        /// The public multi-plane row against one plane at a time: planes
+        /// of one geometry (the shared walk; on AVX2 the windows) and of
+        /// different strides (sampled one after the other), rows inside,
+        /// clamped (a border cell) and partly outside, bit for bit,
+        /// answers and partly written rows included.
+        #[test]
+        fn sample_planes_row_lanes_equals_one_plane_at_a_time(
+            w in 2_usize..120,
+            h in 2_usize..12,
+            pads in (0_usize..3, prop_oneof![Just(None), (0_usize..3).prop_map(Some)]),
+            u in (-0.1_f64..1.1, -0.1_f64..1.1),
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 0_usize..100,
+        ) {
+            let (pad, other_pad) = pads;
+            let stride = w + pad;
+            let other_stride = w + other_pad.unwrap_or(pad);
+            let [a, b, c] = three_planes(stride, h);
+            let [_, b_other, _] = three_planes(other_stride, h);
+            let b_data = if other_pad.is_some() { &b_other } else { &b };
+            let views = [(&a, stride), (b_data, other_stride), (&c, stride)]
+                .map(|(data, stride)| PlaneView { data, width: w, height: h, stride });
+            let start = (u.0 * w as f64, u.1 * h as f64);
+            let walk = FixedPointWalk::new(start, step);
+            let single = |v: &PlaneView<'_>| {
+                let mut out = vec![f32::NAN; n];
+                let ok = walk.sample_row_lanes(v, &mut RowCorners::default(), &mut out);
+                (ok, bits(&out))
+            };
+            let want = views.each_ref().map(single);
+            let mut corners = RowCorners::default();
+            let (mut ra, mut rb, mut rc) = (vec![f32::NAN; n], vec![f32::NAN; n], vec![f32::NAN; n]);
+            let got = walk.sample_planes_row_lanes(
+                [&views[0], &views[1], &views[2]],
+                &mut corners,
+                [&mut ra, &mut rb, &mut rc],
+            );
+            for (k, (ok, row)) in [(got[0], &ra), (got[1], &rb), (got[2], &rc)].into_iter().enumerate() {
+                prop_assert_eq!(ok, want[k].0);
+                prop_assert_eq!(bits(row), want[k].1.clone());
+            }
+            // two planes, the corners' storage reused
+            let (mut ra, mut rc) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+            let got = walk.sample_planes_row_lanes([&views[0], &views[2]], &mut corners, [&mut ra, &mut rc]);
+            prop_assert_eq!(got, [want[0].0, want[2].0]);
+            prop_assert_eq!(bits(&ra), want[0].1.clone());
+            prop_assert_eq!(bits(&rc), want[2].1.clone());
+        }
+
+        /// The generic two-pass lanes of three planes (one walk) against
+        /// each plane alone, on the dispatched and the portable instruction
+        /// sets, and against the public single-plane row (on AVX2 the
+        /// one-pass windows).
+        #[test]
+        fn two_pass_planes_equal_one_plane_at_a_time_on_every_instruction_set(
+            w in 2_usize..120,
+            h in 2_usize..12,
+            pad in 0_usize..3,
+            u in (0.0_f64..1.0, 0.0_f64..1.0),
+            step in prop_oneof![
+                (-1.7_f64..1.7, -1.7_f64..1.7),
+                (0.5_f64..2.1, -0.03_f64..0.03),
+                (Just(1.0_f64), Just(0.0_f64)),
+            ],
+            n in 1_usize..100,
+        ) {
+            let stride = w + pad;
+            let planes = three_planes(stride, h);
+            let views = planes.each_ref().map(|d| PlaneView { data: d, width: w, height: h, stride });
+            let walk = interior_walk(w, h, u, step, n);
+            prop_assume!(walk.is_some());
+            let Some(walk) = walk else { return Ok(()) };
+            for portable in [false, true] {
+                let together = two_pass_planes(&walk, views.each_ref(), n, portable);
+                prop_assert!(together.is_some());
+                let together = together.unwrap_or_default();
+                for (view, got) in views.iter().zip(&together) {
+                    let alone = two_pass_planes(&walk, [view], n, portable);
+                    let [alone] = alone.unwrap_or_default();
+                    prop_assert_eq!(bits(got), bits(&alone));
+                    let mut public = vec![f32::NAN; n];
+                    prop_assert!(walk.sample_row_lanes(view, &mut RowCorners::default(), &mut public));
+                    prop_assert_eq!(bits(got), bits(&public));
+                }
+            }
+        }
+
         #[test]
         fn bilinear_clamped_line_equals_the_point_samples(
             (w, h, data) in plane_strategy(),
@@ -1425,12 +1794,12 @@ mod tests {
             let run = |path: Gather| {
                 let mut blocks = vec![0.0_f32; len];
                 let gather = CornerGather {
-                    data: view.data,
+                    data: [view.data],
                     stride,
                     start: [walk.x, walk.y],
                     step: [walk.dx, walk.dy],
                     n,
-                    blocks: &mut blocks,
+                    blocks: [&mut blocks],
                 };
                 let ok = match path {
                     Gather::Scalar => gather_scalar(gather),
@@ -1484,6 +1853,59 @@ mod tests {
             // the centre of the window is the sample at (x, y), border replicated
             let want = naive(&data, w, h, f64::from(x), f64::from(y));
             prop_assert!((f64::from(out[4]) - want).abs() <= 1e-5 * (1.0 + want.abs()));
+        }
+    }
+
+    /// The multi-plane row is held to the single-plane row's bits, not to
+    /// a tolerance: on this row the same lerps with fused multiply-adds
+    /// (one rounding fewer per lerp, a few ulps apart) give other bits, so
+    /// a fused or reordered variant of the shared walk would fail
+    /// `sample_planes_row_lanes_equals_one_plane_at_a_time`.
+    #[test]
+    fn the_planes_row_is_held_to_the_bits_of_one_plane() {
+        let (w, h, n) = (96, 6, 80);
+        let [a, b, _] = three_planes(w, h);
+        let views = [&a, &b].map(|d| PlaneView {
+            data: d,
+            width: w,
+            height: h,
+            stride: w,
+        });
+        let walk = FixedPointWalk::new((3.3, 1.7), (1.013, 0.021));
+        let (mut ra, mut rb) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+        let sampled = walk.sample_planes_row_lanes(
+            [&views[0], &views[1]],
+            &mut RowCorners::default(),
+            [&mut ra, &mut rb],
+        );
+        assert_eq!(sampled, [true, true]);
+        let fraction =
+            |bits: u32| f32::from_bits((bits >> (32 - LANE_FRACTION_BITS)) | ONE_BITS_F32) - 1.0;
+        for (view, got) in views.iter().zip([&ra, &rb]) {
+            let mut alone = vec![f32::NAN; n];
+            assert!(walk.sample_row_lanes(view, &mut RowCorners::default(), &mut alone));
+            assert_eq!(bits(got), bits(&alone));
+            let mut at = walk;
+            let fused: Vec<f32> = (0..n)
+                .map(|_| {
+                    let i = (at.y >> FIXED_BITS) as usize * w + (at.x >> FIXED_BITS) as usize;
+                    let q = &view.data[i..];
+                    let (fx, fy) = (fraction(at.x as u32), fraction(at.y as u32));
+                    let top = fx.mul_add(q[1] - q[0], q[0]);
+                    let bottom = fx.mul_add(q[w + 1] - q[w], q[w]);
+                    at.advance();
+                    fy.mul_add(bottom - top, top)
+                })
+                .collect();
+            let spread = view.data.iter().fold(0.0_f32, |m, v| m.max(v.abs()));
+            for (f, g) in fused.iter().zip(got) {
+                assert!((f - g).abs() <= 8.0 * spread * f32::EPSILON, "{f} vs {g}");
+            }
+            assert_ne!(
+                bits(&fused),
+                bits(got),
+                "the fused lerps round alike on this row"
+            );
         }
     }
 

@@ -2347,7 +2347,10 @@ fn pass_with(
 
 /// [`pass`] over the doubled-angle pair (`[re, im]`, the same warp and
 /// intervals, those of `works[0]`): per row both channels sampled into
-/// their samples, turned by `−2θ` (`[cos, sin]` of `2θ`) as
+/// their samples along one walk
+/// ([`FixedPointWalk::sample_planes_row_lanes`]: the positions and
+/// fractions made once, each channel's bits those of
+/// [`FixedPointWalk::sample_row_lanes`]), turned by `−2θ` (`[cos, sin]` of `2θ`) as
 /// [`remix_samples`] turns them, then each channel's seven sums of the
 /// turned row ([`lanes::WeightedSums`]) stored per row in
 /// [`Work::row_sums`] (added up by [`row_sums_total`] in [`resum`]'s order).
@@ -2405,8 +2408,15 @@ fn pass_remixed_pair(
             let first = (i - c * CHUNK_ROWS) * w;
             let re_row = &mut re_rows[first + j0..first + j1];
             let im_row = &mut im_rows[first + j0..first + j1];
-            for (view, l_row) in views.iter().zip([&mut *re_row, &mut *im_row]) {
-                if !walk.sample_row_lanes(view, &mut scratch.corners, l_row) {
+            // one walk for both channels: per channel the bits of
+            // `sample_row_lanes`
+            let sampled = walk.sample_planes_row_lanes(
+                [&views[0], &views[1]],
+                &mut scratch.corners,
+                [&mut *re_row, &mut *im_row],
+            );
+            for ((view, l_row), ok) in views.iter().zip([&mut *re_row, &mut *im_row]).zip(sampled) {
+                if !ok {
                     walk.sample_row_or_nan(view, l_row);
                 }
             }
