@@ -112,6 +112,72 @@ impl WithSimd for WeightedSums<'_> {
     }
 }
 
+/// The doubled-angle pair's two rows `[re, im]` turned by `−2θ` in place
+/// (`[cos, sin]` of `2θ`: `re ← cos·re + sin·im`, `im ← (−sin)·re +
+/// cos·im`, each product and sum a separate `f32` operation), then each
+/// row's [`WeightedSums`] against its own channel's weights: the same bits
+/// as the turn one sample at a time followed by two [`WeightedSums`]
+/// (property test `remixed_pair_sums_are_the_turn_then_the_sums`), the
+/// turn in the dispatched instruction set's lanes.
+pub(super) struct RemixedPairSums<'a> {
+    /// Per channel, the weights of [`WeightedSums::inputs`].
+    pub(super) inputs: [[&'a [f32]; N_WEIGHTS]; 2],
+    /// The real and the imaginary channel's samples, of one length.
+    pub(super) rows: [&'a mut [f32]; 2],
+    /// `[cos, sin]` of `2θ`.
+    pub(super) turn: [f32; 2],
+}
+
+/// One sample pair of [`RemixedPairSums`]' turn.
+#[inline(always)]
+fn turn_sample(re: &mut f32, im: &mut f32, [cos, sin]: [f32; 2]) {
+    let (x, y) = (*re, *im);
+    *re = cos * x + sin * y;
+    *im = -sin * x + cos * y;
+}
+
+impl WithSimd for RemixedPairSums<'_> {
+    type Output = [([f32; N_WEIGHTS], f32, f32); 2];
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        let Self {
+            inputs: [re_inputs, im_inputs],
+            rows: [re, im],
+            turn,
+        } = self;
+        let [cos, sin] = turn;
+        let (c, s, minus_s) = (
+            simd.splat_f32s(cos),
+            simd.splat_f32s(sin),
+            simd.splat_f32s(-sin),
+        );
+        let n = re.len().min(im.len());
+        let (re_head, re_tail) = S::as_mut_simd_f32s(&mut re[..n]);
+        let (im_head, im_tail) = S::as_mut_simd_f32s(&mut im[..n]);
+        for (r, i) in re_head.iter_mut().zip(im_head.iter_mut()) {
+            let (x, y) = (*r, *i);
+            *r = simd.add_f32s(simd.mul_f32s(c, x), simd.mul_f32s(s, y));
+            *i = simd.add_f32s(simd.mul_f32s(minus_s, x), simd.mul_f32s(c, y));
+        }
+        for (r, i) in re_tail.iter_mut().zip(im_tail.iter_mut()) {
+            turn_sample(r, i, turn);
+        }
+        [
+            WeightedSums {
+                inputs: re_inputs,
+                l: &re[..n],
+            }
+            .with_simd(simd),
+            WeightedSums {
+                inputs: im_inputs,
+                l: &im[..n],
+            }
+            .with_simd(simd),
+        ]
+    }
+}
+
 /// Moments of a row summed in `f32` (the count, the last of the ECC's
 /// moments, is not among them).
 pub(super) const N_SUMS: usize = 19;
@@ -304,6 +370,46 @@ mod tests {
             let reference = weighted_sums_reference(inputs, &v[5]);
             prop_assert_eq!(dispatched, reference);
             prop_assert_eq!(portable, reference);
+        }
+
+        #[test]
+        fn remixed_pair_sums_are_the_turn_then_the_sums(
+            v in case(12),
+            angle in -4.0_f64..4.0,
+        ) {
+            let (sin, cos) = angle.sin_cos();
+            let turn = [cos as f32, sin as f32];
+            // the reference: the pass's loop before, then the sums one term
+            // at a time
+            let (mut re, mut im) = (v[10].clone(), v[11].clone());
+            for (r, i) in re.iter_mut().zip(im.iter_mut()) {
+                let (x, y) = (*r, *i);
+                *r = turn[0] * x + turn[1] * y;
+                *i = -turn[1] * x + turn[0] * y;
+            }
+            let inputs: [[&[f32]; N_WEIGHTS]; 2] =
+                [std::array::from_fn(|q| v[q].as_slice()), std::array::from_fn(|q| v[5 + q].as_slice())];
+            let want = [
+                weighted_sums_reference(inputs[0], &re),
+                weighted_sums_reference(inputs[1], &im),
+            ];
+            let bits = |o: &[([f32; N_WEIGHTS], f32, f32); 2]| {
+                o.map(|(q, l, ll)| (q.map(f32::to_bits), l.to_bits(), ll.to_bits()))
+            };
+            let rows_bits = |a: &[f32], b: &[f32]| {
+                (a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), b.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            };
+            for portable in [false, true] {
+                let (mut r, mut i) = (v[10].clone(), v[11].clone());
+                let kernel = RemixedPairSums { inputs, rows: [&mut r, &mut i], turn };
+                let got = if portable {
+                    kernel.with_simd(pulp::Scalar::new())
+                } else {
+                    pulp::Arch::new().dispatch(kernel)
+                };
+                prop_assert_eq!(bits(&got), bits(&want));
+                prop_assert_eq!(rows_bits(&r, &i), rows_bits(&re, &im));
+            }
         }
 
         #[test]

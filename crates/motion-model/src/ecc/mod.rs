@@ -2350,9 +2350,10 @@ fn pass_with(
 /// their samples along one walk
 /// ([`FixedPointWalk::sample_planes_row_lanes`]: the positions and
 /// fractions made once, each channel's bits those of
-/// [`FixedPointWalk::sample_row_lanes`]), turned by `−2θ` (`[cos, sin]` of `2θ`) as
-/// [`remix_samples`] turns them, then each channel's seven sums of the
-/// turned row ([`lanes::WeightedSums`]) stored per row in
+/// [`FixedPointWalk::sample_row_lanes`]), then in one dispatched kernel
+/// ([`lanes::RemixedPairSums`]) turned by `−2θ` (`[cos, sin]` of `2θ`) as
+/// [`remix_samples`] turns them and each channel's seven sums of the
+/// turned row taken ([`lanes::WeightedSums`]), stored per row in
 /// [`Work::row_sums`] (added up by [`row_sums_total`] in [`resum`]'s order).
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass_remixed_pair(
@@ -2377,18 +2378,15 @@ fn pass_remixed_pair(
     let intervals = &work_re.intervals[..];
     let arch = pulp::Arch::new();
     let views = lives.map(Level::view);
-    let weighted = |side: &RefSide, row: std::ops::Range<usize>, l: &[f32]| {
-        arch.dispatch(lanes::WeightedSums {
-            inputs: [
-                &side.gx.data()[row.clone()],
-                &side.gx_x[row.clone()],
-                &side.gy.data()[row.clone()],
-                &side.gy_x[row.clone()],
-                &side.level.data()[row],
-            ],
-            l,
-        })
-    };
+    fn weights(side: &RefSide, row: std::ops::Range<usize>) -> [&[f32]; lanes::N_WEIGHTS] {
+        [
+            &side.gx.data()[row.clone()],
+            &side.gx_x[row.clone()],
+            &side.gy.data()[row.clone()],
+            &side.gy_x[row.clone()],
+            &side.level.data()[row],
+        ]
+    }
     type ChunkOut<'b> = (
         (&'b mut [f32], &'b mut [RowSums]),
         (&'b mut [f32], &'b mut [RowSums]),
@@ -2420,15 +2418,13 @@ fn pass_remixed_pair(
                     walk.sample_row_or_nan(view, l_row);
                 }
             }
-            for (re, im) in re_row.iter_mut().zip(im_row.iter_mut()) {
-                let (x, y) = (*re, *im);
-                *re = cos * x + sin * y;
-                *im = -sin * x + cos * y;
-            }
             let row = i * w + j0..i * w + j1;
             let k = i - c * CHUNK_ROWS;
-            re_sums[k] = weighted(sides[0], row.clone(), re_row);
-            im_sums[k] = weighted(sides[1], row, im_row);
+            [re_sums[k], im_sums[k]] = arch.dispatch(lanes::RemixedPairSums {
+                inputs: sides.map(|side| weights(side, row.clone())),
+                rows: [re_row, im_row],
+                turn: [cos, sin],
+            });
         }
     };
     let Work {
