@@ -2092,6 +2092,58 @@ fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
     out
 }
 
+/// One row of [`cluster_scores`]: the residuals
+/// `e = L − (c0·Rx·x + c1·Rx + c2·Ry·x + c3·Ry + c4·R + c5)` (0 where `L`
+/// is NaN) and their eight products added into the bands, in one fused loop
+/// compiled for the dispatched instruction set (element-wise `f32`
+/// operations, none fused: every set gives the same bits).
+struct ClusterRow<'a> {
+    /// `L`, `Rx`, `Rx·x`, `Ry`, `Ry·x`, `R` of the row's interval.
+    inputs: [&'a [f32]; 6],
+    c: [f32; 6],
+    /// The row's centred `y`.
+    y32: f32,
+    /// The bands' columns of the row's interval.
+    bands: [&'a mut [f32]; 8],
+}
+
+impl pulp::WithSimd for ClusterRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // one index over fourteen parallel slices
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Self {
+            inputs: [l, u, ux, v, vx, rv],
+            c,
+            y32,
+            bands: [b0, b1, b2, b3, b4, b5, b6, b7],
+        } = self;
+        let n = l.len();
+        let (l, u, ux, v, vx, rv) = (&l[..n], &u[..n], &ux[..n], &v[..n], &vx[..n], &rv[..n]);
+        let (b0, b1, b2, b3) = (&mut b0[..n], &mut b1[..n], &mut b2[..n], &mut b3[..n]);
+        let (b4, b5, b6, b7) = (&mut b4[..n], &mut b5[..n], &mut b6[..n], &mut b7[..n]);
+        // one fused loop (the residual, then its eight products into the
+        // bands): each band's sum runs over the rows in the same order with
+        // the same products as separate loops would (a factor 1 is exact),
+        // so the same bits
+        for k in 0..n {
+            let value = l[k]
+                - (c[0] * ux[k] + c[1] * u[k] + c[2] * vx[k] + c[3] * v[k] + c[4] * rv[k] + c[5]);
+            // a sample outside the live view (NaN) contributes nothing
+            let e = if value.is_nan() { 0.0 } else { value };
+            b0[k] += e * ux[k];
+            b1[k] += e * u[k] * y32;
+            b2[k] += e * u[k];
+            b3[k] += e * vx[k];
+            b4[k] += e * v[k] * y32;
+            b5[k] += e * v[k];
+            b6[k] += e * rv[k];
+            b7[k] += e;
+        }
+    }
+}
+
 /// Per `cluster × cluster` square of the reference plane (clusters with no
 /// pixel in the overlap left out), the score `s_c = Σ_{p∈c} x_p·e_p` of the
 /// reduced regression `L ≈ Xθ` at the final estimate: `x_p` the reduced
@@ -2136,6 +2188,7 @@ fn cluster_scores(
     // element-wise and vectorises
     let mut band = vec![vec![0.0_f32; w]; 8];
     let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
+    let arch = pulp::Arch::new();
     for i in 0..h {
         let (j0, j1) = intervals[i];
         if j1 > j0 {
@@ -2159,7 +2212,6 @@ fn cluster_scores(
                 &r[row],
             );
             let y32 = y as f32;
-            let n = j1 - j0;
             let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut band[..] else {
                 unreachable!("eight bands")
             };
@@ -2175,30 +2227,12 @@ fn cluster_scores(
                 &mut b6[j0..j1],
                 &mut b7[j0..j1],
             );
-            let (l, u, ux, v, vx, rv) = (&l[..n], &u[..n], &ux[..n], &v[..n], &vx[..n], &rv[..n]);
-            // one fused loop (the residual, then its eight products into
-            // the bands): each band's sum runs over the rows in the same
-            // order with the same products as separate loops would (a
-            // factor 1 is exact), so the same bits
-            for k in 0..n {
-                let value = l[k]
-                    - (c[0] * ux[k]
-                        + c[1] * u[k]
-                        + c[2] * vx[k]
-                        + c[3] * v[k]
-                        + c[4] * rv[k]
-                        + c[5]);
-                // a sample outside the live view (NaN) contributes nothing
-                let e = if value.is_nan() { 0.0 } else { value };
-                b0[k] += e * ux[k];
-                b1[k] += e * u[k] * y32;
-                b2[k] += e * u[k];
-                b3[k] += e * vx[k];
-                b4[k] += e * v[k] * y32;
-                b5[k] += e * v[k];
-                b6[k] += e * rv[k];
-                b7[k] += e;
-            }
+            arch.dispatch(ClusterRow {
+                inputs: [l, u, ux, v, vx, rv],
+                c,
+                y32,
+                bands: [b0, b1, b2, b3, b4, b5, b6, b7],
+            });
             for cell in j0 / cluster..=(j1 - 1) / cluster {
                 used[(i / cluster) * columns + cell] = true;
             }
@@ -2869,6 +2903,57 @@ mod tests {
             for (a, b) in lanes.iter().zip(&parallel) {
                 prop_assert_eq!(a.b.map(f64::to_bits), b.b.map(f64::to_bits));
                 prop_assert_eq!(a.ll.to_bits(), b.ll.to_bits());
+            }
+        }
+    }
+
+    proptest! {
+        /// [`ClusterRow`] on the dispatched instruction set and on pulp's
+        /// portable one, against the loop one term at a time (NaN samples
+        /// among the live ones), bit for bit.
+        #[test]
+        fn cluster_rows_are_the_same_on_every_instruction_set(
+            rows in (0_usize..200).prop_flat_map(|n| {
+                proptest::collection::vec(proptest::collection::vec(-4.0_f32..4.0, n), 14)
+            }),
+            c in proptest::array::uniform6(-2.0_f32..2.0),
+            y32 in -50.0_f32..50.0,
+            nan_every in 2_usize..40,
+        ) {
+            let mut l = rows[0].clone();
+            for v in l.iter_mut().step_by(nan_every) {
+                *v = f32::NAN;
+            }
+            let inputs: [&[f32]; 6] = [&l, &rows[1], &rows[2], &rows[3], &rows[4], &rows[5]];
+            let start: Vec<Vec<f32>> = rows[6..].to_vec();
+            let mut want = start.clone();
+            for k in 0..l.len() {
+                let [l, u, ux, v, vx, rv] = inputs.map(|q| q[k]);
+                let value = l - (c[0] * ux + c[1] * u + c[2] * vx + c[3] * v + c[4] * rv + c[5]);
+                let e = if value.is_nan() { 0.0 } else { value };
+                let products = [e * ux, e * u * y32, e * u, e * vx, e * v * y32, e * v, e * rv, e];
+                for (band, p) in want.iter_mut().zip(products) {
+                    band[k] += p;
+                }
+            }
+            let bits = |b: &[Vec<f32>]| b.iter().map(|r| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>();
+            for portable in [false, true] {
+                let mut got = start.clone();
+                let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut got[..] else {
+                    unreachable!("eight bands")
+                };
+                let row = ClusterRow {
+                    inputs,
+                    c,
+                    y32,
+                    bands: [b0, b1, b2, b3, b4, b5, b6, b7].map(|b| &mut b[..]),
+                };
+                if portable {
+                    pulp::WithSimd::with_simd(row, pulp::Scalar::new());
+                } else {
+                    pulp::Arch::new().dispatch(row);
+                }
+                prop_assert_eq!(bits(&got), bits(&want));
             }
         }
     }
