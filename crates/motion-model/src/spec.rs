@@ -221,6 +221,13 @@ pub struct AlignerSpec {
     /// thresholds are the gradient plane's).
     #[serde(skip_serializing_if = "is_default_orientation_min_zncc")]
     pub orientation_min_zncc: f64,
+    /// The `orientation` ECC plane on the coarse pyramid levels only, the
+    /// finest level on `transform`'s plane from their estimate
+    /// (`OrientationStage::coarse_only`; the estimate, covariance and
+    /// status are the plane's). Off by default: an opt-in for speed,
+    /// measured in NOTES-orient10.md.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub orientation_coarse_only: bool,
 }
 
 /// Whether `value` is [`DEFAULT_ORIENTATION_MIN_ZNCC`] (kept out of a
@@ -294,6 +301,7 @@ impl Default for AlignerSpec {
             ecc_plane: EccPlane::OrientationFallback,
             orientation_radius: DEFAULT_ORIENTATION_RADIUS,
             orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
+            orientation_coarse_only: false,
         }
     }
 }
@@ -628,6 +636,7 @@ impl AlignerSpec {
                         radius: self.orientation_radius,
                     },
                     min_abs_zncc: self.orientation_min_zncc,
+                    coarse_only: self.orientation_coarse_only,
                 });
             }
             return Ok(Box::new(aligner));

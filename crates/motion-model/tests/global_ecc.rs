@@ -423,3 +423,47 @@ fn the_orientation_fallback_runs_only_on_an_unreliable_plane_estimate() -> Resul
     assert_eq!(bits(&fallback.estimate), bits(&plane.estimate));
     Ok(())
 }
+
+/// The opt-in coarse-only orientation stage: the channels on the coarse
+/// levels, the finest level on the transform's plane, whose estimate it
+/// reports (the same estimate as the plane's own finest level from the
+/// channels' coarse start), on a rotated and zoomed pair.
+#[test]
+fn the_coarse_only_orientation_stage_reports_the_planes_finest_level()
+-> Result<(), Box<dyn std::error::Error>> {
+    let truth = Affine::from_similarity(1.04, 0.12, 4.0, -3.0);
+    let (reference, live) = pair(&truth, 31);
+    let prior = Affine::from_similarity(1.03, 0.1, 3.0, -2.0);
+    let mut coarse = aligner(GlobalMode::Auto)?;
+    coarse.intensity_refine = IntensityRefine {
+        enabled: false,
+        ..IntensityRefine::defaults()
+    };
+    coarse.orientation = Some(OrientationStage {
+        coarse_only: true,
+        ..OrientationStage::defaults()
+    });
+    let outcome = coarse.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(outcome.orientation_used && !outcome.global_ran);
+    assert_eq!(outcome.estimate.status, Status::Ok);
+    let error = corner_error(&outcome.estimate.affine, &truth);
+    assert!(error < 0.3, "corner error {error} px");
+    // by hand: the channels' coarse levels, then the plane's finest level
+    let stage = OrientationStage::defaults();
+    let transform = GradientMagnitude::defaults();
+    let plane = |image: &Plane| entropy_image::PlaneTransform::apply(&transform, image, Par::Seq);
+    let (r, l) = (plane(&reference)?, plane(&live)?);
+    let (rc, lc) = (
+        stage.planes.channels(&reference)?,
+        stage.planes.channels(&live)?,
+    );
+    let start =
+        EccEstimator::default().coarse_affine_channels(&rc, &lc, Some([0, 1]), &prior, Par::Seq)?;
+    let finest = EccEstimator::new(motion_model::EccConfig {
+        levels: 1,
+        ..motion_model::EccConfig::defaults()
+    });
+    let by_hand = finest.estimate_assessed(&r, &l, &start, &AssessConfig::defaults(), Par::Seq)?;
+    assert_eq!(outcome.estimate, by_hand);
+    Ok(())
+}
