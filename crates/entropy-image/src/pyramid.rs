@@ -327,8 +327,12 @@ impl Level {
             return;
         }
         let (w, h) = (self.width / 2, self.height / 2);
-        out.data.clear();
-        out.data.resize(w * h, 0.0);
+        // box_reduce writes every one of the w·h samples: the storage is
+        // zeroed only when its length changes
+        if out.data.len() != w * h {
+            out.data.clear();
+            out.data.resize(w * h, 0.0);
+        }
         box_reduce(&self.view(), 2, &mut out.data);
         let half = PixelMap {
             origin: [0.5, 0.5],
@@ -696,6 +700,9 @@ mod tests {
                 level(&samples(w, h, 1), w, h, pad),
                 level(&samples(w, h, 2), w, h, pad),
             );
+            let mut down = a.box_down();
+            b.box_down_into(&mut down);
+            assert_eq!(down, b.box_down(), "{w}x{h} pad {pad}");
             let (mut gx, mut gy) = a.central_gradients([0.5, 0.5]);
             b.central_gradients_into([0.5, 0.5], &mut gx, &mut gy);
             assert_eq!(
