@@ -954,9 +954,12 @@ mod window {
             }
         }
         if let [plane] = &data[..] {
-            // the largest index whose cell is inside `data` (the caller
-            // checked that every cell's is)
-            let last = plane.len().saturating_sub(stride + 2);
+            // the largest index whose cell is inside `data` (never `None`:
+            // the row checked that a plane holds a cell, and that every
+            // cell's index is at most this)
+            let Some(last) = plane.len().checked_sub(stride + 2) else {
+                return;
+            };
             let corners = load_cells(plane, stride, last, index, cells).map(cast);
             store(0, cast(lerp_lanes(v3, corners, cast(fx), cast(fy))));
             return;
