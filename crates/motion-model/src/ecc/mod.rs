@@ -1017,17 +1017,63 @@ impl EccEstimator {
         Ok(self.reported_refit(fitted, judged))
     }
 
-    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
-    /// finiteness checked only when `check_samples` (false: the caller did).
-    fn fitted_planes(
+    /// The estimate of [`EccEstimator::estimate_assessed_channels`]'s
+    /// pyramid on its **coarse levels only** (every level but the finest,
+    /// coarsest first, each from the last's estimate, a level without
+    /// enough overlap or structure skipped): the affine to start the finest
+    /// level from (`initial` when no coarse level gave one, or the pyramid
+    /// has a single level). No covariance, no assessment.
+    ///
+    /// # Errors
+    /// As [`EccEstimator::estimate_assessed_channels`]' checks of its
+    /// inputs.
+    pub fn coarse_affine_channels(
+        &self,
+        reference: &[Mapped],
+        live: &[Mapped],
+        remix: Option<[usize; 2]>,
+        initial: &Affine,
+        par: Par,
+    ) -> Result<Affine, MotionError> {
+        let r: Vec<PlaneRef<'_>> = reference.iter().map(PlaneRef::from).collect();
+        let l: Vec<PlaneRef<'_>> = live.iter().map(PlaneRef::from).collect();
+        self.check_channels(&r, &l, remix, initial, true)?;
+        let first = r[0];
+        let pixels = first.plane.width() as usize * first.plane.height() as usize;
+        crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
+            let channels = &mut workspace.channels;
+            if channels.len() < r.len() {
+                channels.resize_with(r.len(), ChannelSpace::default);
+            }
+            let channels = &mut channels[..r.len()];
+            let mut count = 0;
+            for (channel, (reference, live)) in channels.iter_mut().zip(r.iter().zip(&l)) {
+                count = self.build_pyramids(channel, *reference, *live);
+            }
+            let centre = first.map.source_centre();
+            let mut affine = *initial;
+            for index in (1..count).rev() {
+                for channel in channels.iter_mut() {
+                    channel.sides[index].rebuild(centre, index);
+                }
+                let mut chans = level_channels(channels, index);
+                if let Ok(result) = self.run_level(&mut chans, affine, remix, par) {
+                    affine = result.affine;
+                }
+            }
+            Ok(affine)
+        })
+    }
+
+    /// The checks of [`EccEstimator::fitted_planes`]' inputs.
+    fn check_channels(
         &self,
         references: &[PlaneRef<'_>],
         lives: &[PlaneRef<'_>],
         remix: Option<[usize; 2]>,
         initial: &Affine,
-        par: Par,
         check_samples: bool,
-    ) -> Result<Fitted, MotionError> {
+    ) -> Result<(), MotionError> {
         let config = &self.config;
         config.validate()?;
         let n_channels = references.len();
@@ -1074,6 +1120,23 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
+        Ok(())
+    }
+
+    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
+    /// finiteness checked only when `check_samples` (false: the caller did).
+    fn fitted_planes(
+        &self,
+        references: &[PlaneRef<'_>],
+        lives: &[PlaneRef<'_>],
+        remix: Option<[usize; 2]>,
+        initial: &Affine,
+        par: Par,
+        check_samples: bool,
+    ) -> Result<Fitted, MotionError> {
+        self.check_channels(references, lives, remix, initial, check_samples)?;
+        let n_channels = references.len();
+        let reference = references[0];
         let pixels = reference.plane.width() as usize * reference.plane.height() as usize;
         // a nested estimate on this thread (rayon may run one while a pass
         // waits) gets its own workspace
@@ -2092,6 +2155,58 @@ fn sandwich(inverse: &[f64], scores: &[[f64; 8]], size: usize) -> Vec<f64> {
     out
 }
 
+/// One row of [`cluster_scores`]: the residuals
+/// `e = L − (c0·Rx·x + c1·Rx + c2·Ry·x + c3·Ry + c4·R + c5)` (0 where `L`
+/// is NaN) and their eight products added into the bands, in one fused loop
+/// compiled for the dispatched instruction set (element-wise `f32`
+/// operations, none fused: every set gives the same bits).
+struct ClusterRow<'a> {
+    /// `L`, `Rx`, `Rx·x`, `Ry`, `Ry·x`, `R` of the row's interval.
+    inputs: [&'a [f32]; 6],
+    c: [f32; 6],
+    /// The row's centred `y`.
+    y32: f32,
+    /// The bands' columns of the row's interval.
+    bands: [&'a mut [f32]; 8],
+}
+
+impl pulp::WithSimd for ClusterRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // one index over fourteen parallel slices
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Self {
+            inputs: [l, u, ux, v, vx, rv],
+            c,
+            y32,
+            bands: [b0, b1, b2, b3, b4, b5, b6, b7],
+        } = self;
+        let n = l.len();
+        let (l, u, ux, v, vx, rv) = (&l[..n], &u[..n], &ux[..n], &v[..n], &vx[..n], &rv[..n]);
+        let (b0, b1, b2, b3) = (&mut b0[..n], &mut b1[..n], &mut b2[..n], &mut b3[..n]);
+        let (b4, b5, b6, b7) = (&mut b4[..n], &mut b5[..n], &mut b6[..n], &mut b7[..n]);
+        // one fused loop (the residual, then its eight products into the
+        // bands): each band's sum runs over the rows in the same order with
+        // the same products as separate loops would (a factor 1 is exact),
+        // so the same bits
+        for k in 0..n {
+            let value = l[k]
+                - (c[0] * ux[k] + c[1] * u[k] + c[2] * vx[k] + c[3] * v[k] + c[4] * rv[k] + c[5]);
+            // a sample outside the live view (NaN) contributes nothing
+            let e = if value.is_nan() { 0.0 } else { value };
+            b0[k] += e * ux[k];
+            b1[k] += e * u[k] * y32;
+            b2[k] += e * u[k];
+            b3[k] += e * vx[k];
+            b4[k] += e * v[k] * y32;
+            b5[k] += e * v[k];
+            b6[k] += e * rv[k];
+            b7[k] += e;
+        }
+    }
+}
+
 /// Per `cluster × cluster` square of the reference plane (clusters with no
 /// pixel in the overlap left out), the score `s_c = Σ_{p∈c} x_p·e_p` of the
 /// reduced regression `L ≈ Xθ` at the final estimate: `x_p` the reduced
@@ -2136,6 +2251,7 @@ fn cluster_scores(
     // element-wise and vectorises
     let mut band = vec![vec![0.0_f32; w]; 8];
     let (gx, gy, r) = (side.gx.data(), side.gy.data(), side.level.data());
+    let arch = pulp::Arch::new();
     for i in 0..h {
         let (j0, j1) = intervals[i];
         if j1 > j0 {
@@ -2159,7 +2275,6 @@ fn cluster_scores(
                 &r[row],
             );
             let y32 = y as f32;
-            let n = j1 - j0;
             let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut band[..] else {
                 unreachable!("eight bands")
             };
@@ -2175,30 +2290,12 @@ fn cluster_scores(
                 &mut b6[j0..j1],
                 &mut b7[j0..j1],
             );
-            let (l, u, ux, v, vx, rv) = (&l[..n], &u[..n], &ux[..n], &v[..n], &vx[..n], &rv[..n]);
-            // one fused loop (the residual, then its eight products into
-            // the bands): each band's sum runs over the rows in the same
-            // order with the same products as separate loops would (a
-            // factor 1 is exact), so the same bits
-            for k in 0..n {
-                let value = l[k]
-                    - (c[0] * ux[k]
-                        + c[1] * u[k]
-                        + c[2] * vx[k]
-                        + c[3] * v[k]
-                        + c[4] * rv[k]
-                        + c[5]);
-                // a sample outside the live view (NaN) contributes nothing
-                let e = if value.is_nan() { 0.0 } else { value };
-                b0[k] += e * ux[k];
-                b1[k] += e * u[k] * y32;
-                b2[k] += e * u[k];
-                b3[k] += e * vx[k];
-                b4[k] += e * v[k] * y32;
-                b5[k] += e * v[k];
-                b6[k] += e * rv[k];
-                b7[k] += e;
-            }
+            arch.dispatch(ClusterRow {
+                inputs: [l, u, ux, v, vx, rv],
+                c,
+                y32,
+                bands: [b0, b1, b2, b3, b4, b5, b6, b7],
+            });
             for cell in j0 / cluster..=(j1 - 1) / cluster {
                 used[(i / cluster) * columns + cell] = true;
             }
@@ -2347,9 +2444,13 @@ fn pass_with(
 
 /// [`pass`] over the doubled-angle pair (`[re, im]`, the same warp and
 /// intervals, those of `works[0]`): per row both channels sampled into
-/// their samples, turned by `−2θ` (`[cos, sin]` of `2θ`) as
-/// [`remix_samples`] turns them, then each channel's seven sums of the
-/// turned row ([`lanes::WeightedSums`]) stored per row in
+/// their samples along one walk
+/// ([`FixedPointWalk::sample_planes_row_lanes`]: the positions and
+/// fractions made once, each channel's bits those of
+/// [`FixedPointWalk::sample_row_lanes`]), then in one dispatched kernel
+/// ([`lanes::RemixedPairSums`]) turned by `−2θ` (`[cos, sin]` of `2θ`) as
+/// [`remix_samples`] turns them and each channel's seven sums of the
+/// turned row taken ([`lanes::WeightedSums`]), stored per row in
 /// [`Work::row_sums`] (added up by [`row_sums_total`] in [`resum`]'s order).
 #[allow(clippy::needless_range_loop)] // rows index intervals, gradients and coordinates alike
 fn pass_remixed_pair(
@@ -2374,18 +2475,15 @@ fn pass_remixed_pair(
     let intervals = &work_re.intervals[..];
     let arch = pulp::Arch::new();
     let views = lives.map(Level::view);
-    let weighted = |side: &RefSide, row: std::ops::Range<usize>, l: &[f32]| {
-        arch.dispatch(lanes::WeightedSums {
-            inputs: [
-                &side.gx.data()[row.clone()],
-                &side.gx_x[row.clone()],
-                &side.gy.data()[row.clone()],
-                &side.gy_x[row.clone()],
-                &side.level.data()[row],
-            ],
-            l,
-        })
-    };
+    fn weights(side: &RefSide, row: std::ops::Range<usize>) -> [&[f32]; lanes::N_WEIGHTS] {
+        [
+            &side.gx.data()[row.clone()],
+            &side.gx_x[row.clone()],
+            &side.gy.data()[row.clone()],
+            &side.gy_x[row.clone()],
+            &side.level.data()[row],
+        ]
+    }
     type ChunkOut<'b> = (
         (&'b mut [f32], &'b mut [RowSums]),
         (&'b mut [f32], &'b mut [RowSums]),
@@ -2405,20 +2503,25 @@ fn pass_remixed_pair(
             let first = (i - c * CHUNK_ROWS) * w;
             let re_row = &mut re_rows[first + j0..first + j1];
             let im_row = &mut im_rows[first + j0..first + j1];
-            for (view, l_row) in views.iter().zip([&mut *re_row, &mut *im_row]) {
-                if !walk.sample_row_lanes(view, &mut scratch.corners, l_row) {
+            // one walk for both channels: per channel the bits of
+            // `sample_row_lanes`
+            let sampled = walk.sample_planes_row_lanes(
+                [&views[0], &views[1]],
+                &mut scratch.corners,
+                [&mut *re_row, &mut *im_row],
+            );
+            for ((view, l_row), ok) in views.iter().zip([&mut *re_row, &mut *im_row]).zip(sampled) {
+                if !ok {
                     walk.sample_row_or_nan(view, l_row);
                 }
             }
-            for (re, im) in re_row.iter_mut().zip(im_row.iter_mut()) {
-                let (x, y) = (*re, *im);
-                *re = cos * x + sin * y;
-                *im = -sin * x + cos * y;
-            }
             let row = i * w + j0..i * w + j1;
             let k = i - c * CHUNK_ROWS;
-            re_sums[k] = weighted(sides[0], row.clone(), re_row);
-            im_sums[k] = weighted(sides[1], row, im_row);
+            [re_sums[k], im_sums[k]] = arch.dispatch(lanes::RemixedPairSums {
+                inputs: sides.map(|side| weights(side, row.clone())),
+                rows: [re_row, im_row],
+                turn: [cos, sin],
+            });
         }
     };
     let Work {
@@ -2863,6 +2966,57 @@ mod tests {
             for (a, b) in lanes.iter().zip(&parallel) {
                 prop_assert_eq!(a.b.map(f64::to_bits), b.b.map(f64::to_bits));
                 prop_assert_eq!(a.ll.to_bits(), b.ll.to_bits());
+            }
+        }
+    }
+
+    proptest! {
+        /// [`ClusterRow`] on the dispatched instruction set and on pulp's
+        /// portable one, against the loop one term at a time (NaN samples
+        /// among the live ones), bit for bit.
+        #[test]
+        fn cluster_rows_are_the_same_on_every_instruction_set(
+            rows in (0_usize..200).prop_flat_map(|n| {
+                proptest::collection::vec(proptest::collection::vec(-4.0_f32..4.0, n), 14)
+            }),
+            c in proptest::array::uniform6(-2.0_f32..2.0),
+            y32 in -50.0_f32..50.0,
+            nan_every in 2_usize..40,
+        ) {
+            let mut l = rows[0].clone();
+            for v in l.iter_mut().step_by(nan_every) {
+                *v = f32::NAN;
+            }
+            let inputs: [&[f32]; 6] = [&l, &rows[1], &rows[2], &rows[3], &rows[4], &rows[5]];
+            let start: Vec<Vec<f32>> = rows[6..].to_vec();
+            let mut want = start.clone();
+            for k in 0..l.len() {
+                let [l, u, ux, v, vx, rv] = inputs.map(|q| q[k]);
+                let value = l - (c[0] * ux + c[1] * u + c[2] * vx + c[3] * v + c[4] * rv + c[5]);
+                let e = if value.is_nan() { 0.0 } else { value };
+                let products = [e * ux, e * u * y32, e * u, e * vx, e * v * y32, e * v, e * rv, e];
+                for (band, p) in want.iter_mut().zip(products) {
+                    band[k] += p;
+                }
+            }
+            let bits = |b: &[Vec<f32>]| b.iter().map(|r| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>();
+            for portable in [false, true] {
+                let mut got = start.clone();
+                let [b0, b1, b2, b3, b4, b5, b6, b7] = &mut got[..] else {
+                    unreachable!("eight bands")
+                };
+                let row = ClusterRow {
+                    inputs,
+                    c,
+                    y32,
+                    bands: [b0, b1, b2, b3, b4, b5, b6, b7].map(|b| &mut b[..]),
+                };
+                if portable {
+                    pulp::WithSimd::with_simd(row, pulp::Scalar::new());
+                } else {
+                    pulp::Arch::new().dispatch(row);
+                }
+                prop_assert_eq!(bits(&got), bits(&want));
             }
         }
     }
