@@ -240,7 +240,9 @@ pub struct OrientationStage {
     /// covariance and status are then the plane's finest level's, judged as
     /// the plane's ([`AssessConfig`], not `min_abs_zncc`). Off by default
     /// (opt-in, for speed: the finest level is most of an estimate's cost,
-    /// and two channels cost about twice one plane).
+    /// and two channels cost about twice one plane), and measured worse than
+    /// the full channels on every `align-real` seed (see
+    /// [`AlignerSpec::orientation_coarse_only`](crate::AlignerSpec)).
     pub coarse_only: bool,
 }
 

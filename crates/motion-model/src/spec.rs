@@ -224,8 +224,11 @@ pub struct AlignerSpec {
     /// The `orientation` ECC plane on the coarse pyramid levels only, the
     /// finest level on `transform`'s plane from their estimate
     /// (`OrientationStage::coarse_only`; the estimate, covariance and
-    /// status are the plane's). Off by default: an opt-in for speed,
-    /// measured in NOTES-orient10.md.
+    /// status are the plane's). Off by default, and **not recommended**: on
+    /// `cargo xtask align-real`'s four seeds it fails more often than the
+    /// full orientation plane (51 against 31 failures, 4 against 1 silent,
+    /// 49 against 26 false alarms) for 15–20 % fewer instructions; kept for
+    /// experiments (NOTES-orient10.md).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub orientation_coarse_only: bool,
 }
