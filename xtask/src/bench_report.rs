@@ -301,7 +301,11 @@ fn machine() -> String {
 pub fn run(out: &Path) -> Result<(), String> {
     fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let machine = machine();
-    let measured = run_benches(&out.join("criterion"))?;
+    // absolute: cargo runs the benches in their package's directory, where a
+    // relative CRITERION_HOME would land
+    let criterion_home = std::path::absolute(out.join("criterion"))
+        .map_err(|e| format!("cannot resolve {}: {e}", out.display()))?;
+    let measured = run_benches(&criterion_home)?;
     let mut table = String::from("| measurement | criterion bench | per unit | throughput |\n");
     table.push_str("|---|---|---|---|\n");
     for key in &KEYS {
