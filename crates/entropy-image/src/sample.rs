@@ -1516,6 +1516,17 @@ mod tests {
             .then(|| FixedPointWalk::new((x0 + u.0 * (x1 - x0), y0 + u.1 * (y1 - y0)), step))
     }
 
+    /// The walk steps (x, y per cell) the sampler property tests draw: any
+    /// direction up to 1.7 cells, near-horizontal rows (a near-identity warp's,
+    /// the windows' case), and the identity's exact unit step.
+    fn walk_steps() -> impl Strategy<Value = (f64, f64)> {
+        prop_oneof![
+            (-1.7_f64..1.7, -1.7_f64..1.7),
+            (0.5_f64..2.1, -0.03_f64..0.03),
+            (Just(1.0_f64), Just(0.0_f64)),
+        ]
+    }
+
     proptest! {
         #[test]
         fn bilinear_matches_the_naive_formula(
@@ -1640,11 +1651,7 @@ mod tests {
             h in 2_usize..12,
             pad in 0_usize..3,
             u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in prop_oneof![
-                (-1.7_f64..1.7, -1.7_f64..1.7),
-                (0.5_f64..2.1, -0.03_f64..0.03),
-                (Just(1.0_f64), Just(0.0_f64)),
-            ],
+            step in walk_steps(),
             n in 1_usize..100,
         ) {
             let stride = w + pad;
@@ -1671,11 +1678,7 @@ mod tests {
             h in 2_usize..12,
             pads in (0_usize..3, prop_oneof![Just(None), (0_usize..3).prop_map(Some)]),
             u in (-0.1_f64..1.1, -0.1_f64..1.1),
-            step in prop_oneof![
-                (-1.7_f64..1.7, -1.7_f64..1.7),
-                (0.5_f64..2.1, -0.03_f64..0.03),
-                (Just(1.0_f64), Just(0.0_f64)),
-            ],
+            step in walk_steps(),
             n in 0_usize..100,
         ) {
             let (pad, other_pad) = pads;
@@ -1723,11 +1726,7 @@ mod tests {
             h in 2_usize..12,
             pad in 0_usize..3,
             u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in prop_oneof![
-                (-1.7_f64..1.7, -1.7_f64..1.7),
-                (0.5_f64..2.1, -0.03_f64..0.03),
-                (Just(1.0_f64), Just(0.0_f64)),
-            ],
+            step in walk_steps(),
             n in 1_usize..100,
         ) {
             let stride = w + pad;
@@ -1779,11 +1778,7 @@ mod tests {
             pad in 0_usize..3,
             u in (0.0_f64..1.0, 0.0_f64..1.0),
             // any direction, and near-identity warps (the window path's)
-            step in prop_oneof![
-                (-1.7_f64..1.7, -1.7_f64..1.7),
-                (0.5_f64..2.1, -0.03_f64..0.03),
-                (Just(1.0_f64), Just(0.0_f64)),
-            ],
+            step in walk_steps(),
             n in 1_usize..80,
         ) {
             let stride = w + pad;
