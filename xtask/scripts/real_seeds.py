@@ -7,6 +7,7 @@ poses and windows they were not chosen on.
       cargo xtask align-real --seed $s --spec 'ecc_plane = "orientation"' --out target/ar-seed$s
     done
     python3 xtask/scripts/real_seeds.py target/ar-seed2026 target/ar-seed2027 ...
+    python3 xtask/scripts/real_seeds.py --rows spec: target/ar-seed2026 ...   # the --spec rows
 
 A failure is an error above the column's tolerance (2 px; 5 px on the consecutive frames, whose
 15 pairs are the same for every seed); silent = a failure with status `ok`; fa = a good case not
@@ -16,14 +17,21 @@ import collections, csv, os, sys
 
 from real_counts import stats, tolerance
 
-for d in sys.argv[1:]:
+# --rows PREFIX: count the rows whose method starts with PREFIX instead of the `default*` ones
+# (e.g. --rows spec: for the rows of `align-real --spec`)
+args = sys.argv[1:]
+prefix = 'default'
+if len(args) >= 2 and args[0] == '--rows':
+    prefix, args = args[1], args[2:]
+
+for d in args:
     rows = list(csv.DictReader(open(os.path.join(d, 'real.csv'))))
     per = collections.defaultdict(list)
     for r in rows:
         per[r['method']].append(r)
     print(d)
     for m, mine in per.items():
-        if m.startswith('default'):
+        if m.startswith(prefix):
             fail, silent, fa, good, _ = stats(mine)
             print(f"  {m[:62]:62s} fail {fail:3d}  silent {silent:2d}  "
                   f"fa {fa:2d}/{good} ({100 * fa / max(good, 1):.1f} %)")
