@@ -234,16 +234,6 @@ pub struct OrientationStage {
     /// Smallest `|ρ|` of the orientation channels accepted
     /// ([`AssessConfig::min_abs_zncc`] of this stage).
     pub min_abs_zncc: f64,
-    /// Run the channels on the coarse levels only (every pyramid level but
-    /// the finest, [`EccEstimator::coarse_affine_channels`]) and the finest
-    /// level on the transform's plane from their estimate: the estimate,
-    /// covariance and status are then the plane's finest level's, judged as
-    /// the plane's ([`AssessConfig`], not `min_abs_zncc`). Off by default
-    /// (opt-in, for speed: the finest level is most of an estimate's cost,
-    /// and two channels cost about twice one plane), and measured worse than
-    /// the full channels on every `align-real` seed (see
-    /// [`AlignerSpec::orientation_coarse_only`](crate::AlignerSpec)).
-    pub coarse_only: bool,
 }
 
 /// Default [`OrientationStage::min_abs_zncc`]. Measured (2026-12-22, `cargo
@@ -260,7 +250,6 @@ impl OrientationStage {
         Self {
             planes: GradientOrientation::defaults(),
             min_abs_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
-            coarse_only: false,
         }
     }
 }
@@ -441,16 +430,6 @@ impl<T> GlobalEccAligner<T> {
             None => self
                 .estimator
                 .estimate_assessed(r, l, start, &self.assess, par),
-            Some((rc, lc)) if self.orientation.is_some_and(|o| o.coarse_only) => {
-                let coarse =
-                    self.estimator
-                        .coarse_affine_channels(rc, lc, Some([0, 1]), start, par)?;
-                let finest = EccEstimator::new(crate::EccConfig {
-                    levels: 1,
-                    ..self.estimator.config
-                });
-                finest.estimate_assessed(r, l, &coarse, &self.assess, par)
-            }
             Some((rc, lc)) => {
                 let assess = AssessConfig {
                     min_abs_zncc: self

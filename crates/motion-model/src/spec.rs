@@ -221,16 +221,6 @@ pub struct AlignerSpec {
     /// thresholds are the gradient plane's).
     #[serde(skip_serializing_if = "is_default_orientation_min_zncc")]
     pub orientation_min_zncc: f64,
-    /// The `orientation` ECC plane on the coarse pyramid levels only, the
-    /// finest level on `transform`'s plane from their estimate
-    /// (`OrientationStage::coarse_only`; the estimate, covariance and
-    /// status are the plane's). Off by default, and **not recommended**: on
-    /// `cargo xtask align-real`'s four seeds it fails more often than the
-    /// full orientation plane (51 against 31 failures, 4 against 1 silent,
-    /// 49 against 26 false alarms) for 15–20 % fewer instructions; kept for
-    /// experiments (NOTES-orient10.md).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub orientation_coarse_only: bool,
 }
 
 /// Whether `value` is [`DEFAULT_ORIENTATION_MIN_ZNCC`] (kept out of a
@@ -304,7 +294,6 @@ impl Default for AlignerSpec {
             ecc_plane: EccPlane::OrientationFallback,
             orientation_radius: DEFAULT_ORIENTATION_RADIUS,
             orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
-            orientation_coarse_only: false,
         }
     }
 }
@@ -639,7 +628,6 @@ impl AlignerSpec {
                         radius: self.orientation_radius,
                     },
                     min_abs_zncc: self.orientation_min_zncc,
-                    coarse_only: self.orientation_coarse_only,
                 });
             }
             return Ok(Box::new(aligner));

@@ -60,7 +60,6 @@ fn unusual() -> AlignerSpec {
         ecc_plane: EccPlane::Orientation,
         orientation_radius: 5,
         orientation_min_zncc: 0.25,
-        orientation_coarse_only: true,
     }
 }
 
@@ -86,7 +85,6 @@ fn missing_keys_are_the_library_defaults() {
     assert_eq!(spec.direct, DirectConfig::defaults());
     assert_eq!(spec.retransform, RetransformConfig::defaults());
     assert_eq!(spec.histogram_bins, DEFAULT_HISTOGRAM_BINS);
-    assert!(!spec.orientation_coarse_only, "an opt-in");
     let spec: AlignerSpec = toml::from_str("[lk]\nwindow_radius = 6\n").unwrap();
     assert_eq!(
         spec.lk,

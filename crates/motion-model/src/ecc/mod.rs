@@ -1017,63 +1017,17 @@ impl EccEstimator {
         Ok(self.reported_refit(fitted, judged))
     }
 
-    /// The estimate of [`EccEstimator::estimate_assessed_channels`]'s
-    /// pyramid on its **coarse levels only** (every level but the finest,
-    /// coarsest first, each from the last's estimate, a level without
-    /// enough overlap or structure skipped): the affine to start the finest
-    /// level from (`initial` when no coarse level gave one, or the pyramid
-    /// has a single level). No covariance, no assessment.
-    ///
-    /// # Errors
-    /// As [`EccEstimator::estimate_assessed_channels`]' checks of its
-    /// inputs.
-    pub fn coarse_affine_channels(
-        &self,
-        reference: &[Mapped],
-        live: &[Mapped],
-        remix: Option<[usize; 2]>,
-        initial: &Affine,
-        par: Par,
-    ) -> Result<Affine, MotionError> {
-        let r: Vec<PlaneRef<'_>> = reference.iter().map(PlaneRef::from).collect();
-        let l: Vec<PlaneRef<'_>> = live.iter().map(PlaneRef::from).collect();
-        self.check_channels(&r, &l, remix, initial, true)?;
-        let first = r[0];
-        let pixels = first.plane.width() as usize * first.plane.height() as usize;
-        crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
-            let channels = &mut workspace.channels;
-            if channels.len() < r.len() {
-                channels.resize_with(r.len(), ChannelSpace::default);
-            }
-            let channels = &mut channels[..r.len()];
-            let mut count = 0;
-            for (channel, (reference, live)) in channels.iter_mut().zip(r.iter().zip(&l)) {
-                count = self.build_pyramids(channel, *reference, *live);
-            }
-            let centre = first.map.source_centre();
-            let mut affine = *initial;
-            for index in (1..count).rev() {
-                for channel in channels.iter_mut() {
-                    channel.sides[index].rebuild(centre, index);
-                }
-                let mut chans = level_channels(channels, index);
-                if let Ok(result) = self.run_level(&mut chans, affine, remix, par) {
-                    affine = result.affine;
-                }
-            }
-            Ok(affine)
-        })
-    }
-
-    /// The checks of [`EccEstimator::fitted_planes`]' inputs.
-    fn check_channels(
+    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
+    /// finiteness checked only when `check_samples` (false: the caller did).
+    fn fitted_planes(
         &self,
         references: &[PlaneRef<'_>],
         lives: &[PlaneRef<'_>],
         remix: Option<[usize; 2]>,
         initial: &Affine,
+        par: Par,
         check_samples: bool,
-    ) -> Result<(), MotionError> {
+    ) -> Result<Fitted, MotionError> {
         let config = &self.config;
         config.validate()?;
         let n_channels = references.len();
@@ -1120,23 +1074,6 @@ impl EccEstimator {
                 what: "ECC estimator",
             });
         }
-        Ok(())
-    }
-
-    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
-    /// finiteness checked only when `check_samples` (false: the caller did).
-    fn fitted_planes(
-        &self,
-        references: &[PlaneRef<'_>],
-        lives: &[PlaneRef<'_>],
-        remix: Option<[usize; 2]>,
-        initial: &Affine,
-        par: Par,
-        check_samples: bool,
-    ) -> Result<Fitted, MotionError> {
-        self.check_channels(references, lives, remix, initial, check_samples)?;
-        let n_channels = references.len();
-        let reference = references[0];
         let pixels = reference.plane.width() as usize * reference.plane.height() as usize;
         // a nested estimate on this thread (rayon may run one while a pass
         // waits) gets its own workspace
