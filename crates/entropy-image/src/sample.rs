@@ -1527,6 +1527,21 @@ mod tests {
         ]
     }
 
+    /// A row of the one-pass and several-plane tests: a `w × h` plane (row
+    /// stride `w + pad`), the walk's start `u` (as a fraction of the interior)
+    /// and step, `n` cells.
+    fn interior_rows() -> impl Strategy<Value = (usize, usize, usize, (f64, f64), (f64, f64), usize)>
+    {
+        (
+            2_usize..120,
+            2_usize..12,
+            0_usize..3,
+            (0.0_f64..1.0, 0.0_f64..1.0),
+            walk_steps(),
+            1_usize..100,
+        )
+    }
+
     proptest! {
         #[test]
         fn bilinear_matches_the_naive_formula(
@@ -1647,12 +1662,7 @@ mod tests {
         /// them, against the portable two-pass lanes.
         #[test]
         fn one_pass_rows_equal_the_portable_two_pass_lanes(
-            w in 2_usize..120,
-            h in 2_usize..12,
-            pad in 0_usize..3,
-            u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in walk_steps(),
-            n in 1_usize..100,
+            (w, h, pad, u, step, n) in interior_rows(),
         ) {
             let stride = w + pad;
             let data: Vec<f32> = (0..stride * h).map(|k| (k as f32 * 0.37).sin()).collect();
@@ -1722,12 +1732,7 @@ mod tests {
         /// one-pass windows).
         #[test]
         fn two_pass_planes_equal_one_plane_at_a_time_on_every_instruction_set(
-            w in 2_usize..120,
-            h in 2_usize..12,
-            pad in 0_usize..3,
-            u in (0.0_f64..1.0, 0.0_f64..1.0),
-            step in walk_steps(),
-            n in 1_usize..100,
+            (w, h, pad, u, step, n) in interior_rows(),
         ) {
             let stride = w + pad;
             let planes = three_planes(stride, h);
