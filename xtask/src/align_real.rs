@@ -854,13 +854,14 @@ fn methods() -> Vec<Method> {
     });
     // the library's default aligner (`beenav align` with no method flags):
     // global similarity, then ECC affine on the gradient-magnitude plane,
-    // reported as its nearest similarity, the orientation channels as the
-    // fallback of an estimate that is not ok
+    // reported as its nearest similarity (refitted when the affine is ok and
+    // sheared), the orientation channels as the fallback of an estimate that
+    // is not ok
     match AlignerSpec::default().build() {
         Ok(aligner) => {
             let gradient: Arc<dyn PlaneTransform> = Arc::new(GradientMagnitude::defaults());
             out.push(local(
-                "default: global + grad-mag / ecc affine, nearest similarity, orientation fallback (AlignerSpec::default)".to_string(),
+                "default: global + grad-mag / ecc affine, nearest similarity refitted when sheared, orientation fallback (AlignerSpec::default)".to_string(),
                 aligner,
                 &gradient,
             ));
@@ -868,8 +869,8 @@ fn methods() -> Vec<Method> {
         Err(e) => eprintln!("align-real: the default AlignerSpec does not build: {e}"),
     }
     // the default without each of its last two additions (the refinement
-    // on the intensities, the cluster-robust covariance), and with its
-    // similarity nearest in the fit's metric or refitted (both opt-in):
+    // on the intensities, the cluster-robust covariance, the similarity
+    // refit), and with its similarity nearest in the fit's metric (opt-in):
     // before/after rows
     let with_ecc = |ecc: EccConfig| AlignerSpec {
         ecc,
@@ -906,9 +907,9 @@ fn methods() -> Vec<Method> {
             }),
         ),
         (
-            "default with the similarity refitted",
+            "default without the similarity refit (the projection alone, the default up to session 10)",
             with_ecc(EccConfig {
-                refit_similarity: true,
+                refit_similarity: false,
                 ..ecc
             }),
         ),
@@ -1384,7 +1385,42 @@ pub fn run(options: &Options) -> Result<(), String> {
 
 #[cfg(test)]
 mod tests {
-    use super::csv_field;
+    use super::*;
+
+    /// No silent failure on the consecutive drone frames: every one of the
+    /// 15 pairs is within the SIFT reference's tolerance or flagged. The
+    /// default up to session 10, which reported the affine's projection,
+    /// failed this on frames 30 → 31 (5.3 px off with status `ok`); the
+    /// shear-gated similarity refit (`EccConfig::refit_similarity`) lands
+    /// it at 2.1 px. Needs `../shared/data/brighton-beach` (skipped, with a
+    /// message, when absent).
+    #[test]
+    fn the_default_reports_no_consecutive_frame_failure_as_ok() {
+        let dir =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/brighton-beach/small");
+        if !dir.is_dir() {
+            eprintln!(
+                "SKIPPED: the consecutive-frame check needs {} (../shared/data/brighton-beach beside the checkout); absent here",
+                dir.display()
+            );
+            return;
+        }
+        let photos: Vec<Plane> = (18..=35)
+            .map(|id| read_plane(&dir.join(format!("DJI_{id:04}.png"))).unwrap())
+            .collect();
+        let aligner = AlignerSpec::default().build().unwrap();
+        let mut silent = Vec::new();
+        for case in consecutive_cases(&photos) {
+            let estimate = aligner
+                .align_from(&case.reference, &case.live, None, Par::Seq)
+                .unwrap();
+            let error = corner_error(&estimate.affine, &case.truth, &case.reference);
+            if estimate.status.is_ok() && (error.is_nan() || error > CONSECUTIVE_TOLERANCE_PX) {
+                silent.push(format!("{}: {error:.2} px", case.what));
+            }
+        }
+        assert!(silent.is_empty(), "ok beyond the tolerance: {silent:?}");
+    }
 
     #[test]
     fn csv_fields_with_commas_or_quotes_are_quoted() {

@@ -1,6 +1,7 @@
 //! Developer tasks, run as `cargo xtask <task>` (see `.cargo/config.toml`):
 //!
-//! - `reproduce [--quick] [--runs N] [--threads N] [--shard I/N] [--out DIR]` —
+//! - `reproduce [--quick] [--runs N] [--threads N] [--shard I/N] [--only TEXT]
+//!   [--real-spec TOML] [--out DIR]` —
 //!   the paper's Table 1 and figures with Monte-Carlo statistics, into
 //!   `target/reproduce/`; with `--shard I/N` only shard I (from 0) of N of
 //!   the (variant, run) pairs, into `partial-I-of-N.json`; with
@@ -8,6 +9,11 @@
 //!   time (and the run indices' maps and shared references) on stderr; with
 //!   `BEENAV_REPRODUCE_REAL_ECC_PLANE` (`transform`, `orientation`,
 //!   `orientation_fallback`) the real default variants fly that ECC plane;
+//!   `--only TEXT` flies only the variants whose name contains TEXT (tables
+//!   and results.json of those, no figures; not with `--shard`), and
+//!   `--real-spec TOML` (a whole `AlignerSpec`, missing keys default) is the
+//!   real pairs' `default` variants' aligner instead of the navigation
+//!   preset's — the experiments behind the preset's choices;
 //! - `merge [--out DIR] PARTIAL_DIR…` — the outputs of `reproduce` from the
 //!   partials of all N shards, byte for byte those of an unsharded run;
 //! - `bench-report [--out DIR]` — the key criterion benches, briefly, as one
@@ -40,7 +46,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
-  cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--shard I/N] [--out DIR]
+  cargo xtask reproduce  [--quick] [--runs N] [--threads N] [--shard I/N] [--only TEXT] [--real-spec TOML] [--out DIR]
   cargo xtask merge [--out DIR] PARTIAL_DIR...
   cargo xtask bench-report [--out DIR]
   cargo xtask align-eval [--pairs N] [--maps N] [--seed S] [--source rendered|texture] [--data DIR] [--out DIR]
@@ -209,6 +215,14 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 .value::<String>("--shard")?
                 .map(|s| s.parse::<reproduce::Shard>())
                 .transpose()?;
+            let only = flags.value::<String>("--only")?;
+            let real_spec = flags
+                .value::<String>("--real-spec")?
+                .map(|text| {
+                    toml::from_str::<motion_model::AlignerSpec>(&text)
+                        .map_err(|e| format!("--real-spec {text:?}: {e}"))
+                })
+                .transpose()?;
             let out = flags
                 .value::<PathBuf>("--out")?
                 .unwrap_or_else(|| target_dir().join("reproduce"));
@@ -217,6 +231,8 @@ fn run(task: &str, mut flags: Flags) -> Result<(), String> {
                 quick,
                 runs,
                 shard,
+                only,
+                real_spec,
                 out,
             })
         }

@@ -507,11 +507,15 @@ pub struct EccFlags {
     /// `EccConfig::weighted_similarity`).
     #[arg(long)]
     pub ecc_weighted_similarity: bool,
-    /// Refit the similarity from the affine's nearest one on the finest
-    /// level and report that (the affine's status kept when it is not ok;
-    /// default off: see motion-model's `EccConfig::refit_similarity`).
-    #[arg(long)]
-    pub ecc_refit_similarity: bool,
+    /// Refit the similarity from an ok affine's nearest one on the finest
+    /// level and report that when the affine's shear is large (default on:
+    /// see motion-model's `EccConfig::refit_similarity`).
+    #[arg(long, value_enum, default_value_t = OnOff::from(defaults().ecc.refit_similarity))]
+    pub ecc_refit_similarity: OnOff,
+    /// Refit only when the affine's shear moves a corner more than this,
+    /// source pixels (0: every affine).
+    #[arg(long, default_value_t = defaults().ecc.refit_min_shear_px)]
+    pub ecc_refit_min_shear: f64,
     /// Side of the clusters of ECC's cluster-robust covariance, plane
     /// pixels; 0 for the classic σ²·(XᵀX)⁻¹.
     #[arg(long, default_value_t = defaults().ecc.cluster_px)]
@@ -549,7 +553,8 @@ impl EccFlags {
             sign_invariant: !self.ecc_no_inversion,
             nearest_similarity: !self.ecc_keep_shear,
             weighted_similarity: self.ecc_weighted_similarity,
-            refit_similarity: self.ecc_refit_similarity,
+            refit_similarity: self.ecc_refit_similarity == OnOff::On,
+            refit_min_shear_px: self.ecc_refit_min_shear,
             cluster_px: self.ecc_cluster,
         };
         spec.intensity_refine.enabled = self.intensity_refine == OnOff::On;

@@ -126,7 +126,8 @@ pub use assess::{
 };
 pub use direct::{DirectConfig, DirectEstimator};
 pub use ecc::{
-    DEFAULT_CLUSTER_PX, EccAligner, EccConfig, EccEstimator, EccModel, MAX_ECC_CHANNELS,
+    DEFAULT_CLUSTER_PX, DEFAULT_REFIT_MIN_SHEAR_PX, EccAligner, EccConfig, EccEstimator, EccModel,
+    MAX_ECC_CHANNELS,
 };
 pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};

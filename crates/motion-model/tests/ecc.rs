@@ -188,11 +188,13 @@ fn config_validation_names_the_field() {
     let texture = Texture::detailed(8);
     let plane = mapped(&texture.reference(32));
     type Spoil = fn(&mut EccConfig);
-    let cases: [(&str, Spoil); 5] = [
+    let cases: [(&str, Spoil); 7] = [
         ("levels", |c| c.levels = 0),
         ("max_iterations", |c| c.max_iterations = 0),
         ("tolerance_px", |c| c.tolerance_px = f64::NAN),
         ("max_step_px", |c| c.max_step_px = 0.0),
+        ("refit_min_shear_px", |c| c.refit_min_shear_px = -0.5),
+        ("refit_min_shear_px", |c| c.refit_min_shear_px = f64::NAN),
         ("smoothing_sigma_px", |c| c.smoothing_sigma_px = Some(-1.0)),
     ];
     for (name, spoil) in cases {
@@ -311,23 +313,36 @@ fn the_nearest_similarity_is_reported_and_the_shear_still_judged() -> Result<(),
     Ok(())
 }
 
-/// `refit_similarity` (off by default): the similarity refitted on the
-/// finest level is reported — exactly a similarity, with its own
-/// covariance, at least as close to a similarity truth as the projection —
-/// and an affine that is not `Ok` keeps its status, so the shear check
-/// still flags a view no camera motion makes, and no refit is `Ok` where
-/// its affine was not.
+/// `refit_similarity` (on by default, gated by the affine's shear): the
+/// similarity refitted on the finest level is reported — exactly a
+/// similarity, with its own covariance, at least as close to a similarity
+/// truth as the projection; under the default gate an affine that is
+/// nearly a similarity (the truth is one here) is reported as its
+/// projection, bit for bit; and an affine that is not `Ok` is not refitted
+/// (it keeps its status and is reported as its projection), so the shear
+/// check still flags a view no camera motion makes, and no refit is `Ok`
+/// where its affine was not.
 #[test]
 fn the_refitted_similarity_is_reported_and_the_affine_still_judged() -> Result<(), MotionError> {
     let texture = Texture::detailed(11);
     let n = 128;
-    assert!(!aligner().estimator.config.refit_similarity);
-    let mut refit = aligner();
-    refit.estimator.config.refit_similarity = true;
+    let defaults = aligner().estimator.config;
+    assert!(defaults.refit_similarity);
+    assert_eq!(
+        defaults.refit_min_shear_px,
+        motion_model::DEFAULT_REFIT_MIN_SHEAR_PX
+    );
+    let with = |refit_similarity: bool, refit_min_shear_px: f64| {
+        let mut a = aligner();
+        a.estimator.config.refit_similarity = refit_similarity;
+        a.estimator.config.refit_min_shear_px = refit_min_shear_px;
+        a
+    };
+    let (projecting, always) = (with(false, 0.0), with(true, 0.0));
     let truth = truth();
     let (reference, live) = (texture.reference(n), texture.warped(n, &truth, 0.01, 5));
-    let projected = aligner().align(&reference, &live, Par::Seq)?;
-    let estimate = refit.align(&reference, &live, Par::Seq)?;
+    let projected = projecting.align(&reference, &live, Par::Seq)?;
+    let estimate = always.align(&reference, &live, Par::Seq)?;
     assert_is_similarity(&estimate);
     assert_eq!(estimate.status, Status::Ok);
     let (e_refit, e_projected) = (
@@ -340,6 +355,11 @@ fn the_refitted_similarity_is_reported_and_the_affine_still_judged() -> Result<(
     // a1 and a5 of a similarity are one parameter: equal variances
     let c = estimate.covariance;
     assert!((c[0][0] - c[4][4]).abs() <= 1e-12 * c[0][0].abs().max(1e-30));
+    // the default gate: this affine is nearly a similarity, so it is
+    // reported as its projection
+    let gated = aligner().align(&reference, &live, Par::Seq)?;
+    assert_eq!(gated.affine.a, projected.affine.a);
+    assert_eq!(gated.covariance, projected.covariance);
 
     for (live, what) in [
         (
@@ -355,11 +375,35 @@ fn the_refitted_similarity_is_reported_and_the_affine_still_judged() -> Result<(
         ),
         (Texture::detailed(99).reference(n), "another scene"),
     ] {
-        let affine = aligner().align(&reference, &live, Par::Seq)?;
-        let refitted = refit.align(&reference, &live, Par::Seq)?;
+        let affine = projecting.align(&reference, &live, Par::Seq)?;
+        let refitted = always.align(&reference, &live, Par::Seq)?;
         assert!(!affine.status.is_ok(), "{what}: {:?}", affine.status);
         assert_eq!(refitted.status, affine.status, "{what}");
+        assert_eq!(refitted.affine.a, affine.affine.a, "{what}: not refitted");
     }
+    Ok(())
+}
+
+/// The gate's other side: a mild shear (0.8 px at a corner, which the
+/// affine's checks accept) passes `DEFAULT_REFIT_MIN_SHEAR_PX`, so the
+/// default reports the refitted similarity, not the projection.
+#[test]
+fn an_ok_affine_with_a_shear_beyond_the_gate_is_refitted() -> Result<(), MotionError> {
+    let texture = Texture::detailed(11);
+    let n = 128;
+    let sheared = Affine {
+        a: [0.0, 0.0125, 1.5, 0.0, 0.0, -0.5],
+    };
+    let (reference, live) = (texture.reference(n), texture.warped(n, &sheared, 0.01, 5));
+    let mut projecting = aligner();
+    projecting.estimator.config.refit_similarity = false;
+    let projected = projecting.align(&reference, &live, Par::Seq)?;
+    assert_eq!(projected.status, Status::Ok, "{:?}", projected.status);
+    let refitted = aligner().align(&reference, &live, Par::Seq)?;
+    assert_is_similarity(&refitted);
+    assert_eq!(refitted.status, Status::Ok, "{:?}", refitted.status);
+    assert_ne!(refitted.affine.a, projected.affine.a);
+    assert_ne!(refitted.covariance, projected.covariance);
     Ok(())
 }
 

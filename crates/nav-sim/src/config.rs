@@ -430,7 +430,13 @@ impl Scenario {
     /// runs, session 9, `BEENAV_REPRODUCE_REAL_ECC_PLANE=orientation_fallback`) the fallback made the Landsat 7 → 8 flight's altitude
     /// worse (Z median 20.6 → 27.1 m, within 10 m 15 → 12 %; X 6.3 → 2.5 m)
     /// and did not rescue the Olinda near-infrared/red flight, at 2.5× that
-    /// variant's time.
+    /// variant's time. With the default's shear-gated similarity refit
+    /// (`motion_model::EccConfig::refit_similarity`, session 11; `cargo
+    /// xtask reproduce --only -default --real-spec …` beside the projection
+    /// alone, 100 runs): the one Olinda step the projection let through as
+    /// `Ok` is flagged, Landsat 7 → 8 X median 6.0 → 4.7 m, Z 20.6 → 22.5 m,
+    /// within 10 m 17 → 19 %, the Landsat 5 flights unchanged, at the same
+    /// flight time.
     #[must_use]
     pub fn real() -> Self {
         Self {

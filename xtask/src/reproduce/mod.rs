@@ -34,6 +34,14 @@ pub struct Options {
     pub runs: Option<usize>,
     /// Fly only this shard's pairs and write its partial (see [`merge`]).
     pub shard: Option<Shard>,
+    /// Fly only the variants whose name contains this text (exploration:
+    /// the tables and results.json hold those variants, the figures are
+    /// skipped); not with `shard`.
+    pub only: Option<String>,
+    /// The aligner of the real pairs' `default` variants instead of the
+    /// navigation preset's (`nav_sim::Scenario::real`), e.g. an opt-in
+    /// under trial; results.json records the spec that flew.
+    pub real_spec: Option<motion_model::AlignerSpec>,
     pub out: PathBuf,
 }
 
@@ -47,7 +55,25 @@ pub struct MergeOptions {
 /// Run the whole task (or one shard of it).
 pub fn run(options: &Options) -> Result<(), String> {
     variants::real_ecc_plane()?;
-    run_with(&variants::variants(), options)
+    let mut all = variants::variants();
+    if let Some(spec) = options.real_spec {
+        spec.build().map_err(|e| format!("--real-spec: {e}"))?;
+        for v in all.iter_mut().filter(|v| v.is_real_default()) {
+            v.aligner = spec;
+        }
+    }
+    if let Some(only) = &options.only {
+        if options.shard.is_some() {
+            return Err(
+                "--only cannot be combined with --shard (a merge needs every variant)".into(),
+            );
+        }
+        all.retain(|v| v.name.contains(only.as_str()));
+        if all.is_empty() {
+            return Err(format!("--only {only:?}: no variant's name contains it"));
+        }
+    }
+    run_with(&all, options)
 }
 
 /// [`run`] over the given variants (the tests fly a few).
@@ -81,7 +107,11 @@ fn run_with(variants: &[Variant], options: &Options) -> Result<(), String> {
         println!("{timing}; partial in {}", path.display());
         return Ok(());
     }
-    write_outputs(&out, variants, runs, flown)?;
+    let figures = options.only.is_none();
+    write_outputs(&out, variants, runs, flown, figures)?;
+    if !figures {
+        println!("figures skipped: --only flew some of the variants");
+    }
     println!("{timing}; outputs in {}", out.root().display());
     Ok(())
 }
@@ -102,6 +132,7 @@ fn merge_with(variants: &[Variant], options: &MergeOptions) -> Result<(), String
         variants,
         merged.options.runs_per_variant,
         merged.flown,
+        true,
     )?;
     println!(
         "merged {} shards ({total} runs); outputs in {}",
@@ -145,6 +176,7 @@ fn write_outputs(
     variants: &[Variant],
     runs: usize,
     flown: Vec<Flown>,
+    figures: bool,
 ) -> Result<(), String> {
     plot::register_font()?;
     let (rows, run0) = runs::collect(variants, flown)?;
@@ -153,7 +185,9 @@ fn write_outputs(
         .map(|v| runs::summarise_variant(v, rows.get(&v.name).map_or(&[][..], Vec::as_slice)))
         .collect();
     let markdown = tables::write_tables(out, runs, &rows, &run0, &summaries)?;
-    figures::write_figures(out, &run0, &summaries, &rows)?;
+    if figures {
+        figures::write_figures(out, &run0, &summaries, &rows)?;
+    }
 
     println!("{markdown}");
     let left = run0
@@ -192,6 +226,8 @@ mod tests {
             quick: false,
             runs: Some(runs),
             shard,
+            only: None,
+            real_spec: None,
             out,
         }
     }

@@ -31,6 +31,13 @@ pub struct Variant {
     pub real: Option<RealPair>,
 }
 
+impl Variant {
+    /// A real pair's `default` method (the navigation preset's aligner).
+    pub fn is_real_default(&self) -> bool {
+        self.real.is_some() && self.name.ends_with("-default")
+    }
+}
+
 /// A real-imagery flight: the map is one Landsat tile of `fixtures/landsat`,
 /// the world the live camera sees another on the same grid (another band,
 /// sensor or year), with a camera small enough for the tile.

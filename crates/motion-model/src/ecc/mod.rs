@@ -236,32 +236,50 @@ pub struct EccConfig {
     /// 5.1 → 6.3 m), X and Y slightly better. So it is **off by default**.
     pub weighted_similarity: bool,
     /// With [`EccConfig::nearest_similarity`] and the affine model: after
-    /// the affine is fitted and judged, **refit the similarity** from its
-    /// nearest similarity on the finest level (the similarity model's own
-    /// Gauss–Newton from the reference side the affine fit built, its own
-    /// assessment and cluster-robust covariance) and report that, with the
-    /// affine's status whenever the affine was not `Ok`, else the
-    /// similarity's own. If the refit fails (an error), the projected
-    /// nearest similarity is reported. The projection keeps the affine's
-    /// translation, which its shear pulled (parallax, a sensor's
-    /// differences); the refit is the pair's own best similarity.
+    /// the affine is fitted and judged `Ok`, **refit the similarity** from
+    /// its nearest similarity on the finest level (the similarity model's
+    /// own Gauss–Newton from the reference side the affine fit built, its
+    /// own assessment and cluster-robust covariance) and report that, with
+    /// its own status — when the affine's shear moves a corner more than
+    /// [`EccConfig::refit_min_shear_px`]. An affine that is not `Ok`, or
+    /// nearly a similarity, or whose refit fails (an error), is reported as
+    /// its projection. The projection keeps the affine's translation, which
+    /// its shear pulled (parallax, a sensor's differences); the refit is the
+    /// pair's own best similarity.
     ///
-    /// **Off by default**, measured (2026-12-22, `cargo xtask align-real
-    /// --only spec: --spec 'ecc = { refit_similarity = true }'` beside the
-    /// default row): failures 17 → 13 (cross-resolution 6 → 3, consecutive
-    /// frames 6 → 5, median 4.72 → 2.22 px against SIFT), no `ok` estimate
-    /// more than the tolerance off (was 1: consecutive 30 → 31, now 2.1 px),
-    /// cross-resolution median 0.270 → 0.249 px; but false alarms 9/218 →
-    /// 12/222 (5.4 %, above issue 10's 5 %: the three mended
-    /// cross-resolution cases stay flagged by their affine), cross-band
-    /// median 0.148 → 0.173, any yaw 0.039 → 0.055 px, and one more pass
-    /// and cluster pass per ECC estimate (count_default_align, 256² with a
-    /// prior: 22.5 → 30.7 M instructions per call, over the 2 ms budget).
-    /// Judging the refit by its own status when the affine was low in
-    /// correlation or ill-conditioned brought the false alarms to 5.0 %, but
-    /// let 2 wrong steps (27 m off) of `reproduce`'s Olinda NIR/red flight
-    /// through as `Ok`; so the affine's status stands.
+    /// **On by default since session 11**, measured (2026-12-22, `cargo
+    /// xtask align-real --seed S --only spec: --spec 'ecc = {
+    /// refit_similarity = true }'`, seeds 2026–2029, beside the default
+    /// rows of the same seeds): every failure reported `ok` by the
+    /// projection is mended — consecutive frames 30 → 31 (5.3 → 2.1 px
+    /// against SIFT, every seed), a cross-resolution window 2.9 → 0.7 px
+    /// (seed 2027) and another 2.6 → 1.5 px (2029), an Olinda band 4/5
+    /// window 3.2 → 0.4 px (2028) — so silent failures 7 → 0 over the four
+    /// seeds, failures 56 → 49, false alarms 5 → 5 of about 890 good cases.
+    /// In navigation (`cargo xtask reproduce --only -default --real-spec
+    /// …`, the real pairs' preset, 100 runs) it removes the one Olinda
+    /// near-infrared/red step the projection let through as `Ok`; Landsat
+    /// 7 → 8: X median 6.0 → 4.7 m, Z 20.6 → 22.5 m, within 10 m 17 → 19 %;
+    /// the Landsat 5 flights unchanged; flight time unchanged (20.7 → 20.6
+    /// CPU s).
+    ///
+    /// History: up to session 10 it was an opt-in that refitted every
+    /// affine, `Ok` or not (the not-`Ok` ones kept the affine's status):
+    /// measured in session 7 against that session's default it cut
+    /// failures 17 → 13 but raised false alarms to 5.4 % and cost 22.5 →
+    /// 30.7 M instructions per 256² call with a prior; judging the refit by
+    /// its own status where the affine was low in correlation or
+    /// ill-conditioned let 2 wrong steps (27 m off) of `reproduce`'s Olinda
+    /// NIR/red flight through as `Ok` — hence only `Ok` affines are
+    /// refitted. The shear gate keeps the small-warp medians (see
+    /// [`DEFAULT_REFIT_MIN_SHEAR_PX`]) and the cost of a pair that is a
+    /// similarity (the criterion bench's) unchanged.
     pub refit_similarity: bool,
+    /// [`EccConfig::refit_similarity`] only when the affine's shear (the
+    /// affine minus its nearest similarity) moves a corner of the source
+    /// frame more than this, source pixels; a smaller shear reports the
+    /// projection, from which the refit would start. 0 refits every affine.
+    pub refit_min_shear_px: f64,
     /// Side of the square clusters of the **cluster-robust** ("sandwich")
     /// covariance, finest-level plane pixels; 0 for the classic
     /// `σ²·(XᵀX)⁻¹` (see [`EccEstimator`]'s covariance section).
@@ -297,7 +315,8 @@ impl EccConfig {
             sign_invariant: true,
             nearest_similarity: true,
             weighted_similarity: false,
-            refit_similarity: false,
+            refit_similarity: true,
+            refit_min_shear_px: DEFAULT_REFIT_MIN_SHEAR_PX,
             cluster_px: DEFAULT_CLUSTER_PX,
         }
     }
@@ -337,6 +356,13 @@ impl EccConfig {
                 "must be finite and positive",
             );
         }
+        if !(self.refit_min_shear_px.is_finite() && self.refit_min_shear_px >= 0.0) {
+            return bad(
+                "refit_min_shear_px",
+                self.refit_min_shear_px,
+                "must be finite and non-negative",
+            );
+        }
         if let Some(sigma) = self.smoothing_sigma_px
             && !(sigma.is_finite() && sigma > 0.0 && sigma <= MAX_SMOOTHING_SIGMA_PX)
         {
@@ -365,6 +391,18 @@ const MAX_SMOOTHING_SIGMA_PX: f64 = 16.0;
 /// 0.044 / 0.039 / 0.049 px; 0 (classic) lets the one cross-resolution
 /// failure (2.2 px) through with status `ok`.
 pub const DEFAULT_CLUSTER_PX: usize = 16;
+/// Default [`EccConfig::refit_min_shear_px`]: refit the similarity when
+/// the affine's shear moves a corner by more than half a source pixel.
+/// Measured (2026-12-22, `cargo xtask align-real --seed S --only spec:
+/// --spec 'ecc = { refit_similarity = true, refit_min_shear_px = X }'`,
+/// seeds 2026–2029, counted by `xtask/scripts/real_seeds.py --rows
+/// spec:`): 0.25, 0.5 and 1 px give the same failures (12, 14, 13, 10),
+/// no silent failure and the same false alarms (1, 1, 1, 2) on every
+/// seed, and the default's small-warp medians (cross-sensor/year 0.450,
+/// cross-resolution 0.270, any yaw 0.039 px on seed 2026) where refitting
+/// every affine (0 px) moves them to 0.470, 0.249, 0.048 px; 2 px lets one
+/// failure through with status `ok` (seed 2029) and 4 px three.
+pub const DEFAULT_REFIT_MIN_SHEAR_PX: f64 = 0.5;
 /// Fewest clusters of the cluster-robust covariance: a plane too small for
 /// this many clusters of [`EccConfig::cluster_px`] gets smaller clusters
 /// (down to [`MIN_CLUSTER_PX`]). The scores of `G` clusters sum to zero, so
@@ -714,16 +752,6 @@ impl<'a> From<&'a Mapped> for PlaneRef<'a> {
     }
 }
 
-/// What [`EccEstimator::fitted_planes`] fitted: the model's estimate (as
-/// fitted, before the assessment and [`EccConfig::nearest_similarity`]),
-/// its classic covariance, and the similarity refit when
-/// [`EccConfig::refit_similarity`] applies and it succeeded.
-struct Fitted {
-    estimate: MotionEstimate,
-    classic: [[f64; 6]; 6],
-    refit: Option<(MotionEstimate, [[f64; 6]; 6])>,
-}
-
 /// What one level returns.
 struct LevelResult {
     affine: Affine,
@@ -771,7 +799,6 @@ impl EccEstimator {
         assess: &AssessConfig,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        let fitted = self.estimate_fitted(reference, live, initial, par)?;
         let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
             let estimate = if self.config.smoothing_sigma_px.is_some() {
                 assess_checks(estimate, reference, live, assess)
@@ -781,7 +808,7 @@ impl EccEstimator {
             let estimate = self.classic_check(estimate, classic, reference.map.source_size, assess);
             check_sharpness(estimate, reference, live, assess)
         };
-        Ok(self.reported_refit(fitted, judged))
+        self.estimate_judged(reference, live, initial, par, judged)
     }
 
     /// Whether [`EccConfig::refit_similarity`] applies.
@@ -800,29 +827,6 @@ impl EccEstimator {
             refit_similarity: false,
             ..self.config
         })
-    }
-
-    /// The estimate as reported from what [`EccEstimator::fitted_planes`]
-    /// fitted: `judged` assesses an estimate of the planes (given its
-    /// classic covariance) as the caller's path does; the affine is judged,
-    /// then reported as [`EccEstimator::reported`] or, when it was refitted
-    /// ([`EccConfig::refit_similarity`]), as the judged refit with the
-    /// affine's status where the similarity cannot judge itself.
-    fn reported_refit<F>(&self, fitted: Fitted, judged: F) -> MotionEstimate
-    where
-        F: Fn(MotionEstimate, &[[f64; 6]; 6]) -> MotionEstimate,
-    {
-        let affine = judged(fitted.estimate, &fitted.classic);
-        let Some((similarity, classic)) = fitted.refit else {
-            return self.reported(affine, &fitted.classic);
-        };
-        let mut similarity = judged(similarity, &classic);
-        // an affine that is not `Ok` keeps its reason: the similarity's own
-        // judgement alone let wrong steps through (see the field's docs)
-        if !affine.status.is_ok() {
-            similarity.status = affine.status;
-        }
-        similarity
     }
 
     /// [`EccEstimator::estimate_assessed`] on two raw images, as on their
@@ -862,9 +866,7 @@ impl EccEstimator {
             let estimate = measured_assessment(estimate, r, assess);
             self.classic_check(estimate, classic, r.map.source_size, assess)
         };
-        Ok(self
-            .fitted_planes(&[r], &[l], None, initial, par, false)
-            .map(|fitted| self.reported_refit(fitted, judged)))
+        Ok(self.fitted_planes(&[r], &[l], None, initial, par, false, judged))
     }
 
     /// With the cluster-robust covariance, an `Ok` estimate must also pass
@@ -945,19 +947,21 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
-        self.estimate_fitted(reference, live, initial, par)
-            .map(|fitted| self.reported_refit(fitted, |estimate, _| estimate))
+        self.estimate_judged(reference, live, initial, par, |estimate, _| estimate)
     }
 
-    /// [`EccEstimator::estimate_from`] as fitted (before
-    /// [`EccConfig::nearest_similarity`]).
-    fn estimate_fitted(
+    /// [`EccEstimator::fitted_planes`] of one channel.
+    fn estimate_judged<F>(
         &self,
         reference: &Mapped,
         live: &Mapped,
         initial: &Affine,
         par: Par,
-    ) -> Result<Fitted, MotionError> {
+        judged: F,
+    ) -> Result<MotionEstimate, MotionError>
+    where
+        F: Fn(MotionEstimate, &[[f64; 6]; 6]) -> MotionEstimate,
+    {
         self.fitted_planes(
             &[reference.into()],
             &[live.into()],
@@ -965,6 +969,7 @@ impl EccEstimator {
             initial,
             par,
             true,
+            judged,
         )
     }
 
@@ -1008,18 +1013,25 @@ impl EccEstimator {
     ) -> Result<MotionEstimate, MotionError> {
         let r: Vec<PlaneRef<'_>> = reference.iter().map(PlaneRef::from).collect();
         let l: Vec<PlaneRef<'_>> = live.iter().map(PlaneRef::from).collect();
-        let fitted = self.fitted_planes(&r, &l, remix, initial, par, true)?;
-        let first = r[0];
+        // called only after `fitted_planes` checked the channels (one at least)
         let judged = |estimate: MotionEstimate, classic: &[[f64; 6]; 6]| {
+            let first = r[0];
             let estimate = measured_assessment(estimate, first, assess);
             self.classic_check(estimate, classic, first.map.source_size, assess)
         };
-        Ok(self.reported_refit(fitted, judged))
+        self.fitted_planes(&r, &l, remix, initial, par, true, judged)
     }
 
-    /// [`EccEstimator::estimate_fitted`] of borrowed planes; their samples'
-    /// finiteness checked only when `check_samples` (false: the caller did).
-    fn fitted_planes(
+    /// The estimate of borrowed planes as reported: fitted, judged by
+    /// `judged` (which assesses an estimate of the planes given its classic
+    /// covariance, as the caller's path does), then reported as
+    /// [`EccEstimator::reported`] — or, when [`EccConfig::refit_similarity`]
+    /// applies, the judged affine is `Ok` and its shear passes
+    /// [`EccConfig::refit_min_shear_px`], as the judged similarity refit.
+    /// The samples' finiteness is checked only when `check_samples` (false:
+    /// the caller did).
+    #[allow(clippy::too_many_arguments)] // crate-internal: the three public paths pass their parts
+    fn fitted_planes<F>(
         &self,
         references: &[PlaneRef<'_>],
         lives: &[PlaneRef<'_>],
@@ -1027,7 +1039,11 @@ impl EccEstimator {
         initial: &Affine,
         par: Par,
         check_samples: bool,
-    ) -> Result<Fitted, MotionError> {
+        judged: F,
+    ) -> Result<MotionEstimate, MotionError>
+    where
+        F: Fn(MotionEstimate, &[[f64; 6]; 6]) -> MotionEstimate,
+    {
         let config = &self.config;
         config.validate()?;
         let n_channels = references.len();
@@ -1080,16 +1096,20 @@ impl EccEstimator {
         crate::with_kept_workspace(&WORKSPACE, pixels, |workspace| {
             let (estimate, classic) =
                 self.fitted_in(workspace, references, lives, remix, initial, par)?;
-            let refit = if self.refits() {
-                self.refit_in(workspace, n_channels, &estimate, remix, par)
-            } else {
-                None
-            };
-            Ok(Fitted {
-                estimate,
-                classic,
-                refit,
-            })
+            let affine = judged(estimate, &classic);
+            // only an `Ok` affine is refitted: one that is not keeps its
+            // reason (the similarity's own judgement alone let wrong steps
+            // through, see the field's docs), and its projection is reported
+            if self.refits() && affine.status.is_ok() {
+                let [w, h] = reference.map.source_size;
+                let half = [f64::from(w) / 2.0, f64::from(h) / 2.0];
+                if let Some((similarity, classic)) =
+                    self.refit_in(workspace, n_channels, &affine, half, remix, par)
+                {
+                    return Ok(judged(similarity, &classic));
+                }
+            }
+            Ok(self.reported(affine, &classic))
         })
     }
 
@@ -1103,11 +1123,21 @@ impl EccEstimator {
         workspace: &mut Workspace,
         n_channels: usize,
         affine: &MotionEstimate,
+        half: [f64; 2],
         remix: Option<[usize; 2]>,
         par: Par,
     ) -> Option<(MotionEstimate, [[f64; 6]; 6])> {
-        let refit = self.refit_estimator();
         let start = nearest_similarity(affine.clone()).affine;
+        let shear = Affine {
+            a: std::array::from_fn(|k| affine.affine.a[k] - start.a[k]),
+        }
+        .max_corner_flow(half[0], half[1]);
+        // an affine (nearly) a similarity: its projection is the refit's start
+        // and, to within the shear, its end
+        if shear < self.config.refit_min_shear_px || !shear.is_finite() {
+            return None;
+        }
+        let refit = self.refit_estimator();
         let channels = workspace.channels.get_mut(..n_channels)?;
         let mut chans = level_channels(channels, 0);
         if chans.len() != n_channels {
