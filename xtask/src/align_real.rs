@@ -406,6 +406,13 @@ fn photometric(plane: &Plane, f: impl Fn(f32) -> f32) -> Plane {
     Plane::from_raw(plane.width(), plane.height(), data).unwrap_or_else(|| plane.clone())
 }
 
+/// The Brighton Beach frames `DJI_0018.png … DJI_0035.png` of `dir`.
+fn brighton_photos(dir: &Path) -> Result<Vec<Plane>, String> {
+    (18..=35)
+        .map(|id| read_plane(&dir.join(format!("DJI_{id:04}.png"))))
+        .collect()
+}
+
 /// Every case, seeded.
 fn cases(options: &Options) -> Result<Vec<Case>, String> {
     let landsat = options.data.join("landsat");
@@ -484,10 +491,7 @@ fn cases(options: &Options) -> Result<Vec<Case>, String> {
         )?);
     }
     // aerial photo windows: same / inverted / gain-gamma
-    let mut photos = Vec::new();
-    for id in 18..=35 {
-        photos.push(read_plane(&brighton.join(format!("DJI_{id:04}.png")))?);
-    }
+    let photos = brighton_photos(&brighton)?;
     let frames: Vec<Gray> = photos.iter().map(gray).collect();
     // (the offsets the columns had before the global columns came in)
     for (column, offset) in [
@@ -1405,9 +1409,7 @@ mod tests {
             );
             return;
         }
-        let photos: Vec<Plane> = (18..=35)
-            .map(|id| read_plane(&dir.join(format!("DJI_{id:04}.png"))).unwrap())
-            .collect();
+        let photos = brighton_photos(&dir).unwrap();
         let aligner = AlignerSpec::default().build().unwrap();
         let mut silent = Vec::new();
         for case in consecutive_cases(&photos) {

@@ -57,7 +57,7 @@ pub fn run(options: &Options) -> Result<(), String> {
     variants::real_ecc_plane()?;
     let mut all = variants::variants();
     if let Some(spec) = options.real_spec {
-        spec.build().map_err(|e| format!("--real-spec: {e}"))?;
+        spec.validate().map_err(|e| format!("--real-spec: {e}"))?;
         for v in all.iter_mut().filter(|v| v.is_real_default()) {
             v.aligner = spec;
         }

@@ -1117,7 +1117,9 @@ impl EccEstimator {
     /// on the same workspace: the similarity from `affine`'s nearest one on
     /// the finest level, whose reference side (gradients, row moments) the
     /// affine fit left built for these planes, so only the Gauss–Newton
-    /// passes are new. `None` when it fails (the projection is reported).
+    /// passes are new. `None` — the projection is reported — when the
+    /// affine's corner shear is below [`EccConfig::refit_min_shear_px`] (or
+    /// not finite), or when the refit fails.
     fn refit_in(
         &self,
         workspace: &mut Workspace,
