@@ -1,5 +1,7 @@
 //! The narrow interface every consumer of this crate speaks.
 
+use std::borrow::Cow;
+
 use crate::{EntropyError, Mapped, Par, PixelMap, Plane};
 
 /// A transform from a source image to a plane that flow is computed on:
@@ -12,6 +14,16 @@ pub trait PlaneTransform: Send + Sync {
     /// Invalid parameters for this image (a block larger than the image),
     /// non-finite or (where the transform needs it) negative input.
     fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError>;
+
+    /// [`PlaneTransform::apply`], borrowed when the transform already holds
+    /// the result (a memo of shared images serves it without a copy); the
+    /// same plane and map either way. The default computes it.
+    ///
+    /// # Errors
+    /// As [`PlaneTransform::apply`].
+    fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
+        self.apply(src, par).map(Cow::Owned)
+    }
 
     /// A short name for reports (`"identity"`, `"iei"`, `"cei"`).
     fn name(&self) -> &'static str;
@@ -57,6 +69,9 @@ impl<T: PlaneTransform + ?Sized> PlaneTransform for Box<T> {
     fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
         (**self).apply(src, par)
     }
+    fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
+        (**self).apply_shared(src, par)
+    }
     fn name(&self) -> &'static str {
         (**self).name()
     }
@@ -65,6 +80,9 @@ impl<T: PlaneTransform + ?Sized> PlaneTransform for Box<T> {
 impl<T: PlaneTransform + ?Sized> PlaneTransform for std::sync::Arc<T> {
     fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
         (**self).apply(src, par)
+    }
+    fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
+        (**self).apply_shared(src, par)
     }
     fn name(&self) -> &'static str {
         (**self).name()

@@ -1,5 +1,7 @@
 //! The three [`Aligner`]s: flow then fit, direct, and re-transforming.
 
+use std::borrow::Cow;
+
 use entropy_flow::FlowEstimator;
 use entropy_image::sample::PlaneView;
 use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform};
@@ -59,24 +61,25 @@ impl<F: FlowEstimator, M: MotionFit> PlaneMotion for FlowThenFit<F, M> {
 
 /// The transform of one image, naming it (`"reference"` or `"live"`) on
 /// failure.
-fn transform_one<T: PlaneTransform + ?Sized>(
-    transform: &T,
+fn transform_one<'t, T: PlaneTransform + ?Sized>(
+    transform: &'t T,
     image: &Plane,
     which: &'static str,
     par: Par,
-) -> Result<Mapped, MotionError> {
+) -> Result<Cow<'t, Mapped>, MotionError> {
     transform
-        .apply(image, par)
+        .apply_shared(image, par)
         .map_err(|source| MotionError::Transform { which, source })
 }
 
-/// The transforms of both images.
-pub(crate) fn transform_pair<T: PlaneTransform + ?Sized>(
-    transform: &T,
+/// The transforms of both images (borrowed where the transform holds them,
+/// see [`PlaneTransform::apply_shared`]).
+pub(crate) fn transform_pair<'t, T: PlaneTransform + ?Sized>(
+    transform: &'t T,
     reference: &Plane,
     live: &Plane,
     par: Par,
-) -> Result<(Mapped, Mapped), MotionError> {
+) -> Result<(Cow<'t, Mapped>, Cow<'t, Mapped>), MotionError> {
     Ok((
         transform_one(transform, reference, "reference", par)?,
         transform_one(transform, live, "live", par)?,
@@ -335,7 +338,7 @@ fn transform_crop<T: PlaneTransform>(
     which: &'static str,
     par: Par,
 ) -> Result<Mapped, MotionError> {
-    let mut m = transform_one(transform, image, which, par)?;
+    let mut m = transform_one(transform, image, which, par)?.into_owned();
     let offset = PixelMap {
         origin: [f64::from(rect.x0), f64::from(rect.y0)],
         step: [1.0, 1.0],

@@ -471,8 +471,8 @@ impl StagePlanes {
     ) -> Result<Self, MotionError> {
         let (r, l) = transform_pair(transform, reference, live, par)?;
         Ok(Self {
-            reference: r,
-            live: l,
+            reference: r.into_owned(),
+            live: l.into_owned(),
             orientation: None,
         })
     }

@@ -47,6 +47,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
@@ -107,13 +108,18 @@ impl TransformMemo {
             .find(|&k| same_bits(&self.sources[k], src))
     }
 
-    /// Source `k`'s transform: computed on first use, then cloned.
-    fn transformed(&self, k: usize, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+    /// Source `k`'s transform: computed on first use, then borrowed.
+    fn transformed(
+        &self,
+        k: usize,
+        src: &Plane,
+        par: Par,
+    ) -> Result<Cow<'_, Mapped>, EntropyError> {
         let memoised =
             self.planes[k].get_or_init(|| self.transform.apply(&self.sources[k], par).ok());
         match memoised {
-            Some(mapped) => Ok(mapped.clone()),
-            None => self.transform.apply(src, par),
+            Some(mapped) => Ok(Cow::Borrowed(mapped)),
+            None => self.transform.apply(src, par).map(Cow::Owned),
         }
     }
 }
@@ -161,12 +167,17 @@ impl MemoTransform {
 
 impl PlaneTransform for MemoTransform {
     fn apply(&self, src: &Plane, par: Par) -> Result<Mapped, EntropyError> {
+        self.apply_shared(src, par).map(Cow::into_owned)
+    }
+
+    /// A source's memoised transform borrowed (no copy of the plane).
+    fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
         match self.memo.find(src, self.hint.load(Ordering::Relaxed)) {
             Some(k) => {
                 self.hint.store(k + 1, Ordering::Relaxed);
                 self.memo.transformed(k, src, par)
             }
-            None => self.memo.transform.apply(src, par),
+            None => self.memo.transform.apply(src, par).map(Cow::Owned),
         }
     }
 

@@ -4,6 +4,7 @@
 // Test helpers may unwrap (clippy.toml allows it only inside #[test] fns).
 #![allow(clippy::unwrap_used)]
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use entropy_image::{Par, Plane, PlaneTransform, plane_from_vec};
@@ -106,6 +107,14 @@ fn only_bit_equal_planes_are_served() {
     );
     assert_eq!(memo.computed(), 1);
     assert_eq!(handle.name(), transform.name());
+    // served borrowed, the same plane; a plane not in the memo is computed
+    let served = handle.apply_shared(&source, Par::Seq).unwrap();
+    assert!(matches!(served, Cow::Borrowed(_)));
+    assert_eq!(*served, transform.apply(&source, Par::Seq).unwrap());
+    let other = handle.apply_shared(&nearly, Par::Seq).unwrap();
+    assert!(matches!(other, Cow::Owned(_)));
+    assert_eq!(*other, transform.apply(&nearly, Par::Seq).unwrap());
+    assert_eq!(memo.computed(), 1);
 
     let mut bad = (*source).clone();
     bad.as_mut()[5] = f32::NAN;
