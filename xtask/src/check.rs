@@ -78,18 +78,7 @@ pub fn run(dir: &Path) -> Result<(), String> {
             let header = lines.next().ok_or(format!("{name}: empty"))?;
             let columns = header.split(',').count();
             for (k, line) in lines.enumerate() {
-                // quoted last fields may hold commas; count the unquoted part
-                let unquoted = line.split('"').next().unwrap_or(line);
-                let n = unquoted.split(',').count() + usize::from(line.contains('"')) - 1;
-                if n != columns && line.split(',').count() != columns {
-                    return Err(format!(
-                        "{name}: line {} has {n} fields, header has {columns}",
-                        k + 2
-                    ));
-                }
-                if line.contains("NaN") || line.contains("inf") {
-                    return Err(format!("{name}: line {} holds a non-finite number", k + 2));
-                }
+                check_csv_line(line, columns).map_err(|e| format!("{name}: line {} {e}", k + 2))?;
             }
         }
         if name.contains(".tmp-") {
@@ -98,4 +87,53 @@ pub fn run(dir: &Path) -> Result<(), String> {
     }
     println!("check-reproduce: {} is complete and parses", dir.display());
     Ok(())
+}
+
+/// One CSV data line of `columns` fields: the field count (a quoted last
+/// field may hold commas), and every unquoted field that reads as a number
+/// finite. A quoted field is free text (an error message may name an
+/// infinite value in words); it is not read as a number.
+fn check_csv_line(line: &str, columns: usize) -> Result<(), String> {
+    let unquoted = line.split('"').next().unwrap_or(line);
+    let n = unquoted.split(',').count() + usize::from(line.contains('"')) - 1;
+    if n != columns && line.split(',').count() != columns {
+        return Err(format!("has {n} fields, header has {columns}"));
+    }
+    let fields = unquoted.split(',');
+    for (i, field) in fields.enumerate() {
+        let lower = field.trim().to_ascii_lowercase();
+        let non_finite = field.trim().parse::<f64>().is_ok_and(|v| !v.is_finite())
+            || lower.contains("nan")
+            || lower.contains("inf");
+        if non_finite {
+            return Err(format!(
+                "holds a non-finite number in field {}: {field:?}",
+                i + 1
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_csv_line;
+
+    #[test]
+    fn numeric_fields_must_be_finite_and_text_is_free() {
+        assert!(check_csv_line("7,2022,0,completed,75,1.5", 6).is_ok());
+        // the message names an unbounded condition in words: allowed
+        assert!(
+            check_csv_line(
+                r#"7,2022,0,completed,75,36.5,"singular direct system: condition number infinite""#,
+                7
+            )
+            .is_ok()
+        );
+        for bad in ["7,NaN,1", "7,inf,1", "7,-inf,1", "7,infinity,1", "7,nan,1"] {
+            let e = check_csv_line(bad, 3).expect_err(bad);
+            assert!(e.contains("non-finite"), "{bad}: {e}");
+        }
+        assert!(check_csv_line("1,2", 3).is_err());
+    }
 }

@@ -16,7 +16,8 @@ pub enum MotionError {
     },
     /// The normal equations of a least-squares problem are (numerically) singular.
     #[error(
-        "singular {model} system: condition number {condition:e} exceeds {max_condition:e} (points collinear or all alike)"
+        "singular {model} system: condition number {} exceeds {max_condition:e} (points collinear or all alike)",
+        ConditionNumber(*.condition)
     )]
     Singular {
         /// Which system (`"affine"`, `"similarity"`, `"direct"`).
@@ -141,4 +142,19 @@ pub enum MotionError {
     /// The flow estimator failed.
     #[error(transparent)]
     Flow(#[from] entropy_flow::FlowError),
+}
+
+/// A condition number for a message: `1.5e13`, or `unbounded` when it is
+/// infinite or undefined (a matrix that is not positive definite), so that
+/// no message prints a non-finite number.
+struct ConditionNumber(f64);
+
+impl std::fmt::Display for ConditionNumber {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.is_finite() {
+            write!(f, "{:e}", self.0)
+        } else {
+            f.write_str("unbounded")
+        }
+    }
 }

@@ -269,6 +269,27 @@ mod tests {
         }
     }
 
+    /// A matrix that is not positive definite is refused with an unbounded
+    /// condition, in words (no message prints a non-finite number).
+    #[test]
+    fn an_unbounded_condition_is_named_in_words() {
+        let rank_one = [1.0, 1.0, 1.0, 1.0];
+        for normal in [[0.0, 0.0, 0.0, 1.0], rank_one, [1.0, 0.0, f64::NAN, 1.0]] {
+            let Err(e) = SpdFactor::new(2, &normal, "test") else {
+                panic!("{normal:?} accepted");
+            };
+            let text = e.to_string();
+            assert!(text.contains("condition number unbounded"), "{text}");
+            assert!(!text.contains("inf") && !text.contains("NaN"), "{text}");
+        }
+        let near = 1.0 - 1e-14;
+        let Err(e) = SpdFactor::new(2, &[1.0, near, near, 1.0], "test") else {
+            panic!("condition ~2e14 accepted");
+        };
+        let text = e.to_string();
+        assert!(text.contains("e14 exceeds 1e12"), "{text}");
+    }
+
     /// The bound is an upper bound of the condition (so it never accepts
     /// what the eigenvalues refuse), and within `n²` of it.
     #[test]
