@@ -66,14 +66,20 @@ impl Map {
             });
         }
         let width = plane.width() as usize;
-        if let Some(index) = plane.as_raw().iter().position(|v| !v.is_finite()) {
+        let sat = summed_area_table(&plane);
+        // The table's last entry is the sum of every sample, finite exactly
+        // when they all are (a NaN or an infinity propagates through the
+        // running sums; 2^28 finite f32 samples cannot overflow an f64), so
+        // the samples are scanned only to report a bad one.
+        if !sat.last().is_some_and(|total| total.is_finite())
+            && let Some(index) = plane.as_raw().iter().position(|v| !v.is_finite())
+        {
             return Err(SceneError::NonFinite {
                 what: "map",
                 x: (index % width) as u32,
                 y: (index / width) as u32,
             });
         }
-        let sat = summed_area_table(&plane);
         Ok(Self {
             plane,
             metres_per_px,
@@ -270,6 +276,54 @@ fn summed_area_table(plane: &Plane) -> Vec<f64> {
     let stride = w + 1;
     let mut sat = vec![0.0_f64; stride * (h + 1)];
     let raw = plane.as_raw();
+    if w == 0 {
+        return sat;
+    }
+    let arch = pulp::Arch::new();
+    for (r, row) in raw.chunks_exact(w).enumerate() {
+        let (done, rest) = sat.split_at_mut((r + 1) * stride);
+        let previous = &done[r * stride + 1..];
+        let current = &mut rest[1..stride];
+        // the row's running sums, then the table row above added to them
+        // (`previous + running`, the same two additions per entry as
+        // `summed_area_table_reference`)
+        let mut running = 0.0_f64;
+        for (entry, &v) in current.iter_mut().zip(row) {
+            running += f64::from(v);
+            *entry = running;
+        }
+        arch.dispatch(AddRow { current, previous });
+    }
+    sat
+}
+
+/// `current[c] = previous[c] + current[c]`, compiled for the dispatched
+/// instruction set.
+struct AddRow<'a> {
+    current: &'a mut [f64],
+    previous: &'a [f64],
+}
+
+impl pulp::WithSimd for AddRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (c, &p) in self.current.iter_mut().zip(self.previous) {
+            // (`p + c`: IEEE addition commutes exactly)
+            *c += p;
+        }
+    }
+}
+
+/// [`summed_area_table`] as first written, one pass per row: the reference.
+#[cfg(test)]
+fn summed_area_table_reference(plane: &Plane) -> Vec<f64> {
+    let w = plane.width() as usize;
+    let h = plane.height() as usize;
+    let stride = w + 1;
+    let mut sat = vec![0.0_f64; stride * (h + 1)];
+    let raw = plane.as_raw();
     for r in 0..h {
         let (done, rest) = sat.split_at_mut((r + 1) * stride);
         let previous = &done[r * stride..];
@@ -311,6 +365,61 @@ mod tests {
                 y: 3
             })
         );
+    }
+
+    /// Any non-finite sample, wherever it is, is reported at its place
+    /// (the check now reads the table's total first).
+    #[test]
+    fn from_plane_reports_every_non_finite_sample() {
+        let plane = Plane::from_fn(7, 5, |x, y| image::Luma([(x * 5 + y) as f32 * 0.01]));
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for (x, y) in [(0, 0), (6, 0), (0, 4), (6, 4), (3, 2)] {
+                let mut broken = plane.clone();
+                broken.put_pixel(x, y, image::Luma([bad]));
+                assert_eq!(
+                    Map::from_plane(broken, 1.0).err(),
+                    Some(SceneError::NonFinite { what: "map", x, y }),
+                    "{bad} at ({x}, {y})"
+                );
+            }
+        }
+        // +∞ and −∞ cancel to NaN in the sums, still caught
+        let mut both = plane.clone();
+        both.put_pixel(1, 1, image::Luma([f32::INFINITY]));
+        both.put_pixel(2, 3, image::Luma([f32::NEG_INFINITY]));
+        assert_eq!(
+            Map::from_plane(both, 1.0).err(),
+            Some(SceneError::NonFinite {
+                what: "map",
+                x: 1,
+                y: 1
+            })
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// The two-pass table (running sums, then the row above added in
+        /// lanes) has the bits of the one-pass reference.
+        #[test]
+        fn summed_area_table_equals_the_reference(
+            width in 1_u32..70,
+            height in 1_u32..20,
+            seed in proptest::prelude::any::<u32>(),
+        ) {
+            let plane = Plane::from_fn(width, height, |x, y| {
+                let h = (x.wrapping_mul(0x9E37_79B9) ^ y.wrapping_mul(0x85EB_CA6B) ^ seed)
+                    .wrapping_mul(0xC2B2_AE35);
+                image::Luma([f32::from_bits(0x3F80_0000 | (h >> 9)) - 1.0])
+            });
+            let fast: Vec<u64> = summed_area_table(&plane).iter().map(|v| v.to_bits()).collect();
+            let reference: Vec<u64> = summed_area_table_reference(&plane)
+                .iter()
+                .map(|v| v.to_bits())
+                .collect();
+            proptest::prop_assert_eq!(fast, reference);
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@ use super::MapConfig;
 use super::base::{BLOCK, Base, GRAIN_COLUMNS, GRAIN_ROWS};
 use super::buildings::{Building, paint_rectangle};
 use super::noise::Fbm;
-use super::parcels::Parcels;
+use super::parcels::{Parcels, block_labels};
 use super::strokes::{Strokes, crossing_path};
 
 /// Octave cells of the large-scale noise (soil and vegetation variation), metres.
@@ -17,7 +17,14 @@ const MACRO_CELLS_M: [f32; 4] = [540.0, 270.0, 135.0, 67.0];
 /// Octave cells of the small-scale noise (crop and canopy texture), metres.
 const MICRO_CELLS_M: [f32; 4] = [34.0, 17.0, 8.4, 4.2];
 
+/// How the base layer's rows are rendered: [`Base::rows`], or its reference.
+type RenderRows = for<'b, 'c> fn(&'b Base<'c>, usize, &mut [f32]);
+
 pub(super) fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
+    generate_with(config, seed, par, |base, y0, out| base.rows(y0, out))
+}
+
+fn generate_with(config: &MapConfig, seed: u64, par: Par, render_rows: RenderRows) -> Plane {
     let w = config.width_px as usize;
     let h = config.height_px as usize;
     let m = config.metres_per_px as f32;
@@ -32,34 +39,9 @@ pub(super) fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
         .map(|_| 2.0 * rng.random::<f32>() - 1.0)
         .collect();
 
-    // Field labels of blocks: a block is uniform when the 4×4 block corners
-    // around it (one block of margin) share a nearest site; Voronoi cells are
-    // convex, so the block then lies inside that cell, at least BLOCK pixels
-    // from its edge.
     let blocks_x = w.div_ceil(BLOCK);
     let blocks_y = h.div_ceil(BLOCK);
-    let corners_x = blocks_x + 3;
-    let corners_y = blocks_y + 3;
-    let corner_label: Vec<usize> = (0..corners_x * corners_y)
-        .map(|k| {
-            let cx = (k % corners_x) as f32 - 1.0;
-            let cy = (k / corners_x) as f32 - 1.0;
-            parcels.nearest(cx * BLOCK as f32, cy * BLOCK as f32)
-        })
-        .collect();
-    let block_label: Vec<usize> = (0..blocks_x * blocks_y)
-        .map(|k| {
-            let (bx, by) = (k % blocks_x, k / blocks_x);
-            // corners bx-1 ..= bx+2 are stored at index +1
-            let first = corner_label[by * corners_x + bx];
-            let uniform = (0..4).all(|dy| {
-                corner_label[(by + dy) * corners_x + bx..][..4]
-                    .iter()
-                    .all(|&l| l == first)
-            });
-            if uniform { first } else { usize::MAX }
-        })
-        .collect();
+    let block_label = block_labels(&parcels, blocks_x, blocks_y);
 
     let hedge_half_width = (2.2 / m).clamp(0.5, BLOCK as f32 - 1.5);
     let base = Base {
@@ -74,12 +56,12 @@ pub(super) fn generate(config: &MapConfig, seed: u64, par: Par) -> Plane {
     };
     let mut data = vec![0.0_f32; w * h];
     match par {
-        Par::Seq => base.rows(0, &mut data),
+        Par::Seq => render_rows(&base, 0, &mut data),
         Par::Rayon(_) => {
             let rows_per_task = h.div_ceil(par.tasks() * 4).max(BLOCK);
             data.par_chunks_mut(rows_per_task * w)
                 .enumerate()
-                .for_each(|(k, chunk)| base.rows(k * rows_per_task, chunk));
+                .for_each(|(k, chunk)| render_rows(&base, k * rows_per_task, chunk));
         }
     }
 
@@ -227,4 +209,55 @@ pub(super) fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
     let u: f32 = rng.random::<f32>().max(1e-7);
     let v: f32 = rng.random();
     (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    fn bits(plane: &Plane) -> Vec<u32> {
+        plane.as_raw().iter().map(|v| v.to_bits()).collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// The dispatched base layer (runs of field pixels in lanes, the
+        /// fused noise rows) gives the bytes of the former per-pixel loop,
+        /// on maps of any size, resolution and parcel size.
+        #[test]
+        fn base_rows_equal_the_reference(
+            seed in any::<u64>(),
+            width in 1_u32..300,
+            height in 1_u32..120,
+            metres_per_px in 0.3_f64..6.0,
+            field_size_m in 20.0_f64..400.0,
+        ) {
+            let config = MapConfig {
+                metres_per_px,
+                field_size_m,
+                ..MapConfig::with_size(width, height)
+            };
+            let fast = generate(&config, seed, Par::Seq);
+            let reference = generate_with(&config, seed, Par::Seq, |base, y0, out| {
+                base.rows_reference(y0, out)
+            });
+            prop_assert_eq!(bits(&fast), bits(&reference));
+        }
+    }
+
+    /// The same on the paper's full map (seed 1 and 2), in parallel tasks.
+    #[test]
+    fn paper_map_equals_the_reference() {
+        for seed in [1, 2] {
+            let config = MapConfig::paper();
+            let fast = generate(&config, seed, Par::Rayon(2));
+            let reference = generate_with(&config, seed, Par::Seq, |base, y0, out| {
+                base.rows_reference(y0, out)
+            });
+            assert!(bits(&fast) == bits(&reference), "seed {seed}");
+        }
+    }
 }

@@ -16,6 +16,14 @@
 //! the same one-pixel anti-aliasing, roofs and shadows as rotated
 //! rectangles. [`generate`] draws every random number from one ChaCha8
 //! stream in a fixed order, so the same seed gives the same bytes.
+//!
+//! **Speed.** The per-pixel loops (the noise rows, the pixels of a parcel
+//! away from its boundaries, the blocks' nearest sites, the summed-area
+//! table) are compiled for the instruction set found at run time
+//! (`pulp`), with the operations of the scalar loops they replaced in the
+//! same order and no fused multiply-add, so every instruction set gives the
+//! same bytes (tests against the former loops; `examples/map_hash.rs`
+//! prints a map's hash).
 
 mod base;
 mod buildings;

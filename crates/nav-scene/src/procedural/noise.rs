@@ -37,7 +37,8 @@ impl Octave {
         let columns = (0..width)
             .map(|x| {
                 let u = (x as f32 + offset[0]) / cell;
-                let i = u.floor();
+                // u ≥ 0: floor_fast is floor (below 2^31), without libm
+                let i = floor_fast(u);
                 (i as u32, smoothstep(u - i))
             })
             .collect();
@@ -53,12 +54,26 @@ impl Octave {
 
     pub(super) fn lattice_row_of(&self, y: usize) -> (usize, f32) {
         let v = (y as f32 + self.offset[1]) / self.cell;
-        let i = v.floor();
+        // v ≥ 0: floor_fast is floor (below 2^31), without libm
+        let i = floor_fast(v);
         (i as usize, smoothstep(v - i))
     }
 
-    /// The noise interpolated along x on lattice row `ly`, for every column.
-    pub(super) fn fill_row(&self, ly: usize, row: &mut [f32]) {
+    /// The noise interpolated along x on lattice row `ly`, for every column
+    /// (compiled for the dispatched instruction set: `a + wx·(b − a)`, not
+    /// fused).
+    pub(super) fn fill_row(&self, arch: pulp::Arch, ly: usize, row: &mut [f32]) {
+        let lattice = &self.lattice[ly * self.lattice_w..(ly + 1) * self.lattice_w];
+        arch.dispatch(FillRow {
+            lattice,
+            columns: &self.columns,
+            row,
+        });
+    }
+
+    /// [`Octave::fill_row`] as first written (the reference).
+    #[cfg(test)]
+    pub(super) fn fill_row_reference(&self, ly: usize, row: &mut [f32]) {
         let lattice = &self.lattice[ly * self.lattice_w..(ly + 1) * self.lattice_w];
         for (value, &(ix, wx)) in row.iter_mut().zip(&self.columns) {
             let a = lattice[ix as usize];
@@ -71,7 +86,8 @@ impl Octave {
     pub(super) fn sample(&self, x: f32, y: f32) -> f32 {
         let u = ((x + self.offset[0]) / self.cell).max(0.0);
         let v = ((y + self.offset[1]) / self.cell).max(0.0);
-        let (iu, iv) = (u.floor(), v.floor());
+        // u, v ≥ 0: floor_fast is floor (below 2^31), without libm
+        let (iu, iv) = (floor_fast(u), floor_fast(v));
         let (wx, wy) = (smoothstep(u - iu), smoothstep(v - iv));
         let lattice_h = self.lattice.len() / self.lattice_w;
         let iu = (iu as usize).min(self.lattice_w - 2);
@@ -80,6 +96,37 @@ impl Octave {
         let top = at(iv, iu) + wx * (at(iv, iu + 1) - at(iv, iu));
         let bottom = at(iv + 1, iu) + wx * (at(iv + 1, iu + 1) - at(iv + 1, iu));
         top + wy * (bottom - top)
+    }
+}
+
+/// [`Octave::fill_row`]'s loop. Every column's lattice cell is at most
+/// `lattice.len() − 2` (the lattice has two columns of margin past the
+/// map), so the `min` is a no-op that spares the bounds checks.
+struct FillRow<'a> {
+    lattice: &'a [f32],
+    columns: &'a [(u32, f32)],
+    row: &'a mut [f32],
+}
+
+impl pulp::WithSimd for FillRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let FillRow {
+            lattice,
+            columns,
+            row,
+        } = self;
+        let Some(last) = lattice.len().checked_sub(2) else {
+            return;
+        };
+        for (value, &(ix, wx)) in row.iter_mut().zip(columns) {
+            let ix = (ix as usize).min(last);
+            let a = lattice[ix];
+            let b = lattice[ix + 1];
+            *value = a + wx * (b - a);
+        }
     }
 }
 
@@ -123,6 +170,7 @@ impl Fbm {
 pub(super) struct FbmRows<'a> {
     fbm: &'a Fbm,
     cached: Vec<(usize, Vec<f32>, Vec<f32>)>,
+    arch: pulp::Arch,
 }
 
 impl<'a> FbmRows<'a> {
@@ -132,11 +180,51 @@ impl<'a> FbmRows<'a> {
             .iter()
             .map(|_| (usize::MAX, vec![0.0; width], vec![0.0; width]))
             .collect();
-        Self { fbm, cached }
+        Self {
+            fbm,
+            cached,
+            arch: pulp::Arch::new(),
+        }
     }
 
-    /// Write the noise of map row `y` into `out`.
+    /// Write the noise of map row `y` into `out`: per pixel, starting from
+    /// 0, `out += a·(1 − wy)·top + a·wy·bottom` octave after octave (each
+    /// octave's pass compiled for the dispatched instruction set, the same
+    /// operations in the same order as [`FbmRows::row_reference`], so the same
+    /// bits).
     pub(super) fn row(&mut self, y: usize, out: &mut [f32]) {
+        if self.fbm.octaves.is_empty() {
+            out.fill(0.0);
+        }
+        for (k, (octave, (current, top, bottom))) in
+            self.fbm.octaves.iter().zip(&mut self.cached).enumerate()
+        {
+            let (ly, wy) = octave.lattice_row_of(y);
+            if *current != ly {
+                if *current != usize::MAX && *current + 1 == ly {
+                    std::mem::swap(top, bottom);
+                } else {
+                    octave.fill_row(self.arch, ly, top);
+                }
+                octave.fill_row(self.arch, ly + 1, bottom);
+                *current = ly;
+            }
+            let a = octave.amplitude;
+            self.arch.dispatch(AccumulateOctave {
+                first: k == 0,
+                out: &mut *out,
+                top,
+                bottom,
+                weight_top: a * (1.0 - wy),
+                weight_bottom: a * wy,
+            });
+        }
+    }
+
+    /// [`FbmRows::row`] as first written, one scalar pass per octave after
+    /// zeroing: the reference of the dispatched passes.
+    #[cfg(test)]
+    pub(super) fn row_reference(&mut self, y: usize, out: &mut [f32]) {
         out.fill(0.0);
         for (octave, (current, top, bottom)) in self.fbm.octaves.iter().zip(&mut self.cached) {
             let (ly, wy) = octave.lattice_row_of(y);
@@ -144,15 +232,54 @@ impl<'a> FbmRows<'a> {
                 if *current != usize::MAX && *current + 1 == ly {
                     std::mem::swap(top, bottom);
                 } else {
-                    octave.fill_row(ly, top);
+                    octave.fill_row_reference(ly, top);
                 }
-                octave.fill_row(ly + 1, bottom);
+                octave.fill_row_reference(ly + 1, bottom);
                 *current = ly;
             }
             let a = octave.amplitude;
             let (aw_top, aw_bottom) = (a * (1.0 - wy), a * wy);
             for ((o, &t), &b) in out.iter_mut().zip(top.iter()).zip(bottom.iter()) {
                 *o += aw_top * t + aw_bottom * b;
+            }
+        }
+    }
+}
+
+/// One octave's vertical lerp added to a row: `out = 0 + (…)` for the
+/// first octave (as adding to a zeroed row), else `out += (…)`, with
+/// `(…) = weight_top·top + weight_bottom·bottom` (two products and a sum,
+/// not fused).
+struct AccumulateOctave<'a> {
+    first: bool,
+    out: &'a mut [f32],
+    top: &'a [f32],
+    bottom: &'a [f32],
+    weight_top: f32,
+    weight_bottom: f32,
+}
+
+impl pulp::WithSimd for AccumulateOctave<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let AccumulateOctave {
+            first,
+            out,
+            top,
+            bottom,
+            weight_top,
+            weight_bottom,
+        } = self;
+        let lanes = out.iter_mut().zip(top).zip(bottom);
+        if first {
+            for ((o, &t), &b) in lanes {
+                *o = 0.0 + (weight_top * t + weight_bottom * b);
+            }
+        } else {
+            for ((o, &t), &b) in lanes {
+                *o += weight_top * t + weight_bottom * b;
             }
         }
     }

@@ -119,7 +119,7 @@ impl Parcels {
     }
 
     /// Nearest site's label only.
-    #[inline]
+    #[cfg(test)]
     pub(super) fn nearest(&self, x: f32, y: f32) -> usize {
         let (a, b) = self.grid_cell(x, y);
         let mut best = (usize::MAX, f32::INFINITY);
@@ -223,6 +223,156 @@ impl Parcels {
     }
 }
 
+/// Field labels of blocks: a block is uniform when the 4×4 block corners
+/// around it (one block of margin) share a nearest site; Voronoi cells are
+/// convex, so the block then lies inside that cell, at least BLOCK pixels
+/// from its edge. Per block (row-major), that site's label, else
+/// `usize::MAX`.
+///
+/// The corners' nearest sites are found a run of corners at a time (the
+/// corners of a row sharing a grid cell share their nine candidate sites)
+/// in the dispatched instruction set's lanes, by the comparisons of
+/// [`Parcels::nearest`] in its order; the uniform test compares each
+/// corner with its right neighbour and the one below once.
+pub(super) fn block_labels(parcels: &Parcels, blocks_x: usize, blocks_y: usize) -> Vec<usize> {
+    let corners_x = blocks_x + 3;
+    let corners_y = blocks_y + 3;
+    let arch = pulp::Arch::new();
+    let xs: Vec<f32> = (0..corners_x)
+        .map(|c| (c as f32 - 1.0) * BLOCK as f32)
+        .collect();
+    let mut corner_label = vec![0_usize; corners_x * corners_y];
+    let mut nearest = vec![0_u32; corners_x];
+    let mut best_d = vec![0.0_f32; corners_x];
+    for (cy, labels) in corner_label.chunks_exact_mut(corners_x).enumerate() {
+        let y = (cy as f32 - 1.0) * BLOCK as f32;
+        let mut start = 0;
+        while start < corners_x {
+            let (a, b) = parcels.grid_cell(xs[start], y);
+            let mut end = start + 1;
+            while end < corners_x && parcels.grid_cell(xs[end], y).0 == a {
+                end += 1;
+            }
+            let mut sites = [[0.0_f32; 2]; 9];
+            let mut site_labels = [0_usize; 9];
+            let mut k = 0;
+            for row in b - 1..=b + 1 {
+                for label in row * parcels.stride + a - 1..=row * parcels.stride + a + 1 {
+                    sites[k] = parcels.sites[label];
+                    site_labels[k] = label;
+                    k += 1;
+                }
+            }
+            arch.dispatch(NearestOfNine {
+                sites: &sites,
+                xs: &xs[start..end],
+                y,
+                best_d: &mut best_d[start..end],
+                out: &mut nearest[start..end],
+            });
+            for (label, &k) in labels[start..end].iter_mut().zip(&nearest[start..end]) {
+                *label = site_labels.get(k as usize).copied().unwrap_or(usize::MAX);
+            }
+            start = end;
+        }
+    }
+    // per corner: equal to the next three corners of its row, and to the
+    // next three of its column
+    let mut across = vec![false; corners_x * corners_y];
+    for (flags, labels) in across
+        .chunks_exact_mut(corners_x)
+        .zip(corner_label.chunks_exact(corners_x))
+    {
+        for (flag, four) in flags.iter_mut().zip(labels.windows(4)) {
+            *flag = four[1] == four[0] && four[2] == four[0] && four[3] == four[0];
+        }
+    }
+    (0..blocks_x * blocks_y)
+        .map(|k| {
+            let (bx, by) = (k % blocks_x, k / blocks_x);
+            // corners bx-1 ..= bx+2 are stored at index +1
+            let at = |dy: usize| by * corners_x + dy * corners_x + bx;
+            let first = corner_label[at(0)];
+            let uniform = (0..4).all(|dy| across[at(dy)] && corner_label[at(dy)] == first);
+            if uniform { first } else { usize::MAX }
+        })
+        .collect()
+}
+
+/// [`block_labels`] as first written, corner by corner through
+/// [`Parcels::nearest`]: the reference.
+#[cfg(test)]
+pub(super) fn block_labels_reference(
+    parcels: &Parcels,
+    blocks_x: usize,
+    blocks_y: usize,
+) -> Vec<usize> {
+    let corners_x = blocks_x + 3;
+    let corners_y = blocks_y + 3;
+    let corner_label: Vec<usize> = (0..corners_x * corners_y)
+        .map(|k| {
+            let cx = (k % corners_x) as f32 - 1.0;
+            let cy = (k / corners_x) as f32 - 1.0;
+            parcels.nearest(cx * BLOCK as f32, cy * BLOCK as f32)
+        })
+        .collect();
+    (0..blocks_x * blocks_y)
+        .map(|k| {
+            let (bx, by) = (k % blocks_x, k / blocks_x);
+            // corners bx-1 ..= bx+2 are stored at index +1
+            let first = corner_label[by * corners_x + bx];
+            let uniform = (0..4).all(|dy| {
+                corner_label[(by + dy) * corners_x + bx..][..4]
+                    .iter()
+                    .all(|&l| l == first)
+            });
+            if uniform { first } else { usize::MAX }
+        })
+        .collect()
+}
+
+/// The nearest of nine sites to each point `(xs[i], y)`, as an index into
+/// `sites` (9 when none is nearer than infinity): [`Parcels::nearest`]'s
+/// squared distances and strict comparisons, in its order, compiled for
+/// the dispatched instruction set.
+struct NearestOfNine<'a> {
+    sites: &'a [[f32; 2]; 9],
+    xs: &'a [f32],
+    y: f32,
+    /// Scratch: the nearest squared distance so far.
+    best_d: &'a mut [f32],
+    out: &'a mut [u32],
+}
+
+impl pulp::WithSimd for NearestOfNine<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let NearestOfNine {
+            sites,
+            xs,
+            y,
+            best_d,
+            out,
+        } = self;
+        let n = xs.len().min(out.len()).min(best_d.len());
+        let (xs, out, best_d) = (&xs[..n], &mut out[..n], &mut best_d[..n]);
+        out.fill(9);
+        best_d.fill(f32::INFINITY);
+        // site by site (the reference's order), every point of the run in lanes
+        for (k, &[sx, sy]) in sites.iter().enumerate() {
+            let dy2 = (y - sy) * (y - sy);
+            for ((o, b), &x) in out.iter_mut().zip(best_d.iter_mut()).zip(xs) {
+                let d = (x - sx) * (x - sx) + dy2;
+                let nearer = d < *b;
+                *b = if nearer { d } else { *b };
+                *o = if nearer { k as u32 } else { *o };
+            }
+        }
+    }
+}
+
 pub(super) fn random_field(landuse: f32, rng: &mut ChaCha8Rng) -> Field {
     let angle = if rng.random::<f32>() < 0.6 {
         // most parcels are farmed roughly along the grid
@@ -274,4 +424,35 @@ pub(super) fn hash32(mut x: u32) -> u32 {
     x = x.wrapping_mul(0x846C_A68B);
     x ^= x >> 16;
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+
+    use super::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// The run-wise, dispatched block labels are the corner-by-corner
+        /// reference's, for any parcel size and map size.
+        #[test]
+        fn block_labels_equal_the_reference(
+            seed in any::<u64>(),
+            cell in 4.0_f32..300.0,
+            width in 1_usize..500,
+            height in 1_usize..200,
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let landuse = Fbm::new(&[600.0, 300.0], 1.0, width, height, &mut rng);
+            let parcels = Parcels::new(cell, width, height, &landuse, &mut rng);
+            let (blocks_x, blocks_y) = (width.div_ceil(BLOCK), height.div_ceil(BLOCK));
+            prop_assert_eq!(
+                block_labels(&parcels, blocks_x, blocks_y),
+                block_labels_reference(&parcels, blocks_x, blocks_y)
+            );
+        }
+    }
 }

@@ -35,10 +35,16 @@ impl Strokes {
         } else {
             let hi = *lo + data.len();
             if x0 < *lo {
-                let mut grown = vec![0.0; hi.max(x1) - x0];
-                grown[*lo - x0..hi - x0].copy_from_slice(data);
+                // grow to the left by at least the span's length (up to
+                // column 0), so a stroke drawn leftwards copies the span a
+                // logarithmic number of times; the extra columns hold zero
+                // coverage, which `blend` skips
+                let extra = (*lo - x0).max(data.len()).min(*lo);
+                let new_lo = *lo - extra;
+                let mut grown = vec![0.0; hi.max(x1) - new_lo];
+                grown[extra..extra + data.len()].copy_from_slice(data);
                 *data = grown;
-                *lo = x0;
+                *lo = new_lo;
             } else if x1 > hi {
                 data.resize(x1 - *lo, 0.0);
             }
