@@ -9,6 +9,7 @@ pub(super) struct Octave {
     pub(super) cell: f32,
     pub(super) offset: [f32; 2],
     pub(super) lattice_w: usize,
+    pub(super) lattice_h: usize,
     pub(super) lattice: Vec<f32>,
     pub(super) amplitude: f32,
     /// Per map column: lattice column and smoothstep weight.
@@ -46,6 +47,7 @@ impl Octave {
             cell,
             offset,
             lattice_w,
+            lattice_h,
             lattice,
             amplitude,
             columns,
@@ -89,9 +91,8 @@ impl Octave {
         // u, v ≥ 0: floor_fast is floor (below 2^31), without libm
         let (iu, iv) = (floor_fast(u), floor_fast(v));
         let (wx, wy) = (smoothstep(u - iu), smoothstep(v - iv));
-        let lattice_h = self.lattice.len() / self.lattice_w;
         let iu = (iu as usize).min(self.lattice_w - 2);
-        let iv = (iv as usize).min(lattice_h - 2);
+        let iv = (iv as usize).min(self.lattice_h - 2);
         let at = |r: usize, c: usize| self.lattice[r * self.lattice_w + c];
         let top = at(iv, iu) + wx * (at(iv, iu + 1) - at(iv, iu));
         let bottom = at(iv + 1, iu) + wx * (at(iv + 1, iu + 1) - at(iv + 1, iu));

@@ -287,16 +287,26 @@ pub(super) fn block_labels(parcels: &Parcels, blocks_x: usize, blocks_y: usize) 
             *flag = four[1] == four[0] && four[2] == four[0] && four[3] == four[0];
         }
     }
-    (0..blocks_x * blocks_y)
-        .map(|k| {
-            let (bx, by) = (k % blocks_x, k / blocks_x);
-            // corners bx-1 ..= bx+2 are stored at index +1
-            let at = |dy: usize| by * corners_x + dy * corners_x + bx;
-            let first = corner_label[at(0)];
-            let uniform = (0..4).all(|dy| across[at(dy)] && corner_label[at(dy)] == first);
+    let mut block_label = Vec::with_capacity(blocks_x * blocks_y);
+    for by in 0..blocks_y {
+        // the four corner rows of this block row; corners bx-1 ..= bx+2 of
+        // a block are stored from index bx
+        let rows: [(&[usize], &[bool]); 4] = std::array::from_fn(|dy| {
+            let start = (by + dy) * corners_x;
+            (
+                &corner_label[start..start + corners_x],
+                &across[start..start + corners_x],
+            )
+        });
+        block_label.extend((0..blocks_x).map(|bx| {
+            let first = rows[0].0[bx];
+            let uniform = rows
+                .iter()
+                .all(|(labels, flags)| flags[bx] && labels[bx] == first);
             if uniform { first } else { usize::MAX }
-        })
-        .collect()
+        }));
+    }
+    block_label
 }
 
 /// [`block_labels`] as first written, corner by corner through
