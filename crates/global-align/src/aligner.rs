@@ -449,6 +449,33 @@ pub struct GlobalAligner {
     planners: Planners,
     workspace: Option<Workspace>,
     overlap: Option<OverlapWork>,
+    /// The identity of the images loaded last (see [`CandidateSearch`]).
+    loaded: u64,
+}
+
+/// Identities of loads, unique over the process: a [`CandidateSearch`]
+/// resumes only on the aligner and the load it came from.
+static LOADS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
+/// A [`GlobalAligner::similarity_candidates_resumable`] search, to be
+/// continued by [`GlobalAligner::resume_similarity_candidates`] as long as
+/// the aligner has loaded no other images since.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CandidateSearch {
+    /// The load the search ran on (0: never resumable).
+    load: u64,
+    /// The candidates so far, strongest first.
+    found: Vec<SimilarityEstimate>,
+    /// The log-polar surface had no further peak.
+    exhausted: bool,
+}
+
+impl CandidateSearch {
+    /// The candidates found so far, strongest first.
+    #[must_use]
+    pub fn candidates(&self) -> &[SimilarityEstimate] {
+        &self.found
+    }
 }
 
 impl std::fmt::Debug for GlobalAligner {
@@ -471,6 +498,7 @@ impl GlobalAligner {
             planners: Planners::new(),
             workspace: None,
             overlap: None,
+            loaded: 0,
         })
     }
 
@@ -483,6 +511,8 @@ impl GlobalAligner {
     /// Check the pair, downsample it into the workspace (planned for this
     /// size on first use) and return the workspace.
     fn load(&mut self, reference: &Plane, live: &Plane) -> Result<&mut Workspace, GlobalError> {
+        // whatever the workspace held is gone from here on
+        self.loaded = 0;
         check_pair(reference, live)?;
         let (width, height) = (reference.width() as usize, reference.height() as usize);
         let factor = width
@@ -648,6 +678,22 @@ impl GlobalAligner {
         live: &Plane,
         count: usize,
     ) -> Result<Vec<SimilarityEstimate>, GlobalError> {
+        self.similarity_candidates_resumable(reference, live, count)
+            .map(|search| search.found)
+    }
+
+    /// [`GlobalAligner::similarity_candidates`], as a search that
+    /// [`GlobalAligner::resume_similarity_candidates`] can extend to more
+    /// candidates without computing its log-polar stage again.
+    ///
+    /// # Errors
+    /// As [`GlobalAligner::similarity`].
+    pub fn similarity_candidates_resumable(
+        &mut self,
+        reference: &Plane,
+        live: &Plane,
+        count: usize,
+    ) -> Result<CandidateSearch, GlobalError> {
         let (min_scale, max_scale) = (self.config.min_scale, self.config.max_scale);
         let ws = self.load(reference, live)?;
         ws.spectrum(Which::Reference, Which::Reference)?;
@@ -663,24 +709,62 @@ impl GlobalAligner {
         );
         ws.polar_fft
             .inverse(&mut ws.polar_spec_cross, &mut ws.polar_surface)?;
-        let (n_rho, n_theta) = (ws.polar.n_rho, ws.polar.n_theta);
-        let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
-        let rho_limit = ((log_range / ws.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
-        let mut out = Vec::with_capacity(count);
-        for k in 0..count {
-            let polar_peak = find_peak(&ws.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
-            if k > 0 && polar_peak.confidence.peak.abs() <= 0.0 {
-                break;
-            }
-            if k + 1 < count {
-                suppress(&mut ws.polar_surface, n_rho, n_theta, &polar_peak);
-            }
-            out.push(ws.similarity_at(&polar_peak, min_scale, max_scale)?);
+        let mut search = CandidateSearch {
+            load: 0,
+            found: Vec::with_capacity(count),
+            exhausted: false,
+        };
+        ws.more_candidates(&mut search, count, min_scale, max_scale)?;
+        // only a search that ran to its end may resume
+        let load = LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.loaded = load;
+        search.load = load;
+        Ok(search)
+    }
+
+    /// `search` extended to `count` candidates: the very candidates
+    /// [`GlobalAligner::similarity_candidates`] with `count` gives on the
+    /// search's images (the same operations on the same workspace, so the
+    /// same bits), without its log-polar stage again; each extra candidate
+    /// costs its own translation correlation. `None` when this aligner has
+    /// loaded other images since `search` (or `search` is from another
+    /// aligner, or was itself cut short to fewer candidates than it had
+    /// found): search afresh then.
+    ///
+    /// # Errors
+    /// As [`GlobalAligner::similarity`].
+    pub fn resume_similarity_candidates(
+        &mut self,
+        search: &CandidateSearch,
+        count: usize,
+    ) -> Option<Result<CandidateSearch, GlobalError>> {
+        if search.load == 0 || search.load != self.loaded {
+            return None;
         }
-        Ok(out)
+        let mut more = search.clone();
+        if more.found.len() > count {
+            // fewer than found: the workspace is past them, so the shorter
+            // search cannot go on
+            more.found.truncate(count);
+            more.load = 0;
+            return Some(Ok(more));
+        }
+        if more.found.len() == count || more.exhausted {
+            return Some(Ok(more));
+        }
+        let (min_scale, max_scale) = (self.config.min_scale, self.config.max_scale);
+        let ws = self.workspace.as_mut()?;
+        // a failure leaves the workspace part-way: never resumed again
+        self.loaded = 0;
+        Some(
+            ws.more_candidates(&mut more, count, min_scale, max_scale)
+                .map(|()| {
+                    self.loaded = search.load;
+                    more
+                }),
+        )
     }
 }
-
 /// Zero the ±[`PEAK_EXCLUSION_RADIUS`] box (circular) around `peak` of the
 /// `nx × ny` surface `r`, so the next search finds the next distinct peak.
 fn suppress(r: &mut [f32], nx: usize, ny: usize, peak: &Peak) {
@@ -696,6 +780,44 @@ fn suppress(r: &mut [f32], nx: usize, ny: usize, peak: &Peak) {
 }
 
 impl Workspace {
+    /// Candidates `search.found.len()..count` of the log-polar surface
+    /// (peaks of the earlier ones not yet suppressed: the candidate loop of
+    /// one `count` search, which suppresses a peak just before its
+    /// similarity when another candidate follows, so that going on from `k`
+    /// found redoes the `k`-th peak search and its suppression first — the
+    /// same operations in the same order).
+    fn more_candidates(
+        &mut self,
+        search: &mut CandidateSearch,
+        count: usize,
+        min_scale: f64,
+        max_scale: f64,
+    ) -> Result<(), GlobalError> {
+        let (n_rho, n_theta) = (self.polar.n_rho, self.polar.n_theta);
+        let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
+        let rho_limit = ((log_range / self.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
+        let start = search.found.len();
+        if start > 0 && start < count {
+            // the last peak found, not suppressed then (no candidate followed)
+            let last = find_peak(&self.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
+            suppress(&mut self.polar_surface, n_rho, n_theta, &last);
+        }
+        for k in start..count {
+            let polar_peak = find_peak(&self.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
+            if k > 0 && polar_peak.confidence.peak.abs() <= 0.0 {
+                search.exhausted = true;
+                break;
+            }
+            if k + 1 < count {
+                suppress(&mut self.polar_surface, n_rho, n_theta, &polar_peak);
+            }
+            search
+                .found
+                .push(self.similarity_at(&polar_peak, min_scale, max_scale)?);
+        }
+        Ok(())
+    }
+
     /// The similarity of the log-polar peak `polar_peak`: de-rotate and
     /// de-scale the live image, correlate it and its 180° twin with the
     /// reference (whose spectrum is loaded), keep the stronger.

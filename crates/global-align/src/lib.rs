@@ -149,8 +149,8 @@ mod prepare;
 mod tests;
 
 pub use aligner::{
-    GlobalAligner, GlobalConfig, MIN_RELIABLE_PSR, MIN_SIDE, Similarity, SimilarityEstimate,
-    TranslationEstimate,
+    CandidateSearch, GlobalAligner, GlobalConfig, MIN_RELIABLE_PSR, MIN_SIDE, Similarity,
+    SimilarityEstimate, TranslationEstimate,
 };
 pub use correlate::{Confidence, PEAK_EXCLUSION_RADIUS};
 pub use entropy_image::Plane;

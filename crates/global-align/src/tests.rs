@@ -507,6 +507,63 @@ fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
     );
 }
 
+/// A resumed search gives a fresh search's candidates bit for bit, from any
+/// point; it refuses after another load or on another aligner.
+#[test]
+fn a_resumed_search_is_a_fresh_search() {
+    let reference = texture(160, 160, &Similarity::identity(), 5);
+    let truth = Similarity {
+        scale: 0.9,
+        rotation_rad: f64::to_radians(140.0),
+        translation: [30.0, -20.0],
+    };
+    let live = texture(160, 160, &truth, 5);
+    let mut fresh = aligner();
+    for (from, to) in [(1, 3), (1, 4), (2, 4), (3, 3), (4, 2), (0, 3)] {
+        let expected = fresh.similarity_candidates(&reference, &live, to).unwrap();
+        let mut resumer = aligner();
+        let search = resumer
+            .similarity_candidates_resumable(&reference, &live, from)
+            .unwrap();
+        assert_eq!(
+            search.candidates(),
+            &fresh
+                .similarity_candidates(&reference, &live, from)
+                .unwrap()[..]
+        );
+        let more = resumer
+            .resume_similarity_candidates(&search, to)
+            .expect("the aligner still holds the search")
+            .unwrap();
+        let bits = |c: &[SimilarityEstimate]| -> Vec<u64> {
+            c.iter().flat_map(|e| e.affine.map(f64::to_bits)).collect()
+        };
+        assert_eq!(more.candidates(), &expected[..], "{from} -> {to}");
+        assert_eq!(bits(more.candidates()), bits(&expected), "{from} -> {to}");
+        // going on again from the extended search (not from a shortened one)
+        let again = resumer.resume_similarity_candidates(&more, to + 1);
+        if from > to {
+            assert!(again.is_none(), "{from} -> {to} -> {}", to + 1);
+            continue;
+        }
+        let again = again.expect("still held").unwrap();
+        assert_eq!(
+            again.candidates(),
+            &fresh
+                .similarity_candidates(&reference, &live, to + 1)
+                .unwrap()[..]
+        );
+    }
+    // another load in between, or another aligner: no resumption
+    let mut resumer = aligner();
+    let search = resumer
+        .similarity_candidates_resumable(&reference, &live, 1)
+        .unwrap();
+    assert!(aligner().resume_similarity_candidates(&search, 3).is_none());
+    resumer.translation(&reference, &live).unwrap();
+    assert!(resumer.resume_similarity_candidates(&search, 3).is_none());
+}
+
 /// The naive zero-mean NCC of `f` and `g` (`w × h`) over their overlap at
 /// the integer shift `(dx, dy)` (`g(x + d)` against `f(x)`).
 fn naive_overlap_ncc(f: &[f32], g: &[f32], w: usize, h: usize, dx: i64, dy: i64) -> f64 {

@@ -66,7 +66,7 @@
 use std::sync::Mutex;
 
 use entropy_image::{GradientOrientation, Identity, Mapped, Par, Plane, PlaneTransform};
-use global_align::{GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
+use global_align::{CandidateSearch, GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
@@ -389,12 +389,27 @@ impl<T> GlobalEccAligner<T> {
         &self.config
     }
 
-    /// The global similarity candidates of the raw images (strongest
-    /// first), with the kept plans when they are free; empty when the stage
-    /// fails (too small, …).
-    fn global(&self, reference: &Plane, live: &Plane, count: usize) -> Vec<SimilarityEstimate> {
-        self.with_planned(|aligner| aligner.similarity_candidates(reference, live, count).ok())
-            .unwrap_or_default()
+    /// The global stage's `count` similarity candidates as a search, going
+    /// on from `resume` (the same candidates as a fresh search of `count`,
+    /// without its log-polar stage again) when the kept aligner still holds
+    /// it, else afresh; `None` when the stage fails.
+    fn global_search(
+        &self,
+        reference: &Plane,
+        live: &Plane,
+        count: usize,
+        resume: Option<&CandidateSearch>,
+    ) -> Option<CandidateSearch> {
+        self.with_planned(|aligner| {
+            if let Some(search) = resume
+                && let Some(more) = aligner.resume_similarity_candidates(search, count)
+            {
+                return more.ok();
+            }
+            aligner
+                .similarity_candidates_resumable(reference, live, count)
+                .ok()
+        })
     }
 
     /// The translation-only phase correlation, as a start (the fallback
@@ -502,6 +517,8 @@ impl StagePlanes {
 struct GlobalMemo {
     /// The strongest candidate alone.
     first: Option<Vec<SimilarityEstimate>>,
+    /// Its search, which the other candidates go on from.
+    search: Option<CandidateSearch>,
     /// [`GlobalEccAligner::candidates`] of them.
     all: Option<Vec<SimilarityEstimate>>,
     /// The translation-only start.
@@ -518,12 +535,26 @@ impl GlobalMemo {
         live: &Plane,
         count: usize,
     ) -> Vec<SimilarityEstimate> {
-        let slot = if count == 1 {
-            &mut self.first
-        } else {
-            &mut self.all
-        };
-        slot.get_or_insert_with(|| aligner.global(reference, live, count))
+        if count == 1 {
+            if self.first.is_none() {
+                self.search = aligner.global_search(reference, live, 1, None);
+                self.first = Some(
+                    self.search
+                        .as_ref()
+                        .map(|s| s.candidates().to_vec())
+                        .unwrap_or_default(),
+                );
+            }
+            return self.first.clone().unwrap_or_default();
+        }
+        let search = self.search.as_ref();
+        self.all
+            .get_or_insert_with(|| {
+                aligner
+                    .global_search(reference, live, count, search)
+                    .map(|s| s.candidates().to_vec())
+                    .unwrap_or_default()
+            })
             .clone()
     }
 
