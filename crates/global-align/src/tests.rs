@@ -475,9 +475,9 @@ proptest! {
     }
 }
 
-#[test]
-fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
-    let mut aligner = aligner();
+/// A 160² texture and the same turned by 140°, zoomed 0.9 and shifted
+/// (30, −20) px, with that similarity.
+fn turned_pair() -> (Plane, Plane, Similarity) {
     let reference = texture(160, 160, &Similarity::identity(), 5);
     let truth = Similarity {
         scale: 0.9,
@@ -485,6 +485,13 @@ fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
         translation: [30.0, -20.0],
     };
     let live = texture(160, 160, &truth, 5);
+    (reference, live, truth)
+}
+
+#[test]
+fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
+    let mut aligner = aligner();
+    let (reference, live, truth) = turned_pair();
     let best = aligner.similarity(&reference, &live).unwrap();
     let candidates = aligner.similarity_candidates(&reference, &live, 4).unwrap();
     assert_eq!(candidates.len(), 4);
@@ -511,13 +518,7 @@ fn candidates_start_with_the_similarity_and_are_distinct_peaks() {
 /// point; it refuses after another load or on another aligner.
 #[test]
 fn a_resumed_search_is_a_fresh_search() {
-    let reference = texture(160, 160, &Similarity::identity(), 5);
-    let truth = Similarity {
-        scale: 0.9,
-        rotation_rad: f64::to_radians(140.0),
-        translation: [30.0, -20.0],
-    };
-    let live = texture(160, 160, &truth, 5);
+    let (reference, live, _) = turned_pair();
     let mut fresh = aligner();
     for (from, to) in [(1, 3), (1, 4), (2, 4), (3, 3), (4, 2), (0, 3)] {
         let expected = fresh.similarity_candidates(&reference, &live, to).unwrap();
