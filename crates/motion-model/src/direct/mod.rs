@@ -137,7 +137,8 @@ impl DirectEstimator {
             reference: ref_levels,
             live: live_levels,
             gradients,
-        } = &*workspace;
+            scratch,
+        } = workspace;
         let centre = reference.map.source_centre();
         let mut affine = *initial;
         let mut gain = 1.0;
@@ -145,7 +146,8 @@ impl DirectEstimator {
         let mut finest = None;
         for level in (0..n_levels).rev() {
             let rl = RefLevel::new(&ref_levels[level], &gradients[level], centre, level);
-            let result = self.run_level(&rl, &live_levels[level], affine, gain, None, par);
+            let result =
+                self.run_level(&rl, &live_levels[level], (affine, gain), None, scratch, par);
             match result {
                 Ok(r) => {
                     if level == 0 {
@@ -180,9 +182,9 @@ impl DirectEstimator {
                 result = self.run_level(
                     &rl,
                     &live_levels[0],
-                    result.affine,
-                    result.gain,
+                    (result.affine, result.gain),
                     Some(&mask),
+                    scratch,
                     par,
                 )?;
             }

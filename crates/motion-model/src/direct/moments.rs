@@ -7,6 +7,7 @@ use super::pyramid::RefLevel;
 /// move with the estimate only the columns that entered or left are summed
 /// (the Hessian of the inverse-compositional step depends on the reference
 /// and the pixel set only).
+#[derive(Default)]
 pub(super) struct RowMoments {
     /// Current interval of each row.
     intervals: Vec<(usize, usize)>,
@@ -17,12 +18,15 @@ pub(super) struct RowMoments {
 }
 
 impl RowMoments {
-    pub(super) fn new(height: usize) -> Self {
-        Self {
-            intervals: vec![(0, 0); height],
-            moments: vec![[0.0; 9]; height],
-            counts: vec![0; height],
-        }
+    /// Empty rows (no columns yet) for a level of `height` rows, keeping
+    /// the allocations of the last level.
+    pub(super) fn reset(&mut self, height: usize) {
+        self.intervals.clear();
+        self.intervals.resize(height, (0, 0));
+        self.moments.clear();
+        self.moments.resize(height, [0.0; 9]);
+        self.counts.clear();
+        self.counts.resize(height, 0);
     }
 
     /// Signed moments of columns `a..b` of row `i`.

@@ -16,6 +16,8 @@ pub(super) struct Workspace {
     pub(super) live: Vec<Level>,
     /// `(gx, gy)` of each reference level.
     pub(super) gradients: Vec<(Level, Level)>,
+    /// The Gauss–Newton buffers of the levels.
+    pub(super) scratch: super::solve::LevelScratch,
 }
 
 impl Workspace {

@@ -13,8 +13,22 @@ use super::warp::{PlaneWarp, row_interval};
 use crate::linalg::SpdFactor;
 use crate::{Affine, MotionError};
 
-/// Row intervals, the factor of `ΣJᵀJ` over them, its gradient energy, pixel count.
-pub(super) type CachedSystem = (Vec<(usize, usize)>, SpdFactor, f64, usize);
+/// The factor of `ΣJᵀJ` over the cached row intervals, its gradient
+/// energy, pixel count.
+pub(super) type CachedSystem = (SpdFactor, f64, usize);
+
+/// The buffers of one level's Gauss–Newton, kept in the thread's workspace
+/// from level to level and call to call (no allocation per iteration or
+/// per level; results do not depend on them).
+#[derive(Default)]
+pub(super) struct LevelScratch {
+    moments: RowMoments,
+    rows: RowScratch,
+    /// This iteration's row intervals.
+    intervals: Vec<(usize, usize)>,
+    /// The intervals the cached system was built over.
+    cached_intervals: Vec<(usize, usize)>,
+}
 
 /// What one level returns.
 pub(super) struct LevelResult {
@@ -28,22 +42,27 @@ pub(super) struct LevelResult {
 }
 
 impl DirectEstimator {
+    /// One level from the estimate `start` and the step gain reached so far.
     pub(super) fn run_level(
         &self,
         rl: &RefLevel<'_>,
         live: &Level,
-        start: Affine,
-        start_gain: f64,
+        (start, start_gain): (Affine, f64),
         mask: Option<&[bool]>,
+        space: &mut LevelScratch,
         par: Par,
     ) -> Result<LevelResult, MotionError> {
         let centre = rl.centre;
         let level_index_energy_floor = self.config.min_gradient_energy;
         let mut affine = start;
         let mut cached: Option<CachedSystem> = None;
-        let mut moments = RowMoments::new(rl.level.height());
-        // the residual pass's row buffers, kept across the iterations
-        let mut scratch = RowScratch::default();
+        let LevelScratch {
+            moments,
+            rows: scratch,
+            intervals,
+            cached_intervals,
+        } = space;
+        moments.reset(rl.level.height());
         let mut last_sse = 0.0;
         let mut last_count = 0;
         // the last accepted point: estimate, mean squared residual, raw step
@@ -60,12 +79,11 @@ impl DirectEstimator {
         );
         for _ in 0..self.config.max_iterations {
             let warp = PlaneWarp::new(&affine, rl.level.map(), live.map(), centre);
-            let intervals: Vec<_> = (0..rl.level.height())
-                .map(|i| row_interval(rl, live, &warp, i))
-                .collect();
-            let reuse = matches!(&cached, Some((iv, ..)) if *iv == intervals);
+            intervals.clear();
+            intervals.extend((0..rl.level.height()).map(|i| row_interval(rl, live, &warp, i)));
+            let reuse = cached.is_some() && *cached_intervals == *intervals;
             if !reuse {
-                moments.update(rl, &intervals, mask);
+                moments.update(rl, intervals, mask);
                 let h = moments.hessian(rl);
                 let count = moments.count();
                 if count < 6 {
@@ -85,12 +103,13 @@ impl DirectEstimator {
                     });
                 }
                 let factor = SpdFactor::new(6, &h, "direct")?;
-                cached = Some((intervals.clone(), factor, energy, count));
+                cached_intervals.clone_from(intervals);
+                cached = Some((factor, energy, count));
             }
-            let Some((_, factor, _, _)) = &cached else {
+            let Some((factor, _, _)) = &cached else {
                 break;
             };
-            let sums = gradient_pass(rl, live, &warp, &intervals, mask, par, &mut scratch);
+            let sums = gradient_pass(rl, live, &warp, intervals, mask, par, scratch);
             let (b, sse, count) = (sums.b, sums.sse, sums.count);
             let mean = sse / count.max(1) as f64;
             let raw: [f64; 6];
@@ -155,7 +174,7 @@ impl DirectEstimator {
                 break;
             }
         }
-        let Some((_, factor, energy, _)) = cached else {
+        let Some((factor, energy, _)) = cached else {
             return Err(MotionError::TooFewPoints {
                 found: 0,
                 needed: 6,
