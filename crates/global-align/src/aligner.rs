@@ -743,8 +743,8 @@ impl GlobalAligner {
         }
         let mut more = search.clone();
         if more.found.len() > count {
-            // fewer than found: the workspace is past them, so the shorter
-            // search cannot go on
+            // fewer than found: the surface is past them (their peaks are
+            // suppressed), so the shorter search cannot go on
             more.found.truncate(count);
             more.load = 0;
             return Some(Ok(more));
@@ -780,12 +780,9 @@ fn suppress(r: &mut [f32], nx: usize, ny: usize, peak: &Peak) {
 }
 
 impl Workspace {
-    /// Candidates `search.found.len()..count` of the log-polar surface
-    /// (peaks of the earlier ones not yet suppressed: the candidate loop of
-    /// one `count` search, which suppresses a peak just before its
-    /// similarity when another candidate follows, so that going on from `k`
-    /// found redoes the `k`-th peak search and its suppression first — the
-    /// same operations in the same order).
+    /// Candidates `search.found.len()..count` of the log-polar surface,
+    /// whose peaks of the earlier ones are suppressed (every peak found is
+    /// suppressed, so that a search goes on where it stopped).
     fn more_candidates(
         &mut self,
         search: &mut CandidateSearch,
@@ -796,21 +793,13 @@ impl Workspace {
         let (n_rho, n_theta) = (self.polar.n_rho, self.polar.n_theta);
         let log_range = min_scale.ln().abs().max(max_scale.ln().abs());
         let rho_limit = ((log_range / self.polar.log_step).ceil() as usize + 1).min(n_rho / 2);
-        let start = search.found.len();
-        if start > 0 && start < count {
-            // the last peak found, not suppressed then (no candidate followed)
-            let last = find_peak(&self.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
-            suppress(&mut self.polar_surface, n_rho, n_theta, &last);
-        }
-        for k in start..count {
+        for k in search.found.len()..count {
             let polar_peak = find_peak(&self.polar_surface, n_rho, n_theta, rho_limit, n_theta / 2);
             if k > 0 && polar_peak.confidence.peak.abs() <= 0.0 {
                 search.exhausted = true;
                 break;
             }
-            if k + 1 < count {
-                suppress(&mut self.polar_surface, n_rho, n_theta, &polar_peak);
-            }
+            suppress(&mut self.polar_surface, n_rho, n_theta, &polar_peak);
             search
                 .found
                 .push(self.similarity_at(&polar_peak, min_scale, max_scale)?);

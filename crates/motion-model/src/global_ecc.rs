@@ -63,6 +63,7 @@
 //! (another thread aligning at the same time) plans a fresh one rather than
 //! wait, so the aligner is `Send + Sync` and never blocks.
 
+use std::borrow::Cow;
 use std::sync::Mutex;
 
 use entropy_image::{GradientOrientation, Identity, Mapped, Par, Plane, PlaneTransform};
@@ -436,7 +437,7 @@ impl<T> GlobalEccAligner<T> {
     /// ECC from `start` on the transformed planes, assessed.
     fn refine(
         &self,
-        planes: &StagePlanes,
+        planes: &StagePlanes<'_>,
         start: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
@@ -470,24 +471,25 @@ impl<T> GlobalEccAligner<T> {
 /// The planes the ECC stage runs on: the transform's pair, and with
 /// [`GlobalEccAligner::orientation`] the two orientation channels of each
 /// image.
-struct StagePlanes {
-    reference: Mapped,
-    live: Mapped,
+struct StagePlanes<'t> {
+    /// Borrowed when the transform holds them ([`PlaneTransform::apply_shared`]).
+    reference: Cow<'t, Mapped>,
+    live: Cow<'t, Mapped>,
     orientation: Option<([Mapped; 2], [Mapped; 2])>,
 }
 
-impl StagePlanes {
+impl<'t> StagePlanes<'t> {
     /// The transform's pair (the orientation channels not yet).
     fn new<T: PlaneTransform>(
-        transform: &T,
+        transform: &'t T,
         reference: &Plane,
         live: &Plane,
         par: Par,
     ) -> Result<Self, MotionError> {
-        let (r, l) = transform_pair(transform, reference, live, par)?;
+        let (reference, live) = transform_pair(transform, reference, live, par)?;
         Ok(Self {
-            reference: r.into_owned(),
-            live: l.into_owned(),
+            reference,
+            live,
             orientation: None,
         })
     }
@@ -515,10 +517,9 @@ impl StagePlanes {
 /// a fallback's second run of the stages reuses them.
 #[derive(Default)]
 struct GlobalMemo {
-    /// The strongest candidate alone.
-    first: Option<Vec<SimilarityEstimate>>,
-    /// Its search, which the other candidates go on from.
-    search: Option<CandidateSearch>,
+    /// The strongest candidate's search (`None` inside: the stage failed),
+    /// which the other candidates go on from.
+    first: Option<Option<CandidateSearch>>,
     /// [`GlobalEccAligner::candidates`] of them.
     all: Option<Vec<SimilarityEstimate>>,
     /// The translation-only start.
@@ -526,8 +527,9 @@ struct GlobalMemo {
 }
 
 impl GlobalMemo {
-    /// [`GlobalEccAligner::global`] of `count` (1, or the aligner's
-    /// `candidates`) candidates, computed once.
+    /// The global stage's `count` (1, or the aligner's `candidates`)
+    /// similarity candidates, each list computed once, the longer one going
+    /// on from the strongest's search (empty when the stage fails).
     fn global<T>(
         &mut self,
         aligner: &GlobalEccAligner<T>,
@@ -535,27 +537,24 @@ impl GlobalMemo {
         live: &Plane,
         count: usize,
     ) -> Vec<SimilarityEstimate> {
+        let Self { first, all, .. } = self;
+        let first = first
+            .get_or_insert_with(|| aligner.global_search(reference, live, 1, None))
+            .as_ref();
+        let candidates = |search: Option<&CandidateSearch>| {
+            search.map(|s| s.candidates().to_vec()).unwrap_or_default()
+        };
         if count == 1 {
-            if self.first.is_none() {
-                self.search = aligner.global_search(reference, live, 1, None);
-                self.first = Some(
-                    self.search
-                        .as_ref()
-                        .map(|s| s.candidates().to_vec())
-                        .unwrap_or_default(),
-                );
-            }
-            return self.first.clone().unwrap_or_default();
+            return candidates(first);
         }
-        let search = self.search.as_ref();
-        self.all
-            .get_or_insert_with(|| {
+        all.get_or_insert_with(|| {
+            candidates(
                 aligner
-                    .global_search(reference, live, count, search)
-                    .map(|s| s.candidates().to_vec())
-                    .unwrap_or_default()
-            })
-            .clone()
+                    .global_search(reference, live, count, first)
+                    .as_ref(),
+            )
+        })
+        .clone()
     }
 
     /// [`GlobalEccAligner::global_translation`], computed once.
@@ -662,7 +661,7 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
     /// the intensity refinement).
     fn plane_stages(
         &self,
-        planes: &StagePlanes,
+        planes: &StagePlanes<'_>,
         reference: &Plane,
         live: &Plane,
         prior: Option<&Affine>,

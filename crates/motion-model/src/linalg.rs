@@ -109,19 +109,27 @@ impl SpdFactor {
     }
 }
 
+/// Systems up to this size get [`condition_bound`] (every system of this
+/// crate: the fits' 3 and 4, the 6 of the direct estimator, ECC's at most 8).
+const MAX_BOUNDED: usize = 8;
+
 /// `n·tr S⁻¹` for the Jacobi-scaled `S = D·N·D` of `N = L·Lᵀ`: an upper
 /// bound of `κ(S)` (see [`SpdFactor::new`]); `tr S⁻¹ = Σ_i N_ii·(N⁻¹)_ii`
 /// with `(N⁻¹)_ii = Σ_k (L⁻¹)_ki²`, `L⁻¹` by forward substitution, one
-/// column at a time. Infinite (undecided) when the result is not finite.
+/// column at a time (on the stack: no allocation). Infinite (undecided)
+/// when the result is not finite or `n` is above [`MAX_BOUNDED`].
 fn condition_bound(n: usize, normal: &[f64], l: faer::MatRef<'_, f64>) -> f64 {
+    if n > MAX_BOUNDED {
+        return f64::INFINITY;
+    }
     let mut trace = 0.0;
-    let mut column = vec![0.0; n];
+    let mut column = [0.0; MAX_BOUNDED];
     for i in 0..n {
         // column i of L⁻¹: L·x = e_i, x_k = 0 for k < i
         let mut norm2 = 0.0;
         for k in i..n {
             let mut sum = if k == i { 1.0 } else { 0.0 };
-            for (m, x) in column.iter().enumerate().take(k).skip(i) {
+            for (m, x) in column[..n].iter().enumerate().take(k).skip(i) {
                 sum -= l[(k, m)] * x;
             }
             let x = sum / l[(k, k)];
