@@ -58,7 +58,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use global_align::{GlobalAligner, GlobalConfig, Similarity};
+use global_align::{FeatureConfig, FeatureMatcher, GlobalAligner, GlobalConfig, Similarity};
 use rayon::prelude::*;
 
 use entropy_flow::LucasKanade;
@@ -780,6 +780,8 @@ enum Kind {
     GlobalTranslation,
     /// global-align's Fourier–Mellin similarity alone.
     GlobalSimilarity,
+    /// global-align's feature-based similarity alone (`FeatureMatcher`).
+    Features,
 }
 
 /// A method: its name and how it aligns.
@@ -856,6 +858,10 @@ fn methods() -> Vec<Method> {
         name: "global-align similarity (no refinement)".to_string(),
         kind: Kind::GlobalSimilarity,
     });
+    out.push(Method {
+        name: "global-align features (no refinement)".to_string(),
+        kind: Kind::Features,
+    });
     // the library's default aligner (`beenav align` with no method flags):
     // global similarity, then ECC affine on the gradient-magnitude plane,
     // reported as its nearest similarity (refitted when the affine is ok and
@@ -886,6 +892,16 @@ fn methods() -> Vec<Method> {
             "default without the orientation fallback (ecc_plane = \"transform\", the navigation preset's)",
             AlignerSpec {
                 ecc_plane: motion_model::EccPlane::Transform,
+                ..AlignerSpec::default()
+            },
+        ),
+        (
+            "default without the feature start (features.enabled = false, the default up to session 12)",
+            AlignerSpec {
+                features: motion_model::FeatureStage {
+                    enabled: false,
+                    ..motion_model::FeatureStage::defaults()
+                },
                 ..AlignerSpec::default()
             },
         ),
@@ -1051,6 +1067,26 @@ fn run_case(method: &Method, case: &Case, global: &mut GlobalAligner) -> Outcome
                         "{},,,,,,{:.2},,",
                         if reliable { "ok" } else { "low psr" },
                         t.confidence.psr
+                    ),
+                    f64::NAN,
+                )
+            }),
+        Kind::Features => FeatureMatcher::new(FeatureConfig::default())
+            .and_then(|m| m.similarity(&case.reference, &case.live))
+            .map_err(|e| e.to_string())
+            .and_then(|found| found.ok_or_else(|| "no feature estimate".to_string()))
+            .map(|f| {
+                let reliable = f.is_reliable();
+                (
+                    Affine { a: f.affine },
+                    !reliable,
+                    format!(
+                        "{},,,,,,,,",
+                        if reliable {
+                            "ok".to_string()
+                        } else {
+                            format!("{} inliers of {} matches", f.inliers, f.matches)
+                        }
                     ),
                     f64::NAN,
                 )
@@ -1412,16 +1448,25 @@ mod tests {
         let photos = brighton_photos(&dir).unwrap();
         let aligner = AlignerSpec::default().build().unwrap();
         let mut silent = Vec::new();
+        let mut beyond = Vec::new();
         for case in consecutive_cases(&photos) {
             let estimate = aligner
                 .align_from(&case.reference, &case.live, None, Par::Seq)
                 .unwrap();
             let error = corner_error(&estimate.affine, &case.truth, &case.reference);
-            if estimate.status.is_ok() && (error.is_nan() || error > CONSECUTIVE_TOLERANCE_PX) {
-                silent.push(format!("{}: {error:.2} px", case.what));
+            if error.is_nan() || error > CONSECUTIVE_TOLERANCE_PX {
+                beyond.push(format!("{}: {error:.2} px", case.what));
+                if estimate.status.is_ok() {
+                    silent.push(format!("{}: {error:.2} px", case.what));
+                }
             }
         }
         assert!(silent.is_empty(), "ok beyond the tolerance: {silent:?}");
+        // the feature-based start (`FeatureStage`) registers the forest
+        // strip, where every Fourier start fails: 0 of 15 measured (5 of 15
+        // without it, all 12–121 px off in frames 18 → 23); one is allowed
+        // for a platform's last bits
+        assert!(beyond.len() <= 1, "beyond the tolerance: {beyond:?}");
     }
 
     #[test]

@@ -873,7 +873,7 @@ fn wrap_angle(angle: f64) -> f64 {
     if a > std::f64::consts::PI { a - tau } else { a }
 }
 
-fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
+pub(crate) fn check_pair(reference: &Plane, live: &Plane) -> Result<(), GlobalError> {
     for (image, plane) in [("reference", reference), ("live", live)] {
         let (width, height) = plane.dimensions();
         if width == 0 || height == 0 {

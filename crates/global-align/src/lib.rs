@@ -141,6 +141,7 @@
 mod aligner;
 mod correlate;
 mod error;
+mod features;
 mod fft2;
 mod logpolar;
 mod overlap;
@@ -155,4 +156,5 @@ pub use aligner::{
 pub use correlate::{Confidence, PEAK_EXCLUSION_RADIUS};
 pub use entropy_image::Plane;
 pub use error::GlobalError;
+pub use features::{FeatureConfig, FeatureEstimate, FeatureMatcher};
 pub use overlap::{DEFAULT_MIN_OVERLAP, OverlapEstimate};

@@ -67,7 +67,10 @@ use std::borrow::Cow;
 use std::sync::Mutex;
 
 use entropy_image::{GradientOrientation, Identity, Mapped, Par, Plane, PlaneTransform};
-use global_align::{CandidateSearch, GlobalAligner, GlobalConfig, GlobalError, SimilarityEstimate};
+use global_align::{
+    CandidateSearch, FeatureConfig, FeatureEstimate, FeatureMatcher, GlobalAligner, GlobalConfig,
+    GlobalError, SimilarityEstimate,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::aligners::{check_images, transform_pair};
@@ -212,6 +215,12 @@ pub struct GlobalEccOutcome {
     pub global_ran: bool,
     /// Whether the estimate kept is the refinement from the global stage.
     pub from_global: bool,
+    /// The feature-based estimate ([`FeatureStage`]), when that stage ran
+    /// (every Fourier start's refinement was not `Ok`) and found one.
+    pub features: Option<FeatureEstimate>,
+    /// Whether the estimate kept is the refinement from the feature-based
+    /// estimate.
+    pub from_features: bool,
     /// Whether the estimate is the refinement on the raw intensities
     /// ([`IntensityRefine`]).
     pub intensity_refined: bool,
@@ -261,6 +270,66 @@ impl Default for OrientationStage {
     }
 }
 
+/// The feature-based start ([`FeatureMatcher`]: oriented corners, binary
+/// descriptors, RANSAC), tried when every Fourier start's refinement is not
+/// `Ok` (the `[features]` table of an [`AlignerSpec`](crate::AlignerSpec),
+/// every key optional).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureStage {
+    /// Run it (default true).
+    pub enabled: bool,
+    /// Run it also when a prior is given (default false: a navigation loop
+    /// that loses the scene keeps its prior, and the stage costs 10–30 ms
+    /// per pair, far more than the rest; see the module docs).
+    pub with_prior: bool,
+    /// Pyramid levels of the ECC refinement from the feature estimate at
+    /// most (it starts within a few pixels, and the coarse levels of a
+    /// scene with parallax blend its layers).
+    pub levels: usize,
+    /// The matcher's settings.
+    pub matcher: FeatureConfig,
+}
+
+impl FeatureStage {
+    /// On without a prior, [`FeatureConfig::default`].
+    #[must_use]
+    pub fn defaults() -> Self {
+        Self {
+            enabled: true,
+            with_prior: false,
+            levels: 3,
+            matcher: FeatureConfig::default(),
+        }
+    }
+
+    /// Whether this is [`FeatureStage::defaults`] (kept out of a serialised
+    /// spec).
+    #[must_use]
+    pub fn is_default(&self) -> bool {
+        *self == Self::defaults()
+    }
+
+    /// # Errors
+    /// [`MotionError::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), MotionError> {
+        if self.levels == 0 {
+            return Err(MotionError::InvalidParameter {
+                name: "features.levels",
+                value: 0.0,
+                why: "must be at least 1",
+            });
+        }
+        self.matcher.validate().map_err(global_error)
+    }
+}
+
+impl Default for FeatureStage {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
 /// Global similarity, then ECC refinement; see the module docs.
 pub struct GlobalEccAligner<T> {
     /// The plane ECC refines on (the gradient magnitude by default).
@@ -289,6 +358,9 @@ pub struct GlobalEccAligner<T> {
     /// replaces it only when it is `Ok` (off by default: the orientation
     /// channels replace the plane's ECC stage).
     pub orientation_fallback: bool,
+    /// The feature-based start when no Fourier start's refinement is `Ok`
+    /// ([`FeatureStage::defaults`]: on, without a prior only).
+    pub features: FeatureStage,
     config: GlobalConfig,
     planned: Mutex<Option<GlobalAligner>>,
 }
@@ -304,6 +376,7 @@ impl<T: std::fmt::Debug> std::fmt::Debug for GlobalEccAligner<T> {
             .field("intensity_refine", &self.intensity_refine)
             .field("orientation", &self.orientation)
             .field("orientation_fallback", &self.orientation_fallback)
+            .field("features", &self.features)
             .field("global", &self.config)
             .finish_non_exhaustive()
     }
@@ -320,6 +393,7 @@ impl<T: Clone> Clone for GlobalEccAligner<T> {
             intensity_refine: self.intensity_refine,
             orientation: self.orientation,
             orientation_fallback: self.orientation_fallback,
+            features: self.features,
             config: self.config,
             planned: Mutex::new(None),
         }
@@ -379,6 +453,7 @@ impl<T> GlobalEccAligner<T> {
             intensity_refine: IntensityRefine::defaults(),
             orientation: None,
             orientation_fallback: false,
+            features: FeatureStage::defaults(),
             config,
             planned: Mutex::new(Some(planned)),
         })
@@ -441,11 +516,20 @@ impl<T> GlobalEccAligner<T> {
         start: &Affine,
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
+        self.refine_with(&self.estimator, planes, start, par)
+    }
+
+    /// [`GlobalEccAligner::refine`] with `estimator`.
+    fn refine_with(
+        &self,
+        estimator: &EccEstimator,
+        planes: &StagePlanes<'_>,
+        start: &Affine,
+        par: Par,
+    ) -> Result<MotionEstimate, MotionError> {
         let (r, l) = (&planes.reference, &planes.live);
         match &planes.orientation {
-            None => self
-                .estimator
-                .estimate_assessed(r, l, start, &self.assess, par),
+            None => estimator.estimate_assessed(r, l, start, &self.assess, par),
             Some((rc, lc)) => {
                 let assess = AssessConfig {
                     min_abs_zncc: self
@@ -453,7 +537,7 @@ impl<T> GlobalEccAligner<T> {
                         .map_or(self.assess.min_abs_zncc, |o| o.min_abs_zncc),
                     ..self.assess
                 };
-                let estimate = self.estimator.estimate_assessed_channels(
+                let estimate = estimator.estimate_assessed_channels(
                     rc,
                     lc,
                     Some([0, 1]),
@@ -524,6 +608,9 @@ struct GlobalMemo {
     all: Option<Vec<SimilarityEstimate>>,
     /// The translation-only start.
     translation: Option<Option<Affine>>,
+    /// The feature-based estimate (`None` inside: none, or the stage
+    /// failed).
+    features: Option<Option<FeatureEstimate>>,
 }
 
 impl GlobalMemo {
@@ -567,6 +654,28 @@ impl GlobalMemo {
         *self
             .translation
             .get_or_insert_with(|| aligner.global_translation(reference, live))
+    }
+}
+
+impl GlobalMemo {
+    /// The feature-based estimate of the raw pair, computed once (`None`
+    /// when the matcher finds none; a bad matcher configuration is an
+    /// error).
+    fn features(
+        &mut self,
+        stage: &FeatureStage,
+        reference: &Plane,
+        live: &Plane,
+    ) -> Result<Option<FeatureEstimate>, MotionError> {
+        if let Some(found) = self.features {
+            return Ok(found);
+        }
+        let matcher = FeatureMatcher::new(stage.matcher).map_err(global_error)?;
+        // an image the Fourier stages accepted is one the matcher accepts:
+        // its errors are the same input checks, so none is expected here
+        let found = matcher.similarity(reference, live).ok().flatten();
+        self.features = Some(found);
+        Ok(found)
     }
 }
 
@@ -676,6 +785,8 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             global,
             global_ran,
             from_global,
+            features: None,
+            from_features: false,
             intensity_refined: false,
             orientation_used,
         };
@@ -733,6 +844,31 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             // a far shift with little rotation: the plain phase correlation
             from_global = keep_better(from_global, self.refine(planes, &start, par)).0;
         }
+        let mut features = None;
+        let mut features_kept = false;
+        if from_global.as_ref().map_or(true, |e| !e.status.is_ok())
+            && self.features.enabled
+            && (prior.is_none() || self.features.with_prior)
+            && let Some(found) = memo.features(&self.features, reference, live)?
+        {
+            features = Some(found);
+        }
+        if let Some(found) = features.filter(FeatureEstimate::is_reliable) {
+            // the motion of whatever part of the scene agrees (parallax,
+            // a road's edges correlating at any shift along them)
+            let start = Affine { a: found.affine };
+            let estimator = EccEstimator::new(crate::EccConfig {
+                levels: self.features.levels.min(self.estimator.config.levels),
+                ..self.estimator.config
+            });
+            let refined = self.refine_with(&estimator, planes, &start, par);
+            (from_global, features_kept) = keep_better(from_global, refined);
+        }
+        let outcome = |estimate, global, from_global: bool| GlobalEccOutcome {
+            features,
+            from_features: from_global && features_kept,
+            ..outcome(estimate, global, true, from_global)
+        };
         let local = match local {
             Some(local) => local,
             // no prior: the identity is the fallback of a weak global stage
@@ -743,11 +879,11 @@ impl<T: PlaneTransform> GlobalEccAligner<T> {
             }
             None => {
                 let estimate = from_global?;
-                return Ok(outcome(estimate, global, true, true));
+                return Ok(outcome(estimate, global, true));
             }
         };
         let (kept, chose_global) = keep_better(local, from_global);
-        Ok(outcome(kept?, global, true, chose_global))
+        Ok(outcome(kept?, global, chose_global))
     }
 }
 

@@ -133,10 +133,11 @@ pub use entropy_flow::FlowField;
 pub use entropy_image::{Par, Plane};
 pub use error::MotionError;
 pub use fit::{AffineFit, AffineFitConfig, MAD_TO_SIGMA, SimilarityFit};
+pub use global_align::FeatureConfig;
 pub use global_align::{GlobalConfig, SimilarityEstimate};
 pub use global_ecc::{
-    DEFAULT_GLOBAL_CANDIDATES, DEFAULT_ORIENTATION_MIN_ZNCC, GlobalEccAligner, GlobalEccOutcome,
-    GlobalMode, IntensityRefine, OrientationStage,
+    DEFAULT_GLOBAL_CANDIDATES, DEFAULT_ORIENTATION_MIN_ZNCC, FeatureStage, GlobalEccAligner,
+    GlobalEccOutcome, GlobalMode, IntensityRefine, OrientationStage,
 };
 pub use linalg::MAX_CONDITION;
 pub use memo::{MemoTransform, TransformMemo};

@@ -29,6 +29,7 @@
 //! | `[ecc]` | [`EccConfig`] | [`EccConfig::defaults`] |
 //! | `global` | `never`, `auto`, `always`: the global stage before ECC ([`GlobalMode`]; `ecc` only) | `auto` |
 //! | `[intensity_refine]` | [`IntensityRefine`]: ECC once more on the raw intensities, kept when it agrees (`ecc` on a non-identity plane only) | [`IntensityRefine::defaults`] (on) |
+//! | `[features]` | [`FeatureStage`]: the feature-based start when no Fourier start's refinement is `Ok` (`ecc` only; `[features.matcher]` is [`FeatureConfig`](crate::FeatureConfig)) | [`FeatureStage::defaults`] (on, without a prior only) |
 //!
 //! **Two defaults.** [`AlignerSpec::default`] is the method measured best
 //! on real imagery across bands, sensors and contrast inversion (`cargo
@@ -86,9 +87,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::{
     AffineFit, AffineFitConfig, Aligner, DEFAULT_ORIENTATION_MIN_ZNCC, DirectAligner, DirectConfig,
-    DirectEstimator, EccConfig, EccEstimator, FlowFitAligner, FlowThenFit, GlobalConfig,
-    GlobalEccAligner, GlobalMode, IntensityRefine, ModelKind, MotionError, OrientationStage,
-    RetransformAligner, RetransformConfig, SimilarityFit, assess::AssessConfig,
+    DirectEstimator, EccConfig, EccEstimator, FeatureStage, FlowFitAligner, FlowThenFit,
+    GlobalConfig, GlobalEccAligner, GlobalMode, IntensityRefine, ModelKind, MotionError,
+    OrientationStage, RetransformAligner, RetransformConfig, SimilarityFit, assess::AssessConfig,
 };
 
 /// A transform with exactly the parameters it reads (what
@@ -221,6 +222,10 @@ pub struct AlignerSpec {
     /// thresholds are the gradient plane's).
     #[serde(skip_serializing_if = "is_default_orientation_min_zncc")]
     pub orientation_min_zncc: f64,
+    /// The feature-based start of the `ecc` estimator
+    /// (`GlobalEccAligner::features`; ignored otherwise).
+    #[serde(skip_serializing_if = "FeatureStage::is_default")]
+    pub features: FeatureStage,
 }
 
 /// Whether `value` is [`DEFAULT_ORIENTATION_MIN_ZNCC`] (kept out of a
@@ -294,6 +299,7 @@ impl Default for AlignerSpec {
             ecc_plane: EccPlane::OrientationFallback,
             orientation_radius: DEFAULT_ORIENTATION_RADIUS,
             orientation_min_zncc: DEFAULT_ORIENTATION_MIN_ZNCC,
+            features: FeatureStage::defaults(),
         }
     }
 }
@@ -417,6 +423,7 @@ impl AlignerSpec {
         self.intensity_refine
             .validate()
             .map_err(section("intensity_refine"))?;
+        self.features.validate()?;
         if self.gradient_radius == 0 {
             return Err(invalid("gradient_radius", "0".into(), "must be at least 1"));
         }
@@ -618,6 +625,7 @@ impl AlignerSpec {
                 AssessConfig::for_ecc(&self.ecc),
             )?;
             aligner.intensity_refine = self.intensity_refine;
+            aligner.features = self.features;
             if matches!(
                 self.ecc_plane,
                 EccPlane::Orientation | EccPlane::OrientationFallback

@@ -423,3 +423,54 @@ fn the_orientation_fallback_runs_only_on_an_unreliable_plane_estimate() -> Resul
     assert_eq!(bits(&fallback.estimate), bits(&plane.estimate));
     Ok(())
 }
+
+/// The feature-based start runs only when no Fourier start's refinement is
+/// `Ok`, without a prior unless `with_prior`, and never when disabled.
+#[test]
+fn the_feature_stage_runs_only_when_no_fourier_start_is_ok() -> Result<(), MotionError> {
+    let truth = Affine::from_similarity(1.05, 0.5, 4.0, -3.0);
+    let (reference, live) = pair(&truth, 51);
+    let easy = aligner(GlobalMode::Auto)?.align_detailed(&reference, &live, None, Par::Seq)?;
+    assert_eq!(easy.estimate.status, Status::Ok);
+    assert!(easy.features.is_none() && !easy.from_features, "{easy:?}");
+
+    let (reference, _) = pair(&Affine::identity(), 41);
+    let (live, _) = pair(&Affine::identity(), 42);
+    let unrelated = aligner(GlobalMode::Auto)?.align_detailed(&reference, &live, None, Par::Seq)?;
+    assert!(!unrelated.estimate.status.is_ok());
+    assert!(
+        unrelated.features.is_some_and(|f| !f.is_reliable()),
+        "the stage ran and matched something, unreliably: {:?}",
+        unrelated.features
+    );
+    assert!(!unrelated.from_features);
+
+    let prior = Affine::identity();
+    let mut a = aligner(GlobalMode::Auto)?;
+    let with_prior = a.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(with_prior.features.is_none(), "{with_prior:?}");
+    a.features.with_prior = true;
+    let asked = a.align_detailed(&reference, &live, Some(&prior), Par::Seq)?;
+    assert!(asked.features.is_some(), "{asked:?}");
+    a.features.enabled = false;
+    let off = a.align_detailed(&reference, &live, None, Par::Seq)?;
+    assert!(off.features.is_none(), "{off:?}");
+    Ok(())
+}
+
+/// A bad matcher setting is a named error of the spec.
+#[test]
+fn a_bad_feature_setting_is_a_named_error() -> Result<(), toml::de::Error> {
+    let spec: AlignerSpec = toml::from_str("[features.matcher]\nratio = 1.5\n")?;
+    let error = spec.build().err().map(|e| e.to_string());
+    assert!(
+        error
+            .as_deref()
+            .is_some_and(|e| e.contains("features.ratio")),
+        "{error:?}"
+    );
+    let spec: AlignerSpec = toml::from_str("[features]\nlevels = 0\n")?;
+    assert!(spec.build().is_err());
+    assert!(toml::from_str::<AlignerSpec>("[features]\nlevel = 2\n").is_err());
+    Ok(())
+}

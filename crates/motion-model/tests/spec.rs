@@ -5,8 +5,8 @@ use entropy_flow::LkConfig;
 use entropy_image::{Block, DEFAULT_HISTOGRAM_BINS, Par, plane_from_vec};
 use motion_model::{
     AffineFitConfig, AlignerSpec, DirectConfig, EccConfig, EccModel, EccPlane, EntropyModelKind,
-    EstimatorKind, GlobalMode, IntensityRefine, ModelKind, MotionError, RetransformConfig,
-    TransformKind,
+    EstimatorKind, FeatureConfig, FeatureStage, GlobalMode, IntensityRefine, ModelKind,
+    MotionError, RetransformConfig, TransformKind,
 };
 
 /// A spec with every field away from its default.
@@ -60,6 +60,16 @@ fn unusual() -> AlignerSpec {
         ecc_plane: EccPlane::Orientation,
         orientation_radius: 5,
         orientation_min_zncc: 0.25,
+        features: FeatureStage {
+            with_prior: true,
+            levels: 2,
+            matcher: FeatureConfig {
+                min_inliers: 12,
+                ratio: 0.7,
+                ..FeatureConfig::default()
+            },
+            ..FeatureStage::defaults()
+        },
     }
 }
 
