@@ -29,8 +29,10 @@ pub enum Estimator {
     /// Global similarity (FFT phase correlation, Fourier–Mellin: any yaw,
     /// zoom 0.5–2×, shifts to half the side; see --global), then the
     /// enhanced correlation coefficient (normalised correlation with gain and
-    /// bias, sign-invariant), coarse to fine: the default, measured best on
-    /// real imagery across sensors and under contrast inversion.
+    /// bias, sign-invariant), coarse to fine, and matched corners as the
+    /// start when no Fourier start gives an ok estimate (see
+    /// --feature-start): the default, measured best on real imagery across
+    /// sensors and under contrast inversion.
     Ecc,
 }
 

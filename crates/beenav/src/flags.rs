@@ -531,6 +531,12 @@ pub struct EccFlags {
     /// The plane(s) of the ECC stage.
     #[arg(long, value_enum, default_value_t = EccPlaneArg::OrientationFallback)]
     pub ecc_plane: EccPlaneArg,
+    /// When no Fourier start's refinement is ok (and no prior is given),
+    /// match oriented corners (RANSAC similarity) and refine from that
+    /// (default on: scenes with parallax, far offsets; see motion-model's
+    /// `FeatureStage`).
+    #[arg(long, value_enum, default_value_t = OnOff::from(defaults().features.enabled))]
+    pub feature_start: OnOff,
 }
 
 impl EccFlags {
@@ -559,6 +565,7 @@ impl EccFlags {
         };
         spec.intensity_refine.enabled = self.intensity_refine == OnOff::On;
         spec.ecc_plane = self.ecc_plane.into();
+        spec.features.enabled = self.feature_start == OnOff::On;
     }
 }
 

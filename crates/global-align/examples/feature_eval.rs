@@ -86,6 +86,8 @@ fn main() {
         let mut state = 0x5EED_u64 + mode as u64;
         let (mut ok, mut total, mut reliable_wrong, mut unreliable) = (0, 0, 0, 0);
         let mut elapsed = 0.0;
+        let mut wrong_inliers: Vec<usize> = Vec::new();
+        let mut good_inliers: Option<usize> = None;
         for photo in &frames {
             for _ in 0..poses {
                 let truth = random_pose(&mut state, 0.25 * f64::from(side));
@@ -98,17 +100,13 @@ fn main() {
                 total += 1;
                 match found {
                     Some(e) if e.is_reliable() => {
-                        if mode as u8 == 0 {
-                            print!("{} ", e.inliers);
-                        }
                         if corner_error(&e.similarity, &truth, side, side) <= 2.0 {
                             ok += 1;
+                            good_inliers =
+                                Some(good_inliers.map_or(e.inliers, |g| g.min(e.inliers)));
                         } else {
                             reliable_wrong += 1;
-                            println!(
-                                "    wrong: inliers {} of {} matches, rms {:.2}",
-                                e.inliers, e.matches, e.rms_px
-                            );
+                            wrong_inliers.push(e.inliers);
                         }
                     }
                     _ => unreliable += 1,
@@ -116,7 +114,7 @@ fn main() {
             }
         }
         println!(
-            "windows {side}² any yaw, live {mode:?}: within 2 px {ok}/{total}, reliable but wrong {reliable_wrong}, unreliable {unreliable}, {:.1} ms per pair",
+            "windows {side}² any yaw, live {mode:?}: within 2 px {ok}/{total}, fewest inliers of those {good_inliers:?}, reliable but wrong {reliable_wrong} (inliers {wrong_inliers:?}), unreliable {unreliable}, {:.1} ms per pair",
             elapsed * 1e3 / total as f64
         );
     }

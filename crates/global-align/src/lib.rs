@@ -82,6 +82,20 @@
 //! [`GlobalAligner::translation`] of the raw frames, which misses four of the
 //! five forest pairs.
 //!
+//! **When the whole image does not move as one: matched corners.**
+//! [`FeatureMatcher`] (module `features`) matches oriented Harris corners
+//! by steered binary descriptors (the ORB recipe) and keeps the similarity
+//! the largest set of matches agrees on (seeded RANSAC). On the five forest
+//! pairs of the consecutive frames, where tree canopies move with parallax
+//! beside a road whose edges correlate at any shift along them, every
+//! Fourier stage above misses (12–121 px), and the matcher lands within
+//! 0.4–3.6 px of the SIFT reference with 10–30 inliers; at any yaw it
+//! finds 144/144 192² windows within 2 px (example `feature_eval`). It is
+//! not invariant to a contrast inversion (it finds nothing there, and says
+//! so: [`FeatureEstimate::is_reliable`]) and costs 10–50 ms per pair, so it
+//! is the fallback: motion-model's `GlobalEccAligner` runs it only when no
+//! Fourier start's refinement is `Ok`.
+//!
 //! **Cost.** A [`GlobalAligner`] plans its FFTs (`realfft` rows, `rustfft`
 //! columns) and allocates its tables and buffers once per image size; further
 //! calls at that size allocate nothing but a few bytes. One similarity costs

@@ -19,6 +19,24 @@
 //!   refined from it; the better of the two is kept (an `Ok` status first,
 //!   then the higher confidence). [`GlobalMode::Always`] runs both starts.
 //! - [`GlobalMode::Never`]: ECC from the prior, or the identity.
+//! - **The feature start** ([`GlobalEccAligner::features`]): when no
+//!   Fourier start (the candidates, then the translation-only phase
+//!   correlation) gives an `Ok` refinement, and there is no prior (unless
+//!   [`FeatureStage::with_prior`]), the similarity of matched oriented
+//!   corners of the raw images ([`global_align::FeatureMatcher`]), when it
+//!   is reliable, is refined by ECC over at most [`FeatureStage::levels`]
+//!   levels (3: it starts within a few pixels, and the coarse levels of a
+//!   scene with parallax blend its layers: over all levels three of the
+//!   five forest pairs below end 5.2–12.4 px off again; 1 or 2 levels
+//!   measured as 3), and kept when better.
+//!   Measured with `cargo xtask align-real` (seeds 2026–2029, row "default
+//!   without the feature start" for before): the consecutive drone frames
+//!   5/15 → 0/15 beyond 5 px of the SIFT reference (the pairs are the
+//!   same on every seed; the forest strip, 12–121 px off before, 1.3–3.5 px now, still flagged:
+//!   its correlation stays at 0.14–0.28), far offsets 1/2/2/1 → 0/2/0/0
+//!   failures, no other cell changed. It costs 10–50 ms per pair where it
+//!   runs, nothing where a Fourier start is `Ok`; a navigation loop passes
+//!   its prior, so `cargo xtask reproduce` is unchanged.
 //!
 //! Whatever the path, the status is the ECC refinement's own (converged,
 //! correlation, conditioning, overlap, plausibility; [`crate::assess`]):
