@@ -1,11 +1,14 @@
-//! The global stage (log-polar similarity and plain phase correlation) of a
-//! pair at 256² and 512², single thread.
+//! The global stage (log-polar similarity, plain phase correlation, the
+//! overlap-normalised correlation, the feature-based similarity) of a pair
+//! at 256² and 512², single thread.
 
 // A bench aborts on a broken setup: unwrap is the clearest way to say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_main};
-use global_align::{DEFAULT_MIN_OVERLAP, GlobalAligner, GlobalConfig, Plane};
+use global_align::{
+    DEFAULT_MIN_OVERLAP, FeatureConfig, FeatureMatcher, GlobalAligner, GlobalConfig, Plane,
+};
 
 /// A rich deterministic texture (hashed value noise at three octaves),
 /// shifted by `(dx, dy)` and rotated by `angle` about the centre.
@@ -56,6 +59,18 @@ fn bench_global(c: &mut Criterion) {
                     .overlap_candidates(&reference, &live, 3, DEFAULT_MIN_OVERLAP)
                     .unwrap()
             });
+        });
+        // matched oriented corners + RANSAC (the default aligner's last start)
+        let matcher = FeatureMatcher::new(FeatureConfig::default()).unwrap();
+        assert!(
+            matcher
+                .similarity(&reference, &live)
+                .unwrap()
+                .is_some_and(|f| f.is_reliable()),
+            "the bench pair must be one the matcher registers"
+        );
+        group.bench_with_input(BenchmarkId::new("features", n), &n, |b, _| {
+            b.iter(|| matcher.similarity(&reference, &live).unwrap());
         });
     }
     group.finish();

@@ -37,11 +37,16 @@
 //!    by least squares on its inliers (twice, recounting).
 //!
 //! The estimate is [`FeatureEstimate::is_reliable`] when at least
-//! [`FeatureConfig::min_inliers`] matches agree: with `m` matches spread over
-//! an image of area `A`, a wrong similarity collects a random match within
-//! `r` px with probability `πr²/A` (≈ 2·10⁻⁴ at 3 px on 500×281), so three
-//! beyond the two it was drawn from is already unlikely by chance; the
-//! local refinement and its assessment decide whether it holds.
+//! [`FeatureConfig::min_inliers`] (7) matches agree. Were false matches
+//! spread at random over an image of area `A`, a wrong similarity would
+//! collect one within `r` px with probability `πr²/A` (≈ 2·10⁻⁴ at 3 px on
+//! 500×281), and three beyond the two it was drawn from would be rare; but
+//! false matches cluster (repeated texture), and measured on unrelated and
+//! inverted 192² windows of real photographs (example `feature_eval`) the
+//! best chance consensus reached 5 inliers, while true matches had 10–30
+//! on the forest frames with parallax and over 100 elsewhere: 7 sits in the
+//! gap. The local refinement and its assessment then decide whether the
+//! estimate holds.
 //!
 //! # Examples
 //!
@@ -102,7 +107,8 @@ pub struct FeatureConfig {
     /// A match is an inlier when the similarity carries its reference point
     /// within this distance of its live point, px.
     pub inlier_px: f64,
-    /// Inliers an estimate needs to be reliable.
+    /// Inliers an estimate needs to be reliable (module docs: the chance
+    /// consensus measured reached 5, true matches 10 or more).
     pub min_inliers: usize,
     /// Smallest and largest scale (live / reference) a hypothesis may have.
     pub scale_range: [f64; 2],
@@ -120,7 +126,7 @@ impl Default for FeatureConfig {
             ratio: 0.8,
             ransac_iterations: 1000,
             inlier_px: 3.0,
-            min_inliers: 5,
+            min_inliers: 7,
             scale_range: [0.5, 2.0],
             seed: 0x0B5E_55ED,
         }
@@ -235,8 +241,9 @@ impl FeatureEstimate {
 #[derive(Clone, Debug)]
 pub struct FeatureMatcher {
     config: FeatureConfig,
-    /// The test pattern: `(px, py, qx, qy)` within the disc.
-    pattern: Vec<[f32; 4]>,
+    /// The test pattern turned by each of [`ANGLE_BINS`] angles, rounded
+    /// to the nearest pixel: `[(pu, pv), (qu, qv)]`, bin after bin.
+    turned: Vec<[[i32; 2]; 2]>,
     /// Half-widths of the disc's rows, `dy = 0..=r`.
     disc: Vec<i32>,
 }
@@ -318,7 +325,7 @@ impl FeatureMatcher {
                 return [x as f32, y as f32];
             }
         };
-        let pattern = (0..256)
+        let pattern: Vec<[f32; 4]> = (0..256)
             .map(|_| {
                 loop {
                     let (p, q) = (point(), point());
@@ -328,9 +335,24 @@ impl FeatureMatcher {
                 }
             })
             .collect();
+        let radius = f64::from(r);
+        let mut turned = Vec::with_capacity(ANGLE_BINS * pattern.len());
+        for bin in 0..ANGLE_BINS {
+            let (sin, cos) = (std::f64::consts::TAU * bin as f64 / ANGLE_BINS as f64).sin_cos();
+            let turn = |px: f32, py: f32| {
+                let (px, py) = (f64::from(px), f64::from(py));
+                [
+                    (cos * px - sin * py).round().clamp(-radius, radius) as i32,
+                    (sin * px + cos * py).round().clamp(-radius, radius) as i32,
+                ]
+            };
+            for &[px, py, qx, qy] in &pattern {
+                turned.push([turn(px, py), turn(qx, qy)]);
+            }
+        }
         Ok(Self {
             config,
-            pattern,
+            turned,
             disc,
         })
     }
@@ -432,6 +454,10 @@ impl FeatureMatcher {
         let border = self.config.patch_radius + 1;
         let (w, h) = (level.w, level.h);
         let mut found = Vec::new();
+        if w <= 2 * border || h <= 2 * border {
+            // no pixel has its whole patch inside
+            return Vec::new();
+        }
         for y in border..h - border {
             for x in border..w - border {
                 let r = response[y * w + x];
@@ -475,24 +501,14 @@ impl FeatureMatcher {
         m01.atan2(m10)
     }
 
-    /// The test pattern turned by each of [`ANGLE_BINS`] angles, as
-    /// offsets into a row-major image of width `w` (nearest pixel).
+    /// The turned test pattern as offsets into a row-major image of width
+    /// `w`.
     fn steered(&self, w: usize) -> Vec<[isize; 2]> {
-        let r = self.config.patch_radius as f64;
-        let mut out = Vec::with_capacity(ANGLE_BINS * self.pattern.len());
-        for bin in 0..ANGLE_BINS {
-            let (sin, cos) = (std::f64::consts::TAU * bin as f64 / ANGLE_BINS as f64).sin_cos();
-            let offset = |px: f32, py: f32| {
-                let (px, py) = (f64::from(px), f64::from(py));
-                let u = (cos * px - sin * py).round().clamp(-r, r) as isize;
-                let v = (sin * px + cos * py).round().clamp(-r, r) as isize;
-                v * w as isize + u
-            };
-            for &[px, py, qx, qy] in &self.pattern {
-                out.push([offset(px, py), offset(qx, qy)]);
-            }
-        }
-        out
+        let offset = |[u, v]: [i32; 2]| v as isize * w as isize + u as isize;
+        self.turned
+            .iter()
+            .map(|&[p, q]| [offset(p), offset(q)])
+            .collect()
     }
 
     /// The steered test pattern's 256 bits at `(x, y)`, turned by the angle
@@ -557,10 +573,11 @@ impl FeatureMatcher {
         }
         let (_, _, mut model) = best?;
         for _ in 0..2 {
+            let a = model.affine();
             let inliers: Vec<[f64; 4]> = pairs
                 .iter()
                 .copied()
-                .filter(|p| residual2(&model, p) <= threshold2)
+                .filter(|p| residual2(&a, p) <= threshold2)
                 .collect();
             match least_squares(&inliers) {
                 Some(refit) if (min_scale..=max_scale).contains(&refit.scale) => model = refit,
@@ -690,19 +707,24 @@ fn from_complex(mr: f64, mi: f64, p: &[f64; 4]) -> Similarity {
     }
 }
 
-/// Squared distance of `p`'s live point from where `model` carries its
-/// reference point.
-fn residual2(model: &Similarity, p: &[f64; 4]) -> f64 {
-    let (x, y) = model.map_point(p[0], p[1]);
+/// Squared distance of `p`'s live point from where the affine `a` of a
+/// similarity ([`Similarity::affine`]) carries its reference point (as
+/// [`Similarity::map_point`]).
+fn residual2(a: &[f64; 6], p: &[f64; 4]) -> f64 {
+    let (x, y) = (
+        p[0] + a[0] * p[0] + a[1] * p[1] + a[2],
+        p[1] + a[3] * p[0] + a[4] * p[1] + a[5],
+    );
     (x - p[2]).powi(2) + (y - p[3]).powi(2)
 }
 
 /// Inliers within `threshold2` and the sum of their squared residuals.
 fn score(model: &Similarity, pairs: &[[f64; 4]], threshold2: f64) -> (usize, f64) {
+    let a = model.affine();
     let mut count = 0;
     let mut sum = 0.0;
     for p in pairs {
-        let r2 = residual2(model, p);
+        let r2 = residual2(&a, p);
         if r2 <= threshold2 {
             count += 1;
             sum += r2;
@@ -967,6 +989,18 @@ mod tests {
                 Err(GlobalError::InvalidConfig { .. })
             ));
         }
+    }
+
+    /// An image smaller than the patch has no corner (no panic).
+    #[test]
+    fn an_image_smaller_than_the_patch_gives_no_estimate() {
+        let a = texture(40, 24, &Similarity::identity(), 3);
+        let matcher = FeatureMatcher::new(FeatureConfig {
+            patch_radius: 30,
+            ..FeatureConfig::default()
+        })
+        .unwrap();
+        assert_eq!(matcher.similarity(&a, &a).unwrap(), None);
     }
 
     /// A flat image has no corner: no estimate, no error, no NaN.

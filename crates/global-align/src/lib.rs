@@ -92,9 +92,11 @@
 //! 0.4–3.6 px of the SIFT reference with 10–30 inliers; at any yaw it
 //! finds 144/144 192² windows within 2 px (example `feature_eval`). It is
 //! not invariant to a contrast inversion (it finds nothing there, and says
-//! so: [`FeatureEstimate::is_reliable`]) and costs 10–50 ms per pair, so it
-//! is the fallback: motion-model's `GlobalEccAligner` runs it only when no
-//! Fourier start's refinement is `Ok`.
+//! so: [`FeatureEstimate::is_reliable`]) and costs far more than they do
+//! (17 ms at 256², 90 ms at 512², criterion `global/features`, at a load of
+//! 3.7 on 2 cores), so it is the fallback: motion-model's
+//! `GlobalEccAligner` runs it only when no Fourier start's refinement is
+//! `Ok`.
 //!
 //! **Cost.** A [`GlobalAligner`] plans its FFTs (`realfft` rows, `rustfft`
 //! columns) and allocates its tables and buffers once per image size; further
