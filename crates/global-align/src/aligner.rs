@@ -111,16 +111,22 @@ impl GlobalConfig {
                 "at least 1",
             ),
         ];
-        for (field, value, ok, expected) in checks {
-            if !ok {
-                return Err(GlobalError::InvalidConfig {
-                    field,
-                    value,
-                    expected,
-                });
-            }
-        }
-        Ok(())
+        first_invalid(checks)
+    }
+}
+
+/// The first failed check of `(field, value, ok, expected)` as
+/// [`GlobalError::InvalidConfig`], in order.
+pub(crate) fn first_invalid(
+    checks: impl IntoIterator<Item = (&'static str, f64, bool, &'static str)>,
+) -> Result<(), GlobalError> {
+    match checks.into_iter().find(|check| !check.2) {
+        Some((field, value, _, expected)) => Err(GlobalError::InvalidConfig {
+            field,
+            value,
+            expected,
+        }),
+        None => Ok(()),
     }
 }
 

@@ -83,7 +83,7 @@
 //! # Ok::<(), global_align::GlobalError>(())
 //! ```
 
-use crate::aligner::{Similarity, check_pair as check_images};
+use crate::aligner::{Similarity, check_pair as check_images, first_invalid};
 use crate::{GlobalError, Plane};
 
 /// Settings of [`FeatureMatcher`]; [`FeatureConfig::default`] is the
@@ -196,16 +196,7 @@ impl FeatureConfig {
                 "[min in (0, 1], max at least 1]",
             ),
         ];
-        for (field, value, ok, expected) in checks {
-            if !ok {
-                return Err(GlobalError::InvalidConfig {
-                    field,
-                    value,
-                    expected,
-                });
-            }
-        }
-        Ok(())
+        first_invalid(checks)
     }
 }
 
