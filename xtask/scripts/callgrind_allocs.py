@@ -1,14 +1,23 @@
 #!/usr/bin/env python3
 """Heap allocations per call of a measured function, from a callgrind profile.
 
-Counts the calls into glibc's `malloc`, `calloc` and `realloc` (every Rust
-allocation ends in one of them) recorded in a callgrind output file, and
-divides by the number of calls measured. Usage, for the navigation step:
+Counts the calls into glibc's `malloc`, `calloc`, `realloc` and the aligned
+allocators `posix_memalign`, `aligned_alloc` and `memalign` (every Rust
+allocation ends in one of them; an alignment above 16 bytes, as faer's
+matrices ask, takes `posix_memalign`) recorded in a callgrind output file,
+and divides by the number of calls measured. Usage, for the navigation step:
 
     valgrind --tool=callgrind --callgrind-out-file=/tmp/nav.cg \\
-        --collect-atstart=no --toggle-collect='*nav_steps::steps*' \\
+        --dump-before='*nav_steps::steps*' \\
         target/release/examples/nav_steps cei 20
     python3 xtask/scripts/callgrind_allocs.py /tmp/nav.cg 20
+
+Callgrind counts calls over the whole run even where `--collect-atstart=no`
+and `--toggle-collect` stop the instruction counts, so a toggled profile
+charges the map's generation to the steps. `--dump-before` writes the run
+up to the first step to `/tmp/nav.cg.1` and leaves in `/tmp/nav.cg` only
+the steps and the few instructions after them (`main`'s print). The
+toggled profile stays the one for instruction totals.
 
 It reads `callgrind_annotate --tree=caller --threshold=100` (valgrind's own
 tool) and prints, per allocator function, the calls per step and their sum.
@@ -34,7 +43,7 @@ def allocator_calls(profile: str) -> dict[str, int]:
         own = [line for line in lines if "*  " in line]
         if not own:
             continue
-        name = re.search(r"malloc\.c:(malloc|calloc|realloc) ", own[0])
+        name = re.search(r"malloc\.c:(malloc|calloc|realloc|posix_memalign|aligned_alloc|memalign) ", own[0])
         if not name:
             continue
         for line in lines:
@@ -49,7 +58,7 @@ def main() -> None:
         sys.exit("usage: callgrind_allocs.py CALLGRIND_OUT CALLS")
     calls = allocator_calls(sys.argv[1])
     per = int(sys.argv[2])
-    for key in ("malloc", "calloc", "realloc"):
+    for key in ("malloc", "calloc", "realloc", "posix_memalign", "aligned_alloc", "memalign"):
         print(f"{key}: {calls.get(key, 0) / per:.1f} per call")
     print(f"total: {sum(calls.values()) / per:.1f} per call")
 

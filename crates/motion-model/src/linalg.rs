@@ -3,8 +3,10 @@
 //! eigenvalues, the solution for a right-hand side and `N⁻¹` obtained by
 //! solving `N·X = I` (never an explicit inverse routine).
 
-use faer::prelude::Solve;
-use faer::{Mat, Side};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+use faer::linalg::cholesky::llt::solve::{solve_in_place_scratch, solve_in_place_with_conj};
+use faer::{Conj, Mat, Side};
 
 use crate::MotionError;
 
@@ -28,7 +30,7 @@ pub(crate) fn solve_spd(
     rhs: &[&[f64]],
     model: &'static str,
 ) -> Result<SpdSolution, MotionError> {
-    let factor = SpdFactor::new(n, normal, model)?;
+    let mut factor = SpdFactor::new(n, normal, model)?;
     Ok(SpdSolution {
         solution: rhs.iter().map(|b| factor.solve(b)).collect(),
         inverse: factor.inverse(),
@@ -37,12 +39,41 @@ pub(crate) fn solve_spd(
 
 /// A Cholesky factor kept for repeated solves (the direct estimator solves
 /// the same Gauss–Newton matrix for many right-hand sides).
+///
+/// Its buffers are faer's own (`Mat::zeros`, the factorisation's scratch),
+/// kept for the next [`SpdFactor::refactor`], [`SpdFactor::solve_into`] and
+/// [`SpdFactor::inverse_into`] of the same size, which therefore allocate
+/// nothing. They run the very faer calls `Mat::llt` and `Llt::solve` make,
+/// on matrices of the same layout, so the factor and every solution are the
+/// same bits as faer's `Llt` gives (test `a_reused_factor_is_faer_s_llt`).
 pub(crate) struct SpdFactor {
-    llt: faer::linalg::solvers::Llt<f64>,
+    /// `L` (lower triangle; the strict upper zero), laid out by `Mat::zeros`.
+    l: Mat<f64>,
+    /// The right-hand side of [`SpdFactor::solve_into`], `n × 1`.
+    column: Mat<f64>,
+    /// `N·X = I` of [`SpdFactor::inverse_into`], `n × n` (made on first use).
+    square: Option<Mat<f64>>,
+    /// The factorisation's scratch.
+    scratch: MemBuffer,
     n: usize,
 }
 
 impl SpdFactor {
+    /// Buffers for `n × n` systems (no factor yet).
+    fn with_size(n: usize) -> Self {
+        Self {
+            l: Mat::zeros(n, n),
+            column: Mat::zeros(n, 1),
+            square: None,
+            scratch: MemBuffer::new(cholesky_in_place_scratch::<f64>(
+                n,
+                faer::get_global_parallelism(),
+                Default::default(),
+            )),
+            n,
+        }
+    }
+
     /// Factor the `n × n` symmetric matrix (row-major; lower triangle read), refusing a
     /// condition number above [`MAX_CONDITION`].
     ///
@@ -57,6 +88,20 @@ impl SpdFactor {
     /// every decision and every reported condition is what the eigenvalues
     /// alone give.
     pub(crate) fn new(n: usize, normal: &[f64], model: &'static str) -> Result<Self, MotionError> {
+        let mut factor = Self::with_size(n);
+        factor.refactor(n, normal, model)?;
+        Ok(factor)
+    }
+
+    /// [`SpdFactor::new`] of another matrix in this factor's buffers (no
+    /// allocation when `n` is the size they were made for). After an `Err`
+    /// the factor holds no usable system until the next `Ok`.
+    pub(crate) fn refactor(
+        &mut self,
+        n: usize,
+        normal: &[f64],
+        model: &'static str,
+    ) -> Result<(), MotionError> {
         let singular = |condition: f64| MotionError::Singular {
             model,
             condition,
@@ -71,42 +116,106 @@ impl SpdFactor {
                 return Err(singular(f64::INFINITY));
             }
         }
-        let matrix = Mat::<f64>::from_fn(n, n, |i, j| normal[i.max(j) * n + i.min(j)]);
-        let llt = matrix.llt(Side::Lower);
-        let bounded = llt
+        if n != self.n {
+            *self = Self::with_size(n);
+        }
+        let factored = self.factor(normal);
+        let bounded = factored
             .as_ref()
-            .is_ok_and(|f| condition_bound(n, normal, f.L()) <= 0.5 * MAX_CONDITION);
-        let llt = match llt {
-            Ok(llt) if bounded => return Ok(Self { llt, n }),
-            other => other,
-        };
+            .is_ok_and(|()| condition_bound(n, normal, self.l.as_ref()) <= 0.5 * MAX_CONDITION);
+        if bounded {
+            return Ok(());
+        }
         let condition = scaled_condition(n, normal).map_err(|()| singular(f64::INFINITY))?;
         if condition.is_nan() || condition > MAX_CONDITION {
             return Err(singular(condition));
         }
-        let llt = llt.map_err(|_| singular(condition))?;
-        Ok(Self { llt, n })
+        factored.map_err(|()| singular(condition))
+    }
+
+    /// `Llt::new(A, Side::Lower)` of `A = normal` (lower triangle) into
+    /// `self.l`: the lower triangle copied into a zeroed `Mat`, faer's
+    /// in-place Cholesky with the global parallelism and default
+    /// parameters, the strict upper triangle zeroed.
+    fn factor(&mut self, normal: &[f64]) -> Result<(), ()> {
+        let n = self.n;
+        for j in 0..n {
+            for i in 0..n {
+                self.l[(i, j)] = if i >= j { normal[i * n + j] } else { 0.0 };
+            }
+        }
+        let par = faer::get_global_parallelism();
+        let req = cholesky_in_place_scratch::<f64>(n, par, Default::default());
+        if !MemStack::new(&mut self.scratch).can_hold(req) {
+            self.scratch = MemBuffer::new(req);
+        }
+        let result = cholesky_in_place(
+            self.l.as_mut(),
+            Default::default(),
+            par,
+            MemStack::new(&mut self.scratch),
+            Default::default(),
+        );
+        for j in 0..n {
+            for i in 0..j {
+                self.l[(i, j)] = 0.0;
+            }
+        }
+        result.map(|_| ()).map_err(|_| ())
+    }
+
+    /// `N⁻¹·b` into `x` (both of length `n`).
+    pub(crate) fn solve_into(&mut self, b: &[f64], x: &mut [f64]) {
+        let n = self.n;
+        for (i, value) in b.iter().take(n).enumerate() {
+            self.column[(i, 0)] = *value;
+        }
+        llt_solve_in_place(self.l.as_ref(), self.column.as_mut());
+        for (i, value) in x.iter_mut().take(n).enumerate() {
+            *value = self.column[(i, 0)];
+        }
     }
 
     /// `N⁻¹·b`.
-    pub(crate) fn solve(&self, b: &[f64]) -> Vec<f64> {
-        let rhs = Mat::<f64>::from_fn(self.n, 1, |i, _| b[i]);
-        let x = self.llt.solve(&rhs);
-        (0..self.n).map(|i| x[(i, 0)]).collect()
+    pub(crate) fn solve(&mut self, b: &[f64]) -> Vec<f64> {
+        let mut x = vec![0.0; self.n];
+        self.solve_into(b, &mut x);
+        x
     }
 
-    /// `N⁻¹` (row-major), by solving `N·X = I`.
-    pub(crate) fn inverse(&self) -> Vec<f64> {
-        let inv = self.llt.solve(Mat::<f64>::identity(self.n, self.n));
+    /// `N⁻¹` (row-major, `n²` values) into `out`, by solving `N·X = I`.
+    pub(crate) fn inverse_into(&mut self, out: &mut [f64]) {
         let n = self.n;
-        let mut out = vec![0.0; n * n];
+        let inv = self.square.get_or_insert_with(|| Mat::zeros(n, n));
+        for j in 0..n {
+            for i in 0..n {
+                inv[(i, j)] = if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        llt_solve_in_place(self.l.as_ref(), inv.as_mut());
         for i in 0..n {
             for j in 0..n {
                 out[i * n + j] = 0.5 * (inv[(i, j)] + inv[(j, i)]);
             }
         }
+    }
+
+    /// `N⁻¹` (row-major), by solving `N·X = I`.
+    pub(crate) fn inverse(&mut self) -> Vec<f64> {
+        let mut out = vec![0.0; self.n * self.n];
+        self.inverse_into(&mut out);
         out
     }
+}
+
+/// `Llt::solve_in_place` (what `Llt::solve` runs on its copy of the
+/// right-hand side): faer's in-place LLᵀ solve with the global parallelism
+/// (it needs no scratch).
+fn llt_solve_in_place(l: faer::MatRef<'_, f64>, rhs: faer::MatMut<'_, f64>) {
+    let par = faer::get_global_parallelism();
+    let req = solve_in_place_scratch::<f64>(l.nrows(), rhs.ncols(), par);
+    let mut scratch = MemBuffer::new(req);
+    solve_in_place_with_conj(l, Conj::No, rhs, par, MemStack::new(&mut scratch));
 }
 
 /// Systems up to this size get [`condition_bound`] (every system of this
@@ -190,6 +299,7 @@ pub(crate) fn congruence<const M: usize, const N: usize>(
 
 #[cfg(test)]
 mod tests {
+    use faer::prelude::Solve;
     use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
 
     use super::*;
@@ -256,7 +366,7 @@ mod tests {
             let normal = spd(n, &raw, &exponents, &scale);
             let reference = eigenvalues_only(n, &normal);
             match (SpdFactor::new(n, &normal, "test"), reference) {
-                (Ok(factor), Ok(())) => {
+                (Ok(mut factor), Ok(())) => {
                     let b: Vec<f64> = (0..n).map(|i| i as f64 - 1.5).collect();
                     let matrix = Mat::<f64>::from_fn(n, n, |i, j| normal[i.max(j) * n + i.min(j)]);
                     let rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
@@ -273,6 +383,73 @@ mod tests {
                     prop_assert_eq!(condition.to_bits(), expected.to_bits());
                 }
                 (got, expected) => prop_assert!(false, "{got:?} vs {expected:?}", got = got.map(|_| ())),
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(100))]
+
+        /// One factor refactored for a run of matrices (sizes changing and
+        /// repeating, some refused on the way) gives faer's `Llt` bits for
+        /// each: the factor, a solve and the symmetrised `N⁻¹` of `N·X = I`.
+        #[test]
+        fn a_reused_factor_is_faer_s_llt(
+            systems in proptest::collection::vec(
+                (
+                    2usize..=8,
+                    proptest::collection::vec(-1.0f64..1.0, 64),
+                    proptest::collection::vec(0.0f64..14.0, 8),
+                    proptest::collection::vec(-3.0f64..3.0, 8),
+                ),
+                1..6,
+            ),
+        ) {
+            let mut kept: Option<SpdFactor> = None;
+            for (n, raw, exponents, scale) in systems {
+                let scale: Vec<f64> = scale.iter().map(|e| 10f64.powf(*e)).collect();
+                let normal = spd(n, &raw, &exponents, &scale);
+                let fresh = SpdFactor::new(n, &normal, "test");
+                let factor = match kept.as_mut() {
+                    Some(factor) => factor.refactor(n, &normal, "test").map(|()| factor),
+                    None => SpdFactor::new(n, &normal, "test").map(|f| kept.insert(f)),
+                };
+                let factor = match (factor, fresh) {
+                    (Ok(factor), Ok(_)) => factor,
+                    (Err(e), Err(f)) => {
+                        prop_assert_eq!(e.to_string(), f.to_string());
+                        continue;
+                    }
+                    (got, fresh) => {
+                        prop_assert!(false, "{:?} vs {:?}", got.map(|_| ()), fresh.map(|_| ()));
+                        continue;
+                    }
+                };
+                let matrix = Mat::<f64>::from_fn(n, n, |i, j| normal[i.max(j) * n + i.min(j)]);
+                let llt = matrix.llt(Side::Lower);
+                prop_assert!(llt.is_ok());
+                let Ok(llt) = llt else { continue };
+                for j in 0..n {
+                    for i in 0..n {
+                        prop_assert_eq!(factor.l[(i, j)].to_bits(), llt.L()[(i, j)].to_bits());
+                    }
+                }
+                let b: Vec<f64> = (0..n).map(|i| raw[i] * 7.0 - 1.5).collect();
+                let expected = llt.solve(Mat::<f64>::from_fn(n, 1, |i, _| b[i]));
+                let mut x = vec![f64::NAN; n];
+                factor.solve_into(&b, &mut x);
+                for (i, x) in x.iter().enumerate() {
+                    prop_assert_eq!(x.to_bits(), expected[(i, 0)].to_bits());
+                }
+                let inv = llt.solve(Mat::<f64>::identity(n, n));
+                let mut inverse = vec![f64::NAN; n * n];
+                factor.inverse_into(&mut inverse);
+                for i in 0..n {
+                    for j in 0..n {
+                        let expected = 0.5 * (inv[(i, j)] + inv[(j, i)]);
+                        prop_assert_eq!(inverse[i * n + j].to_bits(), expected.to_bits());
+                    }
+                }
             }
         }
     }

@@ -191,7 +191,17 @@ impl DirectEstimator {
         }
         let dof = (result.count as f64 - 6.0).max(1.0);
         let variance = result.sse / dof;
-        let inverse = result.factor.inverse();
+        // the factor of the last level run: `result`'s
+        let mut inverse = [0.0; 36];
+        match scratch.factor.as_mut() {
+            Some(factor) => factor.inverse_into(&mut inverse),
+            None => {
+                return Err(MotionError::BadAffine {
+                    a: result.affine.a,
+                    why: "finest level produced no estimate",
+                });
+            }
+        }
         let mut covariance = [[0.0; 6]; 6];
         for (i, row) in covariance.iter_mut().enumerate() {
             for (j, value) in row.iter_mut().enumerate() {

@@ -13,10 +13,6 @@ use super::warp::{PlaneWarp, row_interval};
 use crate::linalg::SpdFactor;
 use crate::{Affine, MotionError};
 
-/// The factor of `ΣJᵀJ` over the cached row intervals, its gradient
-/// energy, pixel count.
-pub(super) type CachedSystem = (SpdFactor, f64, usize);
-
 /// The buffers of one level's Gauss–Newton, kept in the thread's workspace
 /// from level to level and call to call (no allocation per iteration or
 /// per level; results do not depend on them).
@@ -28,12 +24,15 @@ pub(super) struct LevelScratch {
     intervals: Vec<(usize, usize)>,
     /// The intervals the cached system was built over.
     cached_intervals: Vec<(usize, usize)>,
+    /// The factor of `ΣJᵀJ` over the cached intervals (its buffers kept
+    /// from system to system). After a level's `Ok`, its last system: the
+    /// one [`DirectEstimator::run_level`] returned.
+    pub(super) factor: Option<SpdFactor>,
 }
 
 /// What one level returns.
 pub(super) struct LevelResult {
     pub(super) affine: Affine,
-    pub(super) factor: SpdFactor,
     pub(super) sse: f64,
     pub(super) count: usize,
     pub(super) gradient_energy: f64,
@@ -55,12 +54,15 @@ impl DirectEstimator {
         let centre = rl.centre;
         let level_index_energy_floor = self.config.min_gradient_energy;
         let mut affine = start;
-        let mut cached: Option<CachedSystem> = None;
+        // the cached system's gradient energy and pixel count (its factor
+        // in `factor`)
+        let mut cached: Option<(f64, usize)> = None;
         let LevelScratch {
             moments,
             rows: scratch,
             intervals,
             cached_intervals,
+            factor: kept_factor,
         } = space;
         moments.reset(rl.level.height());
         let mut last_sse = 0.0;
@@ -102,11 +104,14 @@ impl DirectEstimator {
                         min_energy: level_index_energy_floor,
                     });
                 }
-                let factor = SpdFactor::new(6, &h, "direct")?;
+                match kept_factor {
+                    Some(factor) => factor.refactor(6, &h, "direct")?,
+                    None => *kept_factor = Some(SpdFactor::new(6, &h, "direct")?),
+                }
                 cached_intervals.clone_from(intervals);
-                cached = Some((factor, energy, count));
+                cached = Some((energy, count));
             }
-            let Some((factor, _, _)) = &cached else {
+            let (Some(_), Some(factor)) = (&cached, kept_factor.as_mut()) else {
                 break;
             };
             let sums = gradient_pass(rl, live, &warp, intervals, mask, par, scratch);
@@ -131,8 +136,9 @@ impl DirectEstimator {
                     // secant estimate of the response: after the step
                     // `g·Δp` the new raw step is `Δ ≈ (1 − k·g)·Δp`; with
                     // `⟨Δ, Δp⟩_H = Δ·bp` this gives `k`, and the gain `1/k`
-                    let delta = factor.solve(&b);
-                    raw = [delta[0], delta[1], delta[2], delta[3], delta[4], delta[5]];
+                    let mut delta = [0.0; 6];
+                    factor.solve_into(&b, &mut delta);
+                    raw = delta;
                     if let Some(p) = &previous {
                         let along: f64 = raw.iter().zip(&p.b).map(|(d, b)| d * b).sum();
                         let norm: f64 = p.raw.iter().zip(&p.b).map(|(d, b)| d * b).sum();
@@ -174,7 +180,7 @@ impl DirectEstimator {
                 break;
             }
         }
-        let Some((factor, energy, _)) = cached else {
+        let Some((energy, _)) = cached else {
             return Err(MotionError::TooFewPoints {
                 found: 0,
                 needed: 6,
@@ -183,7 +189,6 @@ impl DirectEstimator {
         };
         Ok(LevelResult {
             affine,
-            factor,
             sse: last_sse,
             count: last_count,
             gradient_energy: energy,

@@ -1317,7 +1317,7 @@ impl EccEstimator {
         let normal: Vec<f64> = (0..size * size)
             .map(|e| eval.normal[(e / size) * 8 + e % size])
             .collect();
-        let factor = SpdFactor::new(size, &normal, "ecc")?;
+        let mut factor = SpdFactor::new(size, &normal, "ecc")?;
         let theta = factor.solve(&eval.rhs[..size]);
         let gain = theta[k];
         let fitted: f64 = theta.iter().zip(&eval.rhs).map(|(t, b)| t * b).sum();
