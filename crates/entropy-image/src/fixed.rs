@@ -27,6 +27,7 @@
 //! without the prefix: the same integers, so the same bits.
 
 use crate::Block;
+use crate::sliding::zeroed;
 
 /// The largest first-order bound on `|ΔH|` (raw entropy, before the min–max
 /// normalisation) that the fixed-point entropy stage may add to the f64
@@ -148,6 +149,26 @@ impl FixedBox {
             pre_t: vec![0; width + 1],
             pushed: 0,
         }
+    }
+
+    /// The state of [`FixedBox::new`]`(width, block)`, taken out of `slot`
+    /// with its buffers (new when empty): every buffer zeroed at its length,
+    /// no row pushed, so the sums are the same as from a new state.
+    pub(crate) fn reuse(slot: &mut Option<Self>, width: usize, block: Block) -> Self {
+        let Some(mut state) = slot.take() else {
+            return Self::new(width, block);
+        };
+        let rows = block.size[1];
+        state.block = block;
+        state.width = width;
+        zeroed(&mut state.ring_f, width * rows);
+        zeroed(&mut state.ring_t, width * rows);
+        zeroed(&mut state.col_f, width);
+        zeroed(&mut state.col_t, width);
+        zeroed(&mut state.pre_f, width + 1);
+        zeroed(&mut state.pre_t, width + 1);
+        state.pushed = 0;
+        state
     }
 
     /// Push the row `f` with its `t = f ln f`; `true` when an output row is

@@ -8,7 +8,7 @@ use crate::entropy::{
 use crate::fixed::{FastLanes, FixedBox, FixedScale, fast_lanes, fixed_scale};
 use crate::scan::{Range, RangeOp, ScanOp, check_non_negative, finite_range, scan};
 use crate::simd::{Kernel, proportional_finish_row, x_ln_x_row};
-use crate::sliding::{SlidingBox, run_strips, strip_rows};
+use crate::sliding::{SlidingBox, run_strips_fold, strip_rows, take_zeroed};
 use crate::{Block, EntropyError, Mapped, Par, PixelMap, Plane, PlaneTransform};
 use pulp::{Simd, WithSimd};
 
@@ -559,22 +559,65 @@ pub(crate) fn cei_proportional(
             None
         },
     };
-    let ranges = run_strips(
+    // Min and max are exact, so the strips merge in any order.
+    run_strips_fold(
         out,
         out_width,
         strip_rows(entropy.size[1]),
         par,
-        |first, rows| match kernel {
-            Kernel::Scalar => strip.reference(first, rows),
-            _ => kernel.dispatch(CeiStripOp {
-                strip: &strip,
-                first,
-                rows,
-            }),
+        Some(EMPTY_RANGE),
+        merge,
+        |first, rows| {
+            with_strip_scratch(contrast_w, |scratch| match kernel {
+                Kernel::Scalar => strip.reference(scratch, first, rows),
+                _ => kernel.dispatch(CeiStripOp {
+                    strip: &strip,
+                    scratch,
+                    first,
+                    rows,
+                }),
+            })
         },
-    );
-    // Min and max are exact, so the strips merge in any order.
-    ranges.into_iter().fold(Some(EMPTY_RANGE), merge)
+    )
+}
+
+/// The buffers of one CEI strip: its two stages' windows and its rows,
+/// kept in the thread's [`STRIP_SCRATCH`] from strip to strip (no
+/// allocation per strip; each strip starts from zeroed buffers, as from new
+/// ones, so the results do not depend on them).
+#[derive(Default)]
+struct StripScratch {
+    contrast: Option<SlidingBox>,
+    entropy_sliding: Option<SlidingBox>,
+    entropy_fixed: Option<FixedBox>,
+    contrast_row: Vec<f32>,
+    t_row: Vec<f32>,
+    sum_f: Vec<f32>,
+    sum_t: Vec<f32>,
+}
+
+/// Strips whose contrast rows are wider than this get their own buffers
+/// (a very wide image's windows are not kept per thread).
+const MAX_KEPT_STRIP_WIDTH: usize = 8192;
+
+thread_local! {
+    /// The thread's [`StripScratch`].
+    static STRIP_SCRATCH: std::cell::RefCell<StripScratch> =
+        std::cell::RefCell::new(StripScratch::default());
+}
+
+/// `work` with the thread's [`StripScratch`] (fresh buffers when it is in
+/// use or the strip is wider than [`MAX_KEPT_STRIP_WIDTH`]). Taken outside
+/// the kernel's dispatch, so the strip's loops stay compiled for the
+/// dispatched instruction set.
+fn with_strip_scratch<R>(contrast_w: usize, work: impl FnOnce(&mut StripScratch) -> R) -> R {
+    if contrast_w > MAX_KEPT_STRIP_WIDTH {
+        return work(&mut StripScratch::default());
+    }
+    STRIP_SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut scratch) => work(&mut scratch),
+        Err(_) => work(&mut StripScratch::default()),
+    })
 }
 
 /// The range that [`merge`] starts from.
@@ -609,9 +652,14 @@ struct CeiStrip<'a> {
 
 impl CeiStrip<'_> {
     /// One strip by the portable loops ([`Kernel::Scalar`], the reference).
-    fn reference(&self, first: usize, rows: &mut [f32]) -> Option<Range> {
+    fn reference(
+        &self,
+        scratch: &mut StripScratch,
+        first: usize,
+        rows: &mut [f32],
+    ) -> Option<Range> {
         if let Some(fixed) = self.fixed {
-            return self.fixed_point(pulp::Scalar::new(), None, fixed, first, rows);
+            return self.fixed_point(pulp::Scalar::new(), None, fixed, scratch, first, rows);
         }
         let CeiStrip {
             data,
@@ -626,11 +674,14 @@ impl CeiStrip<'_> {
             fixed: _,
         } = *self;
         let contrast_rows = stage.block.size[1];
-        let mut contrast = SlidingBox::new(width, stage.block, false);
-        let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
-        let mut contrast_row = vec![0.0f32; contrast_w];
-        let mut sum_f = vec![0.0f32; out_width];
-        let mut sum_t = vec![0.0f32; out_width];
+        // (owned for the loops, as new ones would be: a buffer reached
+        // through the scratch costs reloads in the inner loops)
+        let mut contrast = SlidingBox::reuse(&mut scratch.contrast, width, stage.block, false);
+        let mut entropy_sums =
+            SlidingBox::reuse(&mut scratch.entropy_sliding, contrast_w, entropy, true);
+        let mut contrast_row = take_zeroed(&mut scratch.contrast_row, contrast_w);
+        let mut sum_f = take_zeroed(&mut scratch.sum_f, out_width);
+        let mut sum_t = take_zeroed(&mut scratch.sum_t, out_width);
         let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
         let mut range = Some(EMPTY_RANGE);
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -662,6 +713,11 @@ impl CeiStrip<'_> {
             // second pass over the output.
             range = merge(range, finite_range(out_row));
         }
+        scratch.contrast = Some(contrast);
+        scratch.entropy_sliding = Some(entropy_sums);
+        scratch.contrast_row = contrast_row;
+        scratch.sum_f = sum_f;
+        scratch.sum_t = sum_t;
         range
     }
 
@@ -674,9 +730,15 @@ impl CeiStrip<'_> {
     /// cei_kernel/simd/entropy9/1024`: 6.4 → 41 ms), because the closures
     /// were no longer compiled inside the dispatched instruction set.
     #[inline(always)]
-    fn simd<S: Simd>(&self, simd: S, first: usize, rows: &mut [f32]) -> Option<Range> {
+    fn simd<S: Simd>(
+        &self,
+        simd: S,
+        scratch: &mut StripScratch,
+        first: usize,
+        rows: &mut [f32],
+    ) -> Option<Range> {
         if let Some(fixed) = self.fixed {
-            return self.fixed_point(simd, fast_lanes(), fixed, first, rows);
+            return self.fixed_point(simd, fast_lanes(), fixed, scratch, first, rows);
         }
         let CeiStrip {
             data,
@@ -691,11 +753,14 @@ impl CeiStrip<'_> {
             fixed: _,
         } = *self;
         let contrast_rows = stage.block.size[1];
-        let mut contrast = SlidingBox::new(width, stage.block, false);
-        let mut entropy_sums = SlidingBox::new(contrast_w, entropy, true);
-        let mut contrast_row = vec![0.0f32; contrast_w];
-        let mut sum_f = vec![0.0f32; out_width];
-        let mut sum_t = vec![0.0f32; out_width];
+        // (owned for the loops, as new ones would be: a buffer reached
+        // through the scratch costs reloads in the inner loops)
+        let mut contrast = SlidingBox::reuse(&mut scratch.contrast, width, stage.block, false);
+        let mut entropy_sums =
+            SlidingBox::reuse(&mut scratch.entropy_sliding, contrast_w, entropy, true);
+        let mut contrast_row = take_zeroed(&mut scratch.contrast_row, contrast_w);
+        let mut sum_f = take_zeroed(&mut scratch.sum_f, out_width);
+        let mut sum_t = take_zeroed(&mut scratch.sum_t, out_width);
         let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
         let mut range = Some(EMPTY_RANGE);
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -728,6 +793,11 @@ impl CeiStrip<'_> {
             // second pass over the output.
             range = merge(range, finite_range(out_row));
         }
+        scratch.contrast = Some(contrast);
+        scratch.entropy_sliding = Some(entropy_sums);
+        scratch.contrast_row = contrast_row;
+        scratch.sum_f = sum_f;
+        scratch.sum_t = sum_t;
         range
     }
 }
@@ -748,6 +818,7 @@ impl CeiStrip<'_> {
         _simd: S,
         fast: Option<FastLanes>,
         fixed: FixedScale,
+        scratch: &mut StripScratch,
         first: usize,
         rows: &mut [f32],
     ) -> Option<Range> {
@@ -764,13 +835,14 @@ impl CeiStrip<'_> {
             fixed: _,
         } = *self;
         let contrast_rows = stage.block.size[1];
-        let mut contrast = SlidingBox::new(width, stage.block, false);
-        let mut entropy_sums = FixedBox::new(contrast_w, entropy);
+        // (owned for the loops, as in `simd`)
+        let mut contrast = SlidingBox::reuse(&mut scratch.contrast, width, stage.block, false);
+        let mut entropy_sums = FixedBox::reuse(&mut scratch.entropy_fixed, contrast_w, entropy);
         let direct = stage.direct();
-        let mut contrast_row = vec![0.0f32; contrast_w];
-        let mut t_row = vec![0.0f32; contrast_w];
-        let mut sum_f = vec![0.0f32; out_width];
-        let mut sum_t = vec![0.0f32; out_width];
+        let mut contrast_row = take_zeroed(&mut scratch.contrast_row, contrast_w);
+        let mut t_row = take_zeroed(&mut scratch.t_row, contrast_w);
+        let mut sum_f = take_zeroed(&mut scratch.sum_f, out_width);
+        let mut sum_t = take_zeroed(&mut scratch.sum_t, out_width);
         let mut next_row = first * entropy.stride[1] * stage.block.stride[1];
         let mut range = Some(EMPTY_RANGE);
         for out_row in rows.chunks_exact_mut(out_width) {
@@ -803,6 +875,12 @@ impl CeiStrip<'_> {
             crate::tablelog::finish_row(fast, &sum_f, &sum_t, out_row, empty_unit, inv_ln_n);
             range = merge(range, finite_range(out_row));
         }
+        scratch.contrast = Some(contrast);
+        scratch.entropy_fixed = Some(entropy_sums);
+        scratch.contrast_row = contrast_row;
+        scratch.t_row = t_row;
+        scratch.sum_f = sum_f;
+        scratch.sum_t = sum_t;
         range
     }
 }
@@ -810,6 +888,7 @@ impl CeiStrip<'_> {
 /// [`CeiStrip::simd`] as a pulp operation.
 struct CeiStripOp<'a, 'b> {
     strip: &'a CeiStrip<'a>,
+    scratch: &'b mut StripScratch,
     first: usize,
     rows: &'b mut [f32],
 }
@@ -819,6 +898,6 @@ impl WithSimd for CeiStripOp<'_, '_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
-        self.strip.simd(simd, self.first, self.rows)
+        self.strip.simd(simd, self.scratch, self.first, self.rows)
     }
 }

@@ -67,6 +67,30 @@ impl SlidingBox {
         }
     }
 
+    /// The state of [`SlidingBox::new`]`(width, block, ring)`, taken out of
+    /// `slot` with its buffers (new when empty): every buffer zeroed at its
+    /// length, no row pushed, so the results are the same bits as from a
+    /// new state.
+    pub(crate) fn reuse(slot: &mut Option<Self>, width: usize, block: Block, ring: bool) -> Self {
+        let Some(mut state) = slot.take() else {
+            return Self::new(width, block, ring);
+        };
+        let ring_rows = if ring { block.size[1] } else { 0 };
+        state.block = block;
+        zeroed(&mut state.ring_a, width * ring_rows);
+        state.ring_b.resize_with(ring_rows, Vec::new);
+        for row in &mut state.ring_b {
+            zeroed(row, width);
+        }
+        zeroed(&mut state.scratch, if ring { width } else { 0 });
+        zeroed(&mut state.col_a, width);
+        zeroed(&mut state.col_b, width);
+        zeroed(&mut state.pre_a, width + 1);
+        zeroed(&mut state.pre_b, width + 1);
+        state.pushed = 0;
+        state
+    }
+
     /// Whether the window is full, so the next push drops its oldest row.
     pub(crate) fn full(&self) -> bool {
         self.pushed >= self.block.size[1]
@@ -252,6 +276,51 @@ fn prefix2(col_a: &[f64], col_b: &[f64], pre_a: &mut [f64], pre_b: &mut [f64]) {
         carry = add(carry, [col_a[j], col_b[j]]);
         pre_a[j + 1] = carry[0];
         pre_b[j + 1] = carry[1];
+    }
+}
+
+/// `buf` as `vec![T::default(); len]` makes it, in `buf`'s storage (no
+/// allocation when its capacity suffices).
+pub(crate) fn zeroed<T: Copy + Default>(buf: &mut Vec<T>, len: usize) {
+    buf.clear();
+    buf.resize(len, T::default());
+}
+
+/// `buf`'s storage taken out as `vec![T::default(); len]` (no allocation
+/// when its capacity suffices; `buf` is left empty).
+pub(crate) fn take_zeroed<T: Copy + Default>(buf: &mut Vec<T>, len: usize) -> Vec<T> {
+    let mut taken = std::mem::take(buf);
+    zeroed(&mut taken, len);
+    taken
+}
+
+/// [`run_strips`] with the strips' results merged in strip order:
+/// `merge(…merge(merge(init, r₀), r₁)…)`, without collecting them on the
+/// sequential path.
+pub(crate) fn run_strips_fold<F, R, M>(
+    out: &mut [f32],
+    out_width: usize,
+    strip: usize,
+    par: crate::Par,
+    init: R,
+    merge: M,
+    work: F,
+) -> R
+where
+    F: Fn(usize, &mut [f32]) -> R + Sync,
+    R: Send,
+    M: Fn(R, R) -> R,
+{
+    match par {
+        crate::Par::Seq => out
+            .chunks_mut(strip * out_width)
+            .enumerate()
+            .fold(init, |acc, (index, rows)| {
+                merge(acc, work(index * strip, rows))
+            }),
+        crate::Par::Rayon(_) => run_strips(out, out_width, strip, par, work)
+            .into_iter()
+            .fold(init, merge),
     }
 }
 

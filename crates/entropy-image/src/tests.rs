@@ -856,3 +856,52 @@ proptest! {
         prop_assert!(max_abs_diff(&fixed, &naive) <= 1e-5);
     }
 }
+
+/// The CEI strips' buffers are kept per thread (no allocation per strip):
+/// a CEI after others of other sizes, blocks, floors and kernels on the same
+/// thread gives the bits of the same CEI on a new thread (new buffers).
+#[test]
+fn kept_strip_buffers_give_the_bits_of_new_ones() {
+    let configs = [
+        CeiConfig::paper(),
+        CeiConfig {
+            contrast_floor: 0.0,
+            ..CeiConfig::paper()
+        },
+        CeiConfig {
+            contrast: Block::square(3),
+            entropy: Block {
+                size: [7, 11],
+                stride: [2, 1],
+            },
+            ..CeiConfig::paper()
+        },
+    ];
+    let planes = [
+        textured(90, 70, 1),
+        textured(41, 150, 2),
+        textured(64, 64, 3),
+    ];
+    let run = |cfg: &CeiConfig, p: &Plane, kernel: Kernel| {
+        let [ow, oh] = cfg
+            .output_size(p.width() as usize, p.height() as usize)
+            .unwrap();
+        let mut out = vec![f32::NAN; ow * oh];
+        cfg.apply_into_with(p, Par::Seq, kernel, &mut out).unwrap();
+        out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    };
+    for kernel in [Kernel::Simd, Kernel::Scalar] {
+        for (k, cfg) in configs.iter().enumerate() {
+            for (m, p) in planes.iter().enumerate() {
+                // first every other combination on this thread
+                for (other_cfg, other_p) in configs.iter().zip(planes.iter().rev()) {
+                    run(other_cfg, other_p, Kernel::Simd);
+                    run(other_cfg, other_p, Kernel::Scalar);
+                }
+                let kept = run(cfg, p, kernel);
+                let new = std::thread::scope(|s| s.spawn(|| run(cfg, p, kernel)).join().unwrap());
+                assert_eq!(kept, new, "config {k}, plane {m}, {kernel:?}");
+            }
+        }
+    }
+}

@@ -234,13 +234,58 @@ impl Camera {
 /// each corner's table value is computed once and each pixel is a
 /// four-corner difference.
 fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut [f32]) {
+    AXIS_ROWS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut rows) => render_axis_aligned_in(map, u0, v0, g, n, out, &mut rows),
+        // (not reentrant today; a nested render would get its own)
+        Err(_) => render_axis_aligned_in(map, u0, v0, g, n, out, &mut AxisRows::default()),
+    });
+}
+
+/// The row buffers of [`render_axis_aligned`] (the column edges' cells and
+/// fractions, two rows of corners), kept in the thread's [`AXIS_ROWS`] from
+/// image to image: every value is rewritten for each image, so the result
+/// does not depend on them.
+#[derive(Default)]
+struct AxisRows {
+    cells: Vec<usize>,
+    fractions: Vec<f64>,
+    previous: Vec<f64>,
+    current: Vec<f64>,
+}
+
+thread_local! {
+    /// The thread's [`AxisRows`].
+    static AXIS_ROWS: std::cell::RefCell<AxisRows> = std::cell::RefCell::new(AxisRows::default());
+}
+
+/// [`render_axis_aligned`] with its rows in `rows`.
+fn render_axis_aligned_in(
+    map: &Map,
+    u0: f64,
+    v0: f64,
+    g: f64,
+    n: usize,
+    out: &mut [f32],
+    rows: &mut AxisRows,
+) {
     let w = map.width() as usize;
     let h = map.height() as usize;
     let stride = w + 1;
     let half_n = n as f64 / 2.0;
-    let (cells, fractions): (Vec<usize>, Vec<f64>) = (0..=n)
-        .map(|j| crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w))
-        .unzip();
+    let AxisRows {
+        cells,
+        fractions,
+        previous,
+        current,
+    } = rows;
+    cells.clear();
+    fractions.clear();
+    for j in 0..=n {
+        let (cell, fraction) = crate::map::split(u0 + 0.5 + g * (j as f64 - half_n), w);
+        cells.push(cell);
+        fractions.push(fraction);
+    }
+    let (cells, fractions) = (&cells[..], &fractions[..]);
     let sat = map.sat();
     let corner_row = |i: usize, row: &mut [f64]| {
         let (iy, fy) = crate::map::split(v0 + 0.5 + g * (i as f64 - half_n), h);
@@ -249,25 +294,27 @@ fn render_axis_aligned(map: &Map, u0: f64, v0: f64, g: f64, n: usize, out: &mut 
         corner_lerps(CornerLerps {
             top,
             bottom,
-            cells: &cells,
-            fractions: &fractions,
+            cells,
+            fractions,
             fy,
             row,
         });
     };
     let inverse_area = 1.0 / (g * g);
-    let mut previous = vec![0.0_f64; n + 1];
-    let mut current = vec![0.0_f64; n + 1];
-    corner_row(0, &mut previous);
+    previous.clear();
+    previous.resize(n + 1, 0.0);
+    current.clear();
+    current.resize(n + 1, 0.0);
+    corner_row(0, previous);
     for (i, out_row) in out.chunks_exact_mut(n).enumerate() {
-        corner_row(i + 1, &mut current);
+        corner_row(i + 1, current);
         pulp::Arch::new().dispatch(PixelRow {
             out: out_row,
-            current: &current,
-            previous: &previous,
+            current,
+            previous,
             inverse_area,
         });
-        std::mem::swap(&mut previous, &mut current);
+        std::mem::swap(previous, current);
     }
 }
 

@@ -138,14 +138,25 @@ impl DirectEstimator {
             live: live_levels,
             gradients,
             scratch,
+            coords,
         } = workspace;
         let centre = reference.map.source_centre();
+        coords.resize_with(ref_levels.len(), Default::default);
+        for (coords, level) in coords.iter_mut().zip(ref_levels.iter()) {
+            coords.fill(level, centre);
+        }
         let mut affine = *initial;
         let mut gain = 1.0;
         let n_levels = ref_levels.len();
         let mut finest = None;
         for level in (0..n_levels).rev() {
-            let rl = RefLevel::new(&ref_levels[level], &gradients[level], centre, level);
+            let rl = RefLevel::new(
+                &ref_levels[level],
+                &gradients[level],
+                &coords[level],
+                centre,
+                level,
+            );
             let result =
                 self.run_level(&rl, &live_levels[level], (affine, gain), None, scratch, par);
             match result {

@@ -103,7 +103,7 @@ impl RowMoments {
     pub(super) fn hessian(&self, rl: &RefLevel<'_>) -> [f64; 36] {
         // blocks G_ab[φi φj], φ = (x, y, 1), for ab ∈ {xx, xy, yy}
         let mut g = [[0.0_f64; 9]; 3];
-        for (sp, &y) in self.moments.iter().zip(&rl.cy) {
+        for (sp, &y) in self.moments.iter().zip(rl.cy) {
             for (q, gb) in g.iter_mut().enumerate() {
                 let (s0, s1, s2) = (sp[3 * q], sp[3 * q + 1], sp[3 * q + 2]);
                 // φφᵀ = [[x², xy, x], [xy, y², y], [x, y, 1]]

@@ -18,6 +18,8 @@ pub(super) struct Workspace {
     pub(super) gradients: Vec<(Level, Level)>,
     /// The Gauss–Newton buffers of the levels.
     pub(super) scratch: super::solve::LevelScratch,
+    /// The centred coordinates of each reference level.
+    pub(super) coords: Vec<LevelCoords>,
 }
 
 impl Workspace {
@@ -58,41 +60,59 @@ pub(super) struct RefLevel<'a> {
     pub(super) gx: &'a Level,
     pub(super) gy: &'a Level,
     /// Centred source coordinate of each column and row.
-    pub(super) cx: Vec<f64>,
-    pub(super) cy: Vec<f64>,
+    pub(super) cx: &'a [f64],
+    pub(super) cy: &'a [f64],
     /// `cx` in f32, for the per-pixel sums.
-    pub(super) cx32: Vec<f32>,
+    pub(super) cx32: &'a [f32],
     /// Source centre.
     pub(super) centre: (f64, f64),
     /// Pyramid level (0 = finest).
     pub(super) index: usize,
 }
 
+/// The centred source coordinates of a level's columns and rows (kept in
+/// the [`Workspace`] from estimate to estimate).
+#[derive(Default)]
+pub(super) struct LevelCoords {
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    cx32: Vec<f32>,
+}
+
+impl LevelCoords {
+    /// The coordinates of `level` relative to the source point `centre`.
+    pub(super) fn fill(&mut self, level: &Level, centre: (f64, f64)) {
+        let (w, h) = (level.width(), level.height());
+        let map = level.map();
+        self.cx.clear();
+        self.cx
+            .extend((0..w).map(|j| map.to_source(j as f64, 0.0).0 - centre.0));
+        self.cx32.clear();
+        self.cx32.extend(self.cx.iter().map(|&v| v as f32));
+        self.cy.clear();
+        self.cy
+            .extend((0..h).map(|i| map.to_source(0.0, i as f64).1 - centre.1));
+    }
+}
+
 impl<'a> RefLevel<'a> {
     /// `gradients` are [`Level::central_gradients`] of `level` per source
-    /// pixel (`0.5 / step`), as [`Workspace::build`] makes them.
+    /// pixel (`0.5 / step`), as [`Workspace::build`] makes them; `coords`
+    /// are [`LevelCoords::fill`]ed from `level` and `centre`.
     pub(super) fn new(
         level: &'a Level,
         (gx, gy): &'a (Level, Level),
+        coords: &'a LevelCoords,
         centre: (f64, f64),
         index: usize,
     ) -> Self {
-        let (w, h) = (level.width(), level.height());
-        let map = level.map();
-        let cx: Vec<f64> = (0..w)
-            .map(|j| map.to_source(j as f64, 0.0).0 - centre.0)
-            .collect();
-        let cx32 = cx.iter().map(|&v| v as f32).collect();
-        let cy = (0..h)
-            .map(|i| map.to_source(0.0, i as f64).1 - centre.1)
-            .collect();
         Self {
             level,
             gx,
             gy,
-            cx,
-            cy,
-            cx32,
+            cx: &coords.cx,
+            cy: &coords.cy,
+            cx32: &coords.cx32,
             centre,
             index,
         }

@@ -369,6 +369,7 @@ mod tests {
 
     use super::*;
     use crate::Affine;
+    use crate::direct::pyramid::LevelCoords;
     use crate::direct::warp::row_interval;
 
     fn mapped(w: usize, h: usize, data: Vec<f32>) -> Mapped {
@@ -454,7 +455,9 @@ mod tests {
             let (rl0, ll0) = (Level::from_mapped(&reference, 0), Level::from_mapped(&live, 0));
             let centre = reference.map.source_centre();
             let gradients = rl0.central_gradients([0.5, 0.5]);
-            let rl = RefLevel::new(&rl0, &gradients, centre, 0);
+            let mut coords = LevelCoords::default();
+            coords.fill(&rl0, centre);
+            let rl = RefLevel::new(&rl0, &gradients, &coords, centre, 0);
             let affine = Affine {
                 a: [a[0], a[1], a[2] + shift.0, a[3], a[4], a[5] + shift.1],
             };
