@@ -293,6 +293,17 @@ impl PlaneTransform for IeiConfig {
         })
     }
 
+    /// Into `out`'s buffer when it has the output's size.
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        let size = self.output_size(src.width() as usize, src.height() as usize)?;
+        crate::transform::fill_mapped(out, size, |values| self.apply_into(src, par, values))
+    }
+
     fn name(&self) -> &'static str {
         "iei"
     }
@@ -494,6 +505,17 @@ impl PlaneTransform for CeiConfig {
             plane: crate::plane_from_vec(w as u32, h as u32, out)?,
             map,
         })
+    }
+
+    /// Into `out`'s buffer when it has the output's size.
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        let size = self.output_size(src.width() as usize, src.height() as usize)?;
+        crate::transform::fill_mapped(out, size, |values| self.apply_into(src, par, values))
     }
 
     fn name(&self) -> &'static str {

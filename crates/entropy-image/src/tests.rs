@@ -905,3 +905,53 @@ fn kept_strip_buffers_give_the_bits_of_new_ones() {
         }
     }
 }
+
+/// `apply_shared_into` with one kept `out` over images of changing sizes
+/// (its buffer reused or replaced): `apply`'s plane and map bit for bit, for
+/// every transform of the crate (the gradient by the trait's default) and
+/// through a `Box<dyn PlaneTransform>`; an error leaves the next call
+/// unaffected.
+#[test]
+fn apply_shared_into_is_apply_in_a_kept_plane() {
+    let transforms: Vec<Box<dyn PlaneTransform>> = vec![
+        Box::new(CeiConfig::paper()),
+        Box::new(CeiConfig {
+            model: EntropyModel::Histogram { bins: 16 },
+            ..CeiConfig::paper()
+        }),
+        Box::new(IeiConfig::paper()),
+        Box::new(Identity),
+        Box::new(GradientMagnitude::default()),
+    ];
+    let images = [
+        textured(40, 30, 1),
+        textured(40, 30, 2),
+        textured(7, 7, 3),
+        textured(64, 33, 4),
+        textured(40, 30, 5),
+    ];
+    let bits = |m: &Mapped| {
+        let values: Vec<u32> = m.plane.iter().map(|v| v.to_bits()).collect();
+        (m.plane.dimensions(), values, format!("{:?}", m.map))
+    };
+    for transform in &transforms {
+        let mut out = Mapped {
+            plane: Plane::new(0, 0),
+            map: PixelMap::identity(0, 0),
+        };
+        for image in &images {
+            let expected = transform.apply(image, Par::Seq);
+            let got = transform.apply_shared_into(image, Par::Seq, &mut out);
+            match (got, expected) {
+                (Ok(got), Ok(expected)) => assert_eq!(bits(got), bits(&expected)),
+                (Err(e), Err(f)) => assert_eq!(e.to_string(), f.to_string()),
+                (got, expected) => panic!(
+                    "{}: {:?} vs {:?}",
+                    transform.name(),
+                    got.map(|_| ()),
+                    expected.map(|_| ())
+                ),
+            }
+        }
+    }
+}

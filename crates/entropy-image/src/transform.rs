@@ -25,8 +25,80 @@ pub trait PlaneTransform: Send + Sync {
         self.apply(src, par).map(Cow::Owned)
     }
 
+    /// [`PlaneTransform::apply_shared`] without allocating a plane where the
+    /// transform can help it: a result the transform holds is borrowed, any
+    /// other is made in `out` (its buffer reused when it has the result's
+    /// size, as a caller keeping `out` from call to call has). The same
+    /// plane and map as [`PlaneTransform::apply`] either way; after an
+    /// error, `out` holds no meaningful plane. The default moves
+    /// [`PlaneTransform::apply_shared`]'s owned result into `out`; the
+    /// crate's IEI, CEI and identity write into `out`'s buffer.
+    ///
+    /// # Errors
+    /// As [`PlaneTransform::apply`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use entropy_image::{CeiConfig, Mapped, Par, PixelMap, Plane, PlaneTransform, plane_from_vec};
+    ///
+    /// let n = 48u32;
+    /// let image = |dx: f32| {
+    ///     let data = (0..n * n)
+    ///         .map(|k| 0.5 + 0.4 * (0.3 * ((k % n) as f32 - dx) + 0.2 * (k / n) as f32).sin())
+    ///         .collect();
+    ///     plane_from_vec(n, n, data)
+    /// };
+    /// let cei = CeiConfig::paper();
+    /// // one buffer for every image of a sequence
+    /// let mut out = Mapped { plane: Plane::new(0, 0), map: PixelMap::identity(0, 0) };
+    /// for dx in [0.0, 1.5, 3.0] {
+    ///     let src = image(dx)?;
+    ///     let mapped = cei.apply_shared_into(&src, Par::Seq, &mut out)?;
+    ///     assert_eq!(*mapped, cei.apply(&src, Par::Seq)?);
+    /// }
+    /// # Ok::<(), entropy_image::EntropyError>(())
+    /// ```
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        match self.apply_shared(src, par)? {
+            Cow::Borrowed(mapped) => Ok(mapped),
+            Cow::Owned(mapped) => {
+                *out = mapped;
+                Ok(out)
+            }
+        }
+    }
+
     /// A short name for reports (`"identity"`, `"iei"`, `"cei"`).
     fn name(&self) -> &'static str;
+}
+
+/// `out` made into the result of a transform of output size `[w, h]`
+/// whose values `fill` writes (returning the map), as the transform's
+/// `apply` makes it (a zeroed `Vec` filled, then [`crate::plane_from_vec`])
+/// but in `out`'s buffer when it has that size.
+pub(crate) fn fill_mapped(
+    out: &mut Mapped,
+    [w, h]: [usize; 2],
+    fill: impl FnOnce(&mut [f32]) -> Result<PixelMap, EntropyError>,
+) -> Result<&Mapped, EntropyError> {
+    let (width, height) = (w as u32, h as u32);
+    if out.plane.dimensions() == (width, height) && out.plane.len() == w * h {
+        out.plane.fill(0.0);
+    } else {
+        out.plane = Plane::new(width, height);
+    }
+    let map = fill(&mut out.plane)?;
+    if width == 0 || height == 0 {
+        return Err(EntropyError::EmptyImage { width, height });
+    }
+    out.map = map;
+    Ok(out)
 }
 
 /// The plane itself: the raw-intensity baseline every entropy variant is
@@ -60,6 +132,23 @@ impl PlaneTransform for Identity {
         })
     }
 
+    /// The copy in `out`'s buffer when it has `src`'s size.
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        _par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        Identity::check(src)?;
+        if out.plane.dimensions() == src.dimensions() && out.plane.len() == src.len() {
+            out.plane.copy_from_slice(src);
+        } else {
+            out.plane = src.clone();
+        }
+        out.map = PixelMap::identity(src.width(), src.height());
+        Ok(out)
+    }
+
     fn name(&self) -> &'static str {
         "identity"
     }
@@ -72,6 +161,14 @@ impl<T: PlaneTransform + ?Sized> PlaneTransform for Box<T> {
     fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
         (**self).apply_shared(src, par)
     }
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        (**self).apply_shared_into(src, par, out)
+    }
     fn name(&self) -> &'static str {
         (**self).name()
     }
@@ -83,6 +180,14 @@ impl<T: PlaneTransform + ?Sized> PlaneTransform for std::sync::Arc<T> {
     }
     fn apply_shared(&self, src: &Plane, par: Par) -> Result<Cow<'_, Mapped>, EntropyError> {
         (**self).apply_shared(src, par)
+    }
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        (**self).apply_shared_into(src, par, out)
     }
     fn name(&self) -> &'static str {
         (**self).name()

@@ -86,6 +86,55 @@ pub(crate) fn transform_pair<'t, T: PlaneTransform + ?Sized>(
     ))
 }
 
+/// The planes [`with_transformed_pair`] transforms into, kept per thread.
+struct PairPlanes([Mapped; 2]);
+
+impl Default for PairPlanes {
+    fn default() -> Self {
+        let empty = || Mapped {
+            plane: Plane::new(0, 0),
+            map: PixelMap::identity(0, 0),
+        };
+        Self([empty(), empty()])
+    }
+}
+
+thread_local! {
+    /// The thread's [`PairPlanes`].
+    static PAIR_PLANES: std::cell::RefCell<PairPlanes> =
+        std::cell::RefCell::new(PairPlanes::default());
+}
+
+/// `work` on the transforms of both images ([`transform_pair`]'s planes,
+/// bit for bit), made in the thread's kept planes or borrowed where the
+/// transform holds them ([`PlaneTransform::apply_shared_into`]): no plane
+/// allocated per call. Planes above [`crate::MAX_KEPT_WORKSPACE_PX`] pixels
+/// are not kept.
+pub(crate) fn with_transformed_pair<T: PlaneTransform + ?Sized, R>(
+    transform: &T,
+    reference: &Plane,
+    live: &Plane,
+    par: Par,
+    work: impl FnOnce(&Mapped, &Mapped) -> Result<R, MotionError>,
+) -> Result<R, MotionError> {
+    let pixels = reference.width() as usize * reference.height() as usize;
+    crate::with_kept_workspace(&PAIR_PLANES, pixels, |PairPlanes([r_out, l_out])| {
+        let r = transform
+            .apply_shared_into(reference, par, r_out)
+            .map_err(|source| MotionError::Transform {
+                which: "reference",
+                source,
+            })?;
+        let l = transform
+            .apply_shared_into(live, par, l_out)
+            .map_err(|source| MotionError::Transform {
+                which: "live",
+                source,
+            })?;
+        work(r, l)
+    })
+}
+
 pub(crate) fn check_images(reference: &Plane, live: &Plane) -> Result<(), MotionError> {
     if reference.dimensions() != live.dimensions() {
         return Err(MotionError::SizeMismatch {
@@ -119,11 +168,12 @@ impl<T: PlaneTransform, F: FlowEstimator, M: MotionFit> Aligner for FlowFitAlign
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
-        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
-        let field = self.flow.estimate(&r, &l, par)?;
-        let estimate = self.fit.fit(&field)?;
-        // the shared assessment, default thresholds
-        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
+        with_transformed_pair(&self.transform, reference, live, par, |r, l| {
+            let field = self.flow.estimate(r, l, par)?;
+            let estimate = self.fit.fit(&field)?;
+            // the shared assessment, default thresholds
+            Ok(assess_estimate(estimate, r, l, &AssessConfig::defaults()))
+        })
     }
 }
 
@@ -144,10 +194,11 @@ impl<T: PlaneTransform> Aligner for DirectAligner<T> {
         par: Par,
     ) -> Result<MotionEstimate, MotionError> {
         check_images(reference, live)?;
-        let (r, l) = transform_pair(&self.transform, reference, live, par)?;
-        // the estimator checks the pair and the finiteness of its result
-        let estimate = self.estimator.estimate(&r, &l, par)?;
-        Ok(assess_estimate(estimate, &r, &l, &AssessConfig::defaults()))
+        with_transformed_pair(&self.transform, reference, live, par, |r, l| {
+            // the estimator checks the pair and the finiteness of its result
+            let estimate = self.estimator.estimate(r, l, par)?;
+            Ok(assess_estimate(estimate, r, l, &AssessConfig::defaults()))
+        })
     }
 }
 

@@ -181,6 +181,29 @@ impl PlaneTransform for MemoTransform {
         }
     }
 
+    /// A source's memoised transform borrowed; any other plane transformed
+    /// into `out` by the memo's transform.
+    fn apply_shared_into<'a>(
+        &'a self,
+        src: &Plane,
+        par: Par,
+        out: &'a mut Mapped,
+    ) -> Result<&'a Mapped, EntropyError> {
+        match self.memo.find(src, self.hint.load(Ordering::Relaxed)) {
+            Some(k) => {
+                self.hint.store(k + 1, Ordering::Relaxed);
+                match self.memo.transformed(k, src, par)? {
+                    Cow::Borrowed(mapped) => Ok(mapped),
+                    Cow::Owned(mapped) => {
+                        *out = mapped;
+                        Ok(out)
+                    }
+                }
+            }
+            None => self.memo.transform.apply_shared_into(src, par, out),
+        }
+    }
+
     fn name(&self) -> &'static str {
         self.memo.transform.name()
     }

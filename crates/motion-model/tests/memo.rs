@@ -7,7 +7,7 @@
 use std::borrow::Cow;
 use std::sync::Arc;
 
-use entropy_image::{Par, Plane, PlaneTransform, plane_from_vec};
+use entropy_image::{Mapped, Par, PixelMap, Plane, PlaneTransform, plane_from_vec};
 use motion_model::{
     AlignerSpec, EntropyModelKind, EstimatorKind, MemoTransform, TransformKind, TransformMemo,
 };
@@ -114,6 +114,26 @@ fn only_bit_equal_planes_are_served() {
     let other = handle.apply_shared(&nearly, Par::Seq).unwrap();
     assert!(matches!(other, Cow::Owned(_)));
     assert_eq!(*other, transform.apply(&nearly, Par::Seq).unwrap());
+    assert_eq!(memo.computed(), 1);
+    // into a caller's plane: the source served borrowed (the memo's own
+    // plane, `out` untouched), any other plane made in `out`
+    let mut out = Mapped {
+        plane: Plane::new(0, 0),
+        map: PixelMap::identity(0, 0),
+    };
+    let served = handle
+        .apply_shared_into(&source, Par::Seq, &mut out)
+        .unwrap();
+    assert!(std::ptr::eq(
+        served,
+        &*handle.apply_shared(&source, Par::Seq).unwrap()
+    ));
+    assert_eq!(*served, transform.apply(&source, Par::Seq).unwrap());
+    let made = handle
+        .apply_shared_into(&nearly, Par::Seq, &mut out)
+        .unwrap();
+    assert_eq!(*made, transform.apply(&nearly, Par::Seq).unwrap());
+    assert_eq!(out, transform.apply(&nearly, Par::Seq).unwrap());
     assert_eq!(memo.computed(), 1);
 
     let mut bad = (*source).clone();

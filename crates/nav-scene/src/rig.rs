@@ -168,25 +168,34 @@ impl ReferenceRig {
         // the snapshot in this thread's buffer (no allocation and zeroing
         // per image; a nested render gets its own)
         SNAPSHOT.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut snapshot) => {
-                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut snapshot)
+            Ok(mut buffers) => {
+                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut buffers)
             }
-            Err(_) => {
-                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut Plane::new(0, 0))
-            }
+            Err(_) => self.resample_snapshot(
+                map,
+                snapshot_pose,
+                size,
+                ratio,
+                &mut SnapshotBuffers::default(),
+            ),
         })
     }
 
     /// [`ReferenceRig::render`] after the pose check: the snapshot of `size`
-    /// at `snapshot_pose` into `snapshot`, resampled at `ratio`.
+    /// at `snapshot_pose` into `buffers`, resampled at `ratio`.
     fn resample_snapshot(
         &self,
         map: &Map,
         snapshot_pose: Pose,
         size: u32,
         ratio: f64,
-        snapshot: &mut Plane,
+        buffers: &mut SnapshotBuffers,
     ) -> Result<Plane, SceneError> {
+        let SnapshotBuffers {
+            snapshot,
+            taps,
+            lerped,
+        } = buffers;
         if snapshot.dimensions() != (size, size) {
             *snapshot = Plane::new(size, size);
         }
@@ -199,11 +208,12 @@ impl ReferenceRig {
         let sw = size as usize;
         let src = snapshot.as_raw();
         // Sample positions per axis (the same along rows and columns).
-        let taps = taps(centre_s, c, ratio, n, sw);
+        taps_into(centre_s, c, ratio, n, sw, taps);
         let out = pulp::Arch::new().dispatch(Resample {
             src,
             sw,
-            taps: &taps,
+            taps,
+            lerped,
         });
         let side = n as u32;
         Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
@@ -214,9 +224,29 @@ impl ReferenceRig {
     }
 }
 
+/// [`ReferenceRig::render`]'s buffers: the snapshot, the taps and the
+/// lerped rows (every value rewritten for each image, so the result does
+/// not depend on them).
+struct SnapshotBuffers {
+    snapshot: Plane,
+    taps: Vec<(usize, f32)>,
+    lerped: LerpedRows<f32>,
+}
+
+impl Default for SnapshotBuffers {
+    fn default() -> Self {
+        Self {
+            snapshot: Plane::new(0, 0),
+            taps: Vec::new(),
+            lerped: LerpedRows::new(0),
+        }
+    }
+}
+
 thread_local! {
-    /// [`ReferenceRig::render`]'s snapshot buffer.
-    static SNAPSHOT: std::cell::RefCell<Plane> = std::cell::RefCell::new(Plane::new(0, 0));
+    /// [`ReferenceRig::render`]'s buffers, kept from image to image.
+    static SNAPSHOT: std::cell::RefCell<SnapshotBuffers> =
+        std::cell::RefCell::new(SnapshotBuffers::default());
 }
 
 /// The two snapshot rows an output row lerps between, each already lerped
@@ -239,6 +269,16 @@ impl<T: Copy + Default> LerpedRows<T> {
         }
     }
 
+    /// The state of [`LerpedRows::new`]`(len)` in these buffers (no row
+    /// lerped yet, so every value is written before it is read).
+    fn reset(&mut self, len: usize) {
+        self.rows = [usize::MAX; 2];
+        for row in [&mut self.upper, &mut self.lower] {
+            row.clear();
+            row.resize(len, T::default());
+        }
+    }
+
     /// Rows `iy` and `iy + 1` lerped by `lerp(row, out)`, reusing those
     /// already lerped.
     #[inline(always)]
@@ -256,25 +296,33 @@ impl<T: Copy + Default> LerpedRows<T> {
     }
 }
 
-/// The `n` sample positions of one axis: the source cell `i` (kept inside
-/// a `sw`-pixel side) and the fraction within it of output pixel `k` at
-/// `centre_s + (k − c)·ratio`.
+/// [`taps_into`] as a new `Vec` (the tests').
+#[cfg(test)]
 fn taps(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize) -> Vec<(usize, f32)> {
-    (0..n)
-        .map(|k| {
-            let p = centre_s + (k as f64 - c) * ratio;
-            let i = (p.floor().max(0.0) as usize).min(sw - 2);
-            (i, (p - i as f64) as f32)
-        })
-        .collect()
+    let mut taps = Vec::new();
+    taps_into(centre_s, c, ratio, n, sw, &mut taps);
+    taps
 }
 
-/// [`resample`] compiled for the dispatched instruction set (pulp; the same
+/// The `n` sample positions of one axis into `taps` (its buffer reused):
+/// the source cell `i` (kept inside a `sw`-pixel side) and the fraction
+/// within it of output pixel `k` at `centre_s + (k − c)·ratio`.
+fn taps_into(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize, taps: &mut Vec<(usize, f32)>) {
+    taps.clear();
+    taps.extend((0..n).map(|k| {
+        let p = centre_s + (k as f64 - c) * ratio;
+        let i = (p.floor().max(0.0) as usize).min(sw - 2);
+        (i, (p - i as f64) as f32)
+    }));
+}
+
+/// [`resample_with`] compiled for the dispatched instruction set (pulp; the same
 /// operations per pixel, so the same bits on every one).
 struct Resample<'a> {
     src: &'a [f32],
     sw: usize,
     taps: &'a [(usize, f32)],
+    lerped: &'a mut LerpedRows<f32>,
 }
 
 impl pulp::WithSimd for Resample<'_> {
@@ -282,18 +330,30 @@ impl pulp::WithSimd for Resample<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f32> {
-        resample(self.src, self.sw, self.taps)
+        resample_with(self.src, self.sw, self.taps, self.lerped)
     }
+}
+
+/// [`resample_with`] with new lerped rows (the tests').
+#[cfg(test)]
+fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+    resample_with(src, sw, taps, &mut LerpedRows::new(0))
 }
 
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
 /// snapshot `src` (rows `sw` apart) at `taps` along both axes (left sample,
 /// fraction; the left samples nondecreasing). Each snapshot row is lerped
-/// along the taps once ([`LerpedRows`]) with the same
-/// operations as lerping both rows per output row, so the same bits (test
+/// along the taps once ([`LerpedRows`], kept in `lerped` from image to
+/// image and reset first) with the same operations as lerping both rows
+/// per output row, so the same bits (test
 /// `resample_equals_the_per_row_lerps`).
 #[inline(always)]
-fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+fn resample_with(
+    src: &[f32],
+    sw: usize,
+    taps: &[(usize, f32)],
+    lerped: &mut LerpedRows<f32>,
+) -> Vec<f32> {
     let n = taps.len();
     // (filled row by row: no zeroing first)
     let mut out = Vec::with_capacity(n * n);
@@ -303,7 +363,7 @@ fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
             *value = line[ix] + fx * (line[ix + 1] - line[ix]);
         }
     };
-    let mut lerped = LerpedRows::new(n);
+    lerped.reset(n);
     for &(iy, fy) in taps {
         let (upper, lower) = lerped.at(iy, &lerp_row);
         out.extend(
