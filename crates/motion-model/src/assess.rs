@@ -860,10 +860,33 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
     };
     let centre = reference.map.source_centre();
     let warp = PlaneWarp::new(affine, &reference.map, &live.map, centre);
+    // the row buffer kept in the thread (a nested call gets its own)
+    ZNCC_ROW.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut lives) => zncc_sums(reference, (&view, (lw, lh)), &warp, stride, &mut lives),
+        Err(_) => zncc_sums(reference, (&view, (lw, lh)), &warp, stride, &mut Vec::new()),
+    })
+}
+
+thread_local! {
+    /// [`zncc_overlap`]'s row of live samples.
+    static ZNCC_ROW: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// [`zncc_overlap`] after its checks, the live samples of a row in `lives`.
+fn zncc_sums(
+    reference: &Mapped,
+    (view, (lw, lh)): (&PlaneView<'_>, (usize, usize)),
+    warp: &PlaneWarp,
+    stride: usize,
+    lives: &mut Vec<f32>,
+) -> (f64, f64) {
+    let (w, h) = (
+        reference.plane.width() as usize,
+        reference.plane.height() as usize,
+    );
     let r = reference.plane.as_raw();
     let mut s = [0.0_f64; 5];
     let (mut n, mut sampled) = (0usize, 0usize);
-    let mut lives: Vec<f32> = Vec::new();
     for i in 0..h {
         let (j0, j1) = warp.row_interval(i, (0, w - 1), (lw, lh));
         n += j1.saturating_sub(j0);
@@ -877,7 +900,7 @@ pub(crate) fn zncc_overlap(reference: &Mapped, live: &Mapped, affine: &Affine) -
         // the row's live samples in one pass (in lanes), then the sums in
         // column order, as point by point
         lives.resize(columns.len(), 0.0);
-        view.bilinear_clamped_line((ax, ay), (warp.xx, warp.yx), first, stride, &mut lives);
+        view.bilinear_clamped_line((ax, ay), (warp.xx, warp.yx), first, stride, lives);
         for (j, &live) in columns.zip(lives.iter()) {
             let lv = f64::from(live);
             let rv = f64::from(r[i * w + j]);

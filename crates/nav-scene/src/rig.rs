@@ -156,6 +156,36 @@ impl ReferenceRig {
     /// [`SceneError::InvalidPose`] and [`SceneError::OutOfMap`] as
     /// [`Camera::render`], for the snapshot.
     pub fn render(&self, map: &Map, pose: Pose) -> Result<Plane, SceneError> {
+        let mut out = Plane::new(0, 0);
+        self.render_into(map, pose, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`ReferenceRig::render`] into `out`, its buffer reused (a loop of
+    /// images of one size allocates nothing): the same image.
+    ///
+    /// # Errors
+    /// As [`ReferenceRig::render`]; `out` then holds no meaningful image.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use nav_scene::{Camera, CameraConfig, Map, Plane, Pose, ReferenceRig};
+    ///
+    /// let texture = (0..300 * 300).map(|k| ((k % 300 * 7 + k / 300 * 13) % 17) as f32 / 17.0);
+    /// let plane = Plane::from_raw(300, 300, texture.collect()).ok_or("size")?;
+    /// let map = Map::from_plane(plane, 2.8)?;
+    /// let camera = Camera::new(CameraConfig { size_px: 32, ..CameraConfig::paper() })?;
+    /// let rig = ReferenceRig::paper(camera);
+    /// let mut out = Plane::new(0, 0);
+    /// for z_m in [1900.0, 1960.0] {
+    ///     let pose = Pose { x_m: 420.0, y_m: 420.0, z_m, yaw_rad: 0.0 };
+    ///     rig.render_into(&map, pose, &mut out)?;
+    ///     assert_eq!(out, rig.render(&map, pose)?);
+    /// }
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn render_into(&self, map: &Map, pose: Pose, out: &mut Plane) -> Result<(), SceneError> {
         if !(pose.z_m.is_finite() && pose.z_m > 0.0) {
             return Err(SceneError::InvalidPose {
                 x_m: pose.x_m,
@@ -169,7 +199,7 @@ impl ReferenceRig {
         // per image; a nested render gets its own)
         SNAPSHOT.with(|cell| match cell.try_borrow_mut() {
             Ok(mut buffers) => {
-                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut buffers)
+                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut buffers, out)
             }
             Err(_) => self.resample_snapshot(
                 map,
@@ -177,12 +207,13 @@ impl ReferenceRig {
                 size,
                 ratio,
                 &mut SnapshotBuffers::default(),
+                out,
             ),
         })
     }
 
     /// [`ReferenceRig::render`] after the pose check: the snapshot of `size`
-    /// at `snapshot_pose` into `buffers`, resampled at `ratio`.
+    /// at `snapshot_pose` into `buffers`, resampled at `ratio` into `out`.
     fn resample_snapshot(
         &self,
         map: &Map,
@@ -190,7 +221,8 @@ impl ReferenceRig {
         size: u32,
         ratio: f64,
         buffers: &mut SnapshotBuffers,
-    ) -> Result<Plane, SceneError> {
+        out: &mut Plane,
+    ) -> Result<(), SceneError> {
         let SnapshotBuffers {
             snapshot,
             taps,
@@ -209,18 +241,20 @@ impl ReferenceRig {
         let src = snapshot.as_raw();
         // Sample positions per axis (the same along rows and columns).
         taps_into(centre_s, c, ratio, n, sw, taps);
-        let out = pulp::Arch::new().dispatch(Resample {
+        let values = pulp::Arch::new().dispatch(Resample {
             src,
             sw,
             taps,
             lerped,
+            out: std::mem::replace(out, Plane::new(0, 0)).into_raw(),
         });
         let side = n as u32;
-        Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
+        *out = Plane::from_raw(side, side, values).ok_or(SceneError::BufferSize {
             width: side,
             height: side,
             expected: side,
-        })
+        })?;
+        Ok(())
     }
 }
 
@@ -323,6 +357,8 @@ struct Resample<'a> {
     sw: usize,
     taps: &'a [(usize, f32)],
     lerped: &'a mut LerpedRows<f32>,
+    /// The buffer the image is written into.
+    out: Vec<f32>,
 }
 
 impl pulp::WithSimd for Resample<'_> {
@@ -330,14 +366,18 @@ impl pulp::WithSimd for Resample<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f32> {
-        resample_with(self.src, self.sw, self.taps, self.lerped)
+        let mut out = self.out;
+        resample_with(self.src, self.sw, self.taps, self.lerped, &mut out);
+        out
     }
 }
 
 /// [`resample_with`] with new lerped rows (the tests').
 #[cfg(test)]
 fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
-    resample_with(src, sw, taps, &mut LerpedRows::new(0))
+    let mut out = Vec::new();
+    resample_with(src, sw, taps, &mut LerpedRows::new(0), &mut out);
+    out
 }
 
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
@@ -346,17 +386,19 @@ fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
 /// along the taps once ([`LerpedRows`], kept in `lerped` from image to
 /// image and reset first) with the same operations as lerping both rows
 /// per output row, so the same bits (test
-/// `resample_equals_the_per_row_lerps`).
+/// `resample_equals_the_per_row_lerps`). Into `out`, its buffer reused.
 #[inline(always)]
 fn resample_with(
     src: &[f32],
     sw: usize,
     taps: &[(usize, f32)],
     lerped: &mut LerpedRows<f32>,
-) -> Vec<f32> {
+    out: &mut Vec<f32>,
+) {
     let n = taps.len();
     // (filled row by row: no zeroing first)
-    let mut out = Vec::with_capacity(n * n);
+    out.clear();
+    out.reserve(n * n);
     let lerp_row = |r: usize, row: &mut [f32]| {
         let line = &src[r * sw..(r + 1) * sw];
         for (value, &(ix, fx)) in row.iter_mut().zip(taps) {
@@ -373,7 +415,6 @@ fn resample_with(
                 .map(|(&upper, &lower)| upper + fy * (lower - upper)),
         );
     }
-    out
 }
 
 #[cfg(test)]
@@ -436,6 +477,24 @@ impl Imager {
         match self {
             Imager::Camera(camera) => camera.render(map, pose),
             Imager::Rig(rig) => rig.render(map, pose),
+        }
+    }
+
+    /// [`Imager::render`] into `out`, its buffer reused when it has the
+    /// image's size (replaced otherwise): the same image.
+    ///
+    /// # Errors
+    /// As [`Imager::render`]; `out` then holds no meaningful image.
+    pub fn render_into(&self, map: &Map, pose: Pose, out: &mut Plane) -> Result<(), SceneError> {
+        match self {
+            Imager::Camera(camera) => {
+                let n = camera.size();
+                if out.dimensions() != (n, n) {
+                    *out = Plane::new(n, n);
+                }
+                camera.render_into(map, pose, out)
+            }
+            Imager::Rig(rig) => rig.render_into(map, pose, out),
         }
     }
 

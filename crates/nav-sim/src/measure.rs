@@ -1,6 +1,6 @@
 //! Measurement sources: the image path (scene + aligner) and the oracle.
 
-use entropy_image::Par;
+use entropy_image::{Par, Plane};
 use motion_model::{
     Affine, Aligner, GroundSampling, MotionEstimate, PoseOffset, Status, affine_from_pose,
     pose_offset, pose_offset_with_covariance,
@@ -360,6 +360,35 @@ impl Measure for OracleMeasure {
     }
 }
 
+thread_local! {
+    /// The reference and live images of [`ImageMeasure`]'s steps, kept per
+    /// thread from step to step.
+    static STEP_IMAGES: std::cell::RefCell<[Plane; 2]> =
+        std::cell::RefCell::new([Plane::new(0, 0), Plane::new(0, 0)]);
+}
+
+/// Images of more pixels than this are not kept in [`STEP_IMAGES`].
+const MAX_KEPT_IMAGE_PX: usize = 1024 * 1024;
+
+/// `work` on the thread's two kept step images (new ones when they are in
+/// use); images above [`MAX_KEPT_IMAGE_PX`] are dropped afterwards.
+fn with_step_images<R>(
+    work: impl FnOnce(&mut [Plane; 2]) -> Result<R, NavError>,
+) -> Result<R, NavError> {
+    STEP_IMAGES.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut images) => {
+            let result = work(&mut images);
+            for image in images.iter_mut() {
+                if image.len() > MAX_KEPT_IMAGE_PX {
+                    *image = Plane::new(0, 0);
+                }
+            }
+            result
+        }
+        Err(_) => work(&mut [Plane::new(0, 0), Plane::new(0, 0)]),
+    })
+}
+
 /// The real measurement: render the reference image at the planned pose and
 /// the live image at the true pose, align them, convert the affine to an
 /// offset with [`offset_from_affine`].
@@ -395,14 +424,22 @@ impl<S: Scene, A: Aligner> Measure for ImageMeasure<S, A> {
         step: usize,
         prior: Option<&PoseDelta>,
     ) -> Result<Measurement, NavError> {
-        let reference = self.scene.render_shared(planned, Role::Reference, step)?;
-        let live = self.scene.render_shared(truth, Role::Live, step)?;
         let prior = prior
             .filter(|p| p.is_finite())
             .and_then(|p| affine_between(planned, &planned.moved_by(p), &self.sampling).ok());
-        let estimate = self
-            .aligner
-            .align_from(&reference, &live, prior.as_ref(), self.par)?;
+        // both images in the thread's kept planes (or borrowed from the
+        // scene): no image allocated per step
+        let estimate = with_step_images(|[reference_out, live_out]| {
+            let reference =
+                self.scene
+                    .render_shared_into(planned, Role::Reference, step, reference_out)?;
+            let live = self
+                .scene
+                .render_shared_into(truth, Role::Live, step, live_out)?;
+            Ok(self
+                .aligner
+                .align_from(reference, live, prior.as_ref(), self.par)?)
+        })?;
         let offset = offset_from_affine(&estimate.affine, planned, &self.sampling)?;
         // A non-finite parameter covariance leaves the measurement without
         // one (the fixed R), it does not fail it.

@@ -49,6 +49,32 @@ pub trait Scene {
         self.render(pose, role, step).map(Cow::Owned)
     }
 
+    /// [`Scene::render_shared`] without allocating an image where the scene
+    /// can help it: an image the scene holds is borrowed, any other is
+    /// rendered into `out` (its buffer reused when it has the image's size,
+    /// as a caller keeping `out` from step to step has). The same image
+    /// either way; after an error, `out` holds no meaningful image. The
+    /// default moves [`Scene::render_shared`]'s owned image into `out`;
+    /// [`MapScene`] renders into it.
+    ///
+    /// # Errors
+    /// As [`Scene::render`].
+    fn render_shared_into<'a>(
+        &'a self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+        out: &'a mut Plane,
+    ) -> Result<&'a Plane, NavError> {
+        match self.render_shared(pose, role, step)? {
+            Cow::Borrowed(image) => Ok(image),
+            Cow::Owned(image) => {
+                *out = image;
+                Ok(out)
+            }
+        }
+    }
+
     /// Whether [`Scene::render`] at `pose` stays on the map.
     fn contains(&self, pose: &Pose, role: Role) -> bool;
 }
@@ -89,10 +115,33 @@ impl Scene for MapScene {
         let pose = *pose;
         match role {
             Role::Reference => Ok(self.reference.render(&self.map, pose)?),
-            Role::Live => self.live_image(pose, |appearance, image| {
-                appearance.apply(image, self.noise_seed(step))
-            }),
+            Role::Live => {
+                let mut out = Plane::new(0, 0);
+                self.live_image_into(pose, &mut out, |appearance, image, out| {
+                    appearance.apply_into(image, self.noise_seed(step), out)
+                })?;
+                Ok(out)
+            }
         }
+    }
+
+    /// Rendered into `out` (the reference by [`Imager::render_into`], the
+    /// live image's appearance by [`Appearance::apply_into`]).
+    fn render_shared_into<'a>(
+        &'a self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+        out: &'a mut Plane,
+    ) -> Result<&'a Plane, NavError> {
+        let pose = *pose;
+        match role {
+            Role::Reference => self.reference.render_into(&self.map, pose, out)?,
+            Role::Live => self.live_image_into(pose, out, |appearance, image, out| {
+                appearance.apply_into(image, self.noise_seed(step), out)
+            })?,
+        }
+        Ok(out)
     }
 
     fn contains(&self, pose: &Pose, role: Role) -> bool {
@@ -124,20 +173,25 @@ impl MapScene {
     /// As [`Scene::render`]; a `noise` of the wrong length when the
     /// appearance has noise.
     pub fn render_live_with_noise(&self, pose: &Pose, noise: &[f32]) -> Result<Plane, NavError> {
-        self.live_image(*pose, |appearance, image| {
-            appearance.apply_with_noise(image, noise)
-        })
+        let mut out = Plane::new(0, 0);
+        self.live_image_into(*pose, &mut out, |appearance, image, out| {
+            *out = appearance.apply_with_noise(image, noise)?;
+            Ok(())
+        })?;
+        Ok(out)
     }
 
-    /// The live image at `pose`: the live camera over the live ground, then
-    /// the appearance change by `apply` (skipped when neutral). The camera
-    /// image under an appearance change is rendered into the thread's
-    /// reused buffer ([`CAMERA_IMAGE`]), not a new plane.
-    fn live_image(
+    /// The live image at `pose` into `out`: the live camera over the live
+    /// ground, then the appearance change by `apply(appearance, camera
+    /// image, out)` (skipped when neutral). The camera image under an
+    /// appearance change is rendered into the thread's reused buffer
+    /// ([`CAMERA_IMAGE`]), not a new plane.
+    fn live_image_into(
         &self,
         pose: Pose,
-        apply: impl FnOnce(&Appearance, &Plane) -> Result<Plane, nav_scene::SceneError>,
-    ) -> Result<Plane, NavError> {
+        out: &mut Plane,
+        apply: impl FnOnce(&Appearance, &Plane, &mut Plane) -> Result<(), nav_scene::SceneError>,
+    ) -> Result<(), NavError> {
         if !self.world_covers(pose)
             && let Some(world) = &self.world
         {
@@ -152,7 +206,11 @@ impl MapScene {
             });
         }
         if self.appearance == Appearance::neutral() {
-            return Ok(self.live.render(self.live_ground(), pose)?);
+            let n = self.live.size();
+            if out.dimensions() != (n, n) {
+                *out = Plane::new(n, n);
+            }
+            return Ok(self.live.render_into(self.live_ground(), pose, out)?);
         }
         CAMERA_IMAGE.with(|cell| match cell.try_borrow_mut() {
             Ok(mut image) => {
@@ -162,12 +220,12 @@ impl MapScene {
                 }
                 self.live
                     .render_into(self.live_ground(), pose, &mut image)?;
-                Ok(apply(&self.appearance, &image)?)
+                Ok(apply(&self.appearance, &image, out)?)
             }
             // (not reentrant today; a nested render would get its own)
             Err(_) => {
                 let image = self.live.render(self.live_ground(), pose)?;
-                Ok(apply(&self.appearance, &image)?)
+                Ok(apply(&self.appearance, &image, out)?)
             }
         })
     }

@@ -223,6 +223,30 @@ impl Scene for SharedReferences {
         }
     }
 
+    /// The shared reference borrowed; a live image with the shared noise
+    /// made as by [`SharedReferences::render`]; anything else rendered into
+    /// `out` by the scene.
+    fn render_shared_into<'a>(
+        &'a self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+        out: &'a mut Plane,
+    ) -> Result<&'a Plane, NavError> {
+        if let Some(image) = self.shared_reference(pose, role, step) {
+            return Ok(&**image);
+        }
+        if role == Role::Live
+            && self.scene.appearance.noise_sigma > 0.0
+            && let Some(refs) = &self.references
+            && let Some(noise) = refs.noise(&self.scene, step)
+        {
+            *out = self.scene.render_live_with_noise(pose, noise)?;
+            return Ok(out);
+        }
+        self.scene.render_shared_into(pose, role, step, out)
+    }
+
     fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
         if let Some(image) = self.shared_reference(pose, role, step) {
             return Ok(Plane::clone(image));
