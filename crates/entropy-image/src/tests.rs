@@ -856,3 +856,102 @@ proptest! {
         prop_assert!(max_abs_diff(&fixed, &naive) <= 1e-5);
     }
 }
+
+/// The CEI strips' buffers are kept per thread (no allocation per strip):
+/// a CEI after others of other sizes, blocks, floors and kernels on the same
+/// thread gives the bits of the same CEI on a new thread (new buffers).
+#[test]
+fn kept_strip_buffers_give_the_bits_of_new_ones() {
+    let configs = [
+        CeiConfig::paper(),
+        CeiConfig {
+            contrast_floor: 0.0,
+            ..CeiConfig::paper()
+        },
+        CeiConfig {
+            contrast: Block::square(3),
+            entropy: Block {
+                size: [7, 11],
+                stride: [2, 1],
+            },
+            ..CeiConfig::paper()
+        },
+    ];
+    let planes = [
+        textured(90, 70, 1),
+        textured(41, 150, 2),
+        textured(64, 64, 3),
+    ];
+    let run = |cfg: &CeiConfig, p: &Plane, kernel: Kernel| {
+        let [ow, oh] = cfg
+            .output_size(p.width() as usize, p.height() as usize)
+            .unwrap();
+        let mut out = vec![f32::NAN; ow * oh];
+        cfg.apply_into_with(p, Par::Seq, kernel, &mut out).unwrap();
+        out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    };
+    for kernel in [Kernel::Simd, Kernel::Scalar] {
+        for (k, cfg) in configs.iter().enumerate() {
+            for (m, p) in planes.iter().enumerate() {
+                // first every other combination on this thread
+                for (other_cfg, other_p) in configs.iter().zip(planes.iter().rev()) {
+                    run(other_cfg, other_p, Kernel::Simd);
+                    run(other_cfg, other_p, Kernel::Scalar);
+                }
+                let kept = run(cfg, p, kernel);
+                let new = std::thread::scope(|s| s.spawn(|| run(cfg, p, kernel)).join().unwrap());
+                assert_eq!(kept, new, "config {k}, plane {m}, {kernel:?}");
+            }
+        }
+    }
+}
+
+/// `apply_shared_into` with one kept `out` over images of changing sizes
+/// (its buffer reused or replaced): `apply`'s plane and map bit for bit, for
+/// every transform of the crate (the gradient by the trait's default) and
+/// through a `Box<dyn PlaneTransform>`; an error leaves the next call
+/// unaffected.
+#[test]
+fn apply_shared_into_is_apply_in_a_kept_plane() {
+    let transforms: Vec<Box<dyn PlaneTransform>> = vec![
+        Box::new(CeiConfig::paper()),
+        Box::new(CeiConfig {
+            model: EntropyModel::Histogram { bins: 16 },
+            ..CeiConfig::paper()
+        }),
+        Box::new(IeiConfig::paper()),
+        Box::new(Identity),
+        Box::new(GradientMagnitude::default()),
+    ];
+    let images = [
+        textured(40, 30, 1),
+        textured(40, 30, 2),
+        textured(7, 7, 3),
+        textured(64, 33, 4),
+        textured(40, 30, 5),
+    ];
+    let bits = |m: &Mapped| {
+        let values: Vec<u32> = m.plane.iter().map(|v| v.to_bits()).collect();
+        (m.plane.dimensions(), values, format!("{:?}", m.map))
+    };
+    for transform in &transforms {
+        let mut out = Mapped {
+            plane: Plane::new(0, 0),
+            map: PixelMap::identity(0, 0),
+        };
+        for image in &images {
+            let expected = transform.apply(image, Par::Seq);
+            let got = transform.apply_shared_into(image, Par::Seq, &mut out);
+            match (got, expected) {
+                (Ok(got), Ok(expected)) => assert_eq!(bits(got), bits(&expected)),
+                (Err(e), Err(f)) => assert_eq!(e.to_string(), f.to_string()),
+                (got, expected) => panic!(
+                    "{}: {:?} vs {:?}",
+                    transform.name(),
+                    got.map(|_| ()),
+                    expected.map(|_| ())
+                ),
+            }
+        }
+    }
+}

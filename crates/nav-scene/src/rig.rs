@@ -156,6 +156,36 @@ impl ReferenceRig {
     /// [`SceneError::InvalidPose`] and [`SceneError::OutOfMap`] as
     /// [`Camera::render`], for the snapshot.
     pub fn render(&self, map: &Map, pose: Pose) -> Result<Plane, SceneError> {
+        let mut out = Plane::new(0, 0);
+        self.render_into(map, pose, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`ReferenceRig::render`] into `out`, its buffer reused (a loop of
+    /// images of one size allocates nothing): the same image.
+    ///
+    /// # Errors
+    /// As [`ReferenceRig::render`]; `out` then holds no meaningful image.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use nav_scene::{Camera, CameraConfig, Map, Plane, Pose, ReferenceRig};
+    ///
+    /// let texture = (0..300 * 300).map(|k| ((k % 300 * 7 + k / 300 * 13) % 17) as f32 / 17.0);
+    /// let plane = Plane::from_raw(300, 300, texture.collect()).ok_or("size")?;
+    /// let map = Map::from_plane(plane, 2.8)?;
+    /// let camera = Camera::new(CameraConfig { size_px: 32, ..CameraConfig::paper() })?;
+    /// let rig = ReferenceRig::paper(camera);
+    /// let mut out = Plane::new(0, 0);
+    /// for z_m in [1900.0, 1960.0] {
+    ///     let pose = Pose { x_m: 420.0, y_m: 420.0, z_m, yaw_rad: 0.0 };
+    ///     rig.render_into(&map, pose, &mut out)?;
+    ///     assert_eq!(out, rig.render(&map, pose)?);
+    /// }
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn render_into(&self, map: &Map, pose: Pose, out: &mut Plane) -> Result<(), SceneError> {
         if !(pose.z_m.is_finite() && pose.z_m > 0.0) {
             return Err(SceneError::InvalidPose {
                 x_m: pose.x_m,
@@ -168,25 +198,36 @@ impl ReferenceRig {
         // the snapshot in this thread's buffer (no allocation and zeroing
         // per image; a nested render gets its own)
         SNAPSHOT.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut snapshot) => {
-                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut snapshot)
+            Ok(mut buffers) => {
+                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut buffers, out)
             }
-            Err(_) => {
-                self.resample_snapshot(map, snapshot_pose, size, ratio, &mut Plane::new(0, 0))
-            }
+            Err(_) => self.resample_snapshot(
+                map,
+                snapshot_pose,
+                size,
+                ratio,
+                &mut SnapshotBuffers::default(),
+                out,
+            ),
         })
     }
 
     /// [`ReferenceRig::render`] after the pose check: the snapshot of `size`
-    /// at `snapshot_pose` into `snapshot`, resampled at `ratio`.
+    /// at `snapshot_pose` into `buffers`, resampled at `ratio` into `out`.
     fn resample_snapshot(
         &self,
         map: &Map,
         snapshot_pose: Pose,
         size: u32,
         ratio: f64,
-        snapshot: &mut Plane,
-    ) -> Result<Plane, SceneError> {
+        buffers: &mut SnapshotBuffers,
+        out: &mut Plane,
+    ) -> Result<(), SceneError> {
+        let SnapshotBuffers {
+            snapshot,
+            taps,
+            lerped,
+        } = buffers;
         if snapshot.dimensions() != (size, size) {
             *snapshot = Plane::new(size, size);
         }
@@ -199,24 +240,47 @@ impl ReferenceRig {
         let sw = size as usize;
         let src = snapshot.as_raw();
         // Sample positions per axis (the same along rows and columns).
-        let taps = taps(centre_s, c, ratio, n, sw);
-        let out = pulp::Arch::new().dispatch(Resample {
+        taps_into(centre_s, c, ratio, n, sw, taps);
+        let values = pulp::Arch::new().dispatch(Resample {
             src,
             sw,
-            taps: &taps,
+            taps,
+            lerped,
+            out: std::mem::replace(out, Plane::new(0, 0)).into_raw(),
         });
         let side = n as u32;
-        Plane::from_raw(side, side, out).ok_or(SceneError::BufferSize {
+        *out = Plane::from_raw(side, side, values).ok_or(SceneError::BufferSize {
             width: side,
             height: side,
             expected: side,
-        })
+        })?;
+        Ok(())
+    }
+}
+
+/// [`ReferenceRig::render`]'s buffers: the snapshot, the taps and the
+/// lerped rows (every value rewritten for each image, so the result does
+/// not depend on them).
+struct SnapshotBuffers {
+    snapshot: Plane,
+    taps: Vec<(usize, f32)>,
+    lerped: LerpedRows<f32>,
+}
+
+impl Default for SnapshotBuffers {
+    fn default() -> Self {
+        Self {
+            snapshot: Plane::new(0, 0),
+            taps: Vec::new(),
+            lerped: LerpedRows::new(0),
+        }
     }
 }
 
 thread_local! {
-    /// [`ReferenceRig::render`]'s snapshot buffer.
-    static SNAPSHOT: std::cell::RefCell<Plane> = std::cell::RefCell::new(Plane::new(0, 0));
+    /// [`ReferenceRig::render`]'s buffers, kept from image to image.
+    static SNAPSHOT: std::cell::RefCell<SnapshotBuffers> =
+        std::cell::RefCell::new(SnapshotBuffers::default());
 }
 
 /// The two snapshot rows an output row lerps between, each already lerped
@@ -239,6 +303,16 @@ impl<T: Copy + Default> LerpedRows<T> {
         }
     }
 
+    /// The state of [`LerpedRows::new`]`(len)` in these buffers (no row
+    /// lerped yet, so every value is written before it is read).
+    fn reset(&mut self, len: usize) {
+        self.rows = [usize::MAX; 2];
+        for row in [&mut self.upper, &mut self.lower] {
+            row.clear();
+            row.resize(len, T::default());
+        }
+    }
+
     /// Rows `iy` and `iy + 1` lerped by `lerp(row, out)`, reusing those
     /// already lerped.
     #[inline(always)]
@@ -256,25 +330,35 @@ impl<T: Copy + Default> LerpedRows<T> {
     }
 }
 
-/// The `n` sample positions of one axis: the source cell `i` (kept inside
-/// a `sw`-pixel side) and the fraction within it of output pixel `k` at
-/// `centre_s + (k − c)·ratio`.
+/// [`taps_into`] as a new `Vec` (the tests').
+#[cfg(test)]
 fn taps(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize) -> Vec<(usize, f32)> {
-    (0..n)
-        .map(|k| {
-            let p = centre_s + (k as f64 - c) * ratio;
-            let i = (p.floor().max(0.0) as usize).min(sw - 2);
-            (i, (p - i as f64) as f32)
-        })
-        .collect()
+    let mut taps = Vec::new();
+    taps_into(centre_s, c, ratio, n, sw, &mut taps);
+    taps
 }
 
-/// [`resample`] compiled for the dispatched instruction set (pulp; the same
+/// The `n` sample positions of one axis into `taps` (its buffer reused):
+/// the source cell `i` (kept inside a `sw`-pixel side) and the fraction
+/// within it of output pixel `k` at `centre_s + (k − c)·ratio`.
+fn taps_into(centre_s: f64, c: f64, ratio: f64, n: usize, sw: usize, taps: &mut Vec<(usize, f32)>) {
+    taps.clear();
+    taps.extend((0..n).map(|k| {
+        let p = centre_s + (k as f64 - c) * ratio;
+        let i = (p.floor().max(0.0) as usize).min(sw - 2);
+        (i, (p - i as f64) as f32)
+    }));
+}
+
+/// [`resample_with`] compiled for the dispatched instruction set (pulp; the same
 /// operations per pixel, so the same bits on every one).
 struct Resample<'a> {
     src: &'a [f32],
     sw: usize,
     taps: &'a [(usize, f32)],
+    lerped: &'a mut LerpedRows<f32>,
+    /// The buffer the image is written into.
+    out: Vec<f32>,
 }
 
 impl pulp::WithSimd for Resample<'_> {
@@ -282,28 +366,46 @@ impl pulp::WithSimd for Resample<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<f32> {
-        resample(self.src, self.sw, self.taps)
+        let mut out = self.out;
+        resample_with(self.src, self.sw, self.taps, self.lerped, &mut out);
+        out
     }
+}
+
+/// [`resample_with`] with new lerped rows (the tests').
+#[cfg(test)]
+fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+    let mut out = Vec::new();
+    resample_with(src, sw, taps, &mut LerpedRows::new(0), &mut out);
+    out
 }
 
 /// The `n × n` (`n = taps.len()`) bilinear resampling of the square
 /// snapshot `src` (rows `sw` apart) at `taps` along both axes (left sample,
 /// fraction; the left samples nondecreasing). Each snapshot row is lerped
-/// along the taps once ([`LerpedRows`]) with the same
-/// operations as lerping both rows per output row, so the same bits (test
-/// `resample_equals_the_per_row_lerps`).
+/// along the taps once ([`LerpedRows`], kept in `lerped` from image to
+/// image and reset first) with the same operations as lerping both rows
+/// per output row, so the same bits (test
+/// `resample_equals_the_per_row_lerps`). Into `out`, its buffer reused.
 #[inline(always)]
-fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
+fn resample_with(
+    src: &[f32],
+    sw: usize,
+    taps: &[(usize, f32)],
+    lerped: &mut LerpedRows<f32>,
+    out: &mut Vec<f32>,
+) {
     let n = taps.len();
     // (filled row by row: no zeroing first)
-    let mut out = Vec::with_capacity(n * n);
+    out.clear();
+    out.reserve(n * n);
     let lerp_row = |r: usize, row: &mut [f32]| {
         let line = &src[r * sw..(r + 1) * sw];
         for (value, &(ix, fx)) in row.iter_mut().zip(taps) {
             *value = line[ix] + fx * (line[ix + 1] - line[ix]);
         }
     };
-    let mut lerped = LerpedRows::new(n);
+    lerped.reset(n);
     for &(iy, fy) in taps {
         let (upper, lower) = lerped.at(iy, &lerp_row);
         out.extend(
@@ -313,7 +415,6 @@ fn resample(src: &[f32], sw: usize, taps: &[(usize, f32)]) -> Vec<f32> {
                 .map(|(&upper, &lower)| upper + fy * (lower - upper)),
         );
     }
-    out
 }
 
 #[cfg(test)]
@@ -376,6 +477,24 @@ impl Imager {
         match self {
             Imager::Camera(camera) => camera.render(map, pose),
             Imager::Rig(rig) => rig.render(map, pose),
+        }
+    }
+
+    /// [`Imager::render`] into `out`, its buffer reused when it has the
+    /// image's size (replaced otherwise): the same image.
+    ///
+    /// # Errors
+    /// As [`Imager::render`]; `out` then holds no meaningful image.
+    pub fn render_into(&self, map: &Map, pose: Pose, out: &mut Plane) -> Result<(), SceneError> {
+        match self {
+            Imager::Camera(camera) => {
+                let n = camera.size();
+                if out.dimensions() != (n, n) {
+                    *out = Plane::new(n, n);
+                }
+                camera.render_into(map, pose, out)
+            }
+            Imager::Rig(rig) => rig.render_into(map, pose, out),
         }
     }
 
