@@ -73,6 +73,16 @@ fn bench_global(c: &mut Criterion) {
             b.iter(|| matcher.similarity(&reference, &live).unwrap());
         });
     }
+    // above `FeatureConfig::max_side` (512) the matcher works on a box
+    // average: 1024² costs about what 512² does
+    let n = 1024u32;
+    let reference = texture(n, 0.0, 0.0, 0.0);
+    let live = texture(n, 1.1, f64::from(n) * 0.2, -f64::from(n) * 0.1);
+    let matcher = FeatureMatcher::new(FeatureConfig::default()).unwrap();
+    group.throughput(Throughput::Elements(u64::from(n) * u64::from(n)));
+    group.bench_with_input(BenchmarkId::new("features", n), &n, |b, _| {
+        b.iter(|| matcher.similarity(&reference, &live).unwrap());
+    });
     group.finish();
 }
 

@@ -16,7 +16,10 @@
 //! 1. **Pyramid**: [`FeatureConfig::levels`] levels, each
 //!    [`FeatureConfig::level_scale`] times smaller than the last
 //!    (`[1 2 1]/4` blur, then bilinear), so matches across levels cover
-//!    scales `level_scale^±(levels − 1)`.
+//!    scales `level_scale^±(levels − 1)`; an image with a side above
+//!    [`FeatureConfig::max_side`] starts from its box average by the
+//!    smallest integer factor that fits (the estimate is in source pixels
+//!    all the same).
 //! 2. **Corners**: the Harris response `det M − 0.04 (tr M)²` of the Sobel
 //!    structure tensor summed over 5×5, its strict 3×3 local maxima at
 //!    least [`FeatureConfig::patch_radius`] + 1 px from the border, the
@@ -92,6 +95,10 @@ use crate::{GlobalError, Plane};
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FeatureConfig {
+    /// Images whose longer side exceeds this are box-averaged by the
+    /// smallest integer factor that brings them within it (the cost grows
+    /// with the pixels; the default 512 leaves a 500×281 frame as it is).
+    pub max_side: u32,
     /// Corners kept per image, over all levels.
     pub max_features: usize,
     /// Pyramid levels.
@@ -119,6 +126,7 @@ pub struct FeatureConfig {
 impl Default for FeatureConfig {
     fn default() -> Self {
         Self {
+            max_side: 512,
             max_features: 1000,
             levels: 4,
             level_scale: 1.25,
@@ -137,7 +145,13 @@ impl FeatureConfig {
     /// # Errors
     /// [`GlobalError::InvalidConfig`] naming the first field out of range.
     pub fn validate(&self) -> Result<(), GlobalError> {
-        let checks: [(&'static str, f64, bool, &'static str); 9] = [
+        let checks: [(&'static str, f64, bool, &'static str); 10] = [
+            (
+                "features.max_side",
+                f64::from(self.max_side),
+                self.max_side >= 64,
+                "at least 64",
+            ),
             (
                 "features.max_features",
                 self.max_features as f64,
@@ -396,7 +410,33 @@ impl FeatureMatcher {
     fn pyramid(&self, plane: &Plane) -> Vec<Level> {
         let (w, h) = (plane.width() as usize, plane.height() as usize);
         let min_side = 2 * (self.config.patch_radius + 1) + 8;
-        let mut levels = vec![Level::new(w, h, plane.as_raw().to_vec(), [1.0, 1.0])];
+        // a larger image: its box average by the smallest integer factor
+        // that fits (the remainder rows and columns dropped)
+        let factor = w.max(h).div_ceil(self.config.max_side as usize).max(1);
+        let first = if factor == 1 {
+            Level::new(w, h, plane.as_raw().to_vec(), [1.0, 1.0])
+        } else {
+            let (ww, wh) = (w / factor, h / factor);
+            let data = plane.as_raw();
+            let scale = 1.0 / (factor * factor) as f32;
+            let mut image = vec![0.0f32; ww * wh];
+            for (y, row) in image.chunks_exact_mut(ww).enumerate() {
+                for sy in y * factor..(y + 1) * factor {
+                    let src = &data[sy * w..sy * w + ww * factor];
+                    for (out, block) in row.iter_mut().zip(src.chunks_exact(factor)) {
+                        *out += block.iter().sum::<f32>();
+                    }
+                }
+                row.iter_mut().for_each(|v| *v *= scale);
+            }
+            Level::new(ww, wh, image, [factor as f64, factor as f64])
+        };
+        // the source pixels the first level spans
+        let (span_w, span_h) = (
+            first.w as f64 * first.step[0],
+            first.h as f64 * first.step[1],
+        );
+        let mut levels = vec![first];
         while levels.len() < self.config.levels {
             let last = &levels[levels.len() - 1];
             let (nw, nh) = (
@@ -406,7 +446,7 @@ impl FeatureMatcher {
             if nw < min_side || nh < min_side {
                 break;
             }
-            let next = last.reduced(nw, nh, [w as f64 / nw as f64, h as f64 / nh as f64]);
+            let next = last.reduced(nw, nh, [span_w / nw as f64, span_h / nh as f64]);
             levels.push(next);
         }
         levels
@@ -907,6 +947,38 @@ mod tests {
         }
     }
 
+    /// An image above `max_side` is matched on its box average, and the
+    /// estimate is in source pixels all the same.
+    #[test]
+    fn a_large_image_is_reduced_and_estimated_in_source_pixels() {
+        let truth = Similarity {
+            scale: 1.05,
+            rotation_rad: 0.4,
+            translation: [31.0, -17.0],
+        };
+        let (w, h) = (700, 400);
+        let reference = texture(w, h, &Similarity::identity(), 77);
+        let live = texture(w, h, &truth, 77);
+        let small = FeatureMatcher::new(FeatureConfig {
+            max_side: 256,
+            ..FeatureConfig::default()
+        })
+        .unwrap();
+        for matcher in [matcher(), small] {
+            let found = matcher
+                .similarity(&reference, &live)
+                .unwrap()
+                .expect("an estimate");
+            assert!(found.is_reliable(), "{found:?}");
+            let error = corner_error(&found.similarity, &truth, w, h);
+            assert!(
+                error < 3.0,
+                "max_side {}: {error:.2} px",
+                matcher.config().max_side
+            );
+        }
+    }
+
     /// Unrelated textures: no similarity gathers the inliers a real match
     /// has. The chance consensus stays below `min_inliers`.
     #[test]
@@ -972,6 +1044,10 @@ mod tests {
             },
             FeatureConfig {
                 min_inliers: 1,
+                ..FeatureConfig::default()
+            },
+            FeatureConfig {
+                max_side: 10,
                 ..FeatureConfig::default()
             },
         ] {

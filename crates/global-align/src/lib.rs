@@ -93,8 +93,9 @@
 //! finds 144/144 192² windows within 2 px (example `feature_eval`). It is
 //! not invariant to a contrast inversion (it finds nothing there, and says
 //! so: [`FeatureEstimate::is_reliable`]) and costs far more than they do
-//! (17 ms at 256², 90 ms at 512², criterion `global/features`, at a load of
-//! 3.7 on 2 cores), so it is the fallback: motion-model's
+//! (15 ms at 256², 67 ms at 512², 70 ms at 1024² on its box average
+//! above [`FeatureConfig::max_side`]; criterion `global/features`, load
+//! 1.5), so it is the fallback: motion-model's
 //! `GlobalEccAligner` runs it only when no Fourier start's refinement is
 //! `Ok`.
 //!

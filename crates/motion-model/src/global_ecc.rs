@@ -34,7 +34,7 @@
 //!   5/15 → 0/15 beyond 5 px of the SIFT reference (the pairs are the
 //!   same on every seed; the forest strip, 12–121 px off before, 1.3–3.5 px now, still flagged:
 //!   its correlation stays at 0.14–0.28), far offsets 1/2/2/1 → 0/2/0/0
-//!   failures, no other cell changed. It costs 17 ms at 256², 90 ms at 512² where it
+//!   failures, no other cell changed. It costs 15 ms at 256², 67 ms at 512² where it
 //!   runs, nothing where a Fourier start is `Ok`; a navigation loop passes
 //!   its prior, so `cargo xtask reproduce` is unchanged.
 //!
@@ -298,7 +298,7 @@ pub struct FeatureStage {
     /// Run it (default true).
     pub enabled: bool,
     /// Run it also when a prior is given (default false: a navigation loop
-    /// that loses the scene keeps its prior, and the stage costs 17 ms per
+    /// that loses the scene keeps its prior, and the stage costs 15 ms per
     /// 256² pair, far more than the rest; see the module docs).
     pub with_prior: bool,
     /// Pyramid levels of the ECC refinement from the feature estimate at
