@@ -88,6 +88,7 @@ fn main() {
         let mut elapsed = 0.0;
         let mut wrong_inliers: Vec<usize> = Vec::new();
         let mut good_inliers: Option<usize> = None;
+        let mut most_wrong_inliers = 0;
         for photo in &frames {
             for _ in 0..poses {
                 let truth = random_pose(&mut state, 0.25 * f64::from(side));
@@ -98,23 +99,29 @@ fn main() {
                 let found = matcher.similarity(&reference, &live).unwrap();
                 elapsed += start.elapsed().as_secs_f64();
                 total += 1;
-                match found {
-                    Some(e) if e.is_reliable() => {
-                        if corner_error(&e.similarity, &truth, side, side) <= 2.0 {
-                            ok += 1;
-                            good_inliers =
-                                Some(good_inliers.map_or(e.inliers, |g| g.min(e.inliers)));
-                        } else {
-                            reliable_wrong += 1;
-                            wrong_inliers.push(e.inliers);
-                        }
+                let Some(e) = found else {
+                    unreliable += 1;
+                    continue;
+                };
+                let right = corner_error(&e.similarity, &truth, side, side) <= 2.0;
+                if right {
+                    good_inliers = Some(good_inliers.map_or(e.inliers, |g| g.min(e.inliers)));
+                } else {
+                    // the chance consensus, reliable or not
+                    most_wrong_inliers = most_wrong_inliers.max(e.inliers);
+                }
+                match (e.is_reliable(), right) {
+                    (true, true) => ok += 1,
+                    (true, false) => {
+                        reliable_wrong += 1;
+                        wrong_inliers.push(e.inliers);
                     }
-                    _ => unreliable += 1,
+                    (false, _) => unreliable += 1,
                 }
             }
         }
         println!(
-            "windows {side}² any yaw, live {mode:?}: within 2 px {ok}/{total}, fewest inliers of those {good_inliers:?}, reliable but wrong {reliable_wrong} (inliers {wrong_inliers:?}), unreliable {unreliable}, {:.1} ms per pair",
+            "windows {side}² any yaw, live {mode:?}: within 2 px {ok}/{total}, fewest inliers of the right estimates {good_inliers:?}, most of the wrong ones {most_wrong_inliers}, reliable but wrong {reliable_wrong} (inliers {wrong_inliers:?}), unreliable {unreliable}, {:.1} ms per pair",
             elapsed * 1e3 / total as f64
         );
     }

@@ -44,8 +44,8 @@
 //! spread at random over an image of area `A`, a wrong similarity would
 //! collect one within `r` px with probability `πr²/A` (≈ 2·10⁻⁴ at 3 px on
 //! 500×281), and three beyond the two it was drawn from would be rare; but
-//! false matches cluster (repeated texture), and measured on unrelated and
-//! inverted 192² windows of real photographs (example `feature_eval`) the
+//! false matches cluster (repeated texture), and measured on
+//! inverted 192² windows of real photographs (example `feature_eval 2`) the
 //! best chance consensus reached 5 inliers, while true matches had 10–30
 //! on the forest frames with parallax and over 100 elsewhere: 7 sits in the
 //! gap. The local refinement and its assessment then decide whether the

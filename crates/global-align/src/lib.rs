@@ -90,7 +90,7 @@
 //! beside a road whose edges correlate at any shift along them, every
 //! Fourier stage above misses (12–121 px), and the matcher lands within
 //! 0.4–3.6 px of the SIFT reference with 10–30 inliers; at any yaw it
-//! finds 144/144 192² windows within 2 px (example `feature_eval`). It is
+//! finds 144/144 192² windows within 2 px (example `feature_eval 8`). It is
 //! not invariant to a contrast inversion (it finds nothing there, and says
 //! so: [`FeatureEstimate::is_reliable`]) and costs far more than they do
 //! (15 ms at 256², 67 ms at 512², 70 ms at 1024² on its box average

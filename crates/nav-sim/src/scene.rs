@@ -111,18 +111,11 @@ pub struct MapScene {
 }
 
 impl Scene for MapScene {
+    /// [`Scene::render_shared_into`] into a new plane.
     fn render(&self, pose: &Pose, role: Role, step: usize) -> Result<Plane, NavError> {
-        let pose = *pose;
-        match role {
-            Role::Reference => Ok(self.reference.render(&self.map, pose)?),
-            Role::Live => {
-                let mut out = Plane::new(0, 0);
-                self.live_image_into(pose, &mut out, |appearance, image, out| {
-                    appearance.apply_into(image, self.noise_seed(step), out)
-                })?;
-                Ok(out)
-            }
-        }
+        let mut out = Plane::new(0, 0);
+        self.render_shared_into(pose, role, step, &mut out)?;
+        Ok(out)
     }
 
     /// Rendered into `out` (the reference by [`Imager::render_into`], the

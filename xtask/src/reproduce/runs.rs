@@ -208,6 +208,26 @@ impl SharedReferences {
     }
 }
 
+impl SharedReferences {
+    /// A live image with the run's shared noise deviates of the step, when
+    /// the request is one (a noisy appearance and shared references).
+    fn shared_noise_live(
+        &self,
+        pose: &Pose,
+        role: Role,
+        step: usize,
+    ) -> Option<Result<Plane, NavError>> {
+        if role == Role::Live
+            && self.scene.appearance.noise_sigma > 0.0
+            && let Some(refs) = &self.references
+            && let Some(noise) = refs.noise(&self.scene, step)
+        {
+            return Some(self.scene.render_live_with_noise(pose, noise));
+        }
+        None
+    }
+}
+
 impl Scene for SharedReferences {
     /// The shared reference borrowed, not copied (the memo then finds it by
     /// address).
@@ -236,12 +256,8 @@ impl Scene for SharedReferences {
         if let Some(image) = self.shared_reference(pose, role, step) {
             return Ok(&**image);
         }
-        if role == Role::Live
-            && self.scene.appearance.noise_sigma > 0.0
-            && let Some(refs) = &self.references
-            && let Some(noise) = refs.noise(&self.scene, step)
-        {
-            *out = self.scene.render_live_with_noise(pose, noise)?;
+        if let Some(live) = self.shared_noise_live(pose, role, step) {
+            *out = live?;
             return Ok(out);
         }
         self.scene.render_shared_into(pose, role, step, out)
@@ -251,12 +267,8 @@ impl Scene for SharedReferences {
         if let Some(image) = self.shared_reference(pose, role, step) {
             return Ok(Plane::clone(image));
         }
-        if role == Role::Live
-            && self.scene.appearance.noise_sigma > 0.0
-            && let Some(refs) = &self.references
-            && let Some(noise) = refs.noise(&self.scene, step)
-        {
-            return self.scene.render_live_with_noise(pose, noise);
+        if let Some(live) = self.shared_noise_live(pose, role, step) {
+            return live;
         }
         self.scene.render(pose, role, step)
     }
