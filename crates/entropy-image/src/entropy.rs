@@ -840,10 +840,11 @@ mod lanes {
         g: &'a [i64; 256],
     }
 
+    /// The 32 counts of `bytes` (32 long; zeros otherwise, never the case:
+    /// no panic path in the loops).
     #[inline(always)]
     fn load(bytes: &[u8]) -> __m256i {
-        let mut a = [0u8; LANE_BINS];
-        a.copy_from_slice(bytes);
+        let a: [u8; LANE_BINS] = bytes.try_into().unwrap_or([0; LANE_BINS]);
         cast(a)
     }
 
@@ -900,8 +901,14 @@ mod lanes {
                 acc = avx2
                     ._mm256_add_epi64(avx2._mm256_slli_epi64::<8>(acc), self.plane_sum(p, index));
             }
-            let lanes: [i64; 4] = cast(acc);
-            let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            // the four lanes' total in the register (integers: any order)
+            let sse2 = self.v3.sse2;
+            let half = sse2._mm_add_epi64(
+                avx._mm256_castsi256_si128(acc),
+                avx2._mm256_extracti128_si256::<1>(acc),
+            );
+            let both = sse2._mm_add_epi64(half, sse2._mm_unpackhi_epi64(half, half));
+            let [mut sum, _]: [i64; 2] = cast(both);
             let mut mask = avx2._mm256_movemask_epi8(big) as u32;
             if mask != 0 {
                 let bytes: [u8; LANE_BINS] = cast(counts);
@@ -938,18 +945,17 @@ mod lanes {
                 return false;
             }
             let avx2 = self.v3.avx2;
+            debug_assert!(column_hist.len() / LANE_BINS + 1 >= sums.len() + block_w);
+            let Some((first, rest)) = sums.split_first_mut() else {
+                return true;
+            };
             let mut counts = load(window);
-            for (j, sum) in sums.iter_mut().enumerate() {
-                if j > 0 {
-                    let (gone, new) = (j - 1, j - 1 + block_w);
-                    counts = avx2._mm256_sub_epi8(
-                        avx2._mm256_add_epi8(
-                            counts,
-                            load(&column_hist[new * LANE_BINS..(new + 1) * LANE_BINS]),
-                        ),
-                        load(&column_hist[gone * LANE_BINS..(gone + 1) * LANE_BINS]),
-                    );
-                }
+            *first = self.sum_vector(counts);
+            // window j + 1 = window j + column j + block_w − column j
+            let columns = column_hist.chunks_exact(LANE_BINS);
+            let slides = columns.clone().skip(block_w).zip(columns);
+            for (sum, (new, gone)) in rest.iter_mut().zip(slides) {
+                counts = avx2._mm256_sub_epi8(avx2._mm256_add_epi8(counts, load(new)), load(gone));
                 *sum = self.sum_vector(counts);
             }
             true
