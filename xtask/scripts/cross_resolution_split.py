@@ -10,8 +10,16 @@ looking at the per-case errors, not by the errors themselves.
     for s in 2026 2027 2028 2029; do
       cargo xtask align-real --seed $s --only 'default: global' --out target/ar-seed$s
     done
-    python3 xtask/scripts/cross_resolution_split.py target/ar-seed2026 target/ar-seed2027 ..."""
+    python3 xtask/scripts/cross_resolution_split.py target/ar-seed2026 target/ar-seed2027 ...
+
+`--method PREFIX` splits the rows whose method starts with PREFIX instead (of a full run,
+e.g. `--method 'identity / ecc affine'`, `--method 'local-norm / ecc similarity'`)."""
 import csv, math, os, statistics, sys
+
+args = sys.argv[1:]
+method = "default: global"
+if len(args) >= 2 and args[0] == "--method":
+    method, args = args[1], args[2:]
 
 
 def error(row):
@@ -33,12 +41,12 @@ def summary(rows):
     return f"{statistics.median(errors):.3f} px median, {failures}/{len(errors)} failures"
 
 
-for run in sys.argv[1:]:
+for run in args:
     with open(os.path.join(run, "real.csv"), newline="") as f:
         rows = [
             r
             for r in csv.DictReader(f)
-            if r["method"].startswith("default: global") and r["column"] == "cross-resolution"
+            if r["method"].startswith(method) and r["column"] == "cross-resolution"
         ]
     alike = [r for r in rows if not unlike(r["case"])]
     other = [r for r in rows if unlike(r["case"])]

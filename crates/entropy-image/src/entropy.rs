@@ -944,8 +944,12 @@ mod lanes {
             if window.len() != LANE_BINS {
                 return false;
             }
+            // every window's columns must exist (the slides below stop at
+            // the shorter side, so a short row would leave sums unwritten)
+            if column_hist.len() / LANE_BINS + 1 < sums.len() + block_w {
+                return false;
+            }
             let avx2 = self.v3.avx2;
-            debug_assert!(column_hist.len() / LANE_BINS + 1 >= sums.len() + block_w);
             let Some((first, rest)) = sums.split_first_mut() else {
                 return true;
             };
